@@ -1,0 +1,58 @@
+//! The dipole diffusion model (Jensen et al. 2001; method.md section 2): the radial
+//! profile `Rd(r)`, the response `L(x)` to a line of light, and the Fourier
+//! transform of both, which the lookup table is built from.
+
+use crate::bessel::x_k1;
+use crate::medium::Medium;
+use core::f64::consts::PI;
+
+impl Medium {
+    /// Radial diffuse reflectance `Rd(r)` in 1/mm^2: the fraction of a unit impulse,
+    /// entering at distance `r_mm`, that leaves per unit area.
+    ///
+    /// `Rd(r) = alpha'/(4 pi) [z_r (sigma_tr d_r + 1) e^{-sigma_tr d_r} / d_r^3 + z_v (...) / d_v^3]`
+    /// with `d = sqrt(r^2 + z^2)` (method.md section 2). Even in `r`; 0 at infinity.
+    pub fn rd_radial(&self, r_mm: f64) -> f64 {
+        if r_mm.is_infinite() {
+            return 0.0;
+        }
+        let term = |z: f64| {
+            let d = libm::hypot(r_mm, z);
+            let sd = self.sigma_tr() * d;
+            z * (sd + 1.0) * libm::exp(-sd) / (d * d * d)
+        };
+        self.alpha_prime() / (4.0 * PI) * (term(self.z_r_mm()) + term(self.z_v_mm()))
+    }
+
+    /// Line-source response `L(x)` in 1/mm: the radiant exitance at distance `x_mm` from
+    /// an infinite line of unit irradiance, `int Rd(sqrt(x^2 + y^2)) dy`.
+    ///
+    /// `L(x) = alpha'/(2 pi) sigma_tr [z_r K1(sigma_tr rho_r)/rho_r + z_v K1(sigma_tr rho_v)/rho_v]`,
+    /// `rho = sqrt(x^2 + z^2)` (method.md section 2), evaluated as
+    /// `z (x K1)(sigma_tr rho) / rho^2` so that `sigma_tr -> 0` stays finite.
+    pub fn line_response(&self, x_mm: f64) -> f64 {
+        if x_mm.is_infinite() {
+            return 0.0;
+        }
+        let term = |z: f64| {
+            let rho = libm::hypot(x_mm, z);
+            z * x_k1(self.sigma_tr() * rho) / (rho * rho)
+        };
+        self.alpha_prime() / (2.0 * PI) * (term(self.z_r_mm()) + term(self.z_v_mm()))
+    }
+
+    /// Fourier transform of the line response, `int L(x) e^{i omega x} dx`, at angular
+    /// frequency `omega` in rad/mm; equally the 2-D Fourier transform of `Rd(r)` at
+    /// `|k| = omega`. Dimensionless; `line_transfer(0) = Rd_total`.
+    ///
+    /// From `z (sigma d + 1) e^{-sigma d} / d^3 = -d/dz (e^{-sigma d} / d)` and the 2-D
+    /// transform of `e^{-sigma d}/d`, `2 pi e^{-z q} / q`:
+    /// `L^(omega) = alpha'/2 [e^{-z_r q} + e^{-z_v q}]`, `q = sqrt(sigma_tr^2 + omega^2)`.
+    pub fn line_transfer(&self, omega_per_mm: f64) -> f64 {
+        let q = libm::hypot(self.sigma_tr(), omega_per_mm);
+        0.5 * self.alpha_prime() * (libm::exp(-self.z_r_mm() * q) + libm::exp(-self.z_v_mm() * q))
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,44 @@
+//! `dipolar-core`: the optics of Dipolar, shared by the native tools and the web viewer.
+//!
+//! The crate implements `../shared/spec/method.md` sections 2, 3, 6 and 7:
+//!
+//! | module | what |
+//! |---|---|
+//! | [`fresnel`] | `Fdr(eta)` and `A(eta)` |
+//! | [`medium`] | a per-channel [`Medium`] from (`sigma_a`, `sigma_s_prime`) or (`rd`, `ld`), `Rd_total` and its inverse |
+//! | [`dipole`] | the radial profile `Rd(r)`, the line response `L(x)` and its Fourier transform |
+//! | [`stripes`] | the stripe [`StripePattern`] and its lighting convention |
+//! | [`synth`] | real-space synthesis of a point's stripe profile (the reference) |
+//! | [`table`] | the per-channel [`ScatterTable`] over `rd` x `ld` |
+//! | [`matching`] | fitting a measured profile against a table: [`fit_profile`] |
+//! | [`sog`] | the sum-of-Gaussians approximation of `Rd(r)` for real-time rendering |
+//!
+//! # Conventions
+//!
+//! - Lengths are in millimetres and coefficients in 1/mm unless a name says
+//!   otherwise (`_px`: projector pixels, `_mm`: millimetres).
+//! - All arithmetic is `f64`. Tables store their shape values as `f32` (see [`table`]).
+//! - Functions of a single number follow IEEE rules (NaN in, NaN out). The fit never
+//!   returns NaN: unusable input yields [`FitFlags`] and no estimate.
+//! - `#![no_std]` without the default `std` feature; `alloc` is required, maths is `libm`.
+#![cfg_attr(not(feature = "std"), no_std)]
+
+extern crate alloc;
+
+pub mod bessel;
+pub mod dipole;
+pub mod fresnel;
+pub mod matching;
+pub mod medium;
+pub mod quadrature;
+pub mod sog;
+pub mod stripes;
+pub mod synth;
+pub mod table;
+#[cfg(test)]
+mod test_support;
+
+
+pub use medium::{Medium, MediumError};
+pub use stripes::{Orientation, PatternError, StripePattern};
+
