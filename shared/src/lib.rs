@@ -39,6 +39,7 @@ pub mod table;
 mod test_support;
 
 
+pub use matching::{Estimate, FitFlags, FitOptions, ProfileFit, ProfileInput, WrongLength, fit_profile};
 pub use medium::{Medium, MediumError};
 pub use stripes::{Orientation, PatternError, StripePattern};
-
+pub use table::{Channel, ScatterTable, TableError, TableSpec};

@@ -1,0 +1,448 @@
+//! Fitting a measured stripe profile against a [`ScatterTable`] (method.md section
+//! 6.4-6.5): area-normalise, find the phase, pick the row by `rd`, search the row for
+//! the `ld` of least squared difference with a parabolic refinement, estimate and
+//! remove constant indirect light, match again.
+//!
+//! The squared difference is evaluated in the discrete Fourier domain, where it equals
+//! the profile-domain sum by Parseval's theorem and where a table entry turns into the
+//! model at the pixel's own phase with one multiply-add per stored harmonic.
+//!
+//! Bad input never panics and never yields NaN: it yields [`FitFlags`], and no
+//! [`Estimate`] where none can be made. Only a profile of the wrong length is an error.
+
+use crate::medium::Medium;
+use crate::synth::{box_harmonic, profile_from_transfer};
+use crate::table::ScatterTable;
+use alloc::vec;
+use alloc::vec::Vec;
+use core::f64::consts::PI;
+use core::fmt;
+
+mod flags;
+pub use flags::FitFlags;
+
+/// A measured profile and what is known about its pixel.
+#[derive(Debug, Clone, Copy)]
+pub struct ProfileInput<'a> {
+    /// Total diffuse reflectance of the pixel (from the fully lit image).
+    pub rd: f64,
+    /// Footprint of one projector pixel on the skin across the stripes, mm.
+    pub pitch_mm: f64,
+    /// The `P` readings, one per stripe image, in any linear unit.
+    pub profile: &'a [f64],
+    /// The point's continuous projector coordinate `u` across the stripes, if known.
+    pub column_px: Option<f64>,
+}
+
+/// Tuning of the search.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FitOptions {
+    /// Stride of the coarse pass along the `ld` axis (1: exhaustive search).
+    pub coarse_step: usize,
+    /// Rounds of indirect-light estimation and re-matching (0: none).
+    pub indirect_rounds: usize,
+    /// Parabolic refinement between grid points (off: nearest grid point).
+    pub parabolic: bool,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        Self { coarse_step: 8, indirect_rounds: 2, parabolic: true }
+    }
+}
+
+/// The fitted medium of one pixel and channel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// Absorption, 1/mm.
+    pub sigma_a: f64,
+    /// Reduced scattering, 1/mm.
+    pub sigma_s_prime: f64,
+    /// Translucency, mm.
+    pub ld_mm: f64,
+    /// Reduced albedo.
+    pub alpha_prime: f64,
+    /// Total diffuse reflectance (the input's).
+    pub rd: f64,
+}
+
+/// Result of [`fit_profile`]. Every number is finite.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProfileFit {
+    /// The fitted medium, `None` when the input allows none (see `flags`).
+    pub estimate: Option<Estimate>,
+    /// Constant indirect light removed from each reading, in the input's unit.
+    pub indirect: f64,
+    /// RMS difference of the normalised profiles relative to the mean reading.
+    pub residual: f64,
+    /// Relative standard uncertainty of `ld` from the curvature and depth of the error
+    /// minimum (least-squares estimate); 0 for a perfect fit, 1 when undetermined.
+    pub ld_rel_uncertainty: f64,
+    /// `exp(-ld_rel_uncertainty / 0.05)`: 1 for a sharp, exact minimum, 0.37 at 5 %.
+    pub confidence: f64,
+    /// The projector coordinate used (given, or estimated from the profile).
+    pub column_px: f64,
+    /// What was unusual.
+    pub flags: FitFlags,
+}
+
+impl ProfileFit {
+    fn failed(flags: FitFlags) -> Self {
+        Self {
+            estimate: None,
+            indirect: 0.0,
+            residual: 0.0,
+            ld_rel_uncertainty: 1.0,
+            confidence: 0.0,
+            column_px: 0.0,
+            flags,
+        }
+    }
+}
+
+/// The one structural error: a profile whose length is not the stripe period.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct WrongLength {
+    /// `P` of the table's stripe pattern.
+    pub expected: usize,
+    /// Readings given.
+    pub got: usize,
+}
+
+impl fmt::Display for WrongLength {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "profile has {} readings, the stripe sequence has {}", self.got, self.expected)
+    }
+}
+
+#[cfg(feature = "std")]
+impl std::error::Error for WrongLength {}
+
+/// Modulation `(max - min) / max` below which a profile counts as flat.
+const FLAT_MODULATION: f64 = 1e-6;
+/// Truncation bound above which the fit says the table lacks harmonics.
+const TRUNCATION_LIMIT: f64 = 1e-3;
+
+/// Fits one profile. See the module documentation for the steps.
+pub fn fit_profile(table: &ScatterTable, input: &ProfileInput<'_>, options: &FitOptions) -> Result<ProfileFit, WrongLength> {
+    let spec = table.spec();
+    let p = spec.stripes.period_px() as usize;
+    if input.profile.len() != p {
+        return Err(WrongLength { expected: p, got: input.profile.len() });
+    }
+    let mut flags = FitFlags::empty();
+    if !input.rd.is_finite() || !input.pitch_mm.is_finite() || input.profile.iter().any(|v| !v.is_finite()) {
+        return Ok(ProfileFit::failed(FitFlags::NON_FINITE_INPUT));
+    }
+    if !(input.rd > 0.0 && input.rd < 1.0) {
+        return Ok(ProfileFit::failed(FitFlags::RD_OUT_OF_RANGE));
+    }
+    if input.pitch_mm <= 0.0 {
+        return Ok(ProfileFit::failed(FitFlags::INVALID_PITCH));
+    }
+    let max = input.profile.iter().cloned().fold(f64::MIN, f64::max);
+    let min = input.profile.iter().cloned().fold(f64::MAX, f64::min);
+    let sum: f64 = input.profile.iter().sum();
+    if min < 0.0 {
+        flags |= FitFlags::NEGATIVE_SAMPLES;
+    }
+    if !(sum > 0.0 && max > 0.0) || !sum.is_finite() {
+        return Ok(ProfileFit::failed(flags | FitFlags::LOW_SIGNAL));
+    }
+    if (max - min) / max < FLAT_MODULATION {
+        return Ok(ProfileFit::failed(flags | FitFlags::NO_MODULATION));
+    }
+
+    let mut raw: Vec<f64> = input.profile.to_vec();
+    let column = match input.column_px {
+        Some(c) if c.is_finite() => c,
+        given => {
+            if given.is_some() {
+                flags |= FitFlags::NON_FINITE_INPUT;
+            }
+            flags |= FitFlags::PHASE_ESTIMATED;
+            estimate_column(&raw, spec.stripes.width_px())
+        }
+    };
+    let mut matcher = Matcher::new(table, input.rd, column, &mut flags);
+
+    let mut indirect = 0.0;
+    let mut best = matcher.search(&raw, options);
+    for _ in 0..options.indirect_rounds {
+        // Nayar-style: with the matched shape m (sum 1) and raw readings p = S m + b,
+        // min p - S' m_min = b (1 - P m_min) where S' = sum p: solve for b.
+        let model = matcher.model_profile(&best);
+        let m_min = model.iter().cloned().fold(f64::MAX, f64::min);
+        let s: f64 = raw.iter().sum();
+        let p_min = raw.iter().cloned().fold(f64::MAX, f64::min);
+        let denom = 1.0 - p as f64 * m_min;
+        if denom <= 1e-6 {
+            break;
+        }
+        let b = (p_min - s * m_min) / denom;
+        if b <= 0.0 {
+            break;
+        }
+        if s - p as f64 * b <= 0.0 {
+            flags |= FitFlags::INDIRECT_DOMINATES;
+            break;
+        }
+        indirect += b;
+        raw.iter_mut().for_each(|v| *v -= b);
+        best = matcher.search(&raw, options);
+    }
+    Ok(matcher.finish(best, input, indirect, column, flags))
+}
+
+/// The first harmonic's phase: a box of width `w` lit around `u` peaks at image
+/// `k = u - w/2`, so `arg D_1 = 2 pi (w/2 - u) / P`.
+fn estimate_column(profile: &[f64], width_px: u32) -> f64 {
+    let p = profile.len() as f64;
+    let (mut re, mut im) = (0.0, 0.0);
+    for (k, v) in profile.iter().enumerate() {
+        let t = 2.0 * PI * k as f64 / p;
+        re += v * libm::cos(t);
+        im -= v * libm::sin(t);
+    }
+    let arg = libm::atan2(im, re);
+    (0.5 * f64::from(width_px) - arg * p / (2.0 * PI)).rem_euclid(p)
+}
+
+/// A minimum found along the row.
+#[derive(Debug, Clone, Copy)]
+struct Found {
+    /// Continuous column coordinate of the minimum.
+    x: f64,
+    /// Error at the grid minimum.
+    ssd: f64,
+    /// Second difference of the error around the grid minimum (per column^2); 0 at an edge.
+    curvature: f64,
+}
+
+/// One stored harmonic's contribution to one DFT bin at this pixel's phase.
+#[derive(Debug, Clone, Copy)]
+struct Term {
+    /// Index into `tau` (harmonic `n - 1`).
+    harmonic: usize,
+    /// DFT bin `j - 1`, `j = 1..=P/2`.
+    bin: usize,
+    re: f64,
+    im: f64,
+}
+
+/// Per-pixel state of the search: row interpolation, phase factors, scratch buffers.
+struct Matcher<'t> {
+    table: &'t ScatterTable,
+    rows: (usize, usize, f64),
+    terms: Vec<Term>,
+    column: f64,
+    tau: Vec<f64>,
+    model: Vec<(f64, f64)>,
+    data: Vec<(f64, f64)>,
+}
+
+impl<'t> Matcher<'t> {
+    fn new(table: &'t ScatterTable, rd: f64, column: f64, flags: &mut FitFlags) -> Self {
+        let spec = table.spec();
+        let p = spec.stripes.period_px() as usize;
+        let w = f64::from(spec.stripes.width_px());
+        let y = table.rd_coordinate(rd);
+        let last = (spec.rd_steps - 1) as f64;
+        if !(0.0..=last).contains(&y) {
+            *flags |= FitFlags::RD_BEYOND_TABLE;
+        }
+        let y = y.clamp(0.0, last);
+        let i0 = (libm::floor(y) as usize).min(spec.rd_steps - 2);
+        let rows = (i0, i0 + 1, y - i0 as f64);
+        // A harmonic n of the model, (P/2)(a_n/w) tau_n e^{i 2 pi n phi / P}, lands in DFT
+        // bin n mod P and its conjugate in bin P - (n mod P); keep bins 1..=P/2.
+        let bins = p / 2;
+        let phi = 0.5 * w - column;
+        let mut terms = Vec::with_capacity(2 * spec.harmonics);
+        for n in 1..=spec.harmonics {
+            let r = n % p;
+            let c = 0.5 * p as f64 * box_harmonic(&spec.stripes, n) / w;
+            if r == 0 || c == 0.0 {
+                continue; // a_n = 0 at multiples of P/gcd(P, w)
+            }
+            let theta = 2.0 * PI * n as f64 * phi / p as f64;
+            let (re, im) = (c * libm::cos(theta), c * libm::sin(theta));
+            if r <= bins {
+                terms.push(Term { harmonic: n - 1, bin: r - 1, re, im });
+            }
+            if p - r <= bins {
+                terms.push(Term { harmonic: n - 1, bin: p - r - 1, re, im: -im });
+            }
+        }
+        Self {
+            table,
+            rows,
+            terms,
+            column,
+            tau: vec![0.0; spec.harmonics],
+            model: vec![(0.0, 0.0); bins],
+            data: vec![(0.0, 0.0); bins],
+        }
+    }
+
+    /// `tau` of continuous column `x`, interpolated linearly between rows and columns.
+    fn load_tau(&mut self, x: f64) {
+        let (i0, i1, f) = self.rows;
+        let last = self.table.spec().ld_steps - 1;
+        let j0 = (libm::floor(x).max(0.0) as usize).min(last);
+        let j1 = (j0 + 1).min(last);
+        let g = (x - j0 as f64).clamp(0.0, 1.0);
+        let t = self.table;
+        let (a0, b0, a1, b1) = (t.entry(i0, j0), t.entry(i1, j0), t.entry(i0, j1), t.entry(i1, j1));
+        for (n, o) in self.tau.iter_mut().enumerate() {
+            let c0 = f64::from(a0[n]) + f * (f64::from(b0[n]) - f64::from(a0[n]));
+            let c1 = f64::from(a1[n]) + f * (f64::from(b1[n]) - f64::from(a1[n]));
+            *o = c0 + g * (c1 - c0);
+        }
+    }
+
+    /// DFT bins 1..=P/2 of the area-normalised readings.
+    fn load_data(&mut self, raw: &[f64]) {
+        let p = raw.len();
+        let sum: f64 = raw.iter().sum();
+        for (j, d) in self.data.iter_mut().enumerate() {
+            let (mut re, mut im) = (0.0, 0.0);
+            for (k, v) in raw.iter().enumerate() {
+                let t = 2.0 * PI * ((j + 1) * k % p) as f64 / p as f64;
+                re += v * libm::cos(t);
+                im -= v * libm::sin(t);
+            }
+            *d = (re / sum, im / sum);
+        }
+    }
+
+    /// Sum of squared differences between the normalised data and column `x`
+    /// (Parseval: `sum_k e_k^2 = (1/P) sum_j |E_j|^2`, bins j and P - j conjugate).
+    fn ssd(&mut self, x: f64) -> f64 {
+        self.load_tau(x);
+        self.model.iter_mut().for_each(|m| *m = (0.0, 0.0));
+        for t in &self.terms {
+            let tau = self.tau[t.harmonic];
+            let m = &mut self.model[t.bin];
+            m.0 += tau * t.re;
+            m.1 += tau * t.im;
+        }
+        let p = self.table.spec().stripes.period_px() as usize;
+        let mut s = 0.0;
+        for (j, (d, m)) in self.data.iter().zip(&self.model).enumerate() {
+            let weight = if 2 * (j + 1) == p { 1.0 } else { 2.0 };
+            let (er, ei) = (d.0 - m.0, d.1 - m.1);
+            s += weight * (er * er + ei * ei);
+        }
+        s / p as f64
+    }
+
+    /// Coarse pass every `coarse_step` columns, a full pass around the best, then a
+    /// parabola through the grid minimum and its neighbours.
+    fn search(&mut self, raw: &[f64], options: &FitOptions) -> Found {
+        self.load_data(raw);
+        let n = self.table.spec().ld_steps;
+        let step = options.coarse_step.clamp(1, n);
+        let mut cache = vec![f64::NAN; n];
+        let mut eval = |m: &mut Self, j: usize| {
+            if cache[j].is_nan() {
+                cache[j] = m.ssd(j as f64);
+            }
+            cache[j]
+        };
+        let mut best = 0;
+        let mut coarse: Vec<usize> = (0..n).step_by(step).collect();
+        if coarse.last() != Some(&(n - 1)) {
+            coarse.push(n - 1);
+        }
+        for &j in &coarse {
+            if eval(self, j) < eval(self, best) {
+                best = j;
+            }
+        }
+        let (lo, hi) = (best.saturating_sub(step), (best + step).min(n - 1));
+        for j in lo..=hi {
+            if eval(self, j) < eval(self, best) {
+                best = j;
+            }
+        }
+        let s0 = eval(self, best);
+        if best == 0 || best == n - 1 {
+            return Found { x: best as f64, ssd: s0, curvature: 0.0 };
+        }
+        let (sm, sp) = (eval(self, best - 1), eval(self, best + 1));
+        let curvature = sm - 2.0 * s0 + sp;
+        let mut x = best as f64;
+        if options.parabolic && curvature > 0.0 {
+            x += (0.5 * (sm - sp) / curvature).clamp(-0.5, 0.5);
+        }
+        let ssd = if x == best as f64 { s0 } else { self.ssd(x).min(s0) };
+        Found { x, ssd, curvature }
+    }
+
+    /// The area-normalised model profile (sum 1) at `found`, in real space.
+    fn model_profile(&mut self, found: &Found) -> Vec<f64> {
+        self.load_tau(found.x);
+        let spec = *self.table.spec();
+        let mut out = vec![0.0; spec.stripes.period_px() as usize];
+        let tau = &self.tau;
+        profile_from_transfer(&spec.stripes, self.column, spec.harmonics, |n| if n == 0 { 1.0 } else { tau[n - 1] }, &mut out);
+        let w = f64::from(spec.stripes.width_px());
+        out.iter_mut().for_each(|v| *v /= w);
+        out
+    }
+
+    fn finish(&self, found: Found, input: &ProfileInput<'_>, indirect: f64, column: f64, mut flags: FitFlags) -> ProfileFit {
+        let table = self.table;
+        let spec = table.spec();
+        let p = spec.stripes.period_px() as f64;
+        let last = (spec.ld_steps - 1) as f64;
+        if found.x <= 0.0 {
+            flags |= FitFlags::LD_AT_TABLE_MIN;
+        } else if found.x >= last {
+            flags |= FitFlags::LD_AT_TABLE_MAX;
+        }
+        let ld_px = libm::exp(table.ln_ld_px(found.x));
+        let (i0, i1, f) = self.rows;
+        let u_row = table.row_medium(i0).0 + f * (table.row_medium(i1).0 - table.row_medium(i0).0);
+        if table.truncation_bound(u_row, ld_px) > TRUNCATION_LIMIT {
+            flags |= FitFlags::MODEL_TRUNCATED;
+        }
+        let ssd = found.ssd.max(0.0);
+        let residual = libm::sqrt(ssd * p);
+        // Least squares: var(x) = 2 s^2 / (d^2 SSD / dx^2), s^2 = SSD / (P - 2).
+        let ld_rel_uncertainty = if found.curvature > 0.0 {
+            let var = 2.0 * ssd / (p - 2.0).max(1.0) / found.curvature;
+            (libm::sqrt(var) * table.ln_ld_step()).min(1.0)
+        } else {
+            flags |= FitFlags::FLAT_MINIMUM;
+            1.0
+        };
+        let estimate = Medium::from_rd_ld(input.rd, ld_px * input.pitch_mm, spec.eta).ok().map(|m| Estimate {
+            sigma_a: m.sigma_a(),
+            sigma_s_prime: m.sigma_s_prime(),
+            ld_mm: m.ld_mm(),
+            alpha_prime: m.alpha_prime(),
+            rd: m.rd(),
+        });
+        let estimate = estimate.filter(|e| {
+            [e.sigma_a, e.sigma_s_prime, e.ld_mm, e.alpha_prime, e.rd].iter().all(|v| v.is_finite())
+        });
+        if estimate.is_none() {
+            flags |= FitFlags::NO_ESTIMATE;
+        }
+        let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
+        ProfileFit {
+            estimate,
+            indirect: finite(indirect),
+            residual: finite(residual),
+            ld_rel_uncertainty: if ld_rel_uncertainty.is_finite() { ld_rel_uncertainty } else { 1.0 },
+            confidence: finite(libm::exp(-ld_rel_uncertainty / 0.05)),
+            column_px: finite(column),
+            flags,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,310 @@
+//! The lookup table of method.md section 6.3, one per colour channel, over
+//! `rd` x `ld` (linear in `rd`, logarithmic in `ld`).
+//!
+//! **What an entry holds.** Not a profile at one phase but the medium's *shape*
+//! in the Fourier domain: the normalised transfer `tau_n = L^(omega_n) / L^(0)` at the
+//! stripe harmonics `omega_n = 2 pi n / P` (per projector pixel), `n = 1..=harmonics`,
+//! from the closed form of [`crate::Medium::line_transfer`]. The area-normalised
+//! profile of a point at any projector coordinate `u` follows exactly
+//! ([`crate::synth::profile_from_transfer`]):
+//! `m_k = 1/P + sum_n (a_n / w) tau_n cos(2 pi n (k - u + w/2) / P)`.
+//! So one table serves every phase (no sub-pixel phase axis, no resampling of the
+//! measured profile) and, being in projector-pixel units, every `pitch_mm`
+//! (`ld_px = ld_mm / pitch_mm`). Entries need no quadrature, so building is cheap.
+//!
+//! **What it leaves out.** Harmonics above `harmonics` are dropped; that matters only
+//! for profiles sharper than a fraction of a pixel (`z_r` below ~0.2 px), where
+//! [`ScatterTable::truncation_bound`] says how much, and the fit flags it.
+//!
+//! Values are stored as `f32`: they lie in [0, 1] and `f32` keeps 6e-8 of them, far
+//! below any measurement noise, at half the memory and bandwidth of `f64`. All
+//! arithmetic on them is `f64`.
+
+use crate::fresnel;
+use crate::medium::invert_rd_total;
+use crate::stripes::StripePattern;
+use alloc::vec;
+use alloc::vec::Vec;
+use core::f64::consts::PI;
+use core::fmt;
+
+/// A colour channel, with its default table range.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Channel {
+    /// Red: the most translucent channel in skin.
+    R,
+    /// Green.
+    G,
+    /// Blue: the least translucent.
+    B,
+}
+
+/// The projector-pixel footprint range (mm on the skin) that default tables are sized
+/// for: from a close, fine rig (0.1 mm) to a coarse one (1 mm).
+pub const DEFAULT_PITCH_RANGE_MM: (f64, f64) = (0.1, 1.0);
+
+/// Defaults: rows over `rd`, columns over `ld`, harmonics per stripe period.
+pub const DEFAULT_RD_STEPS: usize = 128;
+/// Default number of `ld` columns.
+pub const DEFAULT_LD_STEPS: usize = 256;
+/// Default harmonics, as a multiple of the stripe period.
+pub const DEFAULT_HARMONICS_PER_PERIOD: usize = 4;
+
+/// Everything a table is built from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TableSpec {
+    /// Relative index of refraction.
+    pub eta: f64,
+    /// The stripe sequence the profiles come from.
+    pub stripes: StripePattern,
+    /// Smallest total diffuse reflectance (first row).
+    pub rd_min: f64,
+    /// Largest total diffuse reflectance (last row).
+    pub rd_max: f64,
+    /// Number of rows (uniform in `rd`).
+    pub rd_steps: usize,
+    /// Smallest translucency, projector pixels (first column).
+    pub ld_min_px: f64,
+    /// Largest translucency, projector pixels (last column).
+    pub ld_max_px: f64,
+    /// Number of columns (uniform in `ln ld`).
+    pub ld_steps: usize,
+    /// Stripe harmonics stored per entry.
+    pub harmonics: usize,
+}
+
+impl TableSpec {
+    /// Default table for one channel: `rd` and `ld` ranges cover every Table 2 region
+    /// and Jensen's Skin1/Skin2 for that channel (reference-values.md) with margin
+    /// (rd: half the smallest to 1.2 times the largest; ld: 0.3 mm to 2 to 5 times the
+    /// largest), for pitches in [`DEFAULT_PITCH_RANGE_MM`].
+    pub fn for_channel(channel: Channel, stripes: StripePattern, eta: f64) -> Self {
+        // Ranges over the reference skins: rd R 0.138..0.623, G 0.075..0.433,
+        // B 0.059..0.343; ld R 0.66..4.82 mm, G 0.61..1.69, B 0.61..1.09.
+        let (rd_min, rd_max, ld_max_mm) = match channel {
+            Channel::R => (0.07, 0.75, 10.0),
+            Channel::G => (0.035, 0.55, 4.0),
+            Channel::B => (0.03, 0.45, 2.5),
+        };
+        Self::with_ranges(stripes, eta, (rd_min, rd_max), (0.3, ld_max_mm))
+    }
+
+    /// Default table spanning every channel's range (for profiles of unknown channel).
+    pub fn all_channels(stripes: StripePattern, eta: f64) -> Self {
+        Self::with_ranges(stripes, eta, (0.03, 0.75), (0.3, 10.0))
+    }
+
+    /// Default resolution over the given `rd` range and `ld` range in mm, converted to
+    /// pixels over [`DEFAULT_PITCH_RANGE_MM`].
+    pub fn with_ranges(stripes: StripePattern, eta: f64, rd: (f64, f64), ld_mm: (f64, f64)) -> Self {
+        let (pitch_min, pitch_max) = DEFAULT_PITCH_RANGE_MM;
+        Self {
+            eta,
+            stripes,
+            rd_min: rd.0,
+            rd_max: rd.1,
+            rd_steps: DEFAULT_RD_STEPS,
+            ld_min_px: ld_mm.0 / pitch_max,
+            ld_max_px: ld_mm.1 / pitch_min,
+            ld_steps: DEFAULT_LD_STEPS,
+            harmonics: DEFAULT_HARMONICS_PER_PERIOD * stripes.period_px() as usize,
+        }
+    }
+
+    fn validate(&self) -> Result<(), TableError> {
+        if !fresnel::eta_is_valid(self.eta) {
+            return Err(TableError::Eta(self.eta));
+        }
+        if !(self.rd_min > 0.0 && self.rd_min < self.rd_max && self.rd_max < 1.0) {
+            return Err(TableError::RdRange(self.rd_min, self.rd_max));
+        }
+        if !(self.ld_min_px > 0.0 && self.ld_min_px < self.ld_max_px && self.ld_max_px.is_finite()) {
+            return Err(TableError::LdRange(self.ld_min_px, self.ld_max_px));
+        }
+        let entries = self.rd_steps.checked_mul(self.ld_steps).and_then(|e| e.checked_mul(self.harmonics));
+        match entries {
+            Some(n) if self.rd_steps >= 2 && self.ld_steps >= 3 && self.harmonics >= 1 && n <= MAX_VALUES => Ok(()),
+            _ => Err(TableError::Size { rd_steps: self.rd_steps, ld_steps: self.ld_steps, harmonics: self.harmonics }),
+        }
+    }
+}
+
+/// Largest table accepted, in stored values (2^30: 4 GiB of `f32`).
+pub const MAX_VALUES: usize = 1 << 30;
+
+/// Why a table could not be built.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TableError {
+    /// `eta` outside the boundary model's range.
+    Eta(f64),
+    /// `rd` range not inside (0, 1) or empty.
+    RdRange(f64, f64),
+    /// `ld` range not positive, finite and non-empty.
+    LdRange(f64, f64),
+    /// Too few rows/columns/harmonics (at least 2, 3, 1) or too many values.
+    Size {
+        /// Requested rows.
+        rd_steps: usize,
+        /// Requested columns.
+        ld_steps: usize,
+        /// Requested harmonics.
+        harmonics: usize,
+    },
+}
+
+impl fmt::Display for TableError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::Eta(eta) => write!(f, "table eta = {eta} outside [{}, {}]", fresnel::ETA_MIN, fresnel::ETA_MAX),
+            Self::RdRange(a, b) => write!(f, "table rd range [{a}, {b}] must satisfy 0 < min < max < 1"),
+            Self::LdRange(a, b) => write!(f, "table ld range [{a}, {b}] px must satisfy 0 < min < max < inf"),
+            Self::Size { rd_steps, ld_steps, harmonics } => write!(
+                f,
+                "table of {rd_steps} x {ld_steps} entries x {harmonics} harmonics: need >= 2 x 3 x 1 and <= {MAX_VALUES} values"
+            ),
+        }
+    }
+}
+
+#[cfg(feature = "std")]
+impl std::error::Error for TableError {}
+
+/// The lookup table: axes and row-major shape values `[rd][ld][n - 1]`.
+#[derive(Debug, Clone)]
+pub struct ScatterTable {
+    spec: TableSpec,
+    a: f64,
+    /// Per row: `(u, alpha')` from inverting `Rd_total`.
+    rows: Vec<(f64, f64)>,
+    shape: Vec<f32>,
+}
+
+impl ScatterTable {
+    /// Builds the table on the calling thread.
+    pub fn build(spec: TableSpec) -> Result<Self, TableError> {
+        Self::build_by(spec, |data, row_len, fill_row| {
+            for (i, row) in data.chunks_mut(row_len).enumerate() {
+                fill_row(i, row);
+            }
+        })
+    }
+
+    /// Builds the table with a caller-chosen scheduler: `schedule(data, row_len, fill_row)`
+    /// must call `fill_row(i, row)` once for every row `i` of `data.chunks_mut(row_len)`
+    /// (e.g. in parallel with `rayon`'s `par_chunks_mut`).
+    pub fn build_by(
+        spec: TableSpec,
+        schedule: impl FnOnce(&mut [f32], usize, &(dyn Fn(usize, &mut [f32]) + Sync)),
+    ) -> Result<Self, TableError> {
+        spec.validate()?;
+        let a = fresnel::a_term(spec.eta);
+        let rows: Vec<(f64, f64)> = (0..spec.rd_steps)
+            .map(|i| {
+                let rd = spec.rd_min + (spec.rd_max - spec.rd_min) * i as f64 / (spec.rd_steps - 1) as f64;
+                // rd is inside (0, 1) by validation, so the inverse exists.
+                invert_rd_total(rd, a).unwrap_or((0.0, 1.0))
+            })
+            .collect();
+        let mut table = Self { spec, a, rows, shape: Vec::new() };
+        let row_len = spec.ld_steps * spec.harmonics;
+        let mut data = vec![0.0f32; spec.rd_steps * row_len];
+        let fill_row = |i: usize, row: &mut [f32]| {
+            let u = table.rows[i].0;
+            for (j, entry) in row.chunks_mut(spec.harmonics).enumerate() {
+                let ld_px = table.ld_px(j);
+                table.fill_entry(u, ld_px, entry);
+            }
+        };
+        schedule(&mut data, row_len, &fill_row);
+        table.shape = data;
+        Ok(table)
+    }
+
+    /// `tau_n = L^(omega_n) / L^(0)` for `n = 1..=entry.len()`, for a medium with
+    /// `u = sqrt(3 (1 - alpha'))` and translucency `ld_px` (method.md section 2:
+    /// `z_r = ld u`, `z_v = z_r (1 + 4A/3)`, `sigma_tr = 1/ld`).
+    fn fill_entry(&self, u: f64, ld_px: f64, entry: &mut [f32]) {
+        let sigma_tr = 1.0 / ld_px;
+        let z_r = ld_px * u;
+        let z_v = z_r * (1.0 + 4.0 * self.a / 3.0);
+        let d_omega = 2.0 * PI / f64::from(self.spec.stripes.period_px());
+        // Divide by L^(0) inside the exponents: no underflow of numerator and denominator.
+        let norm = 1.0 + libm::exp(-(z_v - z_r) * sigma_tr);
+        for (n, v) in entry.iter_mut().enumerate() {
+            let omega = d_omega * (n + 1) as f64;
+            let q = libm::sqrt(sigma_tr * sigma_tr + omega * omega);
+            let tau = (libm::exp(-z_r * (q - sigma_tr)) + libm::exp(-z_v * q + z_r * sigma_tr)) / norm;
+            *v = tau as f32;
+        }
+    }
+
+    /// The specification the table was built from.
+    pub fn spec(&self) -> &TableSpec {
+        &self.spec
+    }
+    /// `A(eta)` of the table.
+    pub fn a(&self) -> f64 {
+        self.a
+    }
+    /// `rd` of row `i`.
+    pub fn rd(&self, i: usize) -> f64 {
+        let s = &self.spec;
+        s.rd_min + (s.rd_max - s.rd_min) * i as f64 / (s.rd_steps - 1) as f64
+    }
+    /// `(u, alpha')` of row `i`.
+    pub fn row_medium(&self, i: usize) -> (f64, f64) {
+        self.rows[i]
+    }
+    /// Continuous row coordinate of `rd` (may lie outside `0..rd_steps - 1`).
+    pub fn rd_coordinate(&self, rd: f64) -> f64 {
+        let s = &self.spec;
+        (rd - s.rd_min) / (s.rd_max - s.rd_min) * (s.rd_steps - 1) as f64
+    }
+    /// `ld` in projector pixels of column `j`.
+    pub fn ld_px(&self, j: usize) -> f64 {
+        libm::exp(self.ln_ld_px(j as f64))
+    }
+    /// `ln ld_px` at continuous column coordinate `x`.
+    pub fn ln_ld_px(&self, x: f64) -> f64 {
+        let s = &self.spec;
+        let (lo, hi) = (libm::log(s.ld_min_px), libm::log(s.ld_max_px));
+        lo + (hi - lo) * x / (s.ld_steps - 1) as f64
+    }
+    /// Step of the `ld` axis in `ln ld`.
+    pub fn ln_ld_step(&self) -> f64 {
+        self.ln_ld_px(1.0) - self.ln_ld_px(0.0)
+    }
+    /// The stored `tau_1..tau_harmonics` of entry (`i`, `j`).
+    pub fn entry(&self, i: usize, j: usize) -> &[f32] {
+        let h = self.spec.harmonics;
+        let start = (i * self.spec.ld_steps + j) * h;
+        &self.shape[start..start + h]
+    }
+    /// Memory held by the shape values, bytes.
+    pub fn size_bytes(&self) -> usize {
+        self.shape.len() * core::mem::size_of::<f32>()
+    }
+
+    /// Upper bound on the largest error, relative to the mean reading, of the
+    /// normalised profile of a medium (`u`, `ld_px`) from the dropped harmonics:
+    /// `sum_{n > N} |a_n| tau_n / w * P`, bounded by a geometric series (the ratio of
+    /// successive `tau_n` only falls with `n`).
+    pub fn truncation_bound(&self, u: f64, ld_px: f64) -> f64 {
+        let s = &self.spec;
+        let n = s.harmonics as f64;
+        let p = f64::from(s.stripes.period_px());
+        let w = f64::from(s.stripes.width_px());
+        let sigma_tr = 1.0 / ld_px;
+        let z_r = ld_px * u;
+        let d_omega = 2.0 * PI / p;
+        let q = |k: f64| libm::sqrt(sigma_tr * sigma_tr + (d_omega * k) * (d_omega * k));
+        // Both the real and the virtual term decay at least as fast as e^{-z_r q}.
+        let tau_next = 2.0 * libm::exp(-z_r * (q(n + 1.0) - sigma_tr)) / (1.0 + libm::exp(-(4.0 * self.a / 3.0) * z_r * sigma_tr));
+        let ratio = libm::exp(-z_r * (q(n + 2.0) - q(n + 1.0)));
+        let first = 2.0 / (PI * (n + 1.0)) * tau_next;
+        first / (1.0 - ratio).max(1e-300) * p / w
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -107,7 +107,7 @@ fn rd_inverse_is_monotone_and_exact_at_the_ends() {
     for rd in [1e-300, 1e-12, 1e-5, 0.0199, 0.02, 0.5, 1.0 - 1e-15] {
         let (u, alpha) = invert_rd_total(rd, a).unwrap();
         assert!(rel(rd_total(alpha, a), rd) < 1e-12, "rd {rd}: {}", rd_total(alpha, a));
-        assert!(rel(alpha_prime_from_u(u), alpha) < 1e-12 || alpha < 1e-12, "rd {rd}");
+        assert!((u * u / 3.0 - (1.0 - alpha)).abs() < 1e-15, "rd {rd}: u and alpha' disagree");
     }
 }
 

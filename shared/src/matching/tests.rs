@@ -1,0 +1,197 @@
+use super::*;
+use crate::synth::synthesize_profile;
+use crate::table::{Channel, TableSpec};
+use crate::{Medium, StripePattern};
+use proptest::prelude::*;
+use std::sync::OnceLock;
+
+fn table(channel: Channel) -> &'static ScatterTable {
+    static TABLES: OnceLock<[ScatterTable; 3]> = OnceLock::new();
+    let tables = TABLES.get_or_init(|| {
+        [Channel::R, Channel::G, Channel::B]
+            .map(|c| ScatterTable::build(TableSpec::for_channel(c, StripePattern::default(), 1.3)).unwrap())
+    });
+    &tables[channel as usize]
+}
+
+fn fit(channel: Channel, rd: f64, pitch_mm: f64, profile: &[f64], column: Option<f64>) -> ProfileFit {
+    let input = ProfileInput { rd, pitch_mm, profile, column_px: column };
+    fit_profile(table(channel), &input, &FitOptions::default()).unwrap()
+}
+
+/// Skin-range media per channel: ld and rd spanning the Table 2 regions.
+fn skin_medium() -> impl Strategy<Value = (Channel, f64, f64)> {
+    prop_oneof![
+        (0.14f64..0.62, 0.65f64..4.8).prop_map(|(rd, ld)| (Channel::R, rd, ld)),
+        (0.075f64..0.43, 0.61f64..1.7).prop_map(|(rd, ld)| (Channel::G, rd, ld)),
+        (0.06f64..0.34, 0.61f64..1.09).prop_map(|(rd, ld)| (Channel::B, rd, ld)),
+    ]
+}
+
+/// A small deterministic generator for the noise tests (xorshift, Box-Muller).
+struct Noise(u64);
+impl Noise {
+    fn uniform(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn gaussian(&mut self) -> f64 {
+        let (a, b) = (self.uniform().max(1e-300), self.uniform());
+        libm::sqrt(-2.0 * libm::log(a)) * libm::cos(2.0 * PI * b)
+    }
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(96))]
+
+    /// Noise-free recovery at random off-grid parameters, pitches and phases: within
+    /// 1 % in ld and 2 % in sigma_a and sigma_s'; with and without a known column.
+    #[test]
+    fn recovers_skin_noise_free((channel, rd, ld) in skin_medium(), pitch in 0.15f64..0.6, u in 0.0f64..40.0, known in any::<bool>()) {
+        let truth = Medium::from_rd_ld(rd, ld, 1.3).unwrap();
+        let profile = synthesize_profile(&truth, &StripePattern::default(), u, pitch).unwrap();
+        let f = fit(channel, rd, pitch, &profile, known.then_some(u));
+        let e = f.estimate.expect("an estimate");
+        prop_assert!(rel(e.ld_mm, ld) < 0.01, "ld {} vs {ld}, flags {:?}", e.ld_mm, f.flags);
+        prop_assert!(rel(e.sigma_a, truth.sigma_a()) < 0.02, "sigma_a {} vs {}", e.sigma_a, truth.sigma_a());
+        prop_assert!(rel(e.sigma_s_prime, truth.sigma_s_prime()) < 0.02);
+        prop_assert!(f.indirect < 1e-3 * profile.iter().sum::<f64>() / 40.0, "indirect {}", f.indirect);
+    }
+
+    /// Nothing the input can hold makes the fit panic or return a NaN.
+    #[test]
+    fn never_nan(rd in prop::num::f64::ANY, pitch in prop::num::f64::ANY, column in prop::option::of(prop::num::f64::ANY),
+                 profile in prop::collection::vec(prop::num::f64::ANY, 40)) {
+        for channel in [Channel::R, Channel::B] {
+            let f = fit(channel, rd, pitch, &profile, column);
+            let mut numbers = alloc::vec![f.indirect, f.residual, f.ld_rel_uncertainty, f.confidence, f.column_px];
+            if let Some(e) = f.estimate {
+                numbers.extend([e.sigma_a, e.sigma_s_prime, e.ld_mm, e.alpha_prime, e.rd]);
+            }
+            prop_assert!(numbers.iter().all(|v| v.is_finite()), "{f:?}");
+        }
+    }
+}
+
+/// Median relative errors over a fixed set of skin media with noise or indirect light.
+fn median_errors(noise_rel: f64, indirect_rel: f64, rounds: usize) -> [f64; 3] {
+    let mut rng = Noise(0x9e37_79b9_7f4a_7c15);
+    let mut errs = [alloc::vec::Vec::new(), alloc::vec::Vec::new(), alloc::vec::Vec::new()];
+    let options = FitOptions { indirect_rounds: rounds, ..FitOptions::default() };
+    for i in 0..60 {
+        let channel = [Channel::R, Channel::G, Channel::B][i % 3];
+        let (rd, ld) = match channel {
+            Channel::R => (0.15 + 0.45 * rng.uniform(), 0.7 + 4.0 * rng.uniform()),
+            Channel::G => (0.08 + 0.34 * rng.uniform(), 0.62 + 1.0 * rng.uniform()),
+            Channel::B => (0.06 + 0.28 * rng.uniform(), 0.62 + 0.45 * rng.uniform()),
+        };
+        let truth = Medium::from_rd_ld(rd, ld, 1.3).unwrap();
+        let u = 40.0 * rng.uniform();
+        let mut profile = synthesize_profile(&truth, &StripePattern::default(), u, 0.3).unwrap();
+        let mean = profile.iter().sum::<f64>() / 40.0;
+        let peak = profile.iter().cloned().fold(0.0, f64::max);
+        for v in &mut profile {
+            *v += indirect_rel * mean + noise_rel * peak * rng.gaussian();
+        }
+        let input = ProfileInput { rd, pitch_mm: 0.3, profile: &profile, column_px: Some(u) };
+        let e = fit_profile(table(channel), &input, &options).unwrap().estimate.unwrap();
+        errs[0].push(rel(e.ld_mm, ld));
+        errs[1].push(rel(e.sigma_a, truth.sigma_a()));
+        errs[2].push(rel(e.sigma_s_prime, truth.sigma_s_prime()));
+    }
+    errs.map(|mut v| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    })
+}
+
+/// 1 % Gaussian noise (of the peak reading): graceful degradation. Measured medians
+/// (ld, sigma_a, sigma_s'): see the issue note; the bound leaves room for the draw.
+#[test]
+fn degrades_gracefully_with_noise() {
+    let [ld, sa, ss] = median_errors(0.01, 0.0, 2);
+    std::println!("1 % noise: median relative error ld {ld:.4}, sigma_a {sa:.4}, sigma_s' {ss:.4}");
+    assert!(ld < 0.03 && sa < 0.06 && ss < 0.03, "ld {ld} sigma_a {sa} sigma_s' {ss}");
+}
+
+/// Constant indirect light of 10 % of the mean reading: compensated; without
+/// compensation the error is several times larger.
+#[test]
+fn compensates_indirect_light() {
+    let with = median_errors(0.0, 0.10, 2);
+    let without = median_errors(0.0, 0.10, 0);
+    std::println!("10 % indirect: median ld error {:.4} compensated, {:.4} not", with[0], without[0]);
+    assert!(with[0] < 0.01 && with[1] < 0.02, "{with:?}");
+    assert!(without[0] > 3.0 * with[0], "compensation must matter: {without:?} vs {with:?}");
+}
+
+#[test]
+fn hard_cases_give_flags_not_numbers() {
+    let truth = Medium::from_rd_ld(0.4, 2.0, 1.3).unwrap();
+    let good = synthesize_profile(&truth, &StripePattern::default(), 10.0, 0.3).unwrap();
+    let case = |rd: f64, pitch: f64, profile: &[f64]| fit(Channel::R, rd, pitch, profile, None);
+    let zeros = [0.0; 40];
+    let flat = [0.2; 40];
+    let mut negative = good.clone();
+    negative.iter_mut().for_each(|v| *v = -*v);
+    let mut one_nan = good.clone();
+    one_nan[3] = f64::NAN;
+    let mut one_inf = good.clone();
+    one_inf[3] = f64::INFINITY;
+    for (what, f, flag) in [
+        ("rd = 0", case(0.0, 0.3, &good), FitFlags::RD_OUT_OF_RANGE),
+        ("rd = 1", case(1.0, 0.3, &good), FitFlags::RD_OUT_OF_RANGE),
+        ("rd < 0", case(-0.5, 0.3, &good), FitFlags::RD_OUT_OF_RANGE),
+        ("rd NaN", case(f64::NAN, 0.3, &good), FitFlags::NON_FINITE_INPUT),
+        ("all zero", case(0.4, 0.3, &zeros), FitFlags::LOW_SIGNAL),
+        ("flat", case(0.4, 0.3, &flat), FitFlags::NO_MODULATION),
+        ("negative", case(0.4, 0.3, &negative), FitFlags::LOW_SIGNAL),
+        ("NaN reading", case(0.4, 0.3, &one_nan), FitFlags::NON_FINITE_INPUT),
+        ("inf reading", case(0.4, 0.3, &one_inf), FitFlags::NON_FINITE_INPUT),
+        ("pitch 0", case(0.4, 0.0, &good), FitFlags::INVALID_PITCH),
+        ("pitch NaN", case(0.4, f64::NAN, &good), FitFlags::NON_FINITE_INPUT),
+    ] {
+        assert!(f.estimate.is_none() && f.flags.contains(flag), "{what}: {f:?}");
+    }
+    // The table is in projector pixels: a tiny or huge pitch rescales ld_mm, nothing else.
+    let at = |pitch: f64| case(0.4, pitch, &good).estimate.unwrap().ld_mm / pitch;
+    for pitch in [1e-9, 1e-6, 1e3, 1e9] {
+        assert!(rel(at(pitch), at(0.3)) < 1e-9, "pitch {pitch}");
+    }
+    // Out of the table's reach: an estimate at the edge, flagged.
+    let sharp = synthesize_profile(&Medium::from_rd_ld(0.4, 0.01, 1.3).unwrap(), &StripePattern::default(), 3.0, 0.3).unwrap();
+    let f = case(0.4, 0.3, &sharp);
+    assert!(f.flags.contains(FitFlags::LD_AT_TABLE_MIN) && f.estimate.is_some(), "{f:?}");
+    let beyond = case(0.9, 0.3, &good);
+    assert!(beyond.flags.contains(FitFlags::RD_BEYOND_TABLE) && beyond.estimate.is_some());
+    // A translucency far beyond the table: ld = 200 mm at 0.3 mm per pixel.
+    let far = synthesize_profile(&Medium::from_rd_ld(0.4, 200.0, 1.3).unwrap(), &StripePattern::default(), 3.0, 0.3).unwrap();
+    // Without indirect compensation that is the table's edge. With it, a nearly flat
+    // profile is equally well explained by a smaller ld plus constant light: the
+    // ambiguity is real, and shows in the estimated indirect light.
+    let no_indirect = FitOptions { indirect_rounds: 0, ..FitOptions::default() };
+    let input = ProfileInput { rd: 0.4, pitch_mm: 0.3, profile: &far, column_px: None };
+    let f = fit_profile(table(Channel::R), &input, &no_indirect).unwrap();
+    assert!(f.flags.contains(FitFlags::LD_AT_TABLE_MAX), "{f:?}");
+    // Wrong length is the one error.
+    let short = ProfileInput { rd: 0.4, pitch_mm: 0.3, profile: &good[..39], column_px: None };
+    assert_eq!(fit_profile(table(Channel::R), &short, &FitOptions::default()), Err(WrongLength { expected: 40, got: 39 }));
+}
+
+#[test]
+fn estimates_the_column_from_the_profile() {
+    let truth = Medium::from_rd_ld(0.3, 1.0, 1.3).unwrap();
+    for u in [0.0, 5.25, 19.9, 39.5] {
+        let profile = synthesize_profile(&truth, &StripePattern::default(), u, 0.3).unwrap();
+        let f = fit(Channel::G, 0.3, 0.3, &profile, None);
+        let d = (f.column_px - u).rem_euclid(40.0);
+        assert!(d.min(40.0 - d) < 0.02, "u {u}: estimated {}", f.column_px);
+        assert!(f.flags.contains(FitFlags::PHASE_ESTIMATED));
+    }
+}

@@ -1,0 +1,104 @@
+use super::*;
+use crate::synth::{fourier_profile, profile_from_transfer, synthesize_profile};
+use crate::{Medium, Orientation};
+
+fn small_spec() -> TableSpec {
+    let mut spec = TableSpec::for_channel(Channel::R, StripePattern::default(), 1.3);
+    spec.rd_steps = 9;
+    spec.ld_steps = 17;
+    spec
+}
+
+fn normalised(v: &[f64]) -> alloc::vec::Vec<f64> {
+    let s: f64 = v.iter().sum();
+    v.iter().map(|x| x / s).collect()
+}
+
+/// Every kind of entry reproduces the real-space profile (independent quadrature) of
+/// the medium it stands for, at any phase and pitch.
+#[test]
+fn entries_match_real_space_synthesis() {
+    let table = ScatterTable::build(small_spec()).unwrap();
+    let stripes = table.spec().stripes;
+    let w = f64::from(stripes.width_px());
+    for i in [0, 4, 8] {
+        for j in [2, 8, 16] {
+            let (u_row, _) = table.row_medium(i);
+            let ld_px = table.ld_px(j);
+            if table.truncation_bound(u_row, ld_px) > 1e-6 {
+                continue;
+            }
+            for (pitch, u) in [(0.3, 0.0), (0.11, 17.3)] {
+                let m = Medium::from_rd_ld(table.rd(i), ld_px * pitch, 1.3).unwrap();
+                let want = normalised(&synthesize_profile(&m, &stripes, u, pitch).unwrap());
+                let tau = table.entry(i, j);
+                let mut got = alloc::vec![0.0; 40];
+                profile_from_transfer(&stripes, u, tau.len(), |n| if n == 0 { 1.0 } else { f64::from(tau[n - 1]) }, &mut got);
+                for k in 0..40 {
+                    let g = got[k] / w;
+                    assert!((g - want[k]).abs() < 2e-6 * 40.0 * want[k].max(1.0 / 40.0), "({i}, {j}) k {k}: {g} vs {}", want[k]);
+                }
+            }
+        }
+    }
+}
+
+/// The truncation bound bounds the real error of the sharpest entries.
+#[test]
+fn truncation_bound_is_an_upper_bound() {
+    let table = ScatterTable::build(small_spec()).unwrap();
+    let stripes = table.spec().stripes;
+    let mut checked = 0;
+    for i in [0, 8] {
+        for j in [0, 1, 2, 4] {
+            let (u_row, _) = table.row_medium(i);
+            let ld_px = table.ld_px(j);
+            let bound = table.truncation_bound(u_row, ld_px);
+            let m = Medium::from_rd_ld(table.rd(i), ld_px, 1.3).unwrap();
+            let exact = normalised(&fourier_profile(&m, &stripes, 0.4, 1.0, 40_000).unwrap());
+            let cut = normalised(&fourier_profile(&m, &stripes, 0.4, 1.0, table.spec().harmonics).unwrap());
+            let err = exact.iter().zip(&cut).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) * 40.0;
+            assert!(err <= bound * 1.0001 + 1e-12, "({i}, {j}): error {err:e} > bound {bound:e}");
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 8);
+}
+
+#[test]
+fn refuses_bad_specs() {
+    let good = small_spec();
+    let mut s = good;
+    s.rd_max = 1.0;
+    assert!(matches!(ScatterTable::build(s), Err(TableError::RdRange(..))));
+    let mut s = good;
+    s.ld_min_px = 0.0;
+    assert!(matches!(ScatterTable::build(s), Err(TableError::LdRange(..))));
+    let mut s = good;
+    s.ld_max_px = f64::NAN;
+    assert!(matches!(ScatterTable::build(s), Err(TableError::LdRange(..))));
+    let mut s = good;
+    s.rd_steps = 1;
+    assert!(matches!(ScatterTable::build(s), Err(TableError::Size { .. })));
+    let mut s = good;
+    s.rd_steps = usize::MAX;
+    assert!(matches!(ScatterTable::build(s), Err(TableError::Size { .. })));
+    let mut s = good;
+    s.eta = 0.5;
+    assert!(matches!(ScatterTable::build(s), Err(TableError::Eta(_))));
+}
+
+#[test]
+fn default_ranges_cover_the_reference_skins() {
+    let stripes = StripePattern::new(8, 32, Orientation::Vertical).unwrap();
+    for (c, channel) in [Channel::R, Channel::G, Channel::B].into_iter().enumerate() {
+        let spec = TableSpec::for_channel(channel, stripes, 1.3);
+        // Skin1 and the male stubble: the extremes of reference-values.md.
+        for (sa, ss) in [([0.032, 0.17, 0.48], [0.74, 0.88, 1.01]), ([0.4056, 0.6024, 0.6707], [0.9237, 0.8621, 0.6648])] {
+            let m = Medium::from_coefficients(sa[c], ss[c], 1.3).unwrap();
+            assert!(spec.rd_min < m.rd() && m.rd() < spec.rd_max, "{channel:?} rd {}", m.rd());
+            let (pmin, pmax) = DEFAULT_PITCH_RANGE_MM;
+            assert!(spec.ld_min_px < m.ld_mm() / pmax && m.ld_mm() / pmin < spec.ld_max_px);
+        }
+    }
+}
