@@ -1,1 +1,65 @@
-fn main() {}
+//! `dipolar`: capture how light moves inside skin, fit it, and show it.
+//!
+//! Each subcommand lives in its own module under `cmd/`; they share the table
+//! building in [`tables`] and the argument parsers in [`args`].
+
+mod args;
+mod cmd;
+mod tables;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Exit codes, documented in `--help`.
+mod exit {
+    /// Bad input: a file, a value or a line that cannot be used.
+    pub const INPUT: u8 = 1;
+    /// Some input lines failed and the rest were processed (`fit-profiles`).
+    pub const PARTIAL: u8 = 3;
+}
+
+#[derive(Parser)]
+#[command(
+    name = "dipolar",
+    version,
+    about = "Estimate and show how light scatters inside skin (dipole diffusion model)",
+    long_about = "Estimate and show how light scatters inside skin.\n\n\
+        Dipolar implements the stripe-pattern method of Tariq et al. (2006): a projector shows \
+        shifted stripes, a camera records each point's scattering profile, and a lookup table \
+        built from the dipole diffusion model turns profile and reflectance into absorption \
+        (sigma_a) and reduced scattering (sigma_s') per colour channel.\n\n\
+        Units: lengths in mm, coefficients in 1/mm, projector coordinates in pixels.",
+    after_help = "Examples:\n  \
+        dipolar optics --sigma-a 0.032,0.17,0.48 --sigma-s-prime 0.74,0.88,1.01\n  \
+        dipolar profiles --preset female-cheek --pitch-mm 0.3 | dipolar fit-profiles\n\n\
+        Exit codes: 0 success, 1 bad input, 2 bad command line, 3 some input lines failed."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    Optics(cmd::optics::Args),
+    Profiles(cmd::profiles::Args),
+    FitProfiles(cmd::fit_profiles::Args),
+    Sog(cmd::sog::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Optics(a) => cmd::optics::run(&a),
+        Command::Profiles(a) => cmd::profiles::run(&a),
+        Command::FitProfiles(a) => cmd::fit_profiles::run(&a),
+        Command::Sog(a) => cmd::sog::run(&a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(exit::INPUT)
+        }
+    }
+}

@@ -12,6 +12,8 @@
 //! | [`table`] | the per-channel [`ScatterTable`] over `rd` x `ld` |
 //! | [`matching`] | fitting a measured profile against a table: [`fit_profile`] |
 //! | [`sog`] | the sum-of-Gaussians approximation of `Rd(r)` for real-time rendering |
+//! | [`presets`] | named coefficient sets from reference-values.md |
+//! | [`bessel`], [`quadrature`] | `x K1(x)` and Gauss-Legendre rules the above rest on |
 //!
 //! # Conventions
 //!
@@ -30,6 +32,7 @@ pub mod dipole;
 pub mod fresnel;
 pub mod matching;
 pub mod medium;
+pub mod presets;
 pub mod quadrature;
 pub mod sog;
 pub mod stripes;
@@ -39,7 +42,7 @@ pub mod table;
 mod test_support;
 
 
-pub use matching::{Estimate, FitFlags, FitOptions, ProfileFit, ProfileInput, WrongLength, fit_profile};
+pub use matching::{Estimate, FitFlags, FitOptions, Indirect, ProfileFit, ProfileInput, WrongLength, fit_profile};
 pub use medium::{Medium, MediumError};
 pub use stripes::{Orientation, PatternError, StripePattern};
 pub use table::{Channel, ScatterTable, TableError, TableSpec};

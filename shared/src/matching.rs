@@ -21,6 +21,7 @@ use core::fmt;
 mod flags;
 pub use flags::FitFlags;
 
+
 /// A measured profile and what is known about its pixel.
 #[derive(Debug, Clone, Copy)]
 pub struct ProfileInput<'a> {
@@ -39,16 +40,34 @@ pub struct ProfileInput<'a> {
 pub struct FitOptions {
     /// Stride of the coarse pass along the `ld` axis (1: exhaustive search).
     pub coarse_step: usize,
-    /// Rounds of indirect-light estimation and re-matching (0: none).
-    pub indirect_rounds: usize,
     /// Parabolic refinement between grid points (off: nearest grid point).
     pub parabolic: bool,
+    /// How constant indirect light is handled.
+    pub indirect: Indirect,
 }
 
 impl Default for FitOptions {
     fn default() -> Self {
-        Self { coarse_step: 8, indirect_rounds: 2, parabolic: true }
+        Self { coarse_step: 8, parabolic: true, indirect: Indirect::Harmonics }
     }
+}
+
+/// How constant indirect light `b` (the same in every reading) is handled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Indirect {
+    /// Assume there is none.
+    Off,
+    /// The paper's estimate (method.md 6.5), repeated `rounds` times: match, then
+    /// with the matched shape `m` (sum 1) and raw readings `p = S m + b`,
+    /// `min p - (sum p) m_min = b (1 - P m_min)`; subtract `b`, match again.
+    Minimum {
+        /// Estimate-subtract-rematch rounds.
+        rounds: usize,
+    },
+    /// Offset-free matching: a constant only changes the DC term of the profile, so
+    /// match the harmonics alone, with a free scale (variable projection), and read
+    /// `b` off the DC term. No iteration; uses every reading.
+    Harmonics,
 }
 
 /// The fitted medium of one pixel and channel.
@@ -167,31 +186,56 @@ pub fn fit_profile(table: &ScatterTable, input: &ProfileInput<'_>, options: &Fit
     let mut matcher = Matcher::new(table, input.rd, column, &mut flags);
 
     let mut indirect = 0.0;
-    let mut best = matcher.search(&raw, options);
-    for _ in 0..options.indirect_rounds {
-        // Nayar-style: with the matched shape m (sum 1) and raw readings p = S m + b,
-        // min p - S' m_min = b (1 - P m_min) where S' = sum p: solve for b.
-        let model = matcher.model_profile(&best);
-        let m_min = model.iter().cloned().fold(f64::MAX, f64::min);
-        let s: f64 = raw.iter().sum();
-        let p_min = raw.iter().cloned().fold(f64::MAX, f64::min);
-        let denom = 1.0 - p as f64 * m_min;
-        if denom <= 1e-6 {
-            break;
+    let free_offset = options.indirect == Indirect::Harmonics;
+    let mut best = matcher.search(&raw, options, free_offset);
+    if flags.contains(FitFlags::PHASE_ESTIMATED) {
+        // The first harmonic's phase is biased for sharp profiles (aliasing): refine
+        // the column by a shrinking pattern search on the error, then match again.
+        matcher.refine_column(best.x, free_offset);
+        best = matcher.search(&raw, options, free_offset);
+    }
+    let column = matcher.column;
+    match options.indirect {
+        Indirect::Off => {}
+        Indirect::Harmonics => {
+            // Normalised readings p / sum = kappa m + b / sum, and they sum to 1.
+            let b = (1.0 - best.scale) / p as f64 * sum;
+            if b > 0.0 && b.is_finite() {
+                indirect = b;
+            } else {
+                // More modulation than the shape allows: no light to remove, so match
+                // with the offset fixed at zero.
+                best = matcher.search(&raw, options, false);
+            }
         }
-        let b = (p_min - s * m_min) / denom;
-        if b <= 0.0 {
-            break;
+        Indirect::Minimum { rounds } => {
+            for _ in 0..rounds {
+                let model = matcher.model_profile(&best);
+                let b = offset_from_minima(&raw, &model).max(-indirect); // total stays >= 0
+                let s: f64 = raw.iter().sum();
+                if b.abs() <= 1e-12 * s {
+                    break;
+                }
+                if s - p as f64 * b <= 0.0 {
+                    flags |= FitFlags::INDIRECT_DOMINATES;
+                    break;
+                }
+                indirect += b;
+                raw.iter_mut().for_each(|v| *v -= b);
+                best = matcher.search(&raw, options, false);
+            }
         }
-        if s - p as f64 * b <= 0.0 {
-            flags |= FitFlags::INDIRECT_DOMINATES;
-            break;
-        }
-        indirect += b;
-        raw.iter_mut().for_each(|v| *v -= b);
-        best = matcher.search(&raw, options);
     }
     Ok(matcher.finish(best, input, indirect, column, flags))
+}
+
+/// Nayar-style `b` from the minima: `(min p - S' m_min) / (1 - P m_min)`.
+fn offset_from_minima(raw: &[f64], model: &[f64]) -> f64 {
+    let m_min = model.iter().cloned().fold(f64::MAX, f64::min);
+    let p_min = raw.iter().cloned().fold(f64::MAX, f64::min);
+    let s: f64 = raw.iter().sum();
+    let denom = 1.0 - raw.len() as f64 * m_min;
+    if denom <= 1e-6 { 0.0 } else { (p_min - s * m_min) / denom }
 }
 
 /// The first harmonic's phase: a box of width `w` lit around `u` peaks at image
@@ -217,6 +261,8 @@ struct Found {
     ssd: f64,
     /// Second difference of the error around the grid minimum (per column^2); 0 at an edge.
     curvature: f64,
+    /// Best scale of the model's harmonics (1 unless the offset is free).
+    scale: f64,
 }
 
 /// One stored harmonic's contribution to one DFT bin at this pixel's phase.
@@ -245,7 +291,6 @@ impl<'t> Matcher<'t> {
     fn new(table: &'t ScatterTable, rd: f64, column: f64, flags: &mut FitFlags) -> Self {
         let spec = table.spec();
         let p = spec.stripes.period_px() as usize;
-        let w = f64::from(spec.stripes.width_px());
         let y = table.rd_coordinate(rd);
         let last = (spec.rd_steps - 1) as f64;
         if !(0.0..=last).contains(&y) {
@@ -257,8 +302,27 @@ impl<'t> Matcher<'t> {
         // A harmonic n of the model, (P/2)(a_n/w) tau_n e^{i 2 pi n phi / P}, lands in DFT
         // bin n mod P and its conjugate in bin P - (n mod P); keep bins 1..=P/2.
         let bins = p / 2;
+        let mut matcher = Self {
+            table,
+            rows,
+            terms: Vec::with_capacity(2 * spec.harmonics),
+            column,
+            tau: vec![0.0; spec.harmonics],
+            model: vec![(0.0, 0.0); bins],
+            data: vec![(0.0, 0.0); bins],
+        };
+        matcher.set_column(column);
+        matcher
+    }
+
+    /// Rebuilds the phase factors for projector coordinate `column`.
+    fn set_column(&mut self, column: f64) {
+        let spec = self.table.spec();
+        let p = spec.stripes.period_px() as usize;
+        let w = f64::from(spec.stripes.width_px());
+        let bins = p / 2;
         let phi = 0.5 * w - column;
-        let mut terms = Vec::with_capacity(2 * spec.harmonics);
+        self.terms.clear();
         for n in 1..=spec.harmonics {
             let r = n % p;
             let c = 0.5 * p as f64 * box_harmonic(&spec.stripes, n) / w;
@@ -268,21 +332,34 @@ impl<'t> Matcher<'t> {
             let theta = 2.0 * PI * n as f64 * phi / p as f64;
             let (re, im) = (c * libm::cos(theta), c * libm::sin(theta));
             if r <= bins {
-                terms.push(Term { harmonic: n - 1, bin: r - 1, re, im });
+                self.terms.push(Term { harmonic: n - 1, bin: r - 1, re, im });
             }
             if p - r <= bins {
-                terms.push(Term { harmonic: n - 1, bin: p - r - 1, re, im: -im });
+                self.terms.push(Term { harmonic: n - 1, bin: p - r - 1, re, im: -im });
             }
         }
-        Self {
-            table,
-            rows,
-            terms,
-            column,
-            tau: vec![0.0; spec.harmonics],
-            model: vec![(0.0, 0.0); bins],
-            data: vec![(0.0, 0.0); bins],
+        self.column = column;
+    }
+
+    /// Pattern search on the column at fixed `ld` column `x`: steps of 1/2, 1/4, ...
+    /// 1/128 pixel, keeping whichever of the three candidates fits best.
+    fn refine_column(&mut self, x: f64, free_offset: bool) {
+        let period = f64::from(self.table.spec().stripes.period_px());
+        let mut centre = self.column;
+        let mut best = self.ssd(x, free_offset);
+        let mut step = 0.5;
+        while step >= 1.0 / 128.0 {
+            for candidate in [centre - step, centre + step] {
+                self.set_column(candidate);
+                let e = self.ssd(x, free_offset);
+                if e < best {
+                    best = e;
+                    centre = candidate;
+                }
+            }
+            step *= 0.5;
         }
+        self.set_column(centre.rem_euclid(period));
     }
 
     /// `tau` of continuous column `x`, interpolated linearly between rows and columns.
@@ -318,7 +395,13 @@ impl<'t> Matcher<'t> {
 
     /// Sum of squared differences between the normalised data and column `x`
     /// (Parseval: `sum_k e_k^2 = (1/P) sum_j |E_j|^2`, bins j and P - j conjugate).
-    fn ssd(&mut self, x: f64) -> f64 {
+    fn ssd(&mut self, x: f64, free_offset: bool) -> f64 {
+        self.ssd_and_scale(x, free_offset).0
+    }
+
+    /// [`Self::ssd`], and the scale of the model's harmonics: 1 with a fixed offset,
+    /// else the least-squares `kappa = Re<M, D> / <M, M>` (the DC term then fits exactly).
+    fn ssd_and_scale(&mut self, x: f64, free_offset: bool) -> (f64, f64) {
         self.load_tau(x);
         self.model.iter_mut().for_each(|m| *m = (0.0, 0.0));
         for t in &self.terms {
@@ -328,25 +411,29 @@ impl<'t> Matcher<'t> {
             m.1 += tau * t.im;
         }
         let p = self.table.spec().stripes.period_px() as usize;
-        let mut s = 0.0;
+        let (mut dd, mut mm, mut md) = (0.0, 0.0, 0.0);
         for (j, (d, m)) in self.data.iter().zip(&self.model).enumerate() {
             let weight = if 2 * (j + 1) == p { 1.0 } else { 2.0 };
-            let (er, ei) = (d.0 - m.0, d.1 - m.1);
-            s += weight * (er * er + ei * ei);
+            dd += weight * (d.0 * d.0 + d.1 * d.1);
+            mm += weight * (m.0 * m.0 + m.1 * m.1);
+            md += weight * (m.0 * d.0 + m.1 * d.1);
         }
-        s / p as f64
+        let kappa = if free_offset && mm > 0.0 { md / mm } else { 1.0 };
+        // |D - kappa M|^2 = dd - 2 kappa md + kappa^2 mm
+        let s = (dd - 2.0 * kappa * md + kappa * kappa * mm).max(0.0);
+        (s / p as f64, kappa)
     }
 
     /// Coarse pass every `coarse_step` columns, a full pass around the best, then a
     /// parabola through the grid minimum and its neighbours.
-    fn search(&mut self, raw: &[f64], options: &FitOptions) -> Found {
+    fn search(&mut self, raw: &[f64], options: &FitOptions, free_offset: bool) -> Found {
         self.load_data(raw);
         let n = self.table.spec().ld_steps;
         let step = options.coarse_step.clamp(1, n);
         let mut cache = vec![f64::NAN; n];
         let mut eval = |m: &mut Self, j: usize| {
             if cache[j].is_nan() {
-                cache[j] = m.ssd(j as f64);
+                cache[j] = m.ssd(j as f64, free_offset);
             }
             cache[j]
         };
@@ -368,7 +455,8 @@ impl<'t> Matcher<'t> {
         }
         let s0 = eval(self, best);
         if best == 0 || best == n - 1 {
-            return Found { x: best as f64, ssd: s0, curvature: 0.0 };
+            let scale = self.ssd_and_scale(best as f64, free_offset).1;
+            return Found { x: best as f64, ssd: s0, curvature: 0.0, scale };
         }
         let (sm, sp) = (eval(self, best - 1), eval(self, best + 1));
         let curvature = sm - 2.0 * s0 + sp;
@@ -376,8 +464,8 @@ impl<'t> Matcher<'t> {
         if options.parabolic && curvature > 0.0 {
             x += (0.5 * (sm - sp) / curvature).clamp(-0.5, 0.5);
         }
-        let ssd = if x == best as f64 { s0 } else { self.ssd(x).min(s0) };
-        Found { x, ssd, curvature }
+        let (ssd, scale) = self.ssd_and_scale(x, free_offset);
+        Found { x, ssd: ssd.min(s0), curvature, scale }
     }
 
     /// The area-normalised model profile (sum 1) at `found`, in real space.

@@ -80,10 +80,13 @@ proptest! {
 }
 
 /// Median relative errors over a fixed set of skin media with noise or indirect light.
-fn median_errors(noise_rel: f64, indirect_rel: f64, rounds: usize) -> [f64; 3] {
+fn median_errors(noise_rel: f64, indirect_rel: f64, indirect: Indirect) -> [f64; 3] {
+    median_errors_with(noise_rel, indirect_rel, FitOptions { indirect, ..FitOptions::default() })
+}
+
+fn median_errors_with(noise_rel: f64, indirect_rel: f64, options: FitOptions) -> [f64; 3] {
     let mut rng = Noise(0x9e37_79b9_7f4a_7c15);
     let mut errs = [alloc::vec::Vec::new(), alloc::vec::Vec::new(), alloc::vec::Vec::new()];
-    let options = FitOptions { indirect_rounds: rounds, ..FitOptions::default() };
     for i in 0..60 {
         let channel = [Channel::R, Channel::G, Channel::B][i % 3];
         let (rd, ld) = match channel {
@@ -115,7 +118,7 @@ fn median_errors(noise_rel: f64, indirect_rel: f64, rounds: usize) -> [f64; 3] {
 /// (ld, sigma_a, sigma_s'): see the issue note; the bound leaves room for the draw.
 #[test]
 fn degrades_gracefully_with_noise() {
-    let [ld, sa, ss] = median_errors(0.01, 0.0, 2);
+    let [ld, sa, ss] = median_errors(0.01, 0.0, Indirect::Harmonics);
     std::println!("1 % noise: median relative error ld {ld:.4}, sigma_a {sa:.4}, sigma_s' {ss:.4}");
     assert!(ld < 0.03 && sa < 0.06 && ss < 0.03, "ld {ld} sigma_a {sa} sigma_s' {ss}");
 }
@@ -124,11 +127,30 @@ fn degrades_gracefully_with_noise() {
 /// compensation the error is several times larger.
 #[test]
 fn compensates_indirect_light() {
-    let with = median_errors(0.0, 0.10, 2);
-    let without = median_errors(0.0, 0.10, 0);
+    let with = median_errors(0.0, 0.10, Indirect::Harmonics);
+    let without = median_errors(0.0, 0.10, Indirect::Off);
     std::println!("10 % indirect: median ld error {:.4} compensated, {:.4} not", with[0], without[0]);
     assert!(with[0] < 0.01 && with[1] < 0.02, "{with:?}");
     assert!(without[0] > 3.0 * with[0], "compensation must matter: {without:?} vs {with:?}");
+}
+
+/// The two ways of handling indirect light, with and without noise (printed for the
+/// issue note): both must recover a noise-free profile with 10 % indirect light.
+#[test]
+fn indirect_estimators_compared() {
+    let minima = FitOptions { indirect: Indirect::Minimum { rounds: 2 }, ..FitOptions::default() };
+    let harmonics = FitOptions { indirect: Indirect::Harmonics, ..FitOptions::default() };
+    for (noise, indirect) in [(0.0, 0.1), (0.01, 0.0), (0.01, 0.1)] {
+        let m = median_errors_with(noise, indirect, minima);
+        let h = median_errors_with(noise, indirect, harmonics);
+        std::println!("noise {noise}, indirect {indirect}: median ld error minima {:.4}, harmonics {:.4}", m[0], h[0]);
+        if noise == 0.0 {
+            assert!(m[0] < 0.01 && h[0] < 0.01, "{m:?} {h:?}");
+        } else {
+            // Measured: harmonics 0.90 % vs minima 1.01 % (noise), 0.96 % vs 15 % (both).
+            assert!(h[0] <= m[0] * 1.05, "harmonics should not lose to minima: {h:?} vs {m:?}");
+        }
+    }
 }
 
 #[test]
@@ -175,7 +197,7 @@ fn hard_cases_give_flags_not_numbers() {
     // Without indirect compensation that is the table's edge. With it, a nearly flat
     // profile is equally well explained by a smaller ld plus constant light: the
     // ambiguity is real, and shows in the estimated indirect light.
-    let no_indirect = FitOptions { indirect_rounds: 0, ..FitOptions::default() };
+    let no_indirect = FitOptions { indirect: Indirect::Off, ..FitOptions::default() };
     let input = ProfileInput { rd: 0.4, pitch_mm: 0.3, profile: &far, column_px: None };
     let f = fit_profile(table(Channel::R), &input, &no_indirect).unwrap();
     assert!(f.flags.contains(FitFlags::LD_AT_TABLE_MAX), "{f:?}");

@@ -1,0 +1,48 @@
+//! Parsers and shared option groups for the command line.
+
+use anyhow::{Context, Result, bail};
+use dipolar_core::{Orientation, StripePattern};
+
+/// One value per colour channel, from `R,G,B` (any number of comma-separated values).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Channels(pub Vec<f64>);
+
+/// Parses `R,G,B` (or any number of comma-separated channels) into numbers.
+pub fn parse_channels(s: &str) -> Result<Channels, String> {
+    s.split(',')
+        .map(|v| v.trim().parse::<f64>().map_err(|_| format!("'{v}' is not a number (expected e.g. 0.032,0.17,0.48)")))
+        .collect::<Result<Vec<f64>, String>>()
+        .map(Channels)
+}
+
+/// Stripe pattern options, shared by every command that reads or makes profiles.
+#[derive(clap::Args, Debug, Clone, Copy)]
+pub struct StripeArgs {
+    /// Lit projector pixels per stripe.
+    #[arg(long, default_value_t = 8)]
+    pub stripe_width: u32,
+    /// Dark projector pixels between stripes (period = width + gap = images in the sequence).
+    #[arg(long, default_value_t = 32)]
+    pub stripe_gap: u32,
+}
+
+impl StripeArgs {
+    /// The pattern, or a message saying what is wrong with it.
+    pub fn pattern(&self) -> Result<StripePattern> {
+        StripePattern::new(self.stripe_width, self.stripe_gap, Orientation::Vertical)
+            .with_context(|| format!("--stripe-width {} --stripe-gap {}", self.stripe_width, self.stripe_gap))
+    }
+}
+
+/// Checks that the per-channel lists have one length.
+pub fn same_length(a: (&str, &[f64]), b: (&str, &[f64])) -> Result<()> {
+    if a.1.len() != b.1.len() {
+        bail!("{} has {} channels but {} has {}: give one value per channel to each", a.0, a.1.len(), b.0, b.1.len());
+    }
+    Ok(())
+}
+
+/// A JSON number, or `null` where it is not finite (JSON has no NaN or infinity).
+pub fn json_number(v: f64) -> serde_json::Value {
+    serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, serde_json::Value::Number)
+}

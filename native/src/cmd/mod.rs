@@ -1,0 +1,6 @@
+//! One module per subcommand.
+
+pub mod fit_profiles;
+pub mod optics;
+pub mod profiles;
+pub mod sog;

@@ -1,0 +1,38 @@
+//! Building lookup tables, in parallel across rows with `rayon`.
+
+use anyhow::{Context, Result};
+use dipolar_core::{Channel, ScatterTable, StripePattern, TableSpec};
+use rayon::prelude::*;
+
+/// Builds one table, its rows spread over all cores.
+pub fn build(spec: TableSpec) -> Result<ScatterTable> {
+    ScatterTable::build_by(spec, |data, row_len, fill_row| {
+        data.par_chunks_mut(row_len).enumerate().for_each(|(i, row)| fill_row(i, row));
+    })
+    .context("building the lookup table")
+}
+
+/// The three default channel tables.
+pub fn build_channels(stripes: StripePattern, eta: f64) -> Result<[ScatterTable; 3]> {
+    let [r, g, b] = [Channel::R, Channel::G, Channel::B].map(|c| TableSpec::for_channel(c, stripes, eta));
+    Ok([build(r)?, build(g)?, build(b)?])
+}
+
+/// Parses a channel name as used in profile lines: `r`, `g` or `b`.
+pub fn channel_from_name(name: &str) -> Option<Channel> {
+    match name {
+        "r" | "R" => Some(Channel::R),
+        "g" | "G" => Some(Channel::G),
+        "b" | "B" => Some(Channel::B),
+        _ => None,
+    }
+}
+
+/// The name of a channel as used in profile lines.
+pub fn channel_name(channel: Channel) -> &'static str {
+    match channel {
+        Channel::R => "r",
+        Channel::G => "g",
+        Channel::B => "b",
+    }
+}
