@@ -10,7 +10,11 @@ pub struct Channels(pub Vec<f64>);
 /// Parses `R,G,B` (or any number of comma-separated channels) into numbers.
 pub fn parse_channels(s: &str) -> Result<Channels, String> {
     s.split(',')
-        .map(|v| v.trim().parse::<f64>().map_err(|_| format!("'{v}' is not a number (expected e.g. 0.032,0.17,0.48)")))
+        .map(|v| {
+            v.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("'{v}' is not a number (expected e.g. 0.032,0.17,0.48)"))
+        })
         .collect::<Result<Vec<f64>, String>>()
         .map(Channels)
 }
@@ -29,15 +33,27 @@ pub struct StripeArgs {
 impl StripeArgs {
     /// The pattern, or a message saying what is wrong with it.
     pub fn pattern(&self) -> Result<StripePattern> {
-        StripePattern::new(self.stripe_width, self.stripe_gap, Orientation::Vertical)
-            .with_context(|| format!("--stripe-width {} --stripe-gap {}", self.stripe_width, self.stripe_gap))
+        StripePattern::new(self.stripe_width, self.stripe_gap, Orientation::Vertical).with_context(
+            || {
+                format!(
+                    "--stripe-width {} --stripe-gap {}",
+                    self.stripe_width, self.stripe_gap
+                )
+            },
+        )
     }
 }
 
 /// Checks that the per-channel lists have one length.
 pub fn same_length(a: (&str, &[f64]), b: (&str, &[f64])) -> Result<()> {
     if a.1.len() != b.1.len() {
-        bail!("{} has {} channels but {} has {}: give one value per channel to each", a.0, a.1.len(), b.0, b.1.len());
+        bail!(
+            "{} has {} channels but {} has {}: give one value per channel to each",
+            a.0,
+            a.1.len(),
+            b.0,
+            b.1.len()
+        );
     }
     Ok(())
 }

@@ -1,1 +1,132 @@
-fn main() {}
+//! Criterion benchmarks of the core's hot paths: table building and profile matching,
+//! next to the cost of merely streaming the same input from memory.
+//!
+//! Run: `cargo bench -p dipolar-core` (figures land in the issue notes and docs).
+
+use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
+use dipolar_core::synth::synthesize_profile;
+use dipolar_core::{
+    Channel, FitOptions, Indirect, Medium, ProfileInput, ScatterTable, StripePattern, TableSpec,
+    fit_profile,
+};
+use std::hint::black_box;
+
+fn specs() -> [TableSpec; 3] {
+    [Channel::R, Channel::G, Channel::B]
+        .map(|c| TableSpec::for_channel(c, StripePattern::default(), 1.3))
+}
+
+/// Rows split over `threads` scoped threads (the native CLI uses rayon the same way).
+fn build_threaded(spec: TableSpec, threads: usize) -> ScatterTable {
+    ScatterTable::build_by(spec, |data, row_len, fill_row| {
+        let rows = data.len() / row_len;
+        let per = rows.div_ceil(threads);
+        std::thread::scope(|s| {
+            for (t, chunk) in data.chunks_mut(per * row_len).enumerate() {
+                s.spawn(move || {
+                    for (i, row) in chunk.chunks_mut(row_len).enumerate() {
+                        fill_row(t * per + i, row);
+                    }
+                });
+            }
+        });
+    })
+    .unwrap()
+}
+
+fn tables(c: &mut Criterion) {
+    let mut g = c.benchmark_group("table_build");
+    g.sample_size(10);
+    g.bench_function("three_default_channels_1_thread", |b| {
+        b.iter(|| specs().map(|s| ScatterTable::build(black_box(s)).unwrap()))
+    });
+    g.bench_function("three_default_channels_2_threads", |b| {
+        b.iter(|| specs().map(|s| build_threaded(black_box(s), 2)))
+    });
+    g.finish();
+}
+
+/// 1000 skin profiles over the red range, at random-ish phases.
+fn inputs() -> Vec<(f64, Vec<f64>, f64)> {
+    (0..1000)
+        .map(|i| {
+            let t = i as f64 / 1000.0;
+            let (rd, ld) = (
+                0.15 + 0.45 * t,
+                0.7 + 4.0 * ((i * 7919) % 1000) as f64 / 1000.0,
+            );
+            let m = Medium::from_rd_ld(rd, ld, 1.3).unwrap();
+            let u = (i * 37 % 400) as f64 / 10.0;
+            (
+                rd,
+                synthesize_profile(&m, &StripePattern::default(), u, 0.3).unwrap(),
+                u,
+            )
+        })
+        .collect()
+}
+
+fn matching(c: &mut Criterion) {
+    let table = ScatterTable::build(specs()[0]).unwrap();
+    let data = inputs();
+    let mut g = c.benchmark_group("matching_1000_profiles");
+    g.throughput(Throughput::Elements(data.len() as u64));
+    // The floor: reading the same 40 readings + rd per profile once.
+    g.bench_function("stream_input_only", |b| {
+        b.iter(|| {
+            data.iter()
+                .map(|(rd, p, u)| rd + u + p.iter().sum::<f64>())
+                .sum::<f64>()
+        })
+    });
+    for (name, options, known) in [
+        ("harmonics_column_known", FitOptions::default(), true),
+        ("harmonics_column_estimated", FitOptions::default(), false),
+        (
+            "minimum_2_rounds_column_known",
+            FitOptions {
+                indirect: Indirect::Minimum { rounds: 2 },
+                ..FitOptions::default()
+            },
+            true,
+        ),
+        (
+            "no_indirect_column_known",
+            FitOptions {
+                indirect: Indirect::Off,
+                ..FitOptions::default()
+            },
+            true,
+        ),
+        (
+            "exhaustive_column_known",
+            FitOptions {
+                coarse_step: 1,
+                ..FitOptions::default()
+            },
+            true,
+        ),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter_batched(
+                || (),
+                |_| {
+                    for (rd, p, u) in &data {
+                        let input = ProfileInput {
+                            rd: *rd,
+                            pitch_mm: 0.3,
+                            profile: p,
+                            column_px: known.then_some(*u),
+                        };
+                        black_box(fit_profile(&table, &input, &options).unwrap());
+                    }
+                },
+                BatchSize::SmallInput,
+            )
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, tables, matching);
+criterion_main!(benches);

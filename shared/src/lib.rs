@@ -41,8 +41,9 @@ pub mod table;
 #[cfg(test)]
 mod test_support;
 
-
-pub use matching::{Estimate, FitFlags, FitOptions, Indirect, ProfileFit, ProfileInput, WrongLength, fit_profile};
+pub use matching::{
+    Estimate, FitFlags, FitOptions, Indirect, ProfileFit, ProfileInput, WrongLength, fit_profile,
+};
 pub use medium::{Medium, MediumError};
 pub use stripes::{Orientation, PatternError, StripePattern};
 pub use table::{Channel, ScatterTable, TableError, TableSpec};

@@ -11,7 +11,7 @@
 //! [`Estimate`] where none can be made. Only a profile of the wrong length is an error.
 
 use crate::medium::Medium;
-use crate::synth::{box_harmonic, profile_from_transfer};
+use crate::synth::profile_from_transfer;
 use crate::table::ScatterTable;
 use alloc::vec;
 use alloc::vec::Vec;
@@ -20,7 +20,6 @@ use core::fmt;
 
 mod flags;
 pub use flags::FitFlags;
-
 
 /// A measured profile and what is known about its pixel.
 #[derive(Debug, Clone, Copy)]
@@ -48,7 +47,11 @@ pub struct FitOptions {
 
 impl Default for FitOptions {
     fn default() -> Self {
-        Self { coarse_step: 8, parabolic: true, indirect: Indirect::Harmonics }
+        Self {
+            coarse_step: 8,
+            parabolic: true,
+            indirect: Indirect::Harmonics,
+        }
     }
 }
 
@@ -130,7 +133,11 @@ pub struct WrongLength {
 
 impl fmt::Display for WrongLength {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "profile has {} readings, the stripe sequence has {}", self.got, self.expected)
+        write!(
+            f,
+            "profile has {} readings, the stripe sequence has {}",
+            self.got, self.expected
+        )
     }
 }
 
@@ -143,14 +150,24 @@ const FLAT_MODULATION: f64 = 1e-6;
 const TRUNCATION_LIMIT: f64 = 1e-3;
 
 /// Fits one profile. See the module documentation for the steps.
-pub fn fit_profile(table: &ScatterTable, input: &ProfileInput<'_>, options: &FitOptions) -> Result<ProfileFit, WrongLength> {
+pub fn fit_profile(
+    table: &ScatterTable,
+    input: &ProfileInput<'_>,
+    options: &FitOptions,
+) -> Result<ProfileFit, WrongLength> {
     let spec = table.spec();
     let p = spec.stripes.period_px() as usize;
     if input.profile.len() != p {
-        return Err(WrongLength { expected: p, got: input.profile.len() });
+        return Err(WrongLength {
+            expected: p,
+            got: input.profile.len(),
+        });
     }
     let mut flags = FitFlags::empty();
-    if !input.rd.is_finite() || !input.pitch_mm.is_finite() || input.profile.iter().any(|v| !v.is_finite()) {
+    if !input.rd.is_finite()
+        || !input.pitch_mm.is_finite()
+        || input.profile.iter().any(|v| !v.is_finite())
+    {
         return Ok(ProfileFit::failed(FitFlags::NON_FINITE_INPUT));
     }
     if !(input.rd > 0.0 && input.rd < 1.0) {
@@ -235,7 +252,11 @@ fn offset_from_minima(raw: &[f64], model: &[f64]) -> f64 {
     let p_min = raw.iter().cloned().fold(f64::MAX, f64::min);
     let s: f64 = raw.iter().sum();
     let denom = 1.0 - raw.len() as f64 * m_min;
-    if denom <= 1e-6 { 0.0 } else { (p_min - s * m_min) / denom }
+    if denom <= 1e-6 {
+        0.0
+    } else {
+        (p_min - s * m_min) / denom
+    }
 }
 
 /// The first harmonic's phase: a box of width `w` lit around `u` peaks at image
@@ -283,9 +304,16 @@ struct Matcher<'t> {
     terms: Vec<Term>,
     column: f64,
     tau: Vec<f64>,
+    /// Harmonics of `tau` above [`TAU_NEGLIGIBLE`] for the entry last loaded.
+    active: usize,
+    /// `(cos, sin)(2 pi m / P)`, `m = 0..P`.
+    twiddle: Vec<(f64, f64)>,
     model: Vec<(f64, f64)>,
     data: Vec<(f64, f64)>,
 }
+
+/// Below this, a harmonic's transfer changes no fit (readings are normalised to sum 1).
+const TAU_NEGLIGIBLE: f64 = 1e-10;
 
 impl<'t> Matcher<'t> {
     fn new(table: &'t ScatterTable, rd: f64, column: f64, flags: &mut FitFlags) -> Self {
@@ -308,6 +336,13 @@ impl<'t> Matcher<'t> {
             terms: Vec::with_capacity(2 * spec.harmonics),
             column,
             tau: vec![0.0; spec.harmonics],
+            active: spec.harmonics,
+            twiddle: (0..p)
+                .map(|m| {
+                    let t = 2.0 * PI * m as f64 / p as f64;
+                    (libm::cos(t), libm::sin(t))
+                })
+                .collect(),
             model: vec![(0.0, 0.0); bins],
             data: vec![(0.0, 0.0); bins],
         };
@@ -323,19 +358,36 @@ impl<'t> Matcher<'t> {
         let bins = p / 2;
         let phi = 0.5 * w - column;
         self.terms.clear();
+        // e^{i 2 pi n phi / P} by rotation, one complex product per harmonic.
+        let theta = 2.0 * PI * phi / p as f64;
+        let (step_re, step_im) = (libm::cos(theta), libm::sin(theta));
+        let (mut rot_re, mut rot_im) = (1.0, 0.0);
         for n in 1..=spec.harmonics {
+            (rot_re, rot_im) = (
+                rot_re * step_re - rot_im * step_im,
+                rot_re * step_im + rot_im * step_re,
+            );
             let r = n % p;
-            let c = 0.5 * p as f64 * box_harmonic(&spec.stripes, n) / w;
+            let c = self.table.box_weights()[n - 1];
             if r == 0 || c == 0.0 {
                 continue; // a_n = 0 at multiples of P/gcd(P, w)
             }
-            let theta = 2.0 * PI * n as f64 * phi / p as f64;
-            let (re, im) = (c * libm::cos(theta), c * libm::sin(theta));
+            let (re, im) = (c * rot_re, c * rot_im);
             if r <= bins {
-                self.terms.push(Term { harmonic: n - 1, bin: r - 1, re, im });
+                self.terms.push(Term {
+                    harmonic: n - 1,
+                    bin: r - 1,
+                    re,
+                    im,
+                });
             }
             if p - r <= bins {
-                self.terms.push(Term { harmonic: n - 1, bin: p - r - 1, re, im: -im });
+                self.terms.push(Term {
+                    harmonic: n - 1,
+                    bin: p - r - 1,
+                    re,
+                    im: -im,
+                });
             }
         }
         self.column = column;
@@ -370,11 +422,22 @@ impl<'t> Matcher<'t> {
         let j1 = (j0 + 1).min(last);
         let g = (x - j0 as f64).clamp(0.0, 1.0);
         let t = self.table;
-        let (a0, b0, a1, b1) = (t.entry(i0, j0), t.entry(i1, j0), t.entry(i0, j1), t.entry(i1, j1));
+        let (a0, b0, a1, b1) = (
+            t.entry(i0, j0),
+            t.entry(i1, j0),
+            t.entry(i0, j1),
+            t.entry(i1, j1),
+        );
+        // tau_n falls monotonically with n: stop where it no longer matters.
+        self.active = self.tau.len();
         for (n, o) in self.tau.iter_mut().enumerate() {
             let c0 = f64::from(a0[n]) + f * (f64::from(b0[n]) - f64::from(a0[n]));
             let c1 = f64::from(a1[n]) + f * (f64::from(b1[n]) - f64::from(a1[n]));
             *o = c0 + g * (c1 - c0);
+            if *o < TAU_NEGLIGIBLE {
+                self.active = n;
+                break;
+            }
         }
     }
 
@@ -385,9 +448,9 @@ impl<'t> Matcher<'t> {
         for (j, d) in self.data.iter_mut().enumerate() {
             let (mut re, mut im) = (0.0, 0.0);
             for (k, v) in raw.iter().enumerate() {
-                let t = 2.0 * PI * ((j + 1) * k % p) as f64 / p as f64;
-                re += v * libm::cos(t);
-                im -= v * libm::sin(t);
+                let (c, s) = self.twiddle[(j + 1) * k % p];
+                re += v * c;
+                im -= v * s;
             }
             *d = (re / sum, im / sum);
         }
@@ -405,6 +468,9 @@ impl<'t> Matcher<'t> {
         self.load_tau(x);
         self.model.iter_mut().for_each(|m| *m = (0.0, 0.0));
         for t in &self.terms {
+            if t.harmonic >= self.active {
+                break; // terms are in harmonic order
+            }
             let tau = self.tau[t.harmonic];
             let m = &mut self.model[t.bin];
             m.0 += tau * t.re;
@@ -418,7 +484,11 @@ impl<'t> Matcher<'t> {
             mm += weight * (m.0 * m.0 + m.1 * m.1);
             md += weight * (m.0 * d.0 + m.1 * d.1);
         }
-        let kappa = if free_offset && mm > 0.0 { md / mm } else { 1.0 };
+        let kappa = if free_offset && mm > 0.0 {
+            md / mm
+        } else {
+            1.0
+        };
         // |D - kappa M|^2 = dd - 2 kappa md + kappa^2 mm
         let s = (dd - 2.0 * kappa * md + kappa * kappa * mm).max(0.0);
         (s / p as f64, kappa)
@@ -456,7 +526,12 @@ impl<'t> Matcher<'t> {
         let s0 = eval(self, best);
         if best == 0 || best == n - 1 {
             let scale = self.ssd_and_scale(best as f64, free_offset).1;
-            return Found { x: best as f64, ssd: s0, curvature: 0.0, scale };
+            return Found {
+                x: best as f64,
+                ssd: s0,
+                curvature: 0.0,
+                scale,
+            };
         }
         let (sm, sp) = (eval(self, best - 1), eval(self, best + 1));
         let curvature = sm - 2.0 * s0 + sp;
@@ -465,7 +540,12 @@ impl<'t> Matcher<'t> {
             x += (0.5 * (sm - sp) / curvature).clamp(-0.5, 0.5);
         }
         let (ssd, scale) = self.ssd_and_scale(x, free_offset);
-        Found { x, ssd: ssd.min(s0), curvature, scale }
+        Found {
+            x,
+            ssd: ssd.min(s0),
+            curvature,
+            scale,
+        }
     }
 
     /// The area-normalised model profile (sum 1) at `found`, in real space.
@@ -474,13 +554,26 @@ impl<'t> Matcher<'t> {
         let spec = *self.table.spec();
         let mut out = vec![0.0; spec.stripes.period_px() as usize];
         let tau = &self.tau;
-        profile_from_transfer(&spec.stripes, self.column, spec.harmonics, |n| if n == 0 { 1.0 } else { tau[n - 1] }, &mut out);
+        profile_from_transfer(
+            &spec.stripes,
+            self.column,
+            spec.harmonics,
+            |n| if n == 0 { 1.0 } else { tau[n - 1] },
+            &mut out,
+        );
         let w = f64::from(spec.stripes.width_px());
         out.iter_mut().for_each(|v| *v /= w);
         out
     }
 
-    fn finish(&self, found: Found, input: &ProfileInput<'_>, indirect: f64, column: f64, mut flags: FitFlags) -> ProfileFit {
+    fn finish(
+        &self,
+        found: Found,
+        input: &ProfileInput<'_>,
+        indirect: f64,
+        column: f64,
+        mut flags: FitFlags,
+    ) -> ProfileFit {
         let table = self.table;
         let spec = table.spec();
         let p = spec.stripes.period_px() as f64;
@@ -506,15 +599,19 @@ impl<'t> Matcher<'t> {
             flags |= FitFlags::FLAT_MINIMUM;
             1.0
         };
-        let estimate = Medium::from_rd_ld(input.rd, ld_px * input.pitch_mm, spec.eta).ok().map(|m| Estimate {
-            sigma_a: m.sigma_a(),
-            sigma_s_prime: m.sigma_s_prime(),
-            ld_mm: m.ld_mm(),
-            alpha_prime: m.alpha_prime(),
-            rd: m.rd(),
-        });
+        let estimate = Medium::from_rd_ld(input.rd, ld_px * input.pitch_mm, spec.eta)
+            .ok()
+            .map(|m| Estimate {
+                sigma_a: m.sigma_a(),
+                sigma_s_prime: m.sigma_s_prime(),
+                ld_mm: m.ld_mm(),
+                alpha_prime: m.alpha_prime(),
+                rd: m.rd(),
+            });
         let estimate = estimate.filter(|e| {
-            [e.sigma_a, e.sigma_s_prime, e.ld_mm, e.alpha_prime, e.rd].iter().all(|v| v.is_finite())
+            [e.sigma_a, e.sigma_s_prime, e.ld_mm, e.alpha_prime, e.rd]
+                .iter()
+                .all(|v| v.is_finite())
         });
         if estimate.is_none() {
             flags |= FitFlags::NO_ESTIMATE;
@@ -524,7 +621,11 @@ impl<'t> Matcher<'t> {
             estimate,
             indirect: finite(indirect),
             residual: finite(residual),
-            ld_rel_uncertainty: if ld_rel_uncertainty.is_finite() { ld_rel_uncertainty } else { 1.0 },
+            ld_rel_uncertainty: if ld_rel_uncertainty.is_finite() {
+                ld_rel_uncertainty
+            } else {
+                1.0
+            },
             confidence: finite(libm::exp(-ld_rel_uncertainty / 0.05)),
             column_px: finite(column),
             flags,

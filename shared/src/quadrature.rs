@@ -23,7 +23,13 @@ pub fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
                 p0 = p1;
                 p1 = p2;
             }
-            let pn = if n == 0 { 1.0 } else if n == 1 { x } else { p1 };
+            let pn = if n == 0 {
+                1.0
+            } else if n == 1 {
+                x
+            } else {
+                p1
+            };
             let pn_1 = if n == 1 { 1.0 } else { p0 };
             dp = nf * (x * pn - pn_1) / (x * x - 1.0);
             let dx = pn / dp;
@@ -41,7 +47,10 @@ pub fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
 pub fn integrate(rule: &[(f64, f64)], a: f64, b: f64, mut f: impl FnMut(f64) -> f64) -> f64 {
     let half = 0.5 * (b - a);
     let mid = 0.5 * (a + b);
-    rule.iter().map(|&(x, w)| w * f(mid + half * x)).sum::<f64>() * half
+    rule.iter()
+        .map(|&(x, w)| w * f(mid + half * x))
+        .sum::<f64>()
+        * half
 }
 
 /// `int_a^inf f` for a non-negative `f` that varies on the length scale `max(x, near)`
@@ -50,7 +59,13 @@ pub fn integrate(rule: &[(f64, f64)], a: f64, b: f64, mut f: impl FnMut(f64) -> 
 ///
 /// Panels grow geometrically (`0.5 max(x, near)`) up to `decay / 2` and end 60 decay
 /// lengths out, or once a panel adds less than 1e-17 of the running sum.
-pub fn integrate_tail(rule: &[(f64, f64)], a: f64, near: f64, decay: f64, mut f: impl FnMut(f64) -> f64) -> f64 {
+pub fn integrate_tail(
+    rule: &[(f64, f64)],
+    a: f64,
+    near: f64,
+    decay: f64,
+    mut f: impl FnMut(f64) -> f64,
+) -> f64 {
     let mut x = a;
     let mut sum = 0.0;
     let end = a + 60.0 * decay;

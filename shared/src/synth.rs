@@ -127,7 +127,8 @@ pub fn synthesize_profile(
 /// Coefficient `a_n = 2 sin(pi n w / P) / (pi n)` of harmonic `n >= 1` of the stripe box.
 pub fn box_harmonic(stripes: &StripePattern, n: usize) -> f64 {
     let nf = n as f64;
-    2.0 * libm::sin(PI * nf * f64::from(stripes.width_px()) / f64::from(stripes.period_px())) / (PI * nf)
+    2.0 * libm::sin(PI * nf * f64::from(stripes.width_px()) / f64::from(stripes.period_px()))
+        / (PI * nf)
 }
 
 /// Profile from `harmonics` Fourier terms of a transfer function `transfer(n) = L^(omega_n)`
@@ -141,7 +142,11 @@ pub fn profile_from_transfer(
 ) {
     let p = f64::from(stripes.period_px());
     let w = f64::from(stripes.width_px());
-    let u = if u_px.is_finite() { u_px.rem_euclid(p) } else { 0.0 };
+    let u = if u_px.is_finite() {
+        u_px.rem_euclid(p)
+    } else {
+        0.0
+    };
     let dc = w / p * transfer(0);
     out.iter_mut().for_each(|v| *v = dc);
     for n in 1..=harmonics {
@@ -150,8 +155,13 @@ pub fn profile_from_transfer(
             continue;
         }
         let omega = 2.0 * PI * n as f64 / p;
-        for (k, v) in out.iter_mut().enumerate() {
-            *v += c * libm::cos(omega * (k as f64 - u + 0.5 * w));
+        // cos(omega (k + shift)) for k = 0, 1, ...: rotate by e^{i omega} per image.
+        let start = omega * (0.5 * w - u);
+        let (mut re, mut im) = (libm::cos(start), libm::sin(start));
+        let (step_re, step_im) = (libm::cos(omega), libm::sin(omega));
+        for v in out.iter_mut() {
+            *v += c * re;
+            (re, im) = (re * step_re - im * step_im, re * step_im + im * step_re);
         }
     }
 }

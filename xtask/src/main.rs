@@ -1,1 +1,249 @@
-fn main() {}
+//! Project automation, the README's two commands:
+//!
+//! - `cargo xtask demo`: builds `dipolar` and runs the main job on embedded defaults
+//!   (no camera, no data files).
+//! - `cargo xtask test`: installs what the checks need (idempotently), then runs every
+//!   check CI runs: formatting, clippy, the no-std wasm build, docs, tidy rules, tests.
+//!
+//! Only `std`: this crate must build before anything else is installed.
+
+mod tidy;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode, Stdio};
+use std::time::Instant;
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let result = match args.first().map(String::as_str) {
+        Some("demo") => demo(),
+        Some("test") => test(),
+        Some("setup") => setup(),
+        _ => {
+            eprintln!(
+                "usage: cargo xtask <command>\n\n  \
+                 demo   build dipolar and run the demo on embedded defaults\n  \
+                 test   set up (idempotently) and run every check and test\n  \
+                 setup  only the set-up step of `test`"
+            );
+            return ExitCode::from(2);
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("xtask: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+type Result<T = ()> = std::result::Result<T, String>;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask lives in the workspace")
+        .to_path_buf()
+}
+
+fn cargo() -> Command {
+    let mut c = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    c.current_dir(root());
+    c
+}
+
+/// Runs a command to completion, echoing it, failing with its name.
+fn run(mut cmd: Command, what: &str) -> Result {
+    let start = Instant::now();
+    eprintln!("\n==> {what}");
+    let status = cmd
+        .status()
+        .map_err(|e| format!("{what}: cannot start: {e}"))?;
+    if !status.success() {
+        return Err(format!("{what} failed ({status})"));
+    }
+    eprintln!("    ({what}: {:.1} s)", start.elapsed().as_secs_f64());
+    Ok(())
+}
+
+fn output(cmd: &mut Command) -> Option<String> {
+    cmd.stderr(Stdio::null())
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).into_owned())
+}
+
+/// Installs what the checks need, skipping whatever is already there.
+fn setup() -> Result {
+    let rustup = |args: &[&str]| {
+        let mut c = Command::new("rustup");
+        c.args(args);
+        c
+    };
+    let targets = output(rustup(&["target", "list", "--installed"]).stdout(Stdio::piped()))
+        .unwrap_or_default();
+    if !targets
+        .lines()
+        .any(|l| l.trim() == "wasm32-unknown-unknown")
+    {
+        run(
+            rustup(&["target", "add", "wasm32-unknown-unknown"]),
+            "rustup target add wasm32-unknown-unknown",
+        )?;
+    }
+    for (component, probe) in [("clippy", "cargo-clippy"), ("rustfmt", "rustfmt")] {
+        let present = Command::new(probe)
+            .arg("--version")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status();
+        if !present.is_ok_and(|s| s.success()) {
+            run(
+                rustup(&["component", "add", component]),
+                &format!("rustup component add {component}"),
+            )?;
+        }
+    }
+    Ok(())
+}
+
+fn test() -> Result {
+    let start = Instant::now();
+    setup()?;
+    let mut fmt = cargo();
+    fmt.args(["fmt", "--all", "--", "--check"]);
+    run(fmt, "cargo fmt --check")?;
+    tidy::check(&root())?;
+    eprintln!("\n==> tidy: module docs, dependency direction: ok");
+    let mut clippy = cargo();
+    clippy.args([
+        "clippy",
+        "--workspace",
+        "--all-targets",
+        "--",
+        "-D",
+        "warnings",
+    ]);
+    run(clippy, "cargo clippy -D warnings")?;
+    let mut nostd = cargo();
+    nostd.args([
+        "build",
+        "-p",
+        "dipolar-core",
+        "--no-default-features",
+        "--target",
+        "wasm32-unknown-unknown",
+    ]);
+    run(nostd, "no-std build of dipolar-core for wasm32")?;
+    let mut web = cargo();
+    web.args([
+        "build",
+        "-p",
+        "dipolar-web",
+        "--target",
+        "wasm32-unknown-unknown",
+    ]);
+    run(web, "dipolar-web for wasm32")?;
+    let mut doc = cargo();
+    doc.args(["doc", "--no-deps", "-p", "dipolar-core", "-p", "dipolar"])
+        .env("RUSTDOCFLAGS", "-D warnings");
+    run(doc, "cargo doc -D warnings")?;
+    let mut tests = cargo();
+    tests.args(["test", "--workspace"]);
+    run(tests, "cargo test --workspace")?;
+    eprintln!(
+        "\nall checks passed in {:.0} s",
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn demo() -> Result {
+    let mut build = cargo();
+    build.args(["build", "--release", "--quiet", "-p", "dipolar"]);
+    run(build, "cargo build --release -p dipolar")?;
+    let exe = root().join("target/release/dipolar");
+    let step = |title: &str| println!("\n--- {title}");
+    step("Optics of Jensen's Skin1 (per channel R, G, B)");
+    run_dipolar(
+        &exe,
+        &[
+            "optics",
+            "--sigma-a",
+            "0.032,0.17,0.48",
+            "--sigma-s-prime",
+            "0.74,0.88,1.01",
+        ],
+    )?;
+    for (preset, extra, title) in [
+        (
+            "female-cheek",
+            &[][..],
+            "Fit of synthetic stripe profiles: female cheek, noise-free",
+        ),
+        (
+            "male-stubble",
+            &["--noise", "0.01", "--indirect", "0.1", "--omit-column"][..],
+            "Male stubble with 1 % noise, 10 % indirect light, unknown phase",
+        ),
+    ] {
+        step(title);
+        let mut profiles = Command::new(&exe);
+        profiles
+            .args([
+                "profiles",
+                "--preset",
+                preset,
+                "--points",
+                "2",
+                "--pitch-mm",
+                "0.3",
+            ])
+            .args(extra);
+        let mut fit = Command::new(&exe);
+        fit.args(["fit-profiles", "--format", "table"]);
+        pipe(profiles, fit)?;
+    }
+    step("Sum-of-Gaussians weights for real-time rendering (Skin1)");
+    run_dipolar(
+        &exe,
+        &[
+            "sog",
+            "--sigma-a",
+            "0.032,0.17,0.48",
+            "--sigma-s-prime",
+            "0.74,0.88,1.01",
+        ],
+    )?;
+    println!("\nMore: target/release/dipolar --help");
+    Ok(())
+}
+
+fn run_dipolar(exe: &Path, args: &[&str]) -> Result {
+    let status = Command::new(exe)
+        .args(args)
+        .status()
+        .map_err(|e| format!("{}: {e}", exe.display()))?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err(format!("dipolar {} failed ({status})", args.join(" ")))
+    }
+}
+
+fn pipe(mut first: Command, mut second: Command) -> Result {
+    let mut a = first
+        .stdout(Stdio::piped())
+        .spawn()
+        .map_err(|e| e.to_string())?;
+    let stdout = a.stdout.take().ok_or("no pipe")?;
+    let b = second.stdin(stdout).status().map_err(|e| e.to_string())?;
+    let a = a.wait().map_err(|e| e.to_string())?;
+    if a.success() && b.success() {
+        Ok(())
+    } else {
+        Err(format!("pipeline failed ({a}, {b})"))
+    }
+}

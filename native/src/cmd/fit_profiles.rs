@@ -4,7 +4,9 @@ use crate::args::{StripeArgs, json_number};
 use crate::exit;
 use crate::tables::{self, channel_from_name};
 use anyhow::Result;
-use dipolar_core::{FitOptions, Indirect, ProfileFit, ProfileInput, ScatterTable, TableSpec, fit_profile};
+use dipolar_core::{
+    FitOptions, Indirect, ProfileFit, ProfileInput, ScatterTable, TableSpec, fit_profile,
+};
 use serde::Deserialize;
 use std::io::{BufRead, Write};
 use std::process::ExitCode;
@@ -88,10 +90,16 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let all: OnceLock<Result<ScatterTable>> = OnceLock::new();
     let indirect = match args.indirect {
         IndirectMode::Harmonics => Indirect::Harmonics,
-        IndirectMode::Minimum => Indirect::Minimum { rounds: args.indirect_rounds },
+        IndirectMode::Minimum => Indirect::Minimum {
+            rounds: args.indirect_rounds,
+        },
         IndirectMode::Off => Indirect::Off,
     };
-    let options = FitOptions { coarse_step: args.coarse_step.max(1), parabolic: !args.nearest, indirect };
+    let options = FitOptions {
+        coarse_step: args.coarse_step.max(1),
+        parabolic: !args.nearest,
+        indirect,
+    };
     let mut out = std::io::stdout().lock();
     if args.format == Format::Table {
         writeln!(
@@ -107,7 +115,12 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             Ok(t) => t,
             Err(e) => {
                 failed += 1;
-                report_error(&mut out, args.format, number, &format!("cannot read standard input: {e}"))?;
+                report_error(
+                    &mut out,
+                    args.format,
+                    number,
+                    &format!("cannot read standard input: {e}"),
+                )?;
                 break;
             }
         };
@@ -118,7 +131,12 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             Ok(l) => l,
             Err(e) => {
                 failed += 1;
-                report_error(&mut out, args.format, number, &format!("not a profile line: {e}"))?;
+                report_error(
+                    &mut out,
+                    args.format,
+                    number,
+                    &format!("not a profile line: {e}"),
+                )?;
                 continue;
             }
         };
@@ -127,16 +145,28 @@ pub fn run(args: &Args) -> Result<ExitCode> {
                 Some(c) => &channels[c as usize],
                 None => {
                     failed += 1;
-                    report_error(&mut out, args.format, number, &format!("channel '{name}': expected r, g or b"))?;
+                    report_error(
+                        &mut out,
+                        args.format,
+                        number,
+                        &format!("channel '{name}': expected r, g or b"),
+                    )?;
                     continue;
                 }
             },
-            None => match all.get_or_init(|| tables::build(TableSpec::all_channels(stripes, args.eta))) {
+            None => match all
+                .get_or_init(|| tables::build(TableSpec::all_channels(stripes, args.eta)))
+            {
                 Ok(t) => t,
                 Err(e) => anyhow::bail!("{e:#}"),
             },
         };
-        let input = ProfileInput { rd: line.rd, pitch_mm: line.pitch_mm, profile: &line.profile, column_px: line.column };
+        let input = ProfileInput {
+            rd: line.rd,
+            pitch_mm: line.pitch_mm,
+            profile: &line.profile,
+            column_px: line.column,
+        };
         match fit_profile(table, &input, &options) {
             Ok(fit) => report_fit(&mut out, args.format, number, &line, &fit)?,
             Err(e) => {
@@ -154,18 +184,31 @@ pub fn run(args: &Args) -> Result<ExitCode> {
 
 fn report_error(out: &mut impl Write, format: Format, line: usize, message: &str) -> Result<()> {
     match format {
-        Format::Json => writeln!(out, "{}", serde_json::json!({ "line": line, "error": message }))?,
+        Format::Json => writeln!(
+            out,
+            "{}",
+            serde_json::json!({ "line": line, "error": message })
+        )?,
         Format::Table => writeln!(out, "{line:>5} error: {message}")?,
     }
     Ok(())
 }
 
-fn report_fit(out: &mut impl Write, format: Format, number: usize, line: &Line, fit: &ProfileFit) -> Result<()> {
+fn report_fit(
+    out: &mut impl Write,
+    format: Format,
+    number: usize,
+    line: &Line,
+    fit: &ProfileFit,
+) -> Result<()> {
     let flags: Vec<&str> = fit.flags.names().collect();
     let e = fit.estimate;
     match format {
         Format::Json => {
-            let field = |f: fn(&dipolar_core::Estimate) -> f64| e.as_ref().map_or(serde_json::Value::Null, |e| json_number(f(e)));
+            let field = |f: fn(&dipolar_core::Estimate) -> f64| {
+                e.as_ref()
+                    .map_or(serde_json::Value::Null, |e| json_number(f(e)))
+            };
             let value = serde_json::json!({
                 "line": number,
                 "sigma_a": field(|e| e.sigma_a),
@@ -206,7 +249,12 @@ fn report_fit(out: &mut impl Write, format: Format, number: usize, line: &Line, 
                         flags.join(",")
                     )?;
                 }
-                None => writeln!(out, "{number:>5} {channel:>2} {:>9} no estimate: {}", "-", flags.join(","))?,
+                None => writeln!(
+                    out,
+                    "{number:>5} {channel:>2} {:>9} no estimate: {}",
+                    "-",
+                    flags.join(",")
+                )?,
             }
         }
     }

@@ -15,16 +15,16 @@ use std::process::ExitCode;
     dipolar optics --rd 0.44,0.23,0.13 --ld 3.67,1.37,0.68 --eta 1.4 --json")]
 pub struct Args {
     /// Absorption coefficient per channel, 1/mm (e.g. 0.032,0.17,0.48).
-    #[arg(long, value_parser = parse_channels, requires = "sigma_s_prime", conflicts_with_all = ["rd", "ld"])]
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_channels, requires = "sigma_s_prime", conflicts_with_all = ["rd", "ld"])]
     sigma_a: Option<Channels>,
     /// Reduced scattering coefficient per channel, 1/mm.
-    #[arg(long, value_parser = parse_channels, requires = "sigma_a")]
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_channels, requires = "sigma_a")]
     sigma_s_prime: Option<Channels>,
     /// Total diffuse reflectance per channel, in (0, 1).
-    #[arg(long, value_parser = parse_channels, requires = "ld")]
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_channels, requires = "ld")]
     rd: Option<Channels>,
     /// Translucency (diffuse mean free path) per channel, mm.
-    #[arg(long, value_parser = parse_channels, requires = "rd")]
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_channels, requires = "rd")]
     ld: Option<Channels>,
     /// Relative index of refraction (skin: 1.3 in Jensen's work, 1.4 elsewhere).
     #[arg(long, default_value_t = 1.3)]
@@ -49,10 +49,18 @@ pub fn run(args: &Args) -> Result<ExitCode> {
                 })
             })
             .collect();
-        println!("{}", serde_json::json!({ "eta": args.eta, "channels": channels }));
+        println!(
+            "{}",
+            serde_json::json!({ "eta": args.eta, "channels": channels })
+        );
     } else {
         let m0 = media[0];
-        println!("eta = {}  (Fdr = {:.6}, A = {:.6})", args.eta, m0.fdr(), m0.a());
+        println!(
+            "eta = {}  (Fdr = {:.6}, A = {:.6})",
+            args.eta,
+            m0.fdr(),
+            m0.a()
+        );
         println!(
             "{:>7}  {:>12}  {:>12}  {:>10}  {:>10}  {:>10}  {:>10}",
             "channel", "sigma_a/mm", "sigma_s'/mm", "alpha'", "rd", "ld/mm", "z_r/mm"
@@ -82,7 +90,8 @@ fn media(args: &Args) -> Result<Vec<Medium>> {
                 .zip(ss)
                 .enumerate()
                 .map(|(i, (a, s))| {
-                    Medium::from_coefficients(*a, *s, args.eta).with_context(|| format!("channel {}", label(i, sa.len())))
+                    Medium::from_coefficients(*a, *s, args.eta)
+                        .with_context(|| format!("channel {}", label(i, sa.len())))
                 })
                 .collect()
         }
@@ -92,15 +101,22 @@ fn media(args: &Args) -> Result<Vec<Medium>> {
                 .zip(ld)
                 .enumerate()
                 .map(|(i, (r, l))| {
-                    Medium::from_rd_ld(*r, *l, args.eta).with_context(|| format!("channel {}", label(i, rd.len())))
+                    Medium::from_rd_ld(*r, *l, args.eta)
+                        .with_context(|| format!("channel {}", label(i, rd.len())))
                 })
                 .collect()
         }
-        _ => bail!("give either --sigma-a and --sigma-s-prime, or --rd and --ld (see dipolar optics --help)"),
+        _ => bail!(
+            "give either --sigma-a and --sigma-s-prime, or --rd and --ld (see dipolar optics --help)"
+        ),
     }
 }
 
 /// `R`, `G`, `B` for three channels, else the index.
 pub fn channel_label(i: usize, n: usize) -> String {
-    if n == 3 { ["R", "G", "B"][i].to_string() } else { i.to_string() }
+    if n == 3 {
+        ["R", "G", "B"][i].to_string()
+    } else {
+        i.to_string()
+    }
 }

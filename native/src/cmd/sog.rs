@@ -11,16 +11,18 @@ use std::process::ExitCode;
 ///
 /// The default basis is d'Eon and Luebke's six skin variances plus a wider one (30 mm^2).
 #[derive(clap::Args, Debug)]
-#[command(after_help = "Example:\n  dipolar sog --sigma-a 0.032,0.17,0.48 --sigma-s-prime 0.74,0.88,1.01")]
+#[command(
+    after_help = "Example:\n  dipolar sog --sigma-a 0.032,0.17,0.48 --sigma-s-prime 0.74,0.88,1.01"
+)]
 pub struct Args {
     /// Absorption coefficient per channel, 1/mm.
-    #[arg(long, value_parser = parse_channels)]
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_channels)]
     sigma_a: Channels,
     /// Reduced scattering coefficient per channel, 1/mm.
-    #[arg(long, value_parser = parse_channels)]
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_channels)]
     sigma_s_prime: Channels,
     /// Gaussian variances in mm^2, increasing (default: the skin basis).
-    #[arg(long, value_parser = parse_channels)]
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_channels)]
     variances: Option<Channels>,
     /// Relative index of refraction.
     #[arg(long, default_value_t = 1.3)]
@@ -41,13 +43,18 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     println!("  {:>9}  {:>9}", "L2 err", "Rd err");
     let n = sigma_a.len();
     for (i, (a, s)) in sigma_a.iter().zip(sigma_s_prime).enumerate() {
-        let m = Medium::from_coefficients(*a, *s, args.eta).with_context(|| format!("channel {}", channel_label(i, n)))?;
+        let m = Medium::from_coefficients(*a, *s, args.eta)
+            .with_context(|| format!("channel {}", channel_label(i, n)))?;
         let fit = fit_sum_of_gaussians(&m, &basis);
         print!("{:>7}", channel_label(i, n));
         for w in &fit.weights {
             print!("  {w:>9.5}");
         }
-        println!("  {:>8.3}%  {:>+8.3}%", 100.0 * fit.rel_l2_error, 100.0 * fit.total_rel_error);
+        println!(
+            "  {:>8.3}%  {:>+8.3}%",
+            100.0 * fit.rel_l2_error,
+            100.0 * fit.total_rel_error
+        );
     }
     Ok(ExitCode::SUCCESS)
 }
