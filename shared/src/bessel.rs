@@ -88,6 +88,7 @@ mod tests {
     use super::*;
 
     /// `x K1(x)` and `x K1(x) e^x` from mpmath at 30 digits.
+    #[allow(clippy::excessive_precision)] // kept as printed by the reference
     const REFERENCE: [(f64, f64, f64); 13] = [
         (1e-8, 0.999999999999999048169387, 1.000000009999999098169378),
         (

@@ -182,7 +182,7 @@ pub fn fit_profile(
     if min < 0.0 {
         flags |= FitFlags::NEGATIVE_SAMPLES;
     }
-    if !(sum > 0.0 && max > 0.0) || !sum.is_finite() {
+    if !(sum > 0.0 && max > 0.0 && sum.is_finite()) {
         return Ok(ProfileFit::failed(flags | FitFlags::LOW_SIGNAL));
     }
     if (max - min) / max < FLAT_MODULATION {

@@ -29,6 +29,9 @@ fn jensen_skin_derived_values() {
     }
 }
 
+/// A Table 2 row: name, sigma_a, sigma_s', printed ld (R, G, B).
+type Region = (&'static str, [f64; 3], [f64; 3], [f64; 3]);
+
 /// reference-values.md, Table 2 of Tariq et al.: every region's `ld` follows from its
 /// coefficients to the printed digits. The coefficients are themselves printed to four
 /// decimals, so the check is that the printed `ld` (+- half its last digit) overlaps the
@@ -38,7 +41,7 @@ fn jensen_skin_derived_values() {
 #[test]
 fn tariq_table2_ld_from_coefficients() {
     #[rustfmt::skip]
-    let rows: [(&str, [f64; 3], [f64; 3], [f64; 3]); 6] = [
+    let rows: [Region; 6] = [
         ("female lips", [0.0657, 0.2505, 0.2835], [1.102, 0.9084, 0.7982], [2.0844, 1.0716, 1.0424]),
         ("female forehead", [0.0836, 0.1774, 0.2554], [1.3079, 1.5042, 1.1741], [1.6928, 1.0571, 0.9555]),
         ("female cheek", [0.0525, 0.1653, 0.2216], [1.2814, 1.5000, 1.1248], [2.1817, 1.1004, 1.0569]),
