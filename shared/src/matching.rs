@@ -11,6 +11,7 @@
 //! [`Estimate`] where none can be made. Only a profile of the wrong length is an error.
 
 use crate::medium::Medium;
+use crate::stripes::wrap;
 use crate::synth::profile_from_transfer;
 use crate::table::ScatterTable;
 use alloc::vec;
@@ -270,7 +271,7 @@ fn estimate_column(profile: &[f64], width_px: u32) -> f64 {
         im -= v * libm::sin(t);
     }
     let arg = libm::atan2(im, re);
-    (0.5 * f64::from(width_px) - arg * p / (2.0 * PI)).rem_euclid(p)
+    wrap(0.5 * f64::from(width_px) - arg * p / (2.0 * PI), p)
 }
 
 /// A minimum found along the row.
@@ -411,7 +412,7 @@ impl<'t> Matcher<'t> {
             }
             step *= 0.5;
         }
-        self.set_column(centre.rem_euclid(period));
+        self.set_column(wrap(centre, period));
     }
 
     /// `tau` of continuous column `x`, interpolated linearly between rows and columns.

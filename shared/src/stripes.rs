@@ -130,6 +130,13 @@ impl StripePattern {
     }
 }
 
+/// `x` modulo `period` in `[0, period)` (the no-std `f64::rem_euclid`).
+pub fn wrap(x: f64, period: f64) -> f64 {
+    let r = libm::fmod(x, period);
+    let r = if r < 0.0 { r + period } else { r };
+    if r >= period { 0.0 } else { r }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -157,6 +164,17 @@ mod tests {
         assert!(s.is_lit(1, 8) && !s.is_lit(1, 0));
         let h = StripePattern::new(8, 32, Orientation::Horizontal).unwrap();
         assert!(h.is_lit_at(0, 100, 3) && !h.is_lit_at(0, 3, 100));
+    }
+
+    #[test]
+    fn wrap_matches_rem_euclid() {
+        for x in [-81.5, -40.0, -1e-18, 0.0, 3.25, 39.999, 40.0, 1e9 + 0.5] {
+            let w = wrap(x, 40.0);
+            assert!((0.0..40.0).contains(&w), "{x}: {w}");
+            // std's rem_euclid can round up to the period itself (-1e-18 -> 40.0).
+            let r = x.rem_euclid(40.0);
+            assert_eq!(w, if r == 40.0 { 0.0 } else { r }, "{x}");
+        }
     }
 
     #[test]

@@ -20,7 +20,7 @@
 
 use crate::medium::Medium;
 use crate::quadrature::{gauss_legendre, integrate_panels, integrate_tail};
-use crate::stripes::StripePattern;
+use crate::stripes::{StripePattern, wrap};
 use alloc::vec;
 use alloc::vec::Vec;
 use core::f64::consts::PI;
@@ -72,7 +72,7 @@ pub fn synthesize_profile(
     check(u_px, pitch_mm)?;
     let period = stripes.period_px();
     let p = f64::from(period);
-    let u = u_px.rem_euclid(p); // the profile is periodic in u
+    let u = wrap(u_px, p); // the profile is periodic in u
     let ld = medium.ld_mm();
     let periods = libm::ceil(40.0 * ld / (p * pitch_mm)).clamp(1.0, 64.0) as i64;
     let n_lo = libm::floor(u) as i64 - periods * i64::from(period);
@@ -142,11 +142,7 @@ pub fn profile_from_transfer(
 ) {
     let p = f64::from(stripes.period_px());
     let w = f64::from(stripes.width_px());
-    let u = if u_px.is_finite() {
-        u_px.rem_euclid(p)
-    } else {
-        0.0
-    };
+    let u = if u_px.is_finite() { wrap(u_px, p) } else { 0.0 };
     let dc = w / p * transfer(0);
     out.iter_mut().for_each(|v| *v = dc);
     for n in 1..=harmonics {
