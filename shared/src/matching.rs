@@ -518,7 +518,18 @@ impl<'t> Matcher<'t> {
                 best = j;
             }
         }
-        let (lo, hi) = (best.saturating_sub(step), (best + step).min(n - 1));
+        // The error is smooth along the row: narrow the bracket around the coarse
+        // minimum by golden-section steps on the grid, then scan what is left.
+        let (mut lo, mut hi) = (best.saturating_sub(step), (best + step).min(n - 1));
+        while hi - lo > 3 {
+            let d = ((hi - lo) as f64 * 0.381_966) as usize;
+            let (m1, m2) = (lo + d.max(1), hi - d.max(1));
+            if eval(self, m1) <= eval(self, m2) {
+                hi = m2;
+            } else {
+                lo = m1;
+            }
+        }
         for j in lo..=hi {
             if eval(self, j) < eval(self, best) {
                 best = j;

@@ -77,6 +77,22 @@ proptest! {
         prop_assert!(f.indirect < 1e-3 * profile.iter().sum::<f64>() / 40.0, "indirect {}", f.indirect);
     }
 
+    /// The fast search (coarse stride, golden section) lands where the exhaustive scan
+    /// of every column does, on noisy skin profiles: the error is unimodal along a row.
+    #[test]
+    fn fast_search_finds_the_global_minimum((channel, rd, ld) in skin_medium(), u in 0.0f64..40.0, seed in 1u64..u64::MAX) {
+        let truth = Medium::from_rd_ld(rd, ld, 1.3).unwrap();
+        let mut profile = synthesize_profile(&truth, &StripePattern::default(), u, 0.3).unwrap();
+        let peak = profile.iter().cloned().fold(0.0, f64::max);
+        let mut rng = Noise(seed);
+        profile.iter_mut().for_each(|v| *v += 0.02 * peak * rng.gaussian());
+        let input = ProfileInput { rd, pitch_mm: 0.3, profile: &profile, column_px: Some(u) };
+        let fast = fit_profile(table(channel), &input, &FitOptions::default()).unwrap();
+        let full = fit_profile(table(channel), &input, &FitOptions { coarse_step: 1, ..FitOptions::default() }).unwrap();
+        let (a, b) = (fast.estimate.unwrap().ld_mm, full.estimate.unwrap().ld_mm);
+        prop_assert!(rel(a, b) < 1e-9, "fast {a} vs exhaustive {b}");
+    }
+
     /// Nothing the input can hold makes the fit panic or return a NaN.
     #[test]
     fn never_nan(rd in prop::num::f64::ANY, pitch in prop::num::f64::ANY, column in prop::option::of(prop::num::f64::ANY),
