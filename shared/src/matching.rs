@@ -147,6 +147,9 @@ impl std::error::Error for WrongLength {}
 
 /// Modulation `(max - min) / max` below which a profile counts as flat.
 const FLAT_MODULATION: f64 = 1e-6;
+/// Smallest fraction of the readings' sum that the matched stripe shape must explain
+/// when the offset is free; below it the offset "dominates".
+const MIN_MODULATED_FRACTION: f64 = 0.05;
 /// Truncation bound above which the fit says the table lacks harmonics.
 const TRUNCATION_LIMIT: f64 = 1e-3;
 
@@ -177,9 +180,15 @@ pub fn fit_profile(
     if input.pitch_mm <= 0.0 {
         return Ok(ProfileFit::failed(FitFlags::INVALID_PITCH));
     }
-    let max = input.profile.iter().cloned().fold(f64::MIN, f64::max);
-    let min = input.profile.iter().cloned().fold(f64::MAX, f64::min);
-    let sum: f64 = input.profile.iter().sum();
+    // Work on readings scaled to a largest magnitude of 1: no sum or DFT can overflow.
+    let magnitude = input.profile.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if magnitude == 0.0 {
+        return Ok(ProfileFit::failed(FitFlags::LOW_SIGNAL));
+    }
+    let scaled: Vec<f64> = input.profile.iter().map(|v| v / magnitude).collect();
+    let max = scaled.iter().cloned().fold(f64::MIN, f64::max);
+    let min = scaled.iter().cloned().fold(f64::MAX, f64::min);
+    let sum: f64 = scaled.iter().sum();
     if min < 0.0 {
         flags |= FitFlags::NEGATIVE_SAMPLES;
     }
@@ -190,7 +199,7 @@ pub fn fit_profile(
         return Ok(ProfileFit::failed(flags | FitFlags::NO_MODULATION));
     }
 
-    let mut raw: Vec<f64> = input.profile.to_vec();
+    let mut raw = scaled;
     let column = match input.column_px {
         Some(c) if c.is_finite() => c,
         given => {
@@ -218,7 +227,11 @@ pub fn fit_profile(
         Indirect::Harmonics => {
             // Normalised readings p / sum = kappa m + b / sum, and they sum to 1.
             let b = (1.0 - best.scale) / p as f64 * sum;
-            if b > 0.0 && b.is_finite() {
+            if best.scale < MIN_MODULATED_FRACTION {
+                // Under 5 % of the light would be the stripes' own: not a fit to trust.
+                flags |= FitFlags::INDIRECT_DOMINATES;
+                best = matcher.search(&raw, options, false);
+            } else if b > 0.0 && b.is_finite() {
                 indirect = b;
             } else {
                 // More modulation than the shape allows: no light to remove, so match
@@ -244,7 +257,7 @@ pub fn fit_profile(
             }
         }
     }
-    Ok(matcher.finish(best, input, indirect, column, flags))
+    Ok(matcher.finish(best, input, indirect * magnitude, column, flags))
 }
 
 /// Nayar-style `b` from the minima: `(min p - S' m_min) / (1 - P m_min)`.
@@ -440,6 +453,8 @@ impl<'t> Matcher<'t> {
                 break;
             }
         }
+        let active = self.active;
+        self.tau[active..].fill(0.0);
     }
 
     /// DFT bins 1..=P/2 of the area-normalised readings.
@@ -491,8 +506,11 @@ impl<'t> Matcher<'t> {
             1.0
         };
         // |D - kappa M|^2 = dd - 2 kappa md + kappa^2 mm
-        let s = (dd - 2.0 * kappa * md + kappa * kappa * mm).max(0.0);
-        (s / p as f64, kappa)
+        let s = dd - 2.0 * kappa * md + kappa * kappa * mm;
+        if !s.is_finite() {
+            return (f64::INFINITY, kappa);
+        }
+        (s.max(0.0) / p as f64, kappa)
     }
 
     /// Coarse pass every `coarse_step` columns, a full pass around the best, then a

@@ -25,6 +25,8 @@ pub enum MediumError {
     InvalidRd(f64),
     /// Translucency not a finite positive length.
     InvalidLd(f64),
+    /// `sigma_a + sigma_s_prime` too large to compute with.
+    TooLarge(f64),
 }
 
 impl fmt::Display for MediumError {
@@ -47,6 +49,10 @@ impl fmt::Display for MediumError {
                 write!(f, "rd = {rd}: total diffuse reflectance must lie in (0, 1)")
             }
             Self::InvalidLd(ld) => write!(f, "ld = {ld} mm: translucency must be finite and > 0"),
+            Self::TooLarge(t) => write!(
+                f,
+                "sigma_a + sigma_s_prime = {t} 1/mm: too large (at most ~1e307)"
+            ),
         }
     }
 }
@@ -88,6 +94,9 @@ impl Medium {
         let sigma_t_prime = sigma_a + sigma_s_prime;
         if sigma_t_prime <= 0.0 {
             return Err(MediumError::NoExtinction);
+        }
+        if !(3.0 * sigma_t_prime).is_finite() {
+            return Err(MediumError::TooLarge(sigma_t_prime));
         }
         let alpha_prime = sigma_s_prime / sigma_t_prime;
         // u^2 = 3 (1 - alpha') = 3 sigma_a / sigma_t': written without the subtraction.
@@ -278,9 +287,9 @@ const RD_SOLVE_IN_ALPHA: f64 = 0.02;
 /// Inverts `Rd_total`: returns `(u, alpha')` with `Rd_total = rd`, both to full precision.
 ///
 /// For `rd >= 0.02` the root is found in `u` ([`u_from_rd`]); below, where
-/// `alpha' < 0.06` and `Rd / alpha'` varies slowly, by the fixed point
+/// `alpha' < 0.2` and `Rd / alpha'` varies slowly, by the fixed point
 /// `alpha' = rd / g(alpha')`, `g = (1 + exp(-(4/3) A u)) exp(-u) / 2`, which contracts
-/// at a rate below 0.1. Returns `None` unless `0 < rd < 1` and `a >= 1`.
+/// at a rate below 0.2 (at `rd = 0.02`, `eta = 1.3`; less for smaller `rd`). Returns `None` unless `0 < rd < 1` and `a >= 1`.
 pub fn invert_rd_total(rd: f64, a: f64) -> Option<(f64, f64)> {
     if rd >= RD_SOLVE_IN_ALPHA {
         let u = u_from_rd(rd, a)?;
@@ -318,8 +327,11 @@ pub fn u_from_rd(rd: f64, a: f64) -> Option<f64> {
     let (mut lo, mut hi) = (0.0_f64, U_MAX);
     // Near alpha' = 1, Rd ~ 1 - (2 + 4A/3)/2 u: a good start; elsewhere the middle.
     let mut u = ((1.0 - rd) / (1.0 + 2.0 * a / 3.0)).clamp(0.0, U_MAX * 0.5);
-    for _ in 0..200 {
+    for _ in 0..100 {
         let f = rd_total_from_u(u, a) - rd;
+        if f.abs() <= 2.0 * f64::EPSILON * rd {
+            return Some(u); // the residual is at rounding level
+        }
         if f > 0.0 {
             lo = u; // Rd too large: u must grow.
         } else {
@@ -332,7 +344,8 @@ pub fn u_from_rd(rd: f64, a: f64) -> Option<f64> {
         } else {
             0.5 * (lo + hi)
         };
-        if (next - u).abs() <= 1e-16 * u.max(1e-300) || hi - lo <= 4.0 * f64::EPSILON * hi {
+        // Newton converges quadratically: stop once the step is at rounding level.
+        if (next - u).abs() <= f64::EPSILON * u.max(1e-300) || hi - lo <= 4.0 * f64::EPSILON * hi {
             return Some(next);
         }
         u = next;

@@ -188,6 +188,8 @@ pub fn fit_sum_of_gaussians(medium: &Medium, basis: &GaussianBasis) -> SogFit {
 fn nnls(g: &[f64], c: &[f64], n: usize) -> Vec<f64> {
     let mut x = vec![0.0; n];
     let mut passive = vec![false; n];
+    // Indices that entered and were released at once: rounding, not progress.
+    let mut rejected = vec![false; n];
     let scale = (0..n).map(|i| g[i * n + i]).fold(0.0, f64::max).max(1e-300);
     for _ in 0..(3 * n + 10) {
         // Negative gradient of 0.5 x'Gx - c'x.
@@ -195,16 +197,17 @@ fn nnls(g: &[f64], c: &[f64], n: usize) -> Vec<f64> {
             .map(|i| c[i] - (0..n).map(|k| g[i * n + k] * x[k]).sum::<f64>())
             .collect();
         let candidate = (0..n)
-            .filter(|&i| !passive[i])
+            .filter(|&i| !passive[i] && !rejected[i])
             .max_by(|&a, &b| grad[a].total_cmp(&grad[b]));
-        match candidate {
+        let entering = match candidate {
             Some(t)
                 if grad[t] > 1e-14 * scale * x.iter().map(|v| v.abs()).sum::<f64>().max(1.0) =>
             {
-                passive[t] = true
+                t
             }
             _ => break,
-        }
+        };
+        passive[entering] = true;
         for _ in 0..(3 * n + 10) {
             let s = solve_passive(g, c, n, &passive, scale);
             if (0..n).filter(|&i| passive[i]).all(|i| s[i] > 0.0) {
@@ -223,6 +226,9 @@ fn nnls(g: &[f64], c: &[f64], n: usize) -> Vec<f64> {
                     x[i] = 0.0;
                 }
             }
+        }
+        if !passive[entering] {
+            rejected[entering] = true;
         }
     }
     x

@@ -45,7 +45,7 @@ pub enum Channel {
 pub const DEFAULT_PITCH_RANGE_MM: (f64, f64) = (0.1, 1.0);
 
 /// Defaults: rows over `rd`, columns over `ld`, harmonics per stripe period.
-pub const DEFAULT_RD_STEPS: usize = 128;
+pub const DEFAULT_RD_STEPS: usize = 200;
 /// Default number of `ld` columns.
 pub const DEFAULT_LD_STEPS: usize = 256;
 /// Default harmonics, as a multiple of the stripe period.

@@ -26,8 +26,8 @@ use std::sync::OnceLock;
 #[command(after_help = "Examples:\n  \
     dipolar profiles --preset skin1 --points 3 | dipolar fit-profiles\n  \
     dipolar profiles --preset male-stubble --noise 0.01 | dipolar fit-profiles --format table\n\n\
-    Flags: non_finite_input, rd_out_of_range, invalid_pitch, low_signal, no_modulation \
-    (no estimate); negative_samples, phase_estimated, rd_beyond_table, ld_at_table_min, \
+    Flags: non_finite_input, rd_out_of_range, invalid_pitch, low_signal, no_modulation, \
+    no_estimate (no estimate); negative_samples, phase_estimated, rd_beyond_table, ld_at_table_min, \
     ld_at_table_max, flat_minimum, model_truncated, indirect_dominates (qualify it).")]
 pub struct Args {
     /// Relative index of refraction.

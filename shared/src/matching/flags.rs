@@ -42,7 +42,8 @@ flags! {
     FLAT_MINIMUM = 10, "flat_minimum";
     /// The matched profile is sharper than the table's harmonics resolve.
     MODEL_TRUNCATED = 11, "model_truncated";
-    /// Removing the estimated indirect light would leave no signal; removal stopped.
+    /// The estimated indirect light would leave (almost) no stripe signal: under 5 % of
+    /// the readings explained by the stripes. Fitted without removing it.
     INDIRECT_DOMINATES = 12, "indirect_dominates";
     /// The matched parameters do not form a valid medium (no estimate).
     NO_ESTIMATE = 13, "no_estimate";

@@ -108,6 +108,109 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// `never_nan` rarely reaches the matcher (arbitrary bits are mostly rejected early);
+    /// here every case does: finite readings of any sign and magnitude (1e-300 to 1e300),
+    /// distorted skin profiles, any valid rd, pitch 1e-9 to 1e9 mm, columns far outside
+    /// the period.
+    #[test]
+    fn never_nan_on_finite_hostile_profiles(
+        (channel, rd, ld) in skin_medium(),
+        log_scale in -300.0f64..300.0,
+        log_pitch in -9.0f64..9.0,
+        column in prop::option::of(-1e6f64..1e6),
+        distortion in prop::collection::vec(-3.0f64..3.0, 40),
+        flip in any::<bool>(),
+    ) {
+        let truth = Medium::from_rd_ld(rd, ld, 1.3).unwrap();
+        let clean = synthesize_profile(&truth, &StripePattern::default(), 7.0, 0.3).unwrap();
+        let scale = libm::pow(10.0, log_scale);
+        let profile: alloc::vec::Vec<f64> = clean
+            .iter()
+            .zip(&distortion)
+            .map(|(v, d)| scale * (if flip { -1.0 } else { 1.0 } * v + 0.01 * d))
+            .collect();
+        let f = fit(channel, rd, libm::pow(10.0, log_pitch), &profile, column);
+        let mut numbers = alloc::vec![f.indirect, f.residual, f.ld_rel_uncertainty, f.confidence, f.column_px];
+        if let Some(e) = f.estimate {
+            numbers.extend([e.sigma_a, e.sigma_s_prime, e.ld_mm, e.alpha_prime, e.rd]);
+        }
+        prop_assert!(numbers.iter().all(|v| v.is_finite()), "{f:?}");
+    }
+}
+
+/// Readings near the top of the f64 range fit like the same readings at unit scale.
+#[test]
+fn huge_readings_fit_like_small_ones() {
+    let truth = Medium::from_rd_ld(0.3, 1.0, 1.3).unwrap();
+    let p = synthesize_profile(&truth, &StripePattern::default(), 7.0, 0.3).unwrap();
+    let big: alloc::vec::Vec<f64> = p.iter().map(|v| v * 1e307).collect();
+    let (a, b) = (
+        fit(Channel::G, 0.3, 0.3, &p, Some(7.0)),
+        fit(Channel::G, 0.3, 0.3, &big, Some(7.0)),
+    );
+    assert!(
+        rel(a.estimate.unwrap().ld_mm, b.estimate.unwrap().ld_mm) < 1e-9,
+        "{a:?} {b:?}"
+    );
+    assert!(b.residual < 1e-3);
+}
+
+/// A column off by half a period (a convention mistake) is not silently "fitted" with
+/// most of the light called indirect.
+#[test]
+fn wrong_column_is_not_a_good_fit() {
+    let truth = Medium::from_rd_ld(0.3, 1.0, 1.3).unwrap();
+    let p = synthesize_profile(&truth, &StripePattern::default(), 7.0, 0.3).unwrap();
+    let f = fit(Channel::G, 0.3, 0.3, &p, Some(27.0));
+    let mean = p.iter().sum::<f64>() / 40.0;
+    std::println!("wrong column: {f:?}");
+    assert!(
+        f.flags.contains(FitFlags::INDIRECT_DOMINATES) || f.residual > 0.5,
+        "{f:?}"
+    );
+    assert!(f.indirect < mean, "{f:?}");
+}
+
+/// The model profile of the paper's minimum method equals the Fourier synthesis of
+/// the same medium (the stored harmonics, nothing stale).
+#[test]
+fn model_profile_is_the_entry_profile() {
+    let t = table(Channel::G);
+    for (i, j) in [(10, 200), (150, 40), (60, 120)] {
+        let mut flags = FitFlags::empty();
+        let mut m = Matcher::new(t, t.rd(i), 3.3, &mut flags);
+        // Load a sharp entry first, as the coarse pass does, then the one under test.
+        m.load_tau(0.0);
+        let got = m.model_profile(&Found {
+            x: j as f64,
+            ssd: 0.0,
+            curvature: 0.0,
+            scale: 1.0,
+        });
+        let medium = Medium::from_rd_ld(t.rd(i), t.ld_px(j), 1.3).unwrap();
+        let want = crate::synth::fourier_profile(
+            &medium,
+            &StripePattern::default(),
+            3.3,
+            1.0,
+            t.spec().harmonics,
+        )
+        .unwrap();
+        let sum: f64 = want.iter().sum();
+        for k in 0..40 {
+            assert!(
+                (got[k] - want[k] / sum).abs() < 1e-6 / 40.0,
+                "({i}, {j}) k {k}: {} vs {}",
+                got[k],
+                want[k] / sum
+            );
+        }
+    }
+}
+
 /// Median relative errors over a fixed set of skin media with noise or indirect light.
 fn median_errors(noise_rel: f64, indirect_rel: f64, indirect: Indirect) -> [f64; 3] {
     median_errors_with(

@@ -23,7 +23,11 @@ fn jensen_skin_derived_values() {
             "alpha' {}",
             m.alpha_prime()
         );
-        // ld is printed to 4 decimals: compare to the printed digits, and to 1e-5 relative.
+        // ld is printed to four decimals, so the reference carries it to about 1e-5
+        // relative for ld > 5 only: compare to the printed digits (half a last digit),
+        // and the closed form 1/sqrt(3 sigma_a sigma_t') to 1e-13.
+        let direct = 1.0 / libm::sqrt(3.0 * sigma_a * (sigma_a + sigma_s_prime));
+        assert!(rel(m.ld_mm(), direct) < 1e-13);
         assert!((m.ld_mm() - ld_ref).abs() <= 0.5e-4, "ld {}", m.ld_mm());
         assert!(rel(m.rd(), rd_ref) < 1e-5, "Rd {} vs {rd_ref}", m.rd());
     }
