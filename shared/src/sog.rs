@@ -131,11 +131,19 @@ pub fn fit_sum_of_gaussians(medium: &Medium, basis: &GaussianBasis) -> SogFit {
     let mut nodes: Vec<(f64, f64)> = Vec::new(); // (r, weight including 2 pi r)
     let mut a = 0.0;
     let smallest = libm::sqrt(basis.variances_mm2[0]).min(medium.z_r_mm());
+    // Within 30 mean free paths panels also resolve e^{-r/ld}; beyond, Rd is negligible
+    // and only the Gaussians need resolving, so panels grow geometrically.
+    let near = medium.z_v_mm() + 30.0 * medium.ld_mm();
     while a < r_end {
+        let decay_cap = if a < near {
+            0.25 * medium.ld_mm()
+        } else {
+            f64::INFINITY
+        };
         let len = (0.25 * a.max(smallest))
             .min(r_end - a)
-            .min(0.25 * medium.ld_mm())
-            .max(1e-9);
+            .min(decay_cap)
+            .max(1e-12);
         let (mid, half) = (a + 0.5 * len, 0.5 * len);
         for &(x, w) in &rule {
             let r = mid + half * x;
@@ -382,6 +390,15 @@ mod tests {
                 assert!(err(&w) >= base * (1.0 - 1e-9), "weight {j} {d}");
             }
         }
+    }
+
+    /// An opaque medium (ld ~ 4e-7 mm) fits quickly and with bounded memory.
+    #[test]
+    fn opaque_medium_is_cheap() {
+        let m = Medium::from_coefficients(1e6, 1e6, 1.3).unwrap();
+        let fit = fit_sum_of_gaussians(&m, &GaussianBasis::skin());
+        assert!(fit.weights.iter().all(|w| w.is_finite() && *w >= 0.0));
+        assert!(fit.rel_l2_error.is_finite() && fit.total_rel_error.is_finite());
     }
 
     #[test]
