@@ -8,6 +8,7 @@
 //! | [`medium`] | a per-channel [`Medium`] from (`sigma_a`, `sigma_s_prime`) or (`rd`, `ld`), `Rd_total` and its inverse |
 //! | [`dipole`] | the radial profile `Rd(r)`, the line response `L(x)` and its Fourier transform |
 //! | [`stripes`] | the stripe [`StripePattern`] and its lighting convention |
+//! | [`sequence`] | the projector sequence (black, fully lit, stripes, Gray codes) and Gray decoding |
 //! | [`synth`] | real-space synthesis of a point's stripe profile (the reference) |
 //! | [`table`] | the per-channel [`ScatterTable`] over `rd` x `ld` |
 //! | [`matching`] | fitting a measured profile against a table: [`fit_profile`] |
@@ -34,6 +35,7 @@ pub mod matching;
 pub mod medium;
 pub mod presets;
 pub mod quadrature;
+pub mod sequence;
 pub mod sog;
 pub mod stripes;
 pub mod synth;

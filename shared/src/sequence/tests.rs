@@ -1,0 +1,185 @@
+//! Tests of [`super`] (`sequence`).
+
+use super::*;
+use crate::Orientation;
+
+fn spec(width: u32, height: u32) -> SequenceSpec {
+    SequenceSpec {
+        width_px: width,
+        height_px: height,
+        stripes: StripePattern::default(),
+        gray_columns: true,
+        gray_rows: true,
+    }
+}
+
+#[test]
+fn order_names_and_count() {
+    let s = spec(1024, 768);
+    let images = s.images();
+    // 2 + 40 stripes + 2 x 10 column bits + 2 x 10 row bits.
+    assert_eq!(images.len(), 2 + 40 + 20 + 20);
+    assert_eq!(images[0].name(), "black");
+    assert_eq!(images[1].name(), "full");
+    assert_eq!(images[2].name(), "stripe-00");
+    assert_eq!(images[41].name(), "stripe-39");
+    assert_eq!(images[42].name(), "gray-col-00");
+    assert_eq!(images[43].name(), "gray-col-00-inv");
+    assert_eq!(images.last().unwrap().name(), "gray-row-09-inv");
+    let mut names: alloc::vec::Vec<_> = images.iter().map(|i| i.name()).collect();
+    names.sort();
+    names.dedup();
+    assert_eq!(names.len(), images.len(), "names are unique");
+}
+
+#[test]
+fn gray_codes_round_trip_every_column_and_row() {
+    assert_eq!(gray_bits(1), 1);
+    assert_eq!(gray_bits(1024), 10);
+    assert_eq!(gray_bits(1025), 11);
+    for v in 0..5000 {
+        assert_eq!(gray_decode(gray_encode(v)), v);
+        // Neighbours differ in one bit.
+        assert_eq!((gray_encode(v) ^ gray_encode(v + 1)).count_ones(), 1);
+    }
+    let s = spec(800, 600);
+    for (axis, n) in [(Axis::Column, 800), (Axis::Row, 600)] {
+        let bits = gray_bits(n);
+        for v in 0..n {
+            let (c, r) = if axis == Axis::Column { (v, 3) } else { (3, v) };
+            let readings: alloc::vec::Vec<(f64, f64)> = (0..bits)
+                .map(|bit| {
+                    let lit = |inverted| {
+                        if s.is_lit(
+                            PatternImage::Gray {
+                                axis,
+                                bit,
+                                inverted,
+                            },
+                            c,
+                            r,
+                        ) {
+                            1.0
+                        } else {
+                            0.0
+                        }
+                    };
+                    (lit(false), lit(true))
+                })
+                .collect();
+            assert_eq!(
+                decode_gray(&readings, 0.5),
+                GrayReading {
+                    value: v,
+                    certain_bits: bits
+                }
+            );
+        }
+    }
+}
+
+/// Blur as subsurface scattering does: the finest bits lose contrast first, and the
+/// decoder stops there instead of guessing; what it returns contains the truth.
+#[test]
+fn blurred_codes_decode_to_an_interval_containing_the_truth() {
+    let s = spec(1024, 4);
+    let bits = gray_bits(1024);
+    let blur = 6i64; // box blur of +-6 projector pixels
+    let mut well_resolved = 0;
+    let mut count = 0;
+    for v in (0..1024).step_by(7) {
+        let readings: alloc::vec::Vec<(f64, f64)> = (0..bits)
+            .map(|bit| {
+                let avg = |inverted| {
+                    let mut sum = 0.0;
+                    for d in -blur..=blur {
+                        // Beyond the projector's edge there is no light in either image.
+                        let Ok(c) = u32::try_from(v as i64 + d) else {
+                            continue;
+                        };
+                        if c < 1024
+                            && s.is_lit(
+                                PatternImage::Gray {
+                                    axis: Axis::Column,
+                                    bit,
+                                    inverted,
+                                },
+                                c,
+                                0,
+                            )
+                        {
+                            sum += 1.0;
+                        }
+                    }
+                    sum / (2 * blur + 1) as f64
+                };
+                (avg(false), avg(true))
+            })
+            .collect();
+        let r = decode_gray(&readings, 0.2);
+        let width = r.resolution(bits);
+        assert!(
+            r.value <= v && v < r.value + width,
+            "v {v} outside [{}, +{width})",
+            r.value
+        );
+        // Near a transition of a coarse bit its contrast drops too: fewer bits there.
+        well_resolved += usize::from(r.certain_bits >= 6);
+        count += 1;
+    }
+    assert!(
+        well_resolved * 10 >= count * 8,
+        "{well_resolved} of {count} pixels with >= 6 bits"
+    );
+}
+
+#[test]
+fn low_contrast_and_nan_are_uncertain() {
+    let r = decode_gray(&[(1.0, 0.0), (0.51, 0.49), (1.0, 0.0)], 0.1);
+    assert_eq!(r.certain_bits, 1);
+    assert_eq!(r.value, 0b110 & 0b100); // MSB 1 -> binary 1xx, low bits unknown -> 100
+    assert_eq!(decode_gray(&[(f64::NAN, 0.0)], 0.1).certain_bits, 0);
+    assert_eq!(
+        decode_gray(&[], 0.1),
+        GrayReading {
+            value: 0,
+            certain_bits: 0
+        }
+    );
+}
+
+#[test]
+fn stripes_follow_the_shared_convention() {
+    let s = spec(64, 8);
+    for k in 0..40 {
+        for c in 0..64 {
+            assert_eq!(
+                s.is_lit(PatternImage::Stripe { index: k }, c, 5),
+                StripePattern::default().is_lit(k, i64::from(c))
+            );
+        }
+    }
+    let h = SequenceSpec {
+        stripes: StripePattern::new(8, 32, Orientation::Horizontal).unwrap(),
+        ..s
+    };
+    assert!(
+        h.is_lit(PatternImage::Stripe { index: 0 }, 50, 3)
+            && !h.is_lit(PatternImage::Stripe { index: 0 }, 3, 50)
+    );
+    assert!(!s.is_lit(PatternImage::Black, 0, 0) && s.is_lit(PatternImage::FullyLit, 0, 0));
+}
+
+#[test]
+fn phase_unwrapping_picks_the_nearest_period() {
+    assert_eq!(unwrap_phase(100.0, 23.5, 40.0), 103.5);
+    assert_eq!(unwrap_phase(119.0, 3.0, 40.0), 123.0);
+    assert_eq!(unwrap_phase(82.0, 39.0, 40.0), 79.0);
+    for coarse in [0.0, 17.3, 512.0, 1023.9] {
+        for phase in [0.0, 0.5, 20.0, 39.9] {
+            let u = unwrap_phase(coarse, phase, 40.0);
+            assert!((u - coarse).abs() <= 20.0 + 1e-9);
+            assert!((wrap(u, 40.0) - phase).abs() < 1e-9);
+        }
+    }
+}
