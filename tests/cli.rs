@@ -200,3 +200,120 @@ fn help_teaches() {
     let o = dipolar(&["fit-profiles", "--help"], "");
     assert!(stdout(&o).contains("Flags:") && stdout(&o).contains("\"column\""));
 }
+
+/// A fresh, empty directory under the target dir for one test.
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn patterns_are_complete_checksummed_and_decode() {
+    use sha2::Digest;
+    let dir = scratch("patterns");
+    let out = dir.join("p");
+    let o = dipolar(
+        &[
+            "patterns",
+            "--projector",
+            "100x30",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("patterns.json")).unwrap()).unwrap();
+    assert_eq!(manifest["format"], "dipolar-patterns/1");
+    let images = manifest["images"].as_array().unwrap();
+    // black, full, 40 stripes, 7 column bits and 5 row bits with inverses
+    assert_eq!(images.len(), 2 + 40 + 14 + 10);
+    let load = |file: &str| image::open(out.join(file)).unwrap().into_luma8();
+    for entry in images {
+        let file = entry["file"].as_str().unwrap();
+        let bytes = std::fs::read(out.join(file)).unwrap();
+        let hex: String = sha2::Sha256::digest(&bytes)
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        assert_eq!(entry["sha256"], hex.as_str(), "{file}");
+        let img = load(file);
+        assert_eq!(img.dimensions(), (100, 30));
+        if entry["kind"] == "stripe" {
+            let k = entry["stripe_index"].as_i64().unwrap();
+            for c in 0..100i64 {
+                let lit = (c - k).rem_euclid(40) < 8;
+                assert_eq!(
+                    img.get_pixel(c as u32, 17)[0],
+                    if lit { 255 } else { 0 },
+                    "{file} column {c}"
+                );
+            }
+        }
+    }
+    // The column Gray code, read back from the images, gives every column.
+    for c in 0..100u32 {
+        let mut gray = 0u32;
+        for bit in 0..7 {
+            let on = load(&format!("gray-col-{bit:02}.png")).get_pixel(c, 5)[0];
+            let off = load(&format!("gray-col-{bit:02}-inv.png")).get_pixel(c, 5)[0];
+            assert_ne!(on, off);
+            gray = (gray << 1) | u32::from(on > off);
+        }
+        let mut v = gray;
+        let mut shift = 1;
+        while shift < 32 {
+            v ^= v >> shift;
+            shift <<= 1;
+        }
+        assert_eq!(v, c);
+    }
+    // No temporary files are left behind; a second run replaces the files in place.
+    assert!(
+        std::fs::read_dir(&out).unwrap().all(|e| !e
+            .unwrap()
+            .file_name()
+            .to_string_lossy()
+            .ends_with(".tmp"))
+    );
+    assert!(
+        dipolar(
+            &[
+                "patterns",
+                "--projector",
+                "100x30",
+                "--out",
+                out.to_str().unwrap()
+            ],
+            ""
+        )
+        .status
+        .success()
+    );
+}
+
+#[test]
+fn patterns_refuse_bad_arguments() {
+    let dir = scratch("patterns-bad");
+    let file = dir.join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let o = dipolar(&["patterns", "--out", file.to_str().unwrap()], "");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("is a file"));
+    for bad in ["0x10", "1024", "axb", "99999x10"] {
+        let o = dipolar(
+            &[
+                "patterns",
+                "--projector",
+                bad,
+                "--out",
+                dir.to_str().unwrap(),
+            ],
+            "",
+        );
+        assert_eq!(o.status.code(), Some(2), "{bad}");
+    }
+}

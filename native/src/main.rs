@@ -5,6 +5,7 @@
 
 mod args;
 mod cmd;
+mod files;
 mod tables;
 
 use clap::{Parser, Subcommand};
@@ -31,7 +32,8 @@ mod exit {
         Units: lengths in mm, coefficients in 1/mm, projector coordinates in pixels.",
     after_help = "Examples:\n  \
         dipolar optics --sigma-a 0.032,0.17,0.48 --sigma-s-prime 0.74,0.88,1.01\n  \
-        dipolar profiles --preset female-cheek --pitch-mm 0.3 | dipolar fit-profiles\n\n\
+        dipolar profiles --preset female-cheek --pitch-mm 0.3 | dipolar fit-profiles\n  \
+        dipolar patterns --projector 1024x768 --out patterns\n\n\
         Exit codes: 0 success, 1 bad input, 2 bad command line, 3 some input lines failed."
 )]
 struct Cli {
@@ -42,6 +44,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     Optics(cmd::optics::Args),
+    Patterns(cmd::patterns::Args),
     Profiles(cmd::profiles::Args),
     FitProfiles(cmd::fit_profiles::Args),
     Sog(cmd::sog::Args),
@@ -51,6 +54,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Optics(a) => cmd::optics::run(&a),
+        Command::Patterns(a) => cmd::patterns::run(&a),
         Command::Profiles(a) => cmd::profiles::run(&a),
         Command::FitProfiles(a) => cmd::fit_profiles::run(&a),
         Command::Sog(a) => cmd::sog::run(&a),

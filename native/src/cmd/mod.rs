@@ -2,5 +2,6 @@
 
 pub mod fit_profiles;
 pub mod optics;
+pub mod patterns;
 pub mod profiles;
 pub mod sog;
