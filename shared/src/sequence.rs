@@ -180,8 +180,10 @@ pub fn decode_gray(readings: &[(f64, f64)], min_contrast: f64) -> GrayReading {
     let mut certain_bits = 0;
     for (i, &(pattern, inverse)) in readings.iter().enumerate() {
         let d = pattern - inverse;
-        if !(d.abs() >= min_contrast) {
-            break; // includes NaN
+        // Written so that a NaN reading or threshold counts as uncertain.
+        let certain = d.abs() >= min_contrast;
+        if !certain {
+            break;
         }
         if d > 0.0 {
             gray |= 1 << (bits - 1 - i as u32);
