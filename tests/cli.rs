@@ -11,12 +11,7 @@ fn dipolar(args: &[&str], stdin: &str) -> Output {
         .stderr(Stdio::piped())
         .spawn()
         .expect("the dipolar binary runs");
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(stdin.as_bytes())
-        .unwrap();
+    child.stdin.take().unwrap().write_all(stdin.as_bytes()).unwrap();
     child.wait_with_output().unwrap()
 }
 
@@ -25,23 +20,13 @@ fn stdout(o: &Output) -> String {
 }
 
 fn json_lines(o: &Output) -> Vec<serde_json::Value> {
-    stdout(o)
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("each output line is JSON"))
-        .collect()
+    stdout(o).lines().map(|l| serde_json::from_str(l).expect("each output line is JSON")).collect()
 }
 
 #[test]
 fn optics_json_reproduces_reference_values() {
     let o = dipolar(
-        &[
-            "optics",
-            "--sigma-a",
-            "0.032,0.17,0.48",
-            "--sigma-s-prime",
-            "0.74,0.88,1.01",
-            "--json",
-        ],
+        &["optics", "--sigma-a", "0.032,0.17,0.48", "--sigma-s-prime", "0.74,0.88,1.01", "--json"],
         "",
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -49,9 +34,7 @@ fn optics_json_reproduces_reference_values() {
     assert_eq!(v["eta"], 1.3);
     let ch = v["channels"].as_array().unwrap();
     assert_eq!(ch.len(), 3);
-    for (c, (ld, rd)) in [(3.6733, 0.435956), (1.3665, 0.227331), (0.6827, 0.130999)]
-        .into_iter()
-        .enumerate()
+    for (c, (ld, rd)) in [(3.6733, 0.435956), (1.3665, 0.227331), (0.6827, 0.130999)].into_iter().enumerate()
     {
         assert!((ch[c]["ld"].as_f64().unwrap() - ld).abs() < 5e-5);
         assert!((ch[c]["rd"].as_f64().unwrap() - rd).abs() < 5e-6);
@@ -60,10 +43,7 @@ fn optics_json_reproduces_reference_values() {
         }
     }
     // And back from (rd, ld), any number of channels.
-    let o = dipolar(
-        &["optics", "--rd", "0.435956", "--ld", "3.6733", "--json"],
-        "",
-    );
+    let o = dipolar(&["optics", "--rd", "0.435956", "--ld", "3.6733", "--json"], "");
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert!((v["channels"][0]["sigma_a"].as_f64().unwrap() - 0.032).abs() < 1e-5);
 }
@@ -73,41 +53,18 @@ fn optics_table_and_infinite_translucency() {
     let o = dipolar(&["optics", "--sigma-a", "0", "--sigma-s-prime", "1"], "");
     assert!(o.status.success());
     assert!(stdout(&o).contains("inf"), "{}", stdout(&o));
-    let o = dipolar(
-        &["optics", "--sigma-a", "0", "--sigma-s-prime", "1", "--json"],
-        "",
-    );
+    let o = dipolar(&["optics", "--sigma-a", "0", "--sigma-s-prime", "1", "--json"], "");
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
-    assert!(
-        v["channels"][0]["ld"].is_null(),
-        "JSON has no infinity: null"
-    );
+    assert!(v["channels"][0]["ld"].is_null(), "JSON has no infinity: null");
 }
 
 #[test]
 fn optics_rejects_bad_input_with_a_message() {
     for (args, needle) in [
         (&["optics", "--rd", "1.5", "--ld", "1"][..], "rd = 1.5"),
-        (
-            &["optics", "--sigma-a", "0.1,0.2", "--sigma-s-prime", "1"][..],
-            "channels",
-        ),
-        (
-            &["optics", "--sigma-a", "-1", "--sigma-s-prime", "1"][..],
-            "sigma_a",
-        ),
-        (
-            &[
-                "optics",
-                "--sigma-a",
-                "0.1",
-                "--sigma-s-prime",
-                "1",
-                "--eta",
-                "0.5",
-            ][..],
-            "eta",
-        ),
+        (&["optics", "--sigma-a", "0.1,0.2", "--sigma-s-prime", "1"][..], "channels"),
+        (&["optics", "--sigma-a", "-1", "--sigma-s-prime", "1"][..], "sigma_a"),
+        (&["optics", "--sigma-a", "0.1", "--sigma-s-prime", "1", "--eta", "0.5"][..], "eta"),
     ] {
         let o = dipolar(args, "");
         assert_eq!(o.status.code(), Some(1), "{args:?}");
@@ -122,22 +79,12 @@ fn optics_rejects_bad_input_with_a_message() {
 
 #[test]
 fn synthesised_profiles_fit_back() {
-    let p = dipolar(
-        &["profiles", "--preset", "female-lips", "--points", "3"],
-        "",
-    );
+    let p = dipolar(&["profiles", "--preset", "female-lips", "--points", "3"], "");
     assert!(p.status.success());
     let lines = stdout(&p);
     let fits = dipolar(&["fit-profiles"], &lines);
-    assert!(
-        fits.status.success(),
-        "{}",
-        String::from_utf8_lossy(&fits.stderr)
-    );
-    let inputs: Vec<serde_json::Value> = lines
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    assert!(fits.status.success(), "{}", String::from_utf8_lossy(&fits.stderr));
+    let inputs: Vec<serde_json::Value> = lines.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     let outputs = json_lines(&fits);
     assert_eq!(outputs.len(), 9);
     for (i, o) in inputs.iter().zip(&outputs) {
@@ -152,14 +99,8 @@ fn synthesised_profiles_fit_back() {
 
 #[test]
 fn fit_profiles_reports_bad_lines_and_goes_on() {
-    let good = stdout(&dipolar(
-        &["profiles", "--sigma-a", "0.1", "--sigma-s-prime", "1.2"],
-        "",
-    ));
-    let zeros = format!(
-        "{{\"rd\": 0.3, \"pitch_mm\": 0.3, \"profile\": [{}]}}",
-        vec!["0"; 40].join(",")
-    );
+    let good = stdout(&dipolar(&["profiles", "--sigma-a", "0.1", "--sigma-s-prime", "1.2"], ""));
+    let zeros = format!("{{\"rd\": 0.3, \"pitch_mm\": 0.3, \"profile\": [{}]}}", vec!["0"; 40].join(","));
     let input = format!(
         "not json\n{good}{{\"rd\": 0.3}}\n{zeros}\n{{\"rd\":0.3,\"pitch_mm\":0.3,\"profile\":[1,2]}}\n"
     );
@@ -168,19 +109,10 @@ fn fit_profiles_reports_bad_lines_and_goes_on() {
     let out = json_lines(&o);
     assert_eq!(out.len(), 5);
     assert_eq!(out[0]["line"], 1);
-    assert!(
-        out[0]["error"]
-            .as_str()
-            .unwrap()
-            .contains("not a profile line")
-    );
+    assert!(out[0]["error"].as_str().unwrap().contains("not a profile line"));
     assert!(out[1]["ld"].is_number() && out[1]["line"] == 2);
     assert!(out[2]["error"].as_str().unwrap().contains("pitch_mm"));
-    assert!(
-        out[3]["ld"].is_null() && out[3]["flags"][0] == "low_signal",
-        "{}",
-        out[3]
-    );
+    assert!(out[3]["ld"].is_null() && out[3]["flags"][0] == "low_signal", "{}", out[3]);
     assert!(out[4]["error"].as_str().unwrap().contains("2 readings"));
 }
 
@@ -188,13 +120,7 @@ fn fit_profiles_reports_bad_lines_and_goes_on() {
 fn help_teaches() {
     let o = dipolar(&["--help"], "");
     let text = stdout(&o);
-    for needle in [
-        "optics",
-        "fit-profiles",
-        "profiles",
-        "Exit codes",
-        "Examples",
-    ] {
+    for needle in ["optics", "fit-profiles", "profiles", "Exit codes", "Examples"] {
         assert!(text.contains(needle), "--help lacks {needle}");
     }
     let o = dipolar(&["fit-profiles", "--help"], "");
@@ -214,16 +140,7 @@ fn patterns_are_complete_checksummed_and_decode() {
     use sha2::Digest;
     let dir = scratch("patterns");
     let out = dir.join("p");
-    let o = dipolar(
-        &[
-            "patterns",
-            "--projector",
-            "100x30",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        "",
-    );
+    let o = dipolar(&["patterns", "--projector", "100x30", "--out", out.to_str().unwrap()], "");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let manifest: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("patterns.json")).unwrap()).unwrap();
@@ -232,25 +149,23 @@ fn patterns_are_complete_checksummed_and_decode() {
     // black, full, 40 stripes, 7 column bits and 5 row bits with inverses
     assert_eq!(images.len(), 2 + 40 + 14 + 10);
     let load = |file: &str| image::open(out.join(file)).unwrap().into_luma8();
+    let loaded: std::collections::HashMap<String, image::GrayImage> = images
+        .iter()
+        .map(|e| e["file"].as_str().unwrap().to_string())
+        .map(|f| (f.clone(), load(&f)))
+        .collect();
     for entry in images {
         let file = entry["file"].as_str().unwrap();
         let bytes = std::fs::read(out.join(file)).unwrap();
-        let hex: String = sha2::Sha256::digest(&bytes)
-            .iter()
-            .map(|b| format!("{b:02x}"))
-            .collect();
+        let hex: String = sha2::Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect();
         assert_eq!(entry["sha256"], hex.as_str(), "{file}");
-        let img = load(file);
+        let img = &loaded[file];
         assert_eq!(img.dimensions(), (100, 30));
         if entry["kind"] == "stripe" {
             let k = entry["stripe_index"].as_i64().unwrap();
             for c in 0..100i64 {
                 let lit = (c - k).rem_euclid(40) < 8;
-                assert_eq!(
-                    img.get_pixel(c as u32, 17)[0],
-                    if lit { 255 } else { 0 },
-                    "{file} column {c}"
-                );
+                assert_eq!(img.get_pixel(c as u32, 17)[0], if lit { 255 } else { 0 }, "{file} column {c}");
             }
         }
     }
@@ -258,8 +173,8 @@ fn patterns_are_complete_checksummed_and_decode() {
     for c in 0..100u32 {
         let mut gray = 0u32;
         for bit in 0..7 {
-            let on = load(&format!("gray-col-{bit:02}.png")).get_pixel(c, 5)[0];
-            let off = load(&format!("gray-col-{bit:02}-inv.png")).get_pixel(c, 5)[0];
+            let on = loaded[&format!("gray-col-{bit:02}.png")].get_pixel(c, 5)[0];
+            let off = loaded[&format!("gray-col-{bit:02}-inv.png")].get_pixel(c, 5)[0];
             assert_ne!(on, off);
             gray = (gray << 1) | u32::from(on > off);
         }
@@ -271,28 +186,27 @@ fn patterns_are_complete_checksummed_and_decode() {
         }
         assert_eq!(v, c);
     }
-    // No temporary files are left behind; a second run replaces the files in place.
-    assert!(
-        std::fs::read_dir(&out).unwrap().all(|e| !e
-            .unwrap()
-            .file_name()
-            .to_string_lossy()
-            .ends_with(".tmp"))
-    );
-    assert!(
-        dipolar(
-            &[
-                "patterns",
-                "--projector",
-                "100x30",
-                "--out",
-                out.to_str().unwrap()
-            ],
-            ""
-        )
-        .status
-        .success()
-    );
+    assert_eq!(loaded["black.png"].iter().max(), Some(&0));
+    assert_eq!(loaded["full.png"].iter().min(), Some(&255));
+    let rows = &loaded["gray-row-00.png"];
+    assert_ne!(rows.get_pixel(0, 0), rows.get_pixel(0, 29));
+    // No temporary files are left behind, and a second run, with other stripes,
+    // replaces files and manifest consistently.
+    let no_tmp = || {
+        std::fs::read_dir(&out).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().ends_with(".tmp"))
+    };
+    assert!(no_tmp());
+    let args = ["patterns", "--projector", "100x30", "--stripe-gap", "12", "--out", out.to_str().unwrap()];
+    assert!(dipolar(&args, "").status.success());
+    assert!(no_tmp());
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("patterns.json")).unwrap()).unwrap();
+    assert_eq!(manifest["stripes"]["gap"], 12);
+    for entry in manifest["images"].as_array().unwrap() {
+        let bytes = std::fs::read(out.join(entry["file"].as_str().unwrap())).unwrap();
+        let hex: String = sha2::Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect();
+        assert_eq!(entry["sha256"], hex.as_str());
+    }
 }
 
 #[test]
@@ -304,16 +218,7 @@ fn patterns_refuse_bad_arguments() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("is a file"));
     for bad in ["0x10", "1024", "axb", "99999x10"] {
-        let o = dipolar(
-            &[
-                "patterns",
-                "--projector",
-                bad,
-                "--out",
-                dir.to_str().unwrap(),
-            ],
-            "",
-        );
+        let o = dipolar(&["patterns", "--projector", bad, "--out", dir.to_str().unwrap()], "");
         assert_eq!(o.status.code(), Some(2), "{bad}");
     }
 }

@@ -33,14 +33,8 @@ pub struct StripeArgs {
 impl StripeArgs {
     /// The pattern, or a message saying what is wrong with it.
     pub fn pattern(&self) -> Result<StripePattern> {
-        StripePattern::new(self.stripe_width, self.stripe_gap, Orientation::Vertical).with_context(
-            || {
-                format!(
-                    "--stripe-width {} --stripe-gap {}",
-                    self.stripe_width, self.stripe_gap
-                )
-            },
-        )
+        StripePattern::new(self.stripe_width, self.stripe_gap, Orientation::Vertical)
+            .with_context(|| format!("--stripe-width {} --stripe-gap {}", self.stripe_width, self.stripe_gap))
     }
 }
 

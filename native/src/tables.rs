@@ -7,17 +7,14 @@ use rayon::prelude::*;
 /// Builds one table, its rows spread over all cores.
 pub fn build(spec: TableSpec) -> Result<ScatterTable> {
     ScatterTable::build_by(spec, |data, row_len, fill_row| {
-        data.par_chunks_mut(row_len)
-            .enumerate()
-            .for_each(|(i, row)| fill_row(i, row));
+        data.par_chunks_mut(row_len).enumerate().for_each(|(i, row)| fill_row(i, row));
     })
     .context("building the lookup table")
 }
 
 /// The three default channel tables.
 pub fn build_channels(stripes: StripePattern, eta: f64) -> Result<[ScatterTable; 3]> {
-    let [r, g, b] =
-        [Channel::R, Channel::G, Channel::B].map(|c| TableSpec::for_channel(c, stripes, eta));
+    let [r, g, b] = [Channel::R, Channel::G, Channel::B].map(|c| TableSpec::for_channel(c, stripes, eta));
     Ok([build(r)?, build(g)?, build(b)?])
 }
 

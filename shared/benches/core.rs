@@ -6,14 +6,13 @@
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use dipolar_core::synth::synthesize_profile;
 use dipolar_core::{
-    Channel, FitOptions, Indirect, Medium, ProfileInput, ScatterTable, StripePattern, TableSpec,
+    Channel, FitOptions, Indirect, MatchDomain, Medium, ProfileInput, ScatterTable, StripePattern, TableSpec,
     fit_profile,
 };
 use std::hint::black_box;
 
 fn specs() -> [TableSpec; 3] {
-    [Channel::R, Channel::G, Channel::B]
-        .map(|c| TableSpec::for_channel(c, StripePattern::default(), 1.3))
+    [Channel::R, Channel::G, Channel::B].map(|c| TableSpec::for_channel(c, StripePattern::default(), 1.3))
 }
 
 /// Rows split over `threads` scoped threads (the native CLI uses rayon the same way).
@@ -51,17 +50,10 @@ fn inputs() -> Vec<(f64, Vec<f64>, f64)> {
     (0..1000)
         .map(|i| {
             let t = i as f64 / 1000.0;
-            let (rd, ld) = (
-                0.15 + 0.45 * t,
-                0.7 + 4.0 * ((i * 7919) % 1000) as f64 / 1000.0,
-            );
+            let (rd, ld) = (0.15 + 0.45 * t, 0.7 + 4.0 * ((i * 7919) % 1000) as f64 / 1000.0);
             let m = Medium::from_rd_ld(rd, ld, 1.3).unwrap();
             let u = (i * 37 % 400) as f64 / 10.0;
-            (
-                rd,
-                synthesize_profile(&m, &StripePattern::default(), u, 0.3).unwrap(),
-                u,
-            )
+            (rd, synthesize_profile(&m, &StripePattern::default(), u, 0.3).unwrap(), u)
         })
         .collect()
 }
@@ -73,38 +65,27 @@ fn matching(c: &mut Criterion) {
     g.throughput(Throughput::Elements(data.len() as u64));
     // The floor: reading the same 40 readings + rd per profile once.
     g.bench_function("stream_input_only", |b| {
-        b.iter(|| {
-            data.iter()
-                .map(|(rd, p, u)| rd + u + p.iter().sum::<f64>())
-                .sum::<f64>()
-        })
+        b.iter(|| data.iter().map(|(rd, p, u)| rd + u + p.iter().sum::<f64>()).sum::<f64>())
     });
     for (name, options, known) in [
         ("harmonics_column_known", FitOptions::default(), true),
         ("harmonics_column_estimated", FitOptions::default(), false),
         (
             "minimum_2_rounds_column_known",
-            FitOptions {
-                indirect: Indirect::Minimum { rounds: 2 },
-                ..FitOptions::default()
-            },
+            FitOptions { indirect: Indirect::Minimum { rounds: 2 }, ..FitOptions::default() },
             true,
         ),
+        ("no_indirect_column_known", FitOptions { indirect: Indirect::Off, ..FitOptions::default() }, true),
+        ("exhaustive_column_known", FitOptions { coarse_step: 1, ..FitOptions::default() }, true),
         (
-            "no_indirect_column_known",
-            FitOptions {
-                indirect: Indirect::Off,
-                ..FitOptions::default()
-            },
-            true,
+            "magnitudes_4_no_column",
+            FitOptions { domain: MatchDomain::Magnitudes { harmonics: 4 }, ..FitOptions::default() },
+            false,
         ),
         (
-            "exhaustive_column_known",
-            FitOptions {
-                coarse_step: 1,
-                ..FitOptions::default()
-            },
-            true,
+            "magnitudes_8_no_column",
+            FitOptions { domain: MatchDomain::Magnitudes { harmonics: 8 }, ..FitOptions::default() },
+            false,
         ),
     ] {
         g.bench_function(name, |b| {

@@ -33,16 +33,8 @@ mod tests {
     #[test]
     fn reference_values() {
         for (eta, fdr_ref, a_ref) in [(1.3, 0.444763, 2.602064), (1.4, 0.529489, 3.250697)] {
-            assert!(
-                (fdr(eta) - fdr_ref).abs() < 5e-7,
-                "Fdr({eta}) = {}",
-                fdr(eta)
-            );
-            assert!(
-                (a_term(eta) - a_ref).abs() < 5e-6,
-                "A({eta}) = {}",
-                a_term(eta)
-            );
+            assert!((fdr(eta) - fdr_ref).abs() < 5e-7, "Fdr({eta}) = {}", fdr(eta));
+            assert!((a_term(eta) - a_ref).abs() < 5e-6, "A({eta}) = {}", a_term(eta));
         }
     }
 

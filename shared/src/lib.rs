@@ -44,7 +44,7 @@ pub mod table;
 mod test_support;
 
 pub use matching::{
-    Estimate, FitFlags, FitOptions, Indirect, ProfileFit, ProfileInput, WrongLength, fit_profile,
+    Estimate, FitFlags, FitOptions, Indirect, MatchDomain, ProfileFit, ProfileInput, WrongLength, fit_profile,
 };
 pub use medium::{Medium, MediumError};
 pub use stripes::{Orientation, PatternError, StripePattern};

@@ -44,15 +44,30 @@ pub struct FitOptions {
     pub parabolic: bool,
     /// How constant indirect light is handled.
     pub indirect: Indirect,
+    /// What is compared: the whole profile, or only the magnitudes of its first few
+    /// harmonics.
+    pub domain: MatchDomain,
+}
+
+/// What the search compares between measured and model profiles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MatchDomain {
+    /// Every reading, at the pixel's phase (all stored harmonics, aliasing included):
+    /// the exact least-squares fit of the method.
+    Profile,
+    /// The magnitudes `|D_j|` of harmonics `j = 1..=harmonics` (at most `P/2`): shift
+    /// invariant, so no phase is needed, and a handful of numbers per candidate.
+    /// Ignores aliasing of higher harmonics, which biases profiles sharper than a
+    /// pixel or two (method.md section 8, "first few Fourier harmonics").
+    Magnitudes {
+        /// Harmonics compared.
+        harmonics: usize,
+    },
 }
 
 impl Default for FitOptions {
     fn default() -> Self {
-        Self {
-            coarse_step: 8,
-            parabolic: true,
-            indirect: Indirect::Harmonics,
-        }
+        Self { coarse_step: 32, parabolic: true, indirect: Indirect::Harmonics, domain: MatchDomain::Profile }
     }
 }
 
@@ -134,11 +149,7 @@ pub struct WrongLength {
 
 impl fmt::Display for WrongLength {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "profile has {} readings, the stripe sequence has {}",
-            self.got, self.expected
-        )
+        write!(f, "profile has {} readings, the stripe sequence has {}", self.got, self.expected)
     }
 }
 
@@ -162,16 +173,10 @@ pub fn fit_profile(
     let spec = table.spec();
     let p = spec.stripes.period_px() as usize;
     if input.profile.len() != p {
-        return Err(WrongLength {
-            expected: p,
-            got: input.profile.len(),
-        });
+        return Err(WrongLength { expected: p, got: input.profile.len() });
     }
     let mut flags = FitFlags::empty();
-    if !input.rd.is_finite()
-        || !input.pitch_mm.is_finite()
-        || input.profile.iter().any(|v| !v.is_finite())
-    {
+    if !input.rd.is_finite() || !input.pitch_mm.is_finite() || input.profile.iter().any(|v| !v.is_finite()) {
         return Ok(ProfileFit::failed(FitFlags::NON_FINITE_INPUT));
     }
     if !(input.rd > 0.0 && input.rd < 1.0) {
@@ -207,15 +212,19 @@ pub fn fit_profile(
                 flags |= FitFlags::NON_FINITE_INPUT;
             }
             flags |= FitFlags::PHASE_ESTIMATED;
-            estimate_column(&raw, spec.stripes.width_px())
+            estimate_column(&raw, spec.stripes.width_px(), table.twiddle())
         }
     };
-    let mut matcher = Matcher::new(table, input.rd, column, &mut flags);
+    let magnitudes = match options.domain {
+        MatchDomain::Magnitudes { harmonics } => harmonics.clamp(1, p / 2),
+        MatchDomain::Profile => 0,
+    };
+    let mut matcher = Matcher::new(table, input.rd, column, magnitudes, &mut flags);
 
     let mut indirect = 0.0;
     let free_offset = options.indirect == Indirect::Harmonics;
     let mut best = matcher.search(&raw, options, free_offset);
-    if flags.contains(FitFlags::PHASE_ESTIMATED) {
+    if flags.contains(FitFlags::PHASE_ESTIMATED) && options.domain == MatchDomain::Profile {
         // The first harmonic's phase is biased for sharp profiles (aliasing): refine
         // the column by a shrinking pattern search on the error, then match again.
         matcher.refine_column(best.x, free_offset);
@@ -266,22 +275,17 @@ fn offset_from_minima(raw: &[f64], model: &[f64]) -> f64 {
     let p_min = raw.iter().cloned().fold(f64::MAX, f64::min);
     let s: f64 = raw.iter().sum();
     let denom = 1.0 - raw.len() as f64 * m_min;
-    if denom <= 1e-6 {
-        0.0
-    } else {
-        (p_min - s * m_min) / denom
-    }
+    if denom <= 1e-6 { 0.0 } else { (p_min - s * m_min) / denom }
 }
 
 /// The first harmonic's phase: a box of width `w` lit around `u` peaks at image
 /// `k = u - w/2`, so `arg D_1 = 2 pi (w/2 - u) / P`.
-fn estimate_column(profile: &[f64], width_px: u32) -> f64 {
+fn estimate_column(profile: &[f64], width_px: u32, twiddle: &[(f64, f64)]) -> f64 {
     let p = profile.len() as f64;
     let (mut re, mut im) = (0.0, 0.0);
-    for (k, v) in profile.iter().enumerate() {
-        let t = 2.0 * PI * k as f64 / p;
-        re += v * libm::cos(t);
-        im -= v * libm::sin(t);
+    for (v, (c, s)) in profile.iter().zip(twiddle) {
+        re += v * c;
+        im -= v * s;
     }
     let arg = libm::atan2(im, re);
     wrap(0.5 * f64::from(width_px) - arg * p / (2.0 * PI), p)
@@ -321,16 +325,21 @@ struct Matcher<'t> {
     /// Harmonics of `tau` above [`TAU_NEGLIGIBLE`] for the entry last loaded.
     active: usize,
     /// `(cos, sin)(2 pi m / P)`, `m = 0..P`.
-    twiddle: Vec<(f64, f64)>,
+    twiddle: &'t [(f64, f64)],
     model: Vec<(f64, f64)>,
     data: Vec<(f64, f64)>,
+    /// `|D_j|` of the data, `j = 1..=P/2`.
+    data_magnitude: Vec<f64>,
+    /// Harmonics compared by magnitude; 0 compares the whole profile.
+    magnitudes: usize,
 }
 
 /// Below this, a harmonic's transfer changes no fit (readings are normalised to sum 1).
 const TAU_NEGLIGIBLE: f64 = 1e-10;
 
 impl<'t> Matcher<'t> {
-    fn new(table: &'t ScatterTable, rd: f64, column: f64, flags: &mut FitFlags) -> Self {
+    /// `magnitudes`: harmonics compared by magnitude, 0 for the whole profile.
+    fn new(table: &'t ScatterTable, rd: f64, column: f64, magnitudes: usize, flags: &mut FitFlags) -> Self {
         let spec = table.spec();
         let p = spec.stripes.period_px() as usize;
         let y = table.rd_coordinate(rd);
@@ -351,16 +360,15 @@ impl<'t> Matcher<'t> {
             column,
             tau: vec![0.0; spec.harmonics],
             active: spec.harmonics,
-            twiddle: (0..p)
-                .map(|m| {
-                    let t = 2.0 * PI * m as f64 / p as f64;
-                    (libm::cos(t), libm::sin(t))
-                })
-                .collect(),
+            twiddle: table.twiddle(),
             model: vec![(0.0, 0.0); bins],
             data: vec![(0.0, 0.0); bins],
+            data_magnitude: vec![0.0; bins],
+            magnitudes,
         };
-        matcher.set_column(column);
+        if magnitudes == 0 {
+            matcher.set_column(column); // magnitudes need no phase factors
+        }
         matcher
     }
 
@@ -377,10 +385,7 @@ impl<'t> Matcher<'t> {
         let (step_re, step_im) = (libm::cos(theta), libm::sin(theta));
         let (mut rot_re, mut rot_im) = (1.0, 0.0);
         for n in 1..=spec.harmonics {
-            (rot_re, rot_im) = (
-                rot_re * step_re - rot_im * step_im,
-                rot_re * step_im + rot_im * step_re,
-            );
+            (rot_re, rot_im) = (rot_re * step_re - rot_im * step_im, rot_re * step_im + rot_im * step_re);
             let r = n % p;
             let c = self.table.box_weights()[n - 1];
             if r == 0 || c == 0.0 {
@@ -388,20 +393,10 @@ impl<'t> Matcher<'t> {
             }
             let (re, im) = (c * rot_re, c * rot_im);
             if r <= bins {
-                self.terms.push(Term {
-                    harmonic: n - 1,
-                    bin: r - 1,
-                    re,
-                    im,
-                });
+                self.terms.push(Term { harmonic: n - 1, bin: r - 1, re, im });
             }
             if p - r <= bins {
-                self.terms.push(Term {
-                    harmonic: n - 1,
-                    bin: p - r - 1,
-                    re,
-                    im: -im,
-                });
+                self.terms.push(Term { harmonic: n - 1, bin: p - r - 1, re, im: -im });
             }
         }
         self.column = column;
@@ -430,21 +425,21 @@ impl<'t> Matcher<'t> {
 
     /// `tau` of continuous column `x`, interpolated linearly between rows and columns.
     fn load_tau(&mut self, x: f64) {
+        self.load_tau_upto(x, self.tau.len());
+    }
+
+    /// [`Self::load_tau`] for the first `count` harmonics only (the rest zero).
+    fn load_tau_upto(&mut self, x: f64, count: usize) {
         let (i0, i1, f) = self.rows;
         let last = self.table.spec().ld_steps - 1;
         let j0 = (libm::floor(x).max(0.0) as usize).min(last);
         let j1 = (j0 + 1).min(last);
         let g = (x - j0 as f64).clamp(0.0, 1.0);
         let t = self.table;
-        let (a0, b0, a1, b1) = (
-            t.entry(i0, j0),
-            t.entry(i1, j0),
-            t.entry(i0, j1),
-            t.entry(i1, j1),
-        );
+        let (a0, b0, a1, b1) = (t.entry(i0, j0), t.entry(i1, j0), t.entry(i0, j1), t.entry(i1, j1));
         // tau_n falls monotonically with n: stop where it no longer matters.
-        self.active = self.tau.len();
-        for (n, o) in self.tau.iter_mut().enumerate() {
+        self.active = count.min(self.tau.len());
+        for (n, o) in self.tau.iter_mut().enumerate().take(self.active) {
             let c0 = f64::from(a0[n]) + f * (f64::from(b0[n]) - f64::from(a0[n]));
             let c1 = f64::from(a1[n]) + f * (f64::from(b1[n]) - f64::from(a1[n]));
             *o = c0 + g * (c1 - c0);
@@ -470,6 +465,9 @@ impl<'t> Matcher<'t> {
             }
             *d = (re / sum, im / sum);
         }
+        for (m, d) in self.data_magnitude.iter_mut().zip(&self.data) {
+            *m = libm::hypot(d.0, d.1);
+        }
     }
 
     /// Sum of squared differences between the normalised data and column `x`
@@ -481,6 +479,9 @@ impl<'t> Matcher<'t> {
     /// [`Self::ssd`], and the scale of the model's harmonics: 1 with a fixed offset,
     /// else the least-squares `kappa = Re<M, D> / <M, M>` (the DC term then fits exactly).
     fn ssd_and_scale(&mut self, x: f64, free_offset: bool) -> (f64, f64) {
+        if self.magnitudes > 0 {
+            return self.magnitude_ssd_and_scale(x, free_offset);
+        }
         self.load_tau(x);
         self.model.iter_mut().for_each(|m| *m = (0.0, 0.0));
         for t in &self.terms {
@@ -500,17 +501,41 @@ impl<'t> Matcher<'t> {
             mm += weight * (m.0 * m.0 + m.1 * m.1);
             md += weight * (m.0 * d.0 + m.1 * d.1);
         }
-        let kappa = if free_offset && mm > 0.0 {
-            md / mm
-        } else {
-            1.0
-        };
-        // |D - kappa M|^2 = dd - 2 kappa md + kappa^2 mm
+        Self::scaled_error(dd, mm, md, free_offset, p)
+    }
+
+    /// The error `|D - kappa M|^2 / P` from the sums `dd = |D|^2`, `mm = |M|^2`,
+    /// `md = Re<M, D>`, with `kappa = 1` or (free offset) the least-squares scale.
+    fn scaled_error(dd: f64, mm: f64, md: f64, free_offset: bool, p: usize) -> (f64, f64) {
+        if free_offset && md <= 0.0 {
+            // The model's harmonics point away from the data's: nothing is explained.
+            return (dd / p as f64, 0.0);
+        }
+        let kappa = if free_offset && mm > 0.0 { md / mm } else { 1.0 };
         let s = dd - 2.0 * kappa * md + kappa * kappa * mm;
         if !s.is_finite() {
             return (f64::INFINITY, kappa);
         }
         (s.max(0.0) / p as f64, kappa)
+    }
+
+    /// The error on the magnitudes of the first `self.magnitudes` harmonics: model
+    /// `|M_j| = |(P/2) a_j / w| tau_j`, aliasing neglected.
+    fn magnitude_ssd_and_scale(&mut self, x: f64, free_offset: bool) -> (f64, f64) {
+        let count = self.magnitudes;
+        self.load_tau_upto(x, count);
+        let p = self.table.spec().stripes.period_px() as usize;
+        let weights = self.table.box_weights();
+        let (mut dd, mut mm, mut md) = (0.0, 0.0, 0.0);
+        for j in 0..count {
+            let weight = if 2 * (j + 1) == p { 1.0 } else { 2.0 };
+            let m = weights[j].abs() * self.tau[j];
+            let d = self.data_magnitude[j];
+            dd += weight * d * d;
+            mm += weight * m * m;
+            md += weight * m * d;
+        }
+        Self::scaled_error(dd, mm, md, free_offset, p)
     }
 
     /// Coarse pass every `coarse_step` columns, a full pass around the best, then a
@@ -556,12 +581,7 @@ impl<'t> Matcher<'t> {
         let s0 = eval(self, best);
         if best == 0 || best == n - 1 {
             let scale = self.ssd_and_scale(best as f64, free_offset).1;
-            return Found {
-                x: best as f64,
-                ssd: s0,
-                curvature: 0.0,
-                scale,
-            };
+            return Found { x: best as f64, ssd: s0, curvature: 0.0, scale };
         }
         let (sm, sp) = (eval(self, best - 1), eval(self, best + 1));
         let curvature = sm - 2.0 * s0 + sp;
@@ -570,12 +590,7 @@ impl<'t> Matcher<'t> {
             x += (0.5 * (sm - sp) / curvature).clamp(-0.5, 0.5);
         }
         let (ssd, scale) = self.ssd_and_scale(x, free_offset);
-        Found {
-            x,
-            ssd: ssd.min(s0),
-            curvature,
-            scale,
-        }
+        Found { x, ssd: ssd.min(s0), curvature, scale }
     }
 
     /// The area-normalised model profile (sum 1) at `found`, in real space.
@@ -629,9 +644,8 @@ impl<'t> Matcher<'t> {
             flags |= FitFlags::FLAT_MINIMUM;
             1.0
         };
-        let estimate = Medium::from_rd_ld(input.rd, ld_px * input.pitch_mm, spec.eta)
-            .ok()
-            .map(|m| Estimate {
+        let estimate =
+            Medium::from_rd_ld(input.rd, ld_px * input.pitch_mm, spec.eta).ok().map(|m| Estimate {
                 sigma_a: m.sigma_a(),
                 sigma_s_prime: m.sigma_s_prime(),
                 ld_mm: m.ld_mm(),
@@ -639,9 +653,7 @@ impl<'t> Matcher<'t> {
                 rd: m.rd(),
             });
         let estimate = estimate.filter(|e| {
-            [e.sigma_a, e.sigma_s_prime, e.ld_mm, e.alpha_prime, e.rd]
-                .iter()
-                .all(|v| v.is_finite())
+            [e.sigma_a, e.sigma_s_prime, e.ld_mm, e.alpha_prime, e.rd].iter().all(|v| v.is_finite())
         });
         if estimate.is_none() {
             flags |= FitFlags::NO_ESTIMATE;
@@ -651,11 +663,7 @@ impl<'t> Matcher<'t> {
             estimate,
             indirect: finite(indirect),
             residual: finite(residual),
-            ld_rel_uncertainty: if ld_rel_uncertainty.is_finite() {
-                ld_rel_uncertainty
-            } else {
-                1.0
-            },
+            ld_rel_uncertainty: if ld_rel_uncertainty.is_finite() { ld_rel_uncertainty } else { 1.0 },
             confidence: finite(libm::exp(-ld_rel_uncertainty / 0.05)),
             column_px: finite(column),
             flags,

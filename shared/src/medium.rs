@@ -35,10 +35,7 @@ impl fmt::Display for MediumError {
             Self::InvalidCoefficient { name, value } => {
                 write!(f, "{name} = {value} 1/mm: must be finite and >= 0")
             }
-            Self::NoExtinction => write!(
-                f,
-                "sigma_a + sigma_s_prime = 0: the medium must scatter or absorb"
-            ),
+            Self::NoExtinction => write!(f, "sigma_a + sigma_s_prime = 0: the medium must scatter or absorb"),
             Self::InvalidEta(eta) => write!(
                 f,
                 "eta = {eta}: the boundary model needs {} <= eta <= {}",
@@ -49,10 +46,7 @@ impl fmt::Display for MediumError {
                 write!(f, "rd = {rd}: total diffuse reflectance must lie in (0, 1)")
             }
             Self::InvalidLd(ld) => write!(f, "ld = {ld} mm: translucency must be finite and > 0"),
-            Self::TooLarge(t) => write!(
-                f,
-                "sigma_a + sigma_s_prime = {t} 1/mm: too large (at most ~1e307)"
-            ),
+            Self::TooLarge(t) => write!(f, "sigma_a + sigma_s_prime = {t} 1/mm: too large (at most ~1e307)"),
         }
     }
 }
@@ -83,11 +77,7 @@ pub struct Medium {
 impl Medium {
     /// From absorption `sigma_a` and reduced scattering `sigma_s_prime` (1/mm) and the
     /// relative index of refraction `eta`.
-    pub fn from_coefficients(
-        sigma_a: f64,
-        sigma_s_prime: f64,
-        eta: f64,
-    ) -> Result<Self, MediumError> {
+    pub fn from_coefficients(sigma_a: f64, sigma_s_prime: f64, eta: f64) -> Result<Self, MediumError> {
         check_coefficient("sigma_a", sigma_a)?;
         check_coefficient("sigma_s_prime", sigma_s_prime)?;
         let a = a_for(eta)?;
@@ -101,15 +91,7 @@ impl Medium {
         let alpha_prime = sigma_s_prime / sigma_t_prime;
         // u^2 = 3 (1 - alpha') = 3 sigma_a / sigma_t': written without the subtraction.
         let u = libm::sqrt(3.0 * sigma_a / sigma_t_prime);
-        Ok(Self::assemble(
-            sigma_a,
-            sigma_s_prime,
-            eta,
-            a,
-            sigma_t_prime,
-            alpha_prime,
-            u,
-        ))
+        Ok(Self::assemble(sigma_a, sigma_s_prime, eta, a, sigma_t_prime, alpha_prime, u))
     }
 
     /// From total diffuse reflectance `rd` in (0, 1) and translucency `ld_mm` > 0.
@@ -126,15 +108,7 @@ impl Medium {
         // (1 - alpha') sigma_t' = (u^2 / 3) / (ld u) = u / (3 ld).
         let sigma_a = u / (3.0 * ld_mm);
         let sigma_s_prime = alpha_prime * sigma_t_prime;
-        Ok(Self::assemble(
-            sigma_a,
-            sigma_s_prime,
-            eta,
-            a,
-            sigma_t_prime,
-            alpha_prime,
-            u,
-        ))
+        Ok(Self::assemble(sigma_a, sigma_s_prime, eta, a, sigma_t_prime, alpha_prime, u))
     }
 
     fn assemble(
@@ -150,28 +124,13 @@ impl Medium {
         let sigma_tr = u * sigma_t_prime;
         let z_r = 1.0 / sigma_t_prime;
         let z_v = z_r * (1.0 + 4.0 * a / 3.0);
-        Self {
-            sigma_a,
-            sigma_s_prime,
-            eta,
-            a,
-            sigma_t_prime,
-            alpha_prime,
-            u,
-            sigma_tr,
-            z_r,
-            z_v,
-        }
+        Self { sigma_a, sigma_s_prime, eta, a, sigma_t_prime, alpha_prime, u, sigma_tr, z_r, z_v }
     }
 
     /// The same medium with every length scaled by `1 / length_mm`: coefficients
     /// become per `length_mm` (e.g. per projector pixel when `length_mm` is the pitch).
     pub fn in_units_of(&self, length_mm: f64) -> Result<Self, MediumError> {
-        Self::from_coefficients(
-            self.sigma_a * length_mm,
-            self.sigma_s_prime * length_mm,
-            self.eta,
-        )
+        Self::from_coefficients(self.sigma_a * length_mm, self.sigma_s_prime * length_mm, self.eta)
     }
 
     /// Absorption coefficient, 1/mm.
@@ -237,11 +196,7 @@ fn check_coefficient(name: &'static str, value: f64) -> Result<(), MediumError> 
 }
 
 fn a_for(eta: f64) -> Result<f64, MediumError> {
-    if fresnel::eta_is_valid(eta) {
-        Ok(fresnel::a_term(eta))
-    } else {
-        Err(MediumError::InvalidEta(eta))
-    }
+    if fresnel::eta_is_valid(eta) { Ok(fresnel::a_term(eta)) } else { Err(MediumError::InvalidEta(eta)) }
 }
 
 /// `u = sqrt(3)`: the value of `u` at `alpha' = 0`.
@@ -250,11 +205,7 @@ pub const U_MAX: f64 = 1.732_050_807_568_877_2;
 /// `alpha' = 1 - u^2 / 3`; near `u = sqrt 3` written as `(sqrt3 - u)(sqrt3 + u) / 3`
 /// to keep what relative precision `u` still carries.
 pub fn alpha_prime_from_u(u: f64) -> f64 {
-    let alpha = if u < 1.0 {
-        1.0 - u * u / 3.0
-    } else {
-        (U_MAX - u) * (U_MAX + u) / 3.0
-    };
+    let alpha = if u < 1.0 { 1.0 - u * u / 3.0 } else { (U_MAX - u) * (U_MAX + u) / 3.0 };
     alpha.clamp(0.0, 1.0)
 }
 
@@ -339,11 +290,7 @@ pub fn u_from_rd(rd: f64, a: f64) -> Option<f64> {
         }
         let d = d_rd_du(u, a);
         let newton = u - f / d;
-        let next = if d < 0.0 && newton > lo && newton < hi {
-            newton
-        } else {
-            0.5 * (lo + hi)
-        };
+        let next = if d < 0.0 && newton > lo && newton < hi { newton } else { 0.5 * (lo + hi) };
         // Newton converges quadratically: stop once the step is at rounding level.
         if (next - u).abs() <= f64::EPSILON * u.max(1e-300) || hi - lo <= 4.0 * f64::EPSILON * hi {
             return Some(next);

@@ -50,15 +50,9 @@ mod tests {
     #[test]
     fn names_are_unique_and_every_preset_is_a_medium() {
         for (i, p) in PRESETS.iter().enumerate() {
-            assert!(
-                PRESETS[..i].iter().all(|q| q.name != p.name),
-                "{} twice",
-                p.name
-            );
+            assert!(PRESETS[..i].iter().all(|q| q.name != p.name), "{} twice", p.name);
             for c in 0..3 {
-                assert!(
-                    crate::Medium::from_coefficients(p.sigma_a[c], p.sigma_s_prime[c], 1.3).is_ok()
-                );
+                assert!(crate::Medium::from_coefficients(p.sigma_a[c], p.sigma_s_prime[c], 1.3).is_ok());
             }
         }
         assert_eq!(preset("skin1").unwrap().sigma_a[0], 0.032);

@@ -47,10 +47,7 @@ pub fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
 pub fn integrate(rule: &[(f64, f64)], a: f64, b: f64, mut f: impl FnMut(f64) -> f64) -> f64 {
     let half = 0.5 * (b - a);
     let mid = 0.5 * (a + b);
-    rule.iter()
-        .map(|&(x, w)| w * f(mid + half * x))
-        .sum::<f64>()
-        * half
+    rule.iter().map(|&(x, w)| w * f(mid + half * x)).sum::<f64>() * half
 }
 
 /// `int_a^inf f` for a non-negative `f` that varies on the length scale `max(x, near)`

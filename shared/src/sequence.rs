@@ -84,18 +84,13 @@ impl SequenceSpec {
     pub fn images(&self) -> Vec<PatternImage> {
         let mut out = alloc::vec![PatternImage::Black, PatternImage::FullyLit];
         out.extend((0..self.stripes.period_px()).map(|index| PatternImage::Stripe { index }));
-        for (axis, on, n) in [
-            (Axis::Column, self.gray_columns, self.width_px),
-            (Axis::Row, self.gray_rows, self.height_px),
-        ] {
+        for (axis, on, n) in
+            [(Axis::Column, self.gray_columns, self.width_px), (Axis::Row, self.gray_rows, self.height_px)]
+        {
             if on {
                 for bit in 0..gray_bits(n) {
                     for inverted in [false, true] {
-                        out.push(PatternImage::Gray {
-                            axis,
-                            bit,
-                            inverted,
-                        });
+                        out.push(PatternImage::Gray { axis, bit, inverted });
                     }
                 }
             }
@@ -109,14 +104,9 @@ impl SequenceSpec {
             PatternImage::Black => false,
             PatternImage::FullyLit => true,
             PatternImage::Stripe { index } => {
-                self.stripes
-                    .is_lit_at(index, i64::from(column), i64::from(row))
+                self.stripes.is_lit_at(index, i64::from(column), i64::from(row))
             }
-            PatternImage::Gray {
-                axis,
-                bit,
-                inverted,
-            } => {
+            PatternImage::Gray { axis, bit, inverted } => {
                 let (v, n) = match axis {
                     Axis::Column => (column, self.width_px),
                     Axis::Row => (row, self.height_px),
@@ -137,11 +127,7 @@ impl PatternImage {
             Self::Black => "black".into(),
             Self::FullyLit => "full".into(),
             Self::Stripe { index } => format!("stripe-{index:02}"),
-            Self::Gray {
-                axis,
-                bit,
-                inverted,
-            } => {
+            Self::Gray { axis, bit, inverted } => {
                 let a = match axis {
                     Axis::Column => "col",
                     Axis::Row => "row",
@@ -163,9 +149,10 @@ pub struct GrayReading {
 }
 
 impl GrayReading {
-    /// Width of the coordinate interval the reading pins down: `2^(bits - certain_bits)`.
-    pub fn resolution(&self, bits: u32) -> u32 {
-        1u32 << (bits - self.certain_bits.min(bits))
+    /// Width of the coordinate interval the reading pins down: `2^(bits - certain_bits)`
+    /// (`bits` at most 32).
+    pub fn resolution(&self, bits: u32) -> u64 {
+        1u64 << (bits.min(32) - self.certain_bits.min(bits.min(32)))
     }
 }
 
@@ -174,7 +161,12 @@ impl GrayReading {
 /// by at least `min_contrast` (e.g. a fraction of the fully lit minus black reading):
 /// subsurface scattering blurs the finest bits first, so decoding stops at the first
 /// uncertain bit rather than guessing (method.md section 3).
+///
+/// At most 32 bits are read (further readings are ignored); a `min_contrast` of 0 or
+/// less counts equal readings as uncertain all the same.
 pub fn decode_gray(readings: &[(f64, f64)], min_contrast: f64) -> GrayReading {
+    let readings = &readings[..readings.len().min(32)];
+    let min_contrast = if min_contrast > 0.0 { min_contrast } else { f64::MIN_POSITIVE };
     let bits = readings.len() as u32;
     let mut gray = 0u32;
     let mut certain_bits = 0;
@@ -192,28 +184,19 @@ pub fn decode_gray(readings: &[(f64, f64)], min_contrast: f64) -> GrayReading {
     }
     // Uncertain low bits read as 0 in the Gray domain; decode and keep the interval start.
     let low = bits - certain_bits;
-    let value = if low >= 32 {
-        0
-    } else {
-        (gray_decode(gray) >> low) << low
-    };
-    GrayReading {
-        value,
-        certain_bits,
-    }
+    let value = if low >= 32 { 0 } else { (gray_decode(gray) >> low) << low };
+    GrayReading { value, certain_bits }
 }
 
-/// Combines a coarse coordinate (e.g. from the Gray code) with the stripe phase `u`
-/// (known modulo the period): the coordinate congruent to `u` modulo `period` nearest
-/// to `coarse`.
+/// Combines a coarse coordinate with the stripe phase `u` (known modulo the period):
+/// the coordinate congruent to `u` modulo `period` nearest to `coarse`; an exact tie
+/// goes to the lower one. `period` must be > 0. From a [`GrayReading`], pass the
+/// centre of its interval (`value + resolution / 2`); the result is right when the
+/// interval is at most one period wide (for P = 40: at most 5 uncertain bits).
 pub fn unwrap_phase(coarse: f64, phase: f64, period: f64) -> f64 {
     let base = coarse - wrap(coarse - phase, period);
     let up = base + period;
-    if (up - coarse).abs() < (coarse - base).abs() {
-        up
-    } else {
-        base
-    }
+    if (up - coarse).abs() < (coarse - base).abs() { up } else { base }
 }
 
 #[cfg(test)]

@@ -35,11 +35,7 @@ pub enum BasisError {
 impl fmt::Display for BasisError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::Count(n) => write!(
-                f,
-                "{n} Gaussians: need 1 to {}",
-                GaussianBasis::MAX_GAUSSIANS
-            ),
+            Self::Count(n) => write!(f, "{n} Gaussians: need 1 to {}", GaussianBasis::MAX_GAUSSIANS),
             Self::Variances => write!(f, "Gaussian variances must be finite, > 0 and increasing"),
         }
     }
@@ -70,11 +66,7 @@ impl GaussianBasis {
             return Self::new(vec![min_mm2]);
         }
         let ratio = libm::pow(max_mm2 / min_mm2, 1.0 / (count as f64 - 1.0));
-        Self::new(
-            (0..count)
-                .map(|i| min_mm2 * libm::pow(ratio, i as f64))
-                .collect(),
-        )
+        Self::new((0..count).map(|i| min_mm2 * libm::pow(ratio, i as f64)).collect())
     }
 
     /// The default for skin: d'Eon and Luebke's six plus one wider Gaussian (30 mm^2),
@@ -111,12 +103,7 @@ pub struct SogFit {
 impl SogFit {
     /// The fitted profile at `r_mm`, 1/mm^2.
     pub fn eval(&self, basis: &GaussianBasis, r_mm: f64) -> f64 {
-        basis
-            .variances_mm2
-            .iter()
-            .zip(&self.weights)
-            .map(|(v, w)| w * gaussian(*v, r_mm))
-            .sum()
+        basis.variances_mm2.iter().zip(&self.weights).map(|(v, w)| w * gaussian(*v, r_mm)).sum()
     }
 }
 
@@ -135,15 +122,8 @@ pub fn fit_sum_of_gaussians(medium: &Medium, basis: &GaussianBasis) -> SogFit {
     // and only the Gaussians need resolving, so panels grow geometrically.
     let near = medium.z_v_mm() + 30.0 * medium.ld_mm();
     while a < r_end {
-        let decay_cap = if a < near {
-            0.25 * medium.ld_mm()
-        } else {
-            f64::INFINITY
-        };
-        let len = (0.25 * a.max(smallest))
-            .min(r_end - a)
-            .min(decay_cap)
-            .max(1e-12);
+        let decay_cap = if a < near { 0.25 * medium.ld_mm() } else { f64::INFINITY };
+        let len = (0.25 * a.max(smallest)).min(r_end - a).min(decay_cap).max(1e-12);
         let (mid, half) = (a + 0.5 * len, 0.5 * len);
         for &(x, w) in &rule {
             let r = mid + half * x;
@@ -182,11 +162,7 @@ pub fn fit_sum_of_gaussians(medium: &Medium, basis: &GaussianBasis) -> SogFit {
     let total: f64 = weights.iter().sum();
     SogFit {
         weights,
-        rel_l2_error: if rd_norm > 0.0 {
-            libm::sqrt(err.max(0.0) / rd_norm)
-        } else {
-            0.0
-        },
+        rel_l2_error: if rd_norm > 0.0 { libm::sqrt(err.max(0.0) / rd_norm) } else { 0.0 },
         total_rel_error: if rd > 0.0 { (total - rd) / rd } else { 0.0 },
     }
 }
@@ -201,18 +177,12 @@ fn nnls(g: &[f64], c: &[f64], n: usize) -> Vec<f64> {
     let scale = (0..n).map(|i| g[i * n + i]).fold(0.0, f64::max).max(1e-300);
     for _ in 0..(3 * n + 10) {
         // Negative gradient of 0.5 x'Gx - c'x.
-        let grad: Vec<f64> = (0..n)
-            .map(|i| c[i] - (0..n).map(|k| g[i * n + k] * x[k]).sum::<f64>())
-            .collect();
-        let candidate = (0..n)
-            .filter(|&i| !passive[i] && !rejected[i])
-            .max_by(|&a, &b| grad[a].total_cmp(&grad[b]));
+        let grad: Vec<f64> =
+            (0..n).map(|i| c[i] - (0..n).map(|k| g[i * n + k] * x[k]).sum::<f64>()).collect();
+        let candidate =
+            (0..n).filter(|&i| !passive[i] && !rejected[i]).max_by(|&a, &b| grad[a].total_cmp(&grad[b]));
         let entering = match candidate {
-            Some(t)
-                if grad[t] > 1e-14 * scale * x.iter().map(|v| v.abs()).sum::<f64>().max(1.0) =>
-            {
-                t
-            }
+            Some(t) if grad[t] > 1e-14 * scale * x.iter().map(|v| v.abs()).sum::<f64>().max(1.0) => t,
             _ => break,
         };
         passive[entering] = true;
@@ -256,11 +226,7 @@ fn solve_passive(g: &[f64], c: &[f64], n: usize, passive: &[bool], scale: f64) -
             for k in 0..b {
                 sum -= l[a * m + k] * l[b * m + k];
             }
-            l[a * m + b] = if a == b {
-                libm::sqrt(sum.max(1e-300))
-            } else {
-                sum / l[b * m + b]
-            };
+            l[a * m + b] = if a == b { libm::sqrt(sum.max(1e-300)) } else { sum / l[b * m + b] };
         }
     }
     let mut y = vec![0.0; m];
@@ -291,21 +257,9 @@ mod tests {
     const SKINS: [(&str, [f64; 3], [f64; 3]); 5] = [
         ("Skin1", [0.032, 0.17, 0.48], [0.74, 0.88, 1.01]),
         ("Skin2", [0.013, 0.070, 0.145], [1.09, 1.59, 1.79]),
-        (
-            "female cheek",
-            [0.0525, 0.1653, 0.2216],
-            [1.2814, 1.5000, 1.1248],
-        ),
-        (
-            "male lips",
-            [0.3227, 0.6631, 0.6833],
-            [0.7819, 0.6710, 0.5209],
-        ),
-        (
-            "male stubble",
-            [0.4056, 0.6024, 0.6707],
-            [0.9237, 0.8621, 0.6648],
-        ),
+        ("female cheek", [0.0525, 0.1653, 0.2216], [1.2814, 1.5000, 1.1248]),
+        ("male lips", [0.3227, 0.6631, 0.6833], [0.7819, 0.6710, 0.5209]),
+        ("male stubble", [0.4056, 0.6024, 0.6707], [0.9237, 0.8621, 0.6648]),
     ];
 
     /// Fit error of the default basis over the skin range (printed: see the issue note).
@@ -323,11 +277,7 @@ mod tests {
                     fit.total_rel_error
                 );
                 assert!(fit.weights.iter().all(|w| *w >= 0.0 && w.is_finite()));
-                assert!(
-                    fit.total_rel_error.abs() < 0.01,
-                    "{name} ch{c}: total {}",
-                    fit.total_rel_error
-                );
+                assert!(fit.total_rel_error.abs() < 0.01, "{name} ch{c}: total {}", fit.total_rel_error);
                 worst = worst.max(fit.rel_l2_error);
             }
         }
@@ -351,16 +301,8 @@ mod tests {
         let m = Medium::from_coefficients(0.032, 0.74, 1.3).unwrap();
         let small = GaussianBasis::geometric(3, 0.01, 25.0).unwrap();
         let large = GaussianBasis::geometric(5, 0.01, 25.0).unwrap();
-        let (fs, fl) = (
-            fit_sum_of_gaussians(&m, &small),
-            fit_sum_of_gaussians(&m, &large),
-        );
-        assert!(
-            fl.rel_l2_error <= fs.rel_l2_error + 1e-9,
-            "{} vs {}",
-            fl.rel_l2_error,
-            fs.rel_l2_error
-        );
+        let (fs, fl) = (fit_sum_of_gaussians(&m, &small), fit_sum_of_gaussians(&m, &large));
+        assert!(fl.rel_l2_error <= fs.rel_l2_error + 1e-9, "{} vs {}", fl.rel_l2_error, fs.rel_l2_error);
         // Perturbing any weight (within the non-negative cone) raises the error.
         let err = |w: &[f64]| {
             let rule = gauss_legendre(8);
@@ -370,12 +312,7 @@ mod tests {
                 let len = (0.25 * x.max(0.05)).min(2.0);
                 e += integrate(&rule, x, x + len, |r| {
                     let d = m.rd_radial(r)
-                        - small
-                            .variances_mm2()
-                            .iter()
-                            .zip(w)
-                            .map(|(v, w)| w * gaussian(*v, r))
-                            .sum::<f64>();
+                        - small.variances_mm2().iter().zip(w).map(|(v, w)| w * gaussian(*v, r)).sum::<f64>();
                     d * d * 2.0 * PI * r
                 });
                 x += len;
@@ -404,14 +341,8 @@ mod tests {
     #[test]
     fn refuses_bad_bases() {
         assert_eq!(GaussianBasis::new(vec![]), Err(BasisError::Count(0)));
-        assert_eq!(
-            GaussianBasis::new(vec![1.0, 0.5]),
-            Err(BasisError::Variances)
-        );
-        assert_eq!(
-            GaussianBasis::new(vec![f64::NAN]),
-            Err(BasisError::Variances)
-        );
+        assert_eq!(GaussianBasis::new(vec![1.0, 0.5]), Err(BasisError::Variances));
+        assert_eq!(GaussianBasis::new(vec![f64::NAN]), Err(BasisError::Variances));
         assert!(GaussianBasis::geometric(17, 0.01, 1.0).is_err());
     }
 }

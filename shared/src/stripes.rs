@@ -33,16 +33,11 @@ impl fmt::Display for PatternError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::ZeroWidth => write!(f, "stripe width must be at least 1 projector pixel"),
-            Self::ZeroGap => write!(
-                f,
-                "stripe gap must be at least 1 projector pixel (a gap of 0 lights everything)"
-            ),
+            Self::ZeroGap => {
+                write!(f, "stripe gap must be at least 1 projector pixel (a gap of 0 lights everything)")
+            }
             Self::PeriodTooLong(p) => {
-                write!(
-                    f,
-                    "stripe period {p} exceeds the maximum of {} pixels",
-                    StripePattern::MAX_PERIOD
-                )
+                write!(f, "stripe period {p} exceeds the maximum of {} pixels", StripePattern::MAX_PERIOD)
             }
         }
     }
@@ -63,11 +58,7 @@ pub struct StripePattern {
 impl Default for StripePattern {
     /// The published compromise: 8 lit, 32 dark, 40 images, vertical.
     fn default() -> Self {
-        Self {
-            width_px: 8,
-            gap_px: 32,
-            orientation: Orientation::Vertical,
-        }
+        Self { width_px: 8, gap_px: 32, orientation: Orientation::Vertical }
     }
 }
 
@@ -87,11 +78,7 @@ impl StripePattern {
         if period > u64::from(Self::MAX_PERIOD) {
             return Err(PatternError::PeriodTooLong(period));
         }
-        Ok(Self {
-            width_px,
-            gap_px,
-            orientation,
-        })
+        Ok(Self { width_px, gap_px, orientation })
     }
 
     /// Lit pixels per stripe, `w`.
@@ -155,12 +142,7 @@ mod tests {
     #[test]
     fn image_zero_lights_pixels_zero_to_w() {
         let s = StripePattern::default();
-        assert!(
-            (0..8).all(|c| s.is_lit(0, c))
-                && !s.is_lit(0, 8)
-                && !s.is_lit(0, -1)
-                && s.is_lit(0, 40)
-        );
+        assert!((0..8).all(|c| s.is_lit(0, c)) && !s.is_lit(0, 8) && !s.is_lit(0, -1) && s.is_lit(0, 40));
         assert!(s.is_lit(1, 8) && !s.is_lit(1, 0));
         let h = StripePattern::new(8, 32, Orientation::Horizontal).unwrap();
         assert!(h.is_lit_at(0, 100, 3) && !h.is_lit_at(0, 3, 100));
@@ -179,14 +161,8 @@ mod tests {
 
     #[test]
     fn refuses_degenerate_patterns() {
-        assert_eq!(
-            StripePattern::new(0, 32, Orientation::Vertical),
-            Err(PatternError::ZeroWidth)
-        );
-        assert_eq!(
-            StripePattern::new(8, 0, Orientation::Vertical),
-            Err(PatternError::ZeroGap)
-        );
+        assert_eq!(StripePattern::new(0, 32, Orientation::Vertical), Err(PatternError::ZeroWidth));
+        assert_eq!(StripePattern::new(8, 0, Orientation::Vertical), Err(PatternError::ZeroGap));
         assert!(StripePattern::new(u32::MAX, u32::MAX, Orientation::Vertical).is_err());
     }
 }

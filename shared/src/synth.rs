@@ -127,8 +127,7 @@ pub fn synthesize_profile(
 /// Coefficient `a_n = 2 sin(pi n w / P) / (pi n)` of harmonic `n >= 1` of the stripe box.
 pub fn box_harmonic(stripes: &StripePattern, n: usize) -> f64 {
     let nf = n as f64;
-    2.0 * libm::sin(PI * nf * f64::from(stripes.width_px()) / f64::from(stripes.period_px()))
-        / (PI * nf)
+    2.0 * libm::sin(PI * nf * f64::from(stripes.width_px()) / f64::from(stripes.period_px())) / (PI * nf)
 }
 
 /// Profile from `harmonics` Fourier terms of a transfer function `transfer(n) = L^(omega_n)`

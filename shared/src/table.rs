@@ -97,12 +97,7 @@ impl TableSpec {
 
     /// Default resolution over the given `rd` range and `ld` range in mm, converted to
     /// pixels over [`DEFAULT_PITCH_RANGE_MM`].
-    pub fn with_ranges(
-        stripes: StripePattern,
-        eta: f64,
-        rd: (f64, f64),
-        ld_mm: (f64, f64),
-    ) -> Self {
+    pub fn with_ranges(stripes: StripePattern, eta: f64, rd: (f64, f64), ld_mm: (f64, f64)) -> Self {
         let (pitch_min, pitch_max) = DEFAULT_PITCH_RANGE_MM;
         Self {
             eta,
@@ -124,21 +119,12 @@ impl TableSpec {
         if !(self.rd_min > 0.0 && self.rd_min < self.rd_max && self.rd_max < 1.0) {
             return Err(TableError::RdRange(self.rd_min, self.rd_max));
         }
-        if !(self.ld_min_px > 0.0 && self.ld_min_px < self.ld_max_px && self.ld_max_px.is_finite())
-        {
+        if !(self.ld_min_px > 0.0 && self.ld_min_px < self.ld_max_px && self.ld_max_px.is_finite()) {
             return Err(TableError::LdRange(self.ld_min_px, self.ld_max_px));
         }
-        let entries = self
-            .rd_steps
-            .checked_mul(self.ld_steps)
-            .and_then(|e| e.checked_mul(self.harmonics));
+        let entries = self.rd_steps.checked_mul(self.ld_steps).and_then(|e| e.checked_mul(self.harmonics));
         match entries {
-            Some(n)
-                if self.rd_steps >= 2
-                    && self.ld_steps >= 3
-                    && self.harmonics >= 1
-                    && n <= MAX_VALUES =>
-            {
+            Some(n) if self.rd_steps >= 2 && self.ld_steps >= 3 && self.harmonics >= 1 && n <= MAX_VALUES => {
                 Ok(())
             }
             _ => Err(TableError::Size {
@@ -176,25 +162,12 @@ pub enum TableError {
 impl fmt::Display for TableError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
-            Self::Eta(eta) => write!(
-                f,
-                "table eta = {eta} outside [{}, {}]",
-                fresnel::ETA_MIN,
-                fresnel::ETA_MAX
-            ),
-            Self::RdRange(a, b) => write!(
-                f,
-                "table rd range [{a}, {b}] must satisfy 0 < min < max < 1"
-            ),
-            Self::LdRange(a, b) => write!(
-                f,
-                "table ld range [{a}, {b}] px must satisfy 0 < min < max < inf"
-            ),
-            Self::Size {
-                rd_steps,
-                ld_steps,
-                harmonics,
-            } => write!(
+            Self::Eta(eta) => {
+                write!(f, "table eta = {eta} outside [{}, {}]", fresnel::ETA_MIN, fresnel::ETA_MAX)
+            }
+            Self::RdRange(a, b) => write!(f, "table rd range [{a}, {b}] must satisfy 0 < min < max < 1"),
+            Self::LdRange(a, b) => write!(f, "table ld range [{a}, {b}] px must satisfy 0 < min < max < inf"),
+            Self::Size { rd_steps, ld_steps, harmonics } => write!(
                 f,
                 "table of {rd_steps} x {ld_steps} entries x {harmonics} harmonics: need >= 2 x 3 x 1 and <= {MAX_VALUES} values"
             ),
@@ -215,6 +188,8 @@ pub struct ScatterTable {
     /// `(P/2) a_n / w` for `n = 1..=harmonics`: the stripe box's weight of each harmonic
     /// in the DFT of an area-normalised profile.
     box_weights: Vec<f64>,
+    /// `(cos, sin)(2 pi m / P)` for `m = 0..P`: the DFT's twiddle factors.
+    twiddle: Vec<(f64, f64)>,
     shape: Vec<f32>,
 }
 
@@ -239,26 +214,21 @@ impl ScatterTable {
         let a = fresnel::a_term(spec.eta);
         let rows: Vec<(f64, f64)> = (0..spec.rd_steps)
             .map(|i| {
-                let rd = spec.rd_min
-                    + (spec.rd_max - spec.rd_min) * i as f64 / (spec.rd_steps - 1) as f64;
+                let rd = spec.rd_min + (spec.rd_max - spec.rd_min) * i as f64 / (spec.rd_steps - 1) as f64;
                 // rd is inside (0, 1) by validation, so the inverse exists.
                 invert_rd_total(rd, a).unwrap_or((0.0, 1.0))
             })
             .collect();
-        let (p, w) = (
-            f64::from(spec.stripes.period_px()),
-            f64::from(spec.stripes.width_px()),
-        );
-        let box_weights = (1..=spec.harmonics)
-            .map(|n| 0.5 * p * box_harmonic(&spec.stripes, n) / w)
+        let (p, w) = (f64::from(spec.stripes.period_px()), f64::from(spec.stripes.width_px()));
+        let box_weights =
+            (1..=spec.harmonics).map(|n| 0.5 * p * box_harmonic(&spec.stripes, n) / w).collect();
+        let twiddle = (0..spec.stripes.period_px())
+            .map(|m| {
+                let t = 2.0 * PI * f64::from(m) / p;
+                (libm::cos(t), libm::sin(t))
+            })
             .collect();
-        let mut table = Self {
-            spec,
-            a,
-            rows,
-            box_weights,
-            shape: Vec::new(),
-        };
+        let mut table = Self { spec, a, rows, box_weights, twiddle, shape: Vec::new() };
         let row_len = spec.ld_steps * spec.harmonics;
         let mut data = vec![0.0f32; spec.rd_steps * row_len];
         let fill_row = |i: usize, row: &mut [f32]| {
@@ -286,8 +256,7 @@ impl ScatterTable {
         for (n, v) in entry.iter_mut().enumerate() {
             let omega = d_omega * (n + 1) as f64;
             let q = libm::sqrt(sigma_tr * sigma_tr + omega * omega);
-            let tau =
-                (libm::exp(-z_r * (q - sigma_tr)) + libm::exp(-z_v * q + z_r * sigma_tr)) / norm;
+            let tau = (libm::exp(-z_r * (q - sigma_tr)) + libm::exp(-z_v * q + z_r * sigma_tr)) / norm;
             *v = tau as f32;
         }
     }
@@ -337,6 +306,10 @@ impl ScatterTable {
     /// `(P/2) a_n / w` of harmonic `n = 1..=harmonics` (index `n - 1`).
     pub fn box_weights(&self) -> &[f64] {
         &self.box_weights
+    }
+    /// `(cos, sin)(2 pi m / P)`, `m = 0..P`.
+    pub fn twiddle(&self) -> &[(f64, f64)] {
+        &self.twiddle
     }
     /// Memory held by the shape values, bytes.
     pub fn size_bytes(&self) -> usize {

@@ -8,11 +8,7 @@ use dipolar_core::sog::{GaussianBasis, SogFit, fit_sum_of_gaussians};
 use dipolar_core::{Medium, MediumError};
 
 /// Sum-of-Gaussians weights for one channel, as the viewer's diffusion passes need them.
-pub fn diffusion_weights(
-    sigma_a: f64,
-    sigma_s_prime: f64,
-    eta: f64,
-) -> Result<SogFit, MediumError> {
+pub fn diffusion_weights(sigma_a: f64, sigma_s_prime: f64, eta: f64) -> Result<SogFit, MediumError> {
     let medium = Medium::from_coefficients(sigma_a, sigma_s_prime, eta)?;
     Ok(fit_sum_of_gaussians(&medium, &GaussianBasis::skin()))
 }

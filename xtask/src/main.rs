@@ -41,10 +41,7 @@ fn main() -> ExitCode {
 type Result<T = ()> = std::result::Result<T, String>;
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("xtask lives in the workspace")
-        .to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
 }
 
 fn cargo() -> Command {
@@ -57,9 +54,7 @@ fn cargo() -> Command {
 fn run(mut cmd: Command, what: &str) -> Result {
     let start = Instant::now();
     eprintln!("\n==> {what}");
-    let status = cmd
-        .status()
-        .map_err(|e| format!("{what}: cannot start: {e}"))?;
+    let status = cmd.status().map_err(|e| format!("{what}: cannot start: {e}"))?;
     if !status.success() {
         return Err(format!("{what} failed ({status})"));
     }
@@ -82,28 +77,19 @@ fn setup() -> Result {
         c.args(args);
         c
     };
-    let targets = output(rustup(&["target", "list", "--installed"]).stdout(Stdio::piped()))
-        .unwrap_or_default();
-    if !targets
-        .lines()
-        .any(|l| l.trim() == "wasm32-unknown-unknown")
-    {
+    let targets =
+        output(rustup(&["target", "list", "--installed"]).stdout(Stdio::piped())).unwrap_or_default();
+    if !targets.lines().any(|l| l.trim() == "wasm32-unknown-unknown") {
         run(
             rustup(&["target", "add", "wasm32-unknown-unknown"]),
             "rustup target add wasm32-unknown-unknown",
         )?;
     }
     for (component, probe) in [("clippy", "cargo-clippy"), ("rustfmt", "rustfmt")] {
-        let present = Command::new(probe)
-            .arg("--version")
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .status();
+        let present =
+            Command::new(probe).arg("--version").stdout(Stdio::null()).stderr(Stdio::null()).status();
         if !present.is_ok_and(|s| s.success()) {
-            run(
-                rustup(&["component", "add", component]),
-                &format!("rustup component add {component}"),
-            )?;
+            run(rustup(&["component", "add", component]), &format!("rustup component add {component}"))?;
         }
     }
     Ok(())
@@ -118,14 +104,7 @@ fn test() -> Result {
     tidy::check(&root())?;
     eprintln!("\n==> tidy: module docs, dependency direction: ok");
     let mut clippy = cargo();
-    clippy.args([
-        "clippy",
-        "--workspace",
-        "--all-targets",
-        "--",
-        "-D",
-        "warnings",
-    ]);
+    clippy.args(["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"]);
     run(clippy, "cargo clippy -D warnings")?;
     let mut nostd = cargo();
     nostd.args([
@@ -138,25 +117,15 @@ fn test() -> Result {
     ]);
     run(nostd, "no-std build of dipolar-core for wasm32")?;
     let mut web = cargo();
-    web.args([
-        "build",
-        "-p",
-        "dipolar-web",
-        "--target",
-        "wasm32-unknown-unknown",
-    ]);
+    web.args(["build", "-p", "dipolar-web", "--target", "wasm32-unknown-unknown"]);
     run(web, "dipolar-web for wasm32")?;
     let mut doc = cargo();
-    doc.args(["doc", "--no-deps", "-p", "dipolar-core", "-p", "dipolar"])
-        .env("RUSTDOCFLAGS", "-D warnings");
+    doc.args(["doc", "--no-deps", "-p", "dipolar-core", "-p", "dipolar"]).env("RUSTDOCFLAGS", "-D warnings");
     run(doc, "cargo doc -D warnings")?;
     let mut tests = cargo();
     tests.args(["test", "--workspace"]);
     run(tests, "cargo test --workspace")?;
-    eprintln!(
-        "\nall checks passed in {:.0} s",
-        start.elapsed().as_secs_f64()
-    );
+    eprintln!("\nall checks passed in {:.0} s", start.elapsed().as_secs_f64());
     Ok(())
 }
 
@@ -167,22 +136,9 @@ fn demo() -> Result {
     let exe = root().join("target/release/dipolar");
     let step = |title: &str| println!("\n--- {title}");
     step("Optics of Jensen's Skin1 (per channel R, G, B)");
-    run_dipolar(
-        &exe,
-        &[
-            "optics",
-            "--sigma-a",
-            "0.032,0.17,0.48",
-            "--sigma-s-prime",
-            "0.74,0.88,1.01",
-        ],
-    )?;
+    run_dipolar(&exe, &["optics", "--sigma-a", "0.032,0.17,0.48", "--sigma-s-prime", "0.74,0.88,1.01"])?;
     for (preset, extra, title) in [
-        (
-            "female-cheek",
-            &[][..],
-            "Fit of synthetic stripe profiles: female cheek, noise-free",
-        ),
+        ("female-cheek", &[][..], "Fit of synthetic stripe profiles: female cheek, noise-free"),
         (
             "male-stubble",
             &["--noise", "0.01", "--indirect", "0.1", "--omit-column"][..],
@@ -191,59 +147,26 @@ fn demo() -> Result {
     ] {
         step(title);
         let mut profiles = Command::new(&exe);
-        profiles
-            .args([
-                "profiles",
-                "--preset",
-                preset,
-                "--points",
-                "2",
-                "--pitch-mm",
-                "0.3",
-            ])
-            .args(extra);
+        profiles.args(["profiles", "--preset", preset, "--points", "2", "--pitch-mm", "0.3"]).args(extra);
         let mut fit = Command::new(&exe);
         fit.args(["fit-profiles", "--format", "table"]);
         pipe(profiles, fit)?;
     }
     step("Sum-of-Gaussians weights for real-time rendering (Skin1)");
-    run_dipolar(
-        &exe,
-        &[
-            "sog",
-            "--sigma-a",
-            "0.032,0.17,0.48",
-            "--sigma-s-prime",
-            "0.74,0.88,1.01",
-        ],
-    )?;
+    run_dipolar(&exe, &["sog", "--sigma-a", "0.032,0.17,0.48", "--sigma-s-prime", "0.74,0.88,1.01"])?;
     println!("\nMore: target/release/dipolar --help");
     Ok(())
 }
 
 fn run_dipolar(exe: &Path, args: &[&str]) -> Result {
-    let status = Command::new(exe)
-        .args(args)
-        .status()
-        .map_err(|e| format!("{}: {e}", exe.display()))?;
-    if status.success() {
-        Ok(())
-    } else {
-        Err(format!("dipolar {} failed ({status})", args.join(" ")))
-    }
+    let status = Command::new(exe).args(args).status().map_err(|e| format!("{}: {e}", exe.display()))?;
+    if status.success() { Ok(()) } else { Err(format!("dipolar {} failed ({status})", args.join(" "))) }
 }
 
 fn pipe(mut first: Command, mut second: Command) -> Result {
-    let mut a = first
-        .stdout(Stdio::piped())
-        .spawn()
-        .map_err(|e| e.to_string())?;
+    let mut a = first.stdout(Stdio::piped()).spawn().map_err(|e| e.to_string())?;
     let stdout = a.stdout.take().ok_or("no pipe")?;
     let b = second.stdin(stdout).status().map_err(|e| e.to_string())?;
     let a = a.wait().map_err(|e| e.to_string())?;
-    if a.success() && b.success() {
-        Ok(())
-    } else {
-        Err(format!("pipeline failed ({a}, {b})"))
-    }
+    if a.success() && b.success() { Ok(()) } else { Err(format!("pipeline failed ({a}, {b})")) }
 }

@@ -12,15 +12,11 @@ pub fn check(root: &Path) -> Result<(), String> {
             let text = std::fs::read_to_string(path).unwrap_or_default();
             let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("");
             if !first.starts_with("//!") {
-                problems.push(format!(
-                    "{}: starts without a `//!` module doc",
-                    path.display()
-                ));
+                problems.push(format!("{}: starts without a `//!` module doc", path.display()));
             }
         });
     }
-    let manifest =
-        std::fs::read_to_string(root.join("shared/Cargo.toml")).map_err(|e| e.to_string())?;
+    let manifest = std::fs::read_to_string(root.join("shared/Cargo.toml")).map_err(|e| e.to_string())?;
     let mut section = "";
     for line in manifest.lines() {
         let line = line.trim();
@@ -35,11 +31,7 @@ pub fn check(root: &Path) -> Result<(), String> {
             }
         }
     }
-    if problems.is_empty() {
-        Ok(())
-    } else {
-        Err(format!("tidy:\n  {}", problems.join("\n  ")))
-    }
+    if problems.is_empty() { Ok(()) } else { Err(format!("tidy:\n  {}", problems.join("\n  "))) }
 }
 
 fn visit(dir: &Path, f: &mut dyn FnMut(&Path)) {

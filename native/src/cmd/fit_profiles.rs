@@ -5,7 +5,7 @@ use crate::exit;
 use crate::tables::{self, channel_from_name};
 use anyhow::Result;
 use dipolar_core::{
-    FitOptions, Indirect, ProfileFit, ProfileInput, ScatterTable, TableSpec, fit_profile,
+    FitOptions, Indirect, MatchDomain, ProfileFit, ProfileInput, ScatterTable, TableSpec, fit_profile,
 };
 use serde::Deserialize;
 use std::io::{BufRead, Write};
@@ -52,6 +52,10 @@ pub struct Args {
     /// Use the nearest table column instead of the parabolic refinement.
     #[arg(long)]
     nearest: bool,
+    /// Match only the magnitudes of the first N harmonics (shift-invariant, faster;
+    /// needs no column) instead of the whole profile.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
+    magnitudes: Option<u16>,
 }
 
 #[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
@@ -90,16 +94,15 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let all: OnceLock<Result<ScatterTable>> = OnceLock::new();
     let indirect = match args.indirect {
         IndirectMode::Harmonics => Indirect::Harmonics,
-        IndirectMode::Minimum => Indirect::Minimum {
-            rounds: args.indirect_rounds,
-        },
+        IndirectMode::Minimum => Indirect::Minimum { rounds: args.indirect_rounds },
         IndirectMode::Off => Indirect::Off,
     };
-    let options = FitOptions {
-        coarse_step: args.coarse_step.max(1),
-        parabolic: !args.nearest,
-        indirect,
+    let domain = match args.magnitudes {
+        Some(n) => MatchDomain::Magnitudes { harmonics: usize::from(n) },
+        None => MatchDomain::Profile,
     };
+    let options =
+        FitOptions { coarse_step: args.coarse_step.max(1), parabolic: !args.nearest, indirect, domain };
     let mut out = std::io::stdout().lock();
     if args.format == Format::Table {
         writeln!(
@@ -115,12 +118,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             Ok(t) => t,
             Err(e) => {
                 failed += 1;
-                report_error(
-                    &mut out,
-                    args.format,
-                    number,
-                    &format!("cannot read standard input: {e}"),
-                )?;
+                report_error(&mut out, args.format, number, &format!("cannot read standard input: {e}"))?;
                 break;
             }
         };
@@ -131,12 +129,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             Ok(l) => l,
             Err(e) => {
                 failed += 1;
-                report_error(
-                    &mut out,
-                    args.format,
-                    number,
-                    &format!("not a profile line: {e}"),
-                )?;
+                report_error(&mut out, args.format, number, &format!("not a profile line: {e}"))?;
                 continue;
             }
         };
@@ -154,9 +147,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
                     continue;
                 }
             },
-            None => match all
-                .get_or_init(|| tables::build(TableSpec::all_channels(stripes, args.eta)))
-            {
+            None => match all.get_or_init(|| tables::build(TableSpec::all_channels(stripes, args.eta))) {
                 Ok(t) => t,
                 Err(e) => anyhow::bail!("{e:#}"),
             },
@@ -184,11 +175,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
 
 fn report_error(out: &mut impl Write, format: Format, line: usize, message: &str) -> Result<()> {
     match format {
-        Format::Json => writeln!(
-            out,
-            "{}",
-            serde_json::json!({ "line": line, "error": message })
-        )?,
+        Format::Json => writeln!(out, "{}", serde_json::json!({ "line": line, "error": message }))?,
         Format::Table => writeln!(out, "{line:>5} error: {message}")?,
     }
     Ok(())
@@ -206,8 +193,7 @@ fn report_fit(
     match format {
         Format::Json => {
             let field = |f: fn(&dipolar_core::Estimate) -> f64| {
-                e.as_ref()
-                    .map_or(serde_json::Value::Null, |e| json_number(f(e)))
+                e.as_ref().map_or(serde_json::Value::Null, |e| json_number(f(e)))
             };
             let value = serde_json::json!({
                 "line": number,
@@ -249,12 +235,9 @@ fn report_fit(
                         flags.join(",")
                     )?;
                 }
-                None => writeln!(
-                    out,
-                    "{number:>5} {channel:>2} {:>9} no estimate: {}",
-                    "-",
-                    flags.join(",")
-                )?,
+                None => {
+                    writeln!(out, "{number:>5} {channel:>2} {:>9} no estimate: {}", "-", flags.join(","))?
+                }
             }
         }
     }

@@ -49,18 +49,10 @@ pub fn run(args: &Args) -> Result<ExitCode> {
                 })
             })
             .collect();
-        println!(
-            "{}",
-            serde_json::json!({ "eta": args.eta, "channels": channels })
-        );
+        println!("{}", serde_json::json!({ "eta": args.eta, "channels": channels }));
     } else {
         let m0 = media[0];
-        println!(
-            "eta = {}  (Fdr = {:.6}, A = {:.6})",
-            args.eta,
-            m0.fdr(),
-            m0.a()
-        );
+        println!("eta = {}  (Fdr = {:.6}, A = {:.6})", args.eta, m0.fdr(), m0.a());
         println!(
             "{:>7}  {:>12}  {:>12}  {:>10}  {:>10}  {:>10}  {:>10}",
             "channel", "sigma_a/mm", "sigma_s'/mm", "alpha'", "rd", "ld/mm", "z_r/mm"
@@ -106,17 +98,11 @@ fn media(args: &Args) -> Result<Vec<Medium>> {
                 })
                 .collect()
         }
-        _ => bail!(
-            "give either --sigma-a and --sigma-s-prime, or --rd and --ld (see dipolar optics --help)"
-        ),
+        _ => bail!("give either --sigma-a and --sigma-s-prime, or --rd and --ld (see dipolar optics --help)"),
     }
 }
 
 /// `R`, `G`, `B` for three channels, else the index.
 pub fn channel_label(i: usize, n: usize) -> String {
-    if n == 3 {
-        ["R", "G", "B"][i].to_string()
-    } else {
-        i.to_string()
-    }
+    if n == 3 { ["R", "G", "B"][i].to_string() } else { i.to_string() }
 }

@@ -40,10 +40,7 @@ const MAX_SIDE: u32 = 16384;
 fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
     let err = || format!("'{s}': expected WIDTHxHEIGHT, e.g. 1024x768 (each 1 to {MAX_SIDE})");
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(err)?;
-    let (w, h): (u32, u32) = (
-        w.trim().parse().map_err(|_| err())?,
-        h.trim().parse().map_err(|_| err())?,
-    );
+    let (w, h): (u32, u32) = (w.trim().parse().map_err(|_| err())?, h.trim().parse().map_err(|_| err())?);
     if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
         return Err(err());
     }
@@ -62,19 +59,24 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     if args.out.is_file() {
         bail!("--out {}: is a file; give a directory", args.out.display());
     }
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    // A manifest vouches for the files beside it: drop an older one before replacing them.
+    let manifest_path = args.out.join("patterns.json");
+    match std::fs::remove_file(&manifest_path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(e).with_context(|| format!("removing the old {}", manifest_path.display()));
+        }
+        _ => {}
+    }
     let images = spec.images();
-    eprintln!(
-        "writing {} patterns of {width_px}x{height_px} to {}",
-        images.len(),
-        args.out.display()
-    );
-    let entries: Vec<serde_json::Value> = images
-        .par_iter()
-        .enumerate()
-        .map(|(index, image)| write_image(&args.out, &spec, index, *image))
-        .collect::<Result<_>>()?;
+    eprintln!("writing {} patterns of {width_px}x{height_px} to {}", images.len(), args.out.display());
+    let write = |(index, image): (usize, &PatternImage)| write_image(&args.out, &spec, index, *image);
+    // One frame buffer per thread: beyond 4 Mpixel frames, one at a time bounds memory.
+    let entries: Vec<serde_json::Value> = if u64::from(width_px) * u64::from(height_px) <= 4 << 20 {
+        images.par_iter().enumerate().map(write).collect::<Result<_>>()?
+    } else {
+        images.iter().enumerate().map(write).collect::<Result<_>>()?
+    };
     let manifest = serde_json::json!({
         "format": "dipolar-patterns/1",
         "software": concat!("dipolar ", env!("CARGO_PKG_VERSION")),
@@ -96,8 +98,8 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         "images": entries,
     });
     let text = serde_json::to_string_pretty(&manifest)?;
-    write_atomic(&args.out.join("patterns.json"), text.as_bytes())?;
-    println!("{}", args.out.join("patterns.json").display());
+    write_atomic(&manifest_path, text.as_bytes())?;
+    println!("{}", manifest_path.display());
     Ok(ExitCode::SUCCESS)
 }
 
@@ -122,7 +124,8 @@ fn write_image(
         .context("encoding PNG")?;
     let file = format!("{}.png", image.name());
     write_atomic(&dir.join(&file), &png)?;
-    let mut entry = serde_json::json!({"index": index, "name": image.name(), "file": file, "sha256": sha256_hex(&png)});
+    let mut entry =
+        serde_json::json!({"index": index, "name": image.name(), "file": file, "sha256": sha256_hex(&png)});
     match image {
         PatternImage::Black => entry["kind"] = "black".into(),
         PatternImage::FullyLit => entry["kind"] = "full".into(),
@@ -130,18 +133,9 @@ fn write_image(
             entry["kind"] = "stripe".into();
             entry["stripe_index"] = index.into();
         }
-        PatternImage::Gray {
-            axis,
-            bit,
-            inverted,
-        } => {
+        PatternImage::Gray { axis, bit, inverted } => {
             entry["kind"] = "gray".into();
-            entry["axis"] = if axis == Axis::Column {
-                "column"
-            } else {
-                "row"
-            }
-            .into();
+            entry["axis"] = if axis == Axis::Column { "column" } else { "row" }.into();
             entry["bit"] = bit.into();
             entry["inverted"] = inverted.into();
         }

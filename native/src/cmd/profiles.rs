@@ -71,24 +71,17 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     }
     let (sigma_a, sigma_s_prime) = match (&args.preset, &args.sigma_a, &args.sigma_s_prime) {
         (Some(name), None, None) => {
-            let p = preset(name).with_context(|| {
-                format!("unknown preset '{name}' (see dipolar profiles --list-presets)")
-            })?;
+            let p = preset(name)
+                .with_context(|| format!("unknown preset '{name}' (see dipolar profiles --list-presets)"))?;
             (p.sigma_a.to_vec(), p.sigma_s_prime.to_vec())
         }
         (None, Some(Channels(a)), Some(Channels(s))) => {
             same_length(("--sigma-a", a), ("--sigma-s-prime", s))?;
             (a.clone(), s.clone())
         }
-        _ => bail!(
-            "give --preset NAME or --sigma-a with --sigma-s-prime (see dipolar profiles --help)"
-        ),
+        _ => bail!("give --preset NAME or --sigma-a with --sigma-s-prime (see dipolar profiles --help)"),
     };
-    if !(args.noise >= 0.0
-        && args.noise.is_finite()
-        && args.indirect >= 0.0
-        && args.indirect.is_finite())
-    {
+    if !(args.noise >= 0.0 && args.noise.is_finite() && args.indirect >= 0.0 && args.indirect.is_finite()) {
         bail!("--noise and --indirect must be finite and >= 0");
     }
     if args.points == 0 || args.points > 1_000_000 {
@@ -99,12 +92,11 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let mut rng = XorShift(args.seed.max(1));
     let mut out = std::io::stdout().lock();
     for (c, (a, s)) in sigma_a.iter().zip(&sigma_s_prime).enumerate() {
-        let medium =
-            Medium::from_coefficients(*a, *s, args.eta).with_context(|| format!("channel {c}"))?;
+        let medium = Medium::from_coefficients(*a, *s, args.eta).with_context(|| format!("channel {c}"))?;
         for i in 0..args.points {
             let column = (i as f64 + 0.25) * period / args.points as f64;
-            let mut profile = synthesize_profile(&medium, &stripes, column, args.pitch_mm)
-                .context("--pitch-mm")?;
+            let mut profile =
+                synthesize_profile(&medium, &stripes, column, args.pitch_mm).context("--pitch-mm")?;
             let mean = profile.iter().sum::<f64>() / period;
             let peak = profile.iter().cloned().fold(0.0, f64::max);
             for v in &mut profile {

@@ -11,9 +11,7 @@ use std::process::ExitCode;
 ///
 /// The default basis is d'Eon and Luebke's six skin variances plus a wider one (30 mm^2).
 #[derive(clap::Args, Debug)]
-#[command(
-    after_help = "Example:\n  dipolar sog --sigma-a 0.032,0.17,0.48 --sigma-s-prime 0.74,0.88,1.01"
-)]
+#[command(after_help = "Example:\n  dipolar sog --sigma-a 0.032,0.17,0.48 --sigma-s-prime 0.74,0.88,1.01")]
 pub struct Args {
     /// Absorption coefficient per channel, 1/mm.
     #[arg(long, allow_negative_numbers = true, value_parser = parse_channels)]
@@ -50,11 +48,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         for w in &fit.weights {
             print!("  {w:>9.5}");
         }
-        println!(
-            "  {:>8.3}%  {:>+8.3}%",
-            100.0 * fit.rel_l2_error,
-            100.0 * fit.total_rel_error
-        );
+        println!("  {:>8.3}%  {:>+8.3}%", 100.0 * fit.rel_l2_error, 100.0 * fit.total_rel_error);
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -9,9 +9,7 @@ use proptest::prelude::*;
 fn line_by_quadrature(m: &Medium, x: f64) -> f64 {
     let rule = gauss_legendre(12);
     let near = libm::hypot(x, m.z_r_mm());
-    2.0 * integrate_tail(&rule, 0.0, near, m.ld_mm(), |y| {
-        m.rd_radial(libm::hypot(x, y))
-    })
+    2.0 * integrate_tail(&rule, 0.0, near, m.ld_mm(), |y| m.rd_radial(libm::hypot(x, y)))
 }
 
 #[test]
@@ -21,10 +19,7 @@ fn skin_line_response_matches_quadrature() {
         for x in [0.0, 1e-3, 0.1, 0.5, 1.0, 3.0, 10.0, 30.0] {
             let want = line_by_quadrature(&m, x);
             let got = m.line_response(x);
-            assert!(
-                rel(got, want) < 1e-12,
-                "({sa}, {ss}) L({x}) = {got:e}, quadrature {want:e}"
-            );
+            assert!(rel(got, want) < 1e-12, "({sa}, {ss}) L({x}) = {got:e}, quadrature {want:e}");
         }
     }
 }
@@ -36,21 +31,14 @@ fn transfer_matches_cosine_transform() {
         let m = Medium::from_coefficients(sa, ss, 1.3).unwrap();
         for omega in [0.0, 0.3, 1.0, 4.0, 12.0] {
             // Panels of at most a quarter period keep the oscillation resolved.
-            let decay = m.ld_mm().min(if omega > 0.0 {
-                PI / (2.0 * omega)
-            } else {
-                f64::INFINITY
-            });
+            let decay = m.ld_mm().min(if omega > 0.0 { PI / (2.0 * omega) } else { f64::INFINITY });
             let end = m.z_v_mm() + 60.0 * m.ld_mm();
             let want = 2.0
                 * integrate_panels(&rule, 0.0, end, m.z_r_mm(), decay, end, |x| {
                     m.line_response(x) * libm::cos(omega * x)
                 });
             let got = m.line_transfer(omega);
-            assert!(
-                (got - want).abs() < 1e-11 * m.rd(),
-                "({sa}, {ss}) omega {omega}: {got:e} vs {want:e}"
-            );
+            assert!((got - want).abs() < 1e-11 * m.rd(), "({sa}, {ss}) omega {omega}: {got:e} vs {want:e}");
         }
         assert!(rel(m.line_transfer(0.0), m.rd()) < 1e-14);
     }

@@ -68,10 +68,7 @@ impl FitFlags {
     }
     /// Names of the flags set, in bit order.
     pub fn names(self) -> impl Iterator<Item = &'static str> {
-        Self::ALL
-            .iter()
-            .filter(move |(f, _)| self.contains(*f))
-            .map(|(_, n)| *n)
+        Self::ALL.iter().filter(move |(f, _)| self.contains(*f)).map(|(_, n)| *n)
     }
 }
 
@@ -98,10 +95,7 @@ mod tests {
             assert_eq!(f.bits(), 1 << i);
         }
         let both = FitFlags::LOW_SIGNAL | FitFlags::NEGATIVE_SAMPLES;
-        assert_eq!(
-            both.names().collect::<alloc::vec::Vec<_>>(),
-            ["low_signal", "negative_samples"]
-        );
+        assert_eq!(both.names().collect::<alloc::vec::Vec<_>>(), ["low_signal", "negative_samples"]);
         assert!(FitFlags::empty().is_empty());
     }
 }

@@ -9,26 +9,14 @@ use std::sync::OnceLock;
 fn table(channel: Channel) -> &'static ScatterTable {
     static TABLES: OnceLock<[ScatterTable; 3]> = OnceLock::new();
     let tables = TABLES.get_or_init(|| {
-        [Channel::R, Channel::G, Channel::B].map(|c| {
-            ScatterTable::build(TableSpec::for_channel(c, StripePattern::default(), 1.3)).unwrap()
-        })
+        [Channel::R, Channel::G, Channel::B]
+            .map(|c| ScatterTable::build(TableSpec::for_channel(c, StripePattern::default(), 1.3)).unwrap())
     });
     &tables[channel as usize]
 }
 
-fn fit(
-    channel: Channel,
-    rd: f64,
-    pitch_mm: f64,
-    profile: &[f64],
-    column: Option<f64>,
-) -> ProfileFit {
-    let input = ProfileInput {
-        rd,
-        pitch_mm,
-        profile,
-        column_px: column,
-    };
+fn fit(channel: Channel, rd: f64, pitch_mm: f64, profile: &[f64], column: Option<f64>) -> ProfileFit {
+    let input = ProfileInput { rd, pitch_mm, profile, column_px: column };
     fit_profile(table(channel), &input, &FitOptions::default()).unwrap()
 }
 
@@ -147,14 +135,8 @@ fn huge_readings_fit_like_small_ones() {
     let truth = Medium::from_rd_ld(0.3, 1.0, 1.3).unwrap();
     let p = synthesize_profile(&truth, &StripePattern::default(), 7.0, 0.3).unwrap();
     let big: alloc::vec::Vec<f64> = p.iter().map(|v| v * 1e307).collect();
-    let (a, b) = (
-        fit(Channel::G, 0.3, 0.3, &p, Some(7.0)),
-        fit(Channel::G, 0.3, 0.3, &big, Some(7.0)),
-    );
-    assert!(
-        rel(a.estimate.unwrap().ld_mm, b.estimate.unwrap().ld_mm) < 1e-9,
-        "{a:?} {b:?}"
-    );
+    let (a, b) = (fit(Channel::G, 0.3, 0.3, &p, Some(7.0)), fit(Channel::G, 0.3, 0.3, &big, Some(7.0)));
+    assert!(rel(a.estimate.unwrap().ld_mm, b.estimate.unwrap().ld_mm) < 1e-9, "{a:?} {b:?}");
     assert!(b.residual < 1e-3);
 }
 
@@ -167,10 +149,7 @@ fn wrong_column_is_not_a_good_fit() {
     let f = fit(Channel::G, 0.3, 0.3, &p, Some(27.0));
     let mean = p.iter().sum::<f64>() / 40.0;
     std::println!("wrong column: {f:?}");
-    assert!(
-        f.flags.contains(FitFlags::INDIRECT_DOMINATES) || f.residual > 0.5,
-        "{f:?}"
-    );
+    assert!(f.flags.contains(FitFlags::INDIRECT_DOMINATES) || f.residual > 0.5, "{f:?}");
     assert!(f.indirect < mean, "{f:?}");
 }
 
@@ -181,24 +160,14 @@ fn model_profile_is_the_entry_profile() {
     let t = table(Channel::G);
     for (i, j) in [(10, 200), (150, 40), (60, 120)] {
         let mut flags = FitFlags::empty();
-        let mut m = Matcher::new(t, t.rd(i), 3.3, &mut flags);
+        let mut m = Matcher::new(t, t.rd(i), 3.3, 0, &mut flags);
         // Load a sharp entry first, as the coarse pass does, then the one under test.
         m.load_tau(0.0);
-        let got = m.model_profile(&Found {
-            x: j as f64,
-            ssd: 0.0,
-            curvature: 0.0,
-            scale: 1.0,
-        });
+        let got = m.model_profile(&Found { x: j as f64, ssd: 0.0, curvature: 0.0, scale: 1.0 });
         let medium = Medium::from_rd_ld(t.rd(i), t.ld_px(j), 1.3).unwrap();
-        let want = crate::synth::fourier_profile(
-            &medium,
-            &StripePattern::default(),
-            3.3,
-            1.0,
-            t.spec().harmonics,
-        )
-        .unwrap();
+        let want =
+            crate::synth::fourier_profile(&medium, &StripePattern::default(), 3.3, 1.0, t.spec().harmonics)
+                .unwrap();
         let sum: f64 = want.iter().sum();
         for k in 0..40 {
             assert!(
@@ -213,23 +182,12 @@ fn model_profile_is_the_entry_profile() {
 
 /// Median relative errors over a fixed set of skin media with noise or indirect light.
 fn median_errors(noise_rel: f64, indirect_rel: f64, indirect: Indirect) -> [f64; 3] {
-    median_errors_with(
-        noise_rel,
-        indirect_rel,
-        FitOptions {
-            indirect,
-            ..FitOptions::default()
-        },
-    )
+    median_errors_with(noise_rel, indirect_rel, FitOptions { indirect, ..FitOptions::default() })
 }
 
 fn median_errors_with(noise_rel: f64, indirect_rel: f64, options: FitOptions) -> [f64; 3] {
     let mut rng = Noise(0x9e37_79b9_7f4a_7c15);
-    let mut errs = [
-        alloc::vec::Vec::new(),
-        alloc::vec::Vec::new(),
-        alloc::vec::Vec::new(),
-    ];
+    let mut errs = [alloc::vec::Vec::new(), alloc::vec::Vec::new(), alloc::vec::Vec::new()];
     for i in 0..60 {
         let channel = [Channel::R, Channel::G, Channel::B][i % 3];
         let (rd, ld) = match channel {
@@ -245,16 +203,8 @@ fn median_errors_with(noise_rel: f64, indirect_rel: f64, options: FitOptions) ->
         for v in &mut profile {
             *v += indirect_rel * mean + noise_rel * peak * rng.gaussian();
         }
-        let input = ProfileInput {
-            rd,
-            pitch_mm: 0.3,
-            profile: &profile,
-            column_px: Some(u),
-        };
-        let e = fit_profile(table(channel), &input, &options)
-            .unwrap()
-            .estimate
-            .unwrap();
+        let input = ProfileInput { rd, pitch_mm: 0.3, profile: &profile, column_px: Some(u) };
+        let e = fit_profile(table(channel), &input, &options).unwrap().estimate.unwrap();
         errs[0].push(rel(e.ld_mm, ld));
         errs[1].push(rel(e.sigma_a, truth.sigma_a()));
         errs[2].push(rel(e.sigma_s_prime, truth.sigma_s_prime()));
@@ -271,10 +221,7 @@ fn median_errors_with(noise_rel: f64, indirect_rel: f64, options: FitOptions) ->
 fn degrades_gracefully_with_noise() {
     let [ld, sa, ss] = median_errors(0.01, 0.0, Indirect::Harmonics);
     std::println!("1 % noise: median relative error ld {ld:.4}, sigma_a {sa:.4}, sigma_s' {ss:.4}");
-    assert!(
-        ld < 0.03 && sa < 0.06 && ss < 0.03,
-        "ld {ld} sigma_a {sa} sigma_s' {ss}"
-    );
+    assert!(ld < 0.03 && sa < 0.06 && ss < 0.03, "ld {ld} sigma_a {sa} sigma_s' {ss}");
 }
 
 /// Constant indirect light of 10 % of the mean reading: compensated; without
@@ -283,30 +230,17 @@ fn degrades_gracefully_with_noise() {
 fn compensates_indirect_light() {
     let with = median_errors(0.0, 0.10, Indirect::Harmonics);
     let without = median_errors(0.0, 0.10, Indirect::Off);
-    std::println!(
-        "10 % indirect: median ld error {:.4} compensated, {:.4} not",
-        with[0],
-        without[0]
-    );
+    std::println!("10 % indirect: median ld error {:.4} compensated, {:.4} not", with[0], without[0]);
     assert!(with[0] < 0.01 && with[1] < 0.02, "{with:?}");
-    assert!(
-        without[0] > 3.0 * with[0],
-        "compensation must matter: {without:?} vs {with:?}"
-    );
+    assert!(without[0] > 3.0 * with[0], "compensation must matter: {without:?} vs {with:?}");
 }
 
 /// The two ways of handling indirect light, with and without noise (printed for the
 /// issue note): both must recover a noise-free profile with 10 % indirect light.
 #[test]
 fn indirect_estimators_compared() {
-    let minima = FitOptions {
-        indirect: Indirect::Minimum { rounds: 2 },
-        ..FitOptions::default()
-    };
-    let harmonics = FitOptions {
-        indirect: Indirect::Harmonics,
-        ..FitOptions::default()
-    };
+    let minima = FitOptions { indirect: Indirect::Minimum { rounds: 2 }, ..FitOptions::default() };
+    let harmonics = FitOptions { indirect: Indirect::Harmonics, ..FitOptions::default() };
     for (noise, indirect) in [(0.0, 0.1), (0.01, 0.0), (0.01, 0.1)] {
         let m = median_errors_with(noise, indirect, minima);
         let h = median_errors_with(noise, indirect, harmonics);
@@ -319,11 +253,29 @@ fn indirect_estimators_compared() {
             assert!(m[0] < 0.01 && h[0] < 0.01, "{m:?} {h:?}");
         } else {
             // Measured: harmonics 0.90 % vs minima 1.01 % (noise), 0.96 % vs 15 % (both).
-            assert!(
-                h[0] <= m[0] * 1.05,
-                "harmonics should not lose to minima: {h:?} vs {m:?}"
-            );
+            assert!(h[0] <= m[0] * 1.05, "harmonics should not lose to minima: {h:?} vs {m:?}");
         }
+    }
+}
+
+/// Matching on the magnitudes of the first harmonics against the whole profile
+/// (printed for the issue note; the trade-off against time is in the benchmarks).
+#[test]
+fn magnitude_matching_compared() {
+    for (noise, indirect) in [(0.0, 0.0), (0.01, 0.0), (0.01, 0.1)] {
+        let full = median_errors_with(noise, indirect, FitOptions::default());
+        let mut line =
+            std::format!("noise {noise}, indirect {indirect}: median ld error profile {:.4}", full[0]);
+        for harmonics in [4, 8, 20] {
+            let options =
+                FitOptions { domain: MatchDomain::Magnitudes { harmonics }, ..FitOptions::default() };
+            let m = median_errors_with(noise, indirect, options);
+            line += &std::format!(", {harmonics} magnitudes {:.4}", m[0]);
+            if noise == 0.0 && harmonics >= 8 {
+                assert!(m[0] < 0.01, "{harmonics} magnitudes, noise-free: {m:?}");
+            }
+        }
+        std::println!("{line}");
     }
 }
 
@@ -344,35 +296,16 @@ fn hard_cases_give_flags_not_numbers() {
         ("rd = 0", case(0.0, 0.3, &good), FitFlags::RD_OUT_OF_RANGE),
         ("rd = 1", case(1.0, 0.3, &good), FitFlags::RD_OUT_OF_RANGE),
         ("rd < 0", case(-0.5, 0.3, &good), FitFlags::RD_OUT_OF_RANGE),
-        (
-            "rd NaN",
-            case(f64::NAN, 0.3, &good),
-            FitFlags::NON_FINITE_INPUT,
-        ),
+        ("rd NaN", case(f64::NAN, 0.3, &good), FitFlags::NON_FINITE_INPUT),
         ("all zero", case(0.4, 0.3, &zeros), FitFlags::LOW_SIGNAL),
         ("flat", case(0.4, 0.3, &flat), FitFlags::NO_MODULATION),
         ("negative", case(0.4, 0.3, &negative), FitFlags::LOW_SIGNAL),
-        (
-            "NaN reading",
-            case(0.4, 0.3, &one_nan),
-            FitFlags::NON_FINITE_INPUT,
-        ),
-        (
-            "inf reading",
-            case(0.4, 0.3, &one_inf),
-            FitFlags::NON_FINITE_INPUT,
-        ),
+        ("NaN reading", case(0.4, 0.3, &one_nan), FitFlags::NON_FINITE_INPUT),
+        ("inf reading", case(0.4, 0.3, &one_inf), FitFlags::NON_FINITE_INPUT),
         ("pitch 0", case(0.4, 0.0, &good), FitFlags::INVALID_PITCH),
-        (
-            "pitch NaN",
-            case(0.4, f64::NAN, &good),
-            FitFlags::NON_FINITE_INPUT,
-        ),
+        ("pitch NaN", case(0.4, f64::NAN, &good), FitFlags::NON_FINITE_INPUT),
     ] {
-        assert!(
-            f.estimate.is_none() && f.flags.contains(flag),
-            "{what}: {f:?}"
-        );
+        assert!(f.estimate.is_none() && f.flags.contains(flag), "{what}: {f:?}");
     }
     // The table is in projector pixels: a tiny or huge pitch rescales ld_mm, nothing else.
     let at = |pitch: f64| case(0.4, pitch, &good).estimate.unwrap().ld_mm / pitch;
@@ -380,18 +313,11 @@ fn hard_cases_give_flags_not_numbers() {
         assert!(rel(at(pitch), at(0.3)) < 1e-9, "pitch {pitch}");
     }
     // Out of the table's reach: an estimate at the edge, flagged.
-    let sharp = synthesize_profile(
-        &Medium::from_rd_ld(0.4, 0.01, 1.3).unwrap(),
-        &StripePattern::default(),
-        3.0,
-        0.3,
-    )
-    .unwrap();
+    let sharp =
+        synthesize_profile(&Medium::from_rd_ld(0.4, 0.01, 1.3).unwrap(), &StripePattern::default(), 3.0, 0.3)
+            .unwrap();
     let f = case(0.4, 0.3, &sharp);
-    assert!(
-        f.flags.contains(FitFlags::LD_AT_TABLE_MIN) && f.estimate.is_some(),
-        "{f:?}"
-    );
+    assert!(f.flags.contains(FitFlags::LD_AT_TABLE_MIN) && f.estimate.is_some(), "{f:?}");
     let beyond = case(0.9, 0.3, &good);
     assert!(beyond.flags.contains(FitFlags::RD_BEYOND_TABLE) && beyond.estimate.is_some());
     // A translucency far beyond the table: ld = 200 mm at 0.3 mm per pixel.
@@ -405,31 +331,15 @@ fn hard_cases_give_flags_not_numbers() {
     // Without indirect compensation that is the table's edge. With it, a nearly flat
     // profile is equally well explained by a smaller ld plus constant light: the
     // ambiguity is real, and shows in the estimated indirect light.
-    let no_indirect = FitOptions {
-        indirect: Indirect::Off,
-        ..FitOptions::default()
-    };
-    let input = ProfileInput {
-        rd: 0.4,
-        pitch_mm: 0.3,
-        profile: &far,
-        column_px: None,
-    };
+    let no_indirect = FitOptions { indirect: Indirect::Off, ..FitOptions::default() };
+    let input = ProfileInput { rd: 0.4, pitch_mm: 0.3, profile: &far, column_px: None };
     let f = fit_profile(table(Channel::R), &input, &no_indirect).unwrap();
     assert!(f.flags.contains(FitFlags::LD_AT_TABLE_MAX), "{f:?}");
     // Wrong length is the one error.
-    let short = ProfileInput {
-        rd: 0.4,
-        pitch_mm: 0.3,
-        profile: &good[..39],
-        column_px: None,
-    };
+    let short = ProfileInput { rd: 0.4, pitch_mm: 0.3, profile: &good[..39], column_px: None };
     assert_eq!(
         fit_profile(table(Channel::R), &short, &FitOptions::default()),
-        Err(WrongLength {
-            expected: 40,
-            got: 39
-        })
+        Err(WrongLength { expected: 40, got: 39 })
     );
 }
 

@@ -18,11 +18,7 @@ fn jensen_skin_derived_values() {
     ];
     for (sigma_a, sigma_s_prime, alpha_ref, ld_ref, rd_ref) in cases {
         let m = Medium::from_coefficients(sigma_a, sigma_s_prime, 1.3).unwrap();
-        assert!(
-            rel(m.alpha_prime(), alpha_ref) < 1e-5,
-            "alpha' {}",
-            m.alpha_prime()
-        );
+        assert!(rel(m.alpha_prime(), alpha_ref) < 1e-5, "alpha' {}", m.alpha_prime());
         // ld is printed to four decimals, so the reference carries it to about 1e-5
         // relative for ld > 5 only: compare to the printed digits (half a last digit),
         // and the closed form 1/sqrt(3 sigma_a sigma_t') to 1e-13.
@@ -60,27 +56,19 @@ fn tariq_table2_ld_from_coefficients() {
             let mut hi = 0.0f64;
             for da in [-HALF_DIGIT, HALF_DIGIT] {
                 for ds in [-HALF_DIGIT, HALF_DIGIT] {
-                    let l = Medium::from_coefficients(sa[c] + da, ss[c] + ds, 1.3)
-                        .unwrap()
-                        .ld_mm();
+                    let l = Medium::from_coefficients(sa[c] + da, ss[c] + ds, 1.3).unwrap().ld_mm();
                     lo = lo.min(l);
                     hi = hi.max(l);
                 }
             }
-            let exact = Medium::from_coefficients(sa[c], ss[c], 1.3)
-                .unwrap()
-                .ld_mm();
+            let exact = Medium::from_coefficients(sa[c], ss[c], 1.3).unwrap().ld_mm();
             assert!(
                 ld[c] + HALF_DIGIT >= lo && ld[c] - HALF_DIGIT <= hi,
                 "{name} channel {c}: printed ld {} outside [{lo}, {hi}] (exact {exact})",
                 ld[c]
             );
             // And the exact value is within two units of the last printed digit.
-            assert!(
-                (exact - ld[c]).abs() < 2.0e-4,
-                "{name} channel {c}: {exact} vs {}",
-                ld[c]
-            );
+            assert!((exact - ld[c]).abs() < 2.0e-4, "{name} channel {c}: {exact} vs {}", ld[c]);
         }
     }
 }
@@ -96,10 +84,7 @@ fn hard_cases_are_typed_errors_or_documented_limits() {
     let m = Medium::from_coefficients(1.0, 0.0, 1.3).unwrap();
     assert_eq!(m.rd(), 0.0);
     assert!(m.ld_mm().is_finite());
-    assert_eq!(
-        Medium::from_coefficients(0.0, 0.0, 1.3),
-        Err(MediumError::NoExtinction)
-    );
+    assert_eq!(Medium::from_coefficients(0.0, 0.0, 1.3), Err(MediumError::NoExtinction));
     for bad in [f64::NAN, f64::INFINITY, -1.0] {
         assert!(Medium::from_coefficients(bad, 1.0, 1.3).is_err());
         assert!(Medium::from_coefficients(0.1, bad, 1.3).is_err());
@@ -107,19 +92,13 @@ fn hard_cases_are_typed_errors_or_documented_limits() {
     }
     for bad_rd in [0.0, 1.0, -0.1, 1.5, f64::NAN, f64::INFINITY] {
         assert!(
-            matches!(
-                Medium::from_rd_ld(bad_rd, 1.0, 1.3),
-                Err(MediumError::InvalidRd(_))
-            ),
+            matches!(Medium::from_rd_ld(bad_rd, 1.0, 1.3), Err(MediumError::InvalidRd(_))),
             "rd {bad_rd}"
         );
     }
     for bad_eta in [0.5, 0.999, 3.5, 1e9, f64::NAN, -1.3] {
         assert!(
-            matches!(
-                Medium::from_coefficients(0.1, 1.0, bad_eta),
-                Err(MediumError::InvalidEta(_))
-            ),
+            matches!(Medium::from_coefficients(0.1, 1.0, bad_eta), Err(MediumError::InvalidEta(_))),
             "eta {bad_eta}"
         );
     }
@@ -140,15 +119,8 @@ fn rd_inverse_is_monotone_and_exact_at_the_ends() {
     }
     for rd in [1e-300, 1e-12, 1e-5, 0.0199, 0.02, 0.5, 1.0 - 1e-15] {
         let (u, alpha) = invert_rd_total(rd, a).unwrap();
-        assert!(
-            rel(rd_total(alpha, a), rd) < 1e-12,
-            "rd {rd}: {}",
-            rd_total(alpha, a)
-        );
-        assert!(
-            (u * u / 3.0 - (1.0 - alpha)).abs() < 1e-15,
-            "rd {rd}: u and alpha' disagree"
-        );
+        assert!(rel(rd_total(alpha, a), rd) < 1e-12, "rd {rd}: {}", rd_total(alpha, a));
+        assert!((u * u / 3.0 - (1.0 - alpha)).abs() < 1e-15, "rd {rd}: u and alpha' disagree");
     }
 }
 

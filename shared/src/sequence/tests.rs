@@ -34,7 +34,11 @@ fn order_names_and_count() {
 
 #[test]
 fn gray_codes_round_trip_every_column_and_row() {
+    assert_eq!(gray_bits(0), 1);
     assert_eq!(gray_bits(1), 1);
+    assert_eq!(gray_bits(2), 1);
+    assert_eq!(gray_bits(3), 2);
+    assert_eq!(gray_bits(u32::MAX), 32);
     assert_eq!(gray_bits(1024), 10);
     assert_eq!(gray_bits(1025), 11);
     for v in 0..5000 {
@@ -50,30 +54,12 @@ fn gray_codes_round_trip_every_column_and_row() {
             let readings: alloc::vec::Vec<(f64, f64)> = (0..bits)
                 .map(|bit| {
                     let lit = |inverted| {
-                        if s.is_lit(
-                            PatternImage::Gray {
-                                axis,
-                                bit,
-                                inverted,
-                            },
-                            c,
-                            r,
-                        ) {
-                            1.0
-                        } else {
-                            0.0
-                        }
+                        if s.is_lit(PatternImage::Gray { axis, bit, inverted }, c, r) { 1.0 } else { 0.0 }
                     };
                     (lit(false), lit(true))
                 })
                 .collect();
-            assert_eq!(
-                decode_gray(&readings, 0.5),
-                GrayReading {
-                    value: v,
-                    certain_bits: bits
-                }
-            );
+            assert_eq!(decode_gray(&readings, 0.5), GrayReading { value: v, certain_bits: bits });
         }
     }
 }
@@ -98,15 +84,7 @@ fn blurred_codes_decode_to_an_interval_containing_the_truth() {
                             continue;
                         };
                         if c < 1024
-                            && s.is_lit(
-                                PatternImage::Gray {
-                                    axis: Axis::Column,
-                                    bit,
-                                    inverted,
-                                },
-                                c,
-                                0,
-                            )
+                            && s.is_lit(PatternImage::Gray { axis: Axis::Column, bit, inverted }, c, 0)
                         {
                             sum += 1.0;
                         }
@@ -119,7 +97,7 @@ fn blurred_codes_decode_to_an_interval_containing_the_truth() {
         let r = decode_gray(&readings, 0.2);
         let width = r.resolution(bits);
         assert!(
-            r.value <= v && v < r.value + width,
+            r.value <= v && u64::from(v) < u64::from(r.value) + width,
             "v {v} outside [{}, +{width})",
             r.value
         );
@@ -127,10 +105,7 @@ fn blurred_codes_decode_to_an_interval_containing_the_truth() {
         well_resolved += usize::from(r.certain_bits >= 6);
         count += 1;
     }
-    assert!(
-        well_resolved * 10 >= count * 8,
-        "{well_resolved} of {count} pixels with >= 6 bits"
-    );
+    assert!(well_resolved * 10 >= count * 8, "{well_resolved} of {count} pixels with >= 6 bits");
 }
 
 #[test]
@@ -139,13 +114,16 @@ fn low_contrast_and_nan_are_uncertain() {
     assert_eq!(r.certain_bits, 1);
     assert_eq!(r.value, 0b110 & 0b100); // MSB 1 -> binary 1xx, low bits unknown -> 100
     assert_eq!(decode_gray(&[(f64::NAN, 0.0)], 0.1).certain_bits, 0);
-    assert_eq!(
-        decode_gray(&[], 0.1),
-        GrayReading {
-            value: 0,
-            certain_bits: 0
-        }
-    );
+    assert_eq!(decode_gray(&[], 0.1), GrayReading { value: 0, certain_bits: 0 });
+    // More than 32 readings: the first 32 are read, no shift overflows.
+    let many = alloc::vec![(1.0, 0.0); 40];
+    let r = decode_gray(&many, 0.1);
+    assert_eq!(r.certain_bits, 32);
+    assert_eq!(r.value, gray_decode(u32::MAX));
+    let none = GrayReading { value: 0, certain_bits: 0 };
+    assert_eq!(none.resolution(32), 1u64 << 32);
+    // A threshold of zero still treats equal readings as uncertain.
+    assert_eq!(decode_gray(&[(0.5, 0.5)], 0.0).certain_bits, 0);
 }
 
 #[test]
@@ -159,10 +137,7 @@ fn stripes_follow_the_shared_convention() {
             );
         }
     }
-    let h = SequenceSpec {
-        stripes: StripePattern::new(8, 32, Orientation::Horizontal).unwrap(),
-        ..s
-    };
+    let h = SequenceSpec { stripes: StripePattern::new(8, 32, Orientation::Horizontal).unwrap(), ..s };
     assert!(
         h.is_lit(PatternImage::Stripe { index: 0 }, 50, 3)
             && !h.is_lit(PatternImage::Stripe { index: 0 }, 3, 50)

@@ -16,22 +16,15 @@ fn peak_sits_where_the_stripe_is_centred_on_the_point() {
         // Image k lights [k, k + 8): centred on u when k = u - 4 (mod 40).
         let want = (u - 4.0).rem_euclid(40.0);
         let d = (k_max - want).rem_euclid(40.0);
-        assert!(
-            d.min(40.0 - d) <= 0.5,
-            "u = {u}: peak at {k_max}, want {want}"
-        );
+        assert!(d.min(40.0 - d) <= 0.5, "u = {u}: peak at {k_max}, want {want}");
     }
 }
 
 #[test]
 fn fourier_and_real_space_agree() {
     let s = StripePattern::default();
-    for (sa, ss, pitch) in [
-        (0.032, 0.74, 0.3),
-        (0.48, 1.01, 0.3),
-        (0.145, 1.79, 0.15),
-        (0.6707, 0.6648, 0.5),
-    ] {
+    for (sa, ss, pitch) in [(0.032, 0.74, 0.3), (0.48, 1.01, 0.3), (0.145, 1.79, 0.15), (0.6707, 0.6648, 0.5)]
+    {
         let m = Medium::from_coefficients(sa, ss, 1.3).unwrap();
         for u in [0.0, 0.37, 19.5] {
             let real = synthesize_profile(&m, &s, u, pitch).unwrap();
@@ -56,10 +49,7 @@ fn refuses_bad_geometry() {
     for pitch in [0.0, -1.0, f64::NAN, f64::INFINITY] {
         assert!(synthesize_profile(&m, &s, 0.0, pitch).is_err());
     }
-    assert!(matches!(
-        synthesize_profile(&m, &s, f64::NAN, 0.3),
-        Err(SynthError::InvalidColumn(_))
-    ));
+    assert!(matches!(synthesize_profile(&m, &s, f64::NAN, 0.3), Err(SynthError::InvalidColumn(_))));
     // Periodic in u: a huge coordinate is the same point modulo P.
     let a = synthesize_profile(&m, &s, 3.5, 0.3).unwrap();
     let b = synthesize_profile(&m, &s, 3.5 + 40.0 * 1e6, 0.3).unwrap();

@@ -67,19 +67,9 @@ fn truncation_bound_is_an_upper_bound() {
             let bound = table.truncation_bound(u_row, ld_px);
             let m = Medium::from_rd_ld(table.rd(i), ld_px, 1.3).unwrap();
             let exact = normalised(&fourier_profile(&m, &stripes, 0.4, 1.0, 40_000).unwrap());
-            let cut = normalised(
-                &fourier_profile(&m, &stripes, 0.4, 1.0, table.spec().harmonics).unwrap(),
-            );
-            let err = exact
-                .iter()
-                .zip(&cut)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max)
-                * 40.0;
-            assert!(
-                err <= bound * 1.0001 + 1e-12,
-                "({i}, {j}): error {err:e} > bound {bound:e}"
-            );
+            let cut = normalised(&fourier_profile(&m, &stripes, 0.4, 1.0, table.spec().harmonics).unwrap());
+            let err = exact.iter().zip(&cut).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) * 40.0;
+            assert!(err <= bound * 1.0001 + 1e-12, "({i}, {j}): error {err:e} > bound {bound:e}");
             checked += 1;
         }
     }
@@ -91,34 +81,19 @@ fn refuses_bad_specs() {
     let good = small_spec();
     let mut s = good;
     s.rd_max = 1.0;
-    assert!(matches!(
-        ScatterTable::build(s),
-        Err(TableError::RdRange(..))
-    ));
+    assert!(matches!(ScatterTable::build(s), Err(TableError::RdRange(..))));
     let mut s = good;
     s.ld_min_px = 0.0;
-    assert!(matches!(
-        ScatterTable::build(s),
-        Err(TableError::LdRange(..))
-    ));
+    assert!(matches!(ScatterTable::build(s), Err(TableError::LdRange(..))));
     let mut s = good;
     s.ld_max_px = f64::NAN;
-    assert!(matches!(
-        ScatterTable::build(s),
-        Err(TableError::LdRange(..))
-    ));
+    assert!(matches!(ScatterTable::build(s), Err(TableError::LdRange(..))));
     let mut s = good;
     s.rd_steps = 1;
-    assert!(matches!(
-        ScatterTable::build(s),
-        Err(TableError::Size { .. })
-    ));
+    assert!(matches!(ScatterTable::build(s), Err(TableError::Size { .. })));
     let mut s = good;
     s.rd_steps = usize::MAX;
-    assert!(matches!(
-        ScatterTable::build(s),
-        Err(TableError::Size { .. })
-    ));
+    assert!(matches!(ScatterTable::build(s), Err(TableError::Size { .. })));
     let mut s = good;
     s.eta = 0.5;
     assert!(matches!(ScatterTable::build(s), Err(TableError::Eta(_))));
@@ -130,16 +105,11 @@ fn default_ranges_cover_the_reference_skins() {
     for (c, channel) in [Channel::R, Channel::G, Channel::B].into_iter().enumerate() {
         let spec = TableSpec::for_channel(channel, stripes, 1.3);
         // Skin1 and the male stubble: the extremes of reference-values.md.
-        for (sa, ss) in [
-            ([0.032, 0.17, 0.48], [0.74, 0.88, 1.01]),
-            ([0.4056, 0.6024, 0.6707], [0.9237, 0.8621, 0.6648]),
-        ] {
+        for (sa, ss) in
+            [([0.032, 0.17, 0.48], [0.74, 0.88, 1.01]), ([0.4056, 0.6024, 0.6707], [0.9237, 0.8621, 0.6648])]
+        {
             let m = Medium::from_coefficients(sa[c], ss[c], 1.3).unwrap();
-            assert!(
-                spec.rd_min < m.rd() && m.rd() < spec.rd_max,
-                "{channel:?} rd {}",
-                m.rd()
-            );
+            assert!(spec.rd_min < m.rd() && m.rd() < spec.rd_max, "{channel:?} rd {}", m.rd());
             let (pmin, pmax) = DEFAULT_PITCH_RANGE_MM;
             assert!(spec.ld_min_px < m.ld_mm() / pmax && m.ld_mm() / pmin < spec.ld_max_px);
         }
