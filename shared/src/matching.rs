@@ -527,10 +527,10 @@ impl<'t> Matcher<'t> {
         let p = self.table.spec().stripes.period_px() as usize;
         let weights = self.table.box_weights();
         let (mut dd, mut mm, mut md) = (0.0, 0.0, 0.0);
-        for j in 0..count {
+        let terms = weights.iter().zip(&self.tau).zip(&self.data_magnitude).take(count);
+        for (j, ((box_weight, tau), &d)) in terms.enumerate() {
             let weight = if 2 * (j + 1) == p { 1.0 } else { 2.0 };
-            let m = weights[j].abs() * self.tau[j];
-            let d = self.data_magnitude[j];
+            let m = box_weight.abs() * tau;
             dd += weight * d * d;
             mm += weight * m * m;
             md += weight * m * d;
