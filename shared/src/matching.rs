@@ -324,6 +324,8 @@ struct Matcher<'t> {
     tau: Vec<f64>,
     /// Harmonics of `tau` above [`TAU_NEGLIGIBLE`] for the entry last loaded.
     active: usize,
+    /// Entries of `tau` that may be non-zero (written by the last load).
+    loaded: usize,
     /// `(cos, sin)(2 pi m / P)`, `m = 0..P`.
     twiddle: &'t [(f64, f64)],
     model: Vec<(f64, f64)>,
@@ -360,6 +362,7 @@ impl<'t> Matcher<'t> {
             column,
             tau: vec![0.0; spec.harmonics],
             active: spec.harmonics,
+            loaded: 0,
             twiddle: table.twiddle(),
             model: vec![(0.0, 0.0); bins],
             data: vec![(0.0, 0.0); bins],
@@ -436,20 +439,36 @@ impl<'t> Matcher<'t> {
         let j1 = (j0 + 1).min(last);
         let g = (x - j0 as f64).clamp(0.0, 1.0);
         let t = self.table;
-        let (a0, b0, a1, b1) = (t.entry(i0, j0), t.entry(i1, j0), t.entry(i0, j1), t.entry(i1, j1));
+        let (a0, b0) = (t.entry(i0, j0), t.entry(i1, j0));
+        let lerp = |a: &[f32], b: &[f32], n: usize| f64::from(a[n]) + f * (f64::from(b[n]) - f64::from(a[n]));
         // tau_n falls monotonically with n: stop where it no longer matters.
         self.active = count.min(self.tau.len());
-        for (n, o) in self.tau.iter_mut().enumerate().take(self.active) {
-            let c0 = f64::from(a0[n]) + f * (f64::from(b0[n]) - f64::from(a0[n]));
-            let c1 = f64::from(a1[n]) + f * (f64::from(b1[n]) - f64::from(a1[n]));
-            *o = c0 + g * (c1 - c0);
-            if *o < TAU_NEGLIGIBLE {
-                self.active = n;
-                break;
+        if g == 0.0 {
+            // On a grid column (every step of the search but the last): one column.
+            for (n, o) in self.tau.iter_mut().enumerate().take(self.active) {
+                *o = lerp(a0, b0, n);
+                if *o < TAU_NEGLIGIBLE {
+                    self.active = n;
+                    break;
+                }
+            }
+        } else {
+            let (a1, b1) = (t.entry(i0, j1), t.entry(i1, j1));
+            for (n, o) in self.tau.iter_mut().enumerate().take(self.active) {
+                let (c0, c1) = (lerp(a0, b0, n), lerp(a1, b1, n));
+                *o = c0 + g * (c1 - c0);
+                if *o < TAU_NEGLIGIBLE {
+                    self.active = n;
+                    break;
+                }
             }
         }
-        let active = self.active;
-        self.tau[active..].fill(0.0);
+        // Zero what the previous load left beyond this one's reach.
+        let (active, loaded) = (self.active, self.loaded);
+        if loaded > active {
+            self.tau[active..loaded].fill(0.0);
+        }
+        self.loaded = active;
     }
 
     /// DFT bins 1..=P/2 of the area-normalised readings.
