@@ -222,3 +222,20 @@ fn patterns_refuse_bad_arguments() {
         assert_eq!(o.status.code(), Some(2), "{bad}");
     }
 }
+
+#[test]
+fn report_writes_markdown_and_plots() {
+    let dir = scratch("report");
+    let o = dipolar(&["report", "--quick", "--out", dir.to_str().unwrap()], "");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(dir.join("accuracy.md")).unwrap();
+    for plot in ["table-resolution", "domain", "indirect", "noise", "stripe-width"] {
+        let file = format!("accuracy-{plot}.svg");
+        assert!(md.contains(&file), "accuracy.md links {file}");
+        let svg = std::fs::read_to_string(dir.join(&file)).unwrap();
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{file}");
+        assert!(!svg.contains("NaN"), "{file}");
+    }
+    assert!(md.contains("Pareto") || md.contains("s / Mpx"));
+    assert!(!md.contains("NaN"));
+}

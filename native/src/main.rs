@@ -6,6 +6,7 @@
 mod args;
 mod cmd;
 mod files;
+mod report;
 mod tables;
 
 use clap::{Parser, Subcommand};
@@ -48,6 +49,7 @@ enum Command {
     Profiles(cmd::profiles::Args),
     FitProfiles(cmd::fit_profiles::Args),
     Sog(cmd::sog::Args),
+    Report(report::Args),
 }
 
 fn main() -> ExitCode {
@@ -58,6 +60,7 @@ fn main() -> ExitCode {
         Command::Profiles(a) => cmd::profiles::run(&a),
         Command::FitProfiles(a) => cmd::fit_profiles::run(&a),
         Command::Sog(a) => cmd::sog::run(&a),
+        Command::Report(a) => report::run(&a),
     };
     match result {
         Ok(code) => code,

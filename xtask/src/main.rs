@@ -4,6 +4,7 @@
 //!   (no camera, no data files).
 //! - `cargo xtask test`: installs what the checks need (idempotently), then runs every
 //!   check CI runs: formatting, clippy, the no-std wasm build, docs, tidy rules, tests.
+//! - `cargo xtask report`: regenerates `docs/accuracy.md` (what accuracy costs in time).
 //!
 //! Only `std`: this crate must build before anything else is installed.
 
@@ -19,12 +20,14 @@ fn main() -> ExitCode {
         Some("demo") => demo(),
         Some("test") => test(),
         Some("setup") => setup(),
+        Some("report") => report(),
         _ => {
             eprintln!(
                 "usage: cargo xtask <command>\n\n  \
                  demo   build dipolar and run the demo on embedded defaults\n  \
                  test   set up (idempotently) and run every check and test\n  \
-                 setup  only the set-up step of `test`"
+                 setup  only the set-up step of `test`\n  \
+                 report measure accuracy against time and write docs/accuracy.md (+ SVG plots)"
             );
             return ExitCode::from(2);
         }
@@ -156,6 +159,15 @@ fn demo() -> Result {
     run_dipolar(&exe, &["sog", "--sigma-a", "0.032,0.17,0.48", "--sigma-s-prime", "0.74,0.88,1.01"])?;
     println!("\nMore: target/release/dipolar --help");
     Ok(())
+}
+
+fn report() -> Result {
+    let mut build = cargo();
+    build.args(["build", "--release", "--quiet", "-p", "dipolar"]);
+    run(build, "cargo build --release -p dipolar")?;
+    let mut report = Command::new(root().join("target/release/dipolar"));
+    report.args(["report", "--out"]).arg(root().join("docs"));
+    run(report, "dipolar report --out docs")
 }
 
 fn run_dipolar(exe: &Path, args: &[&str]) -> Result {
