@@ -239,3 +239,44 @@ fn report_writes_markdown_and_plots() {
     assert!(md.contains("Pareto") || md.contains("s / Mpx"));
     assert!(!md.contains("NaN"));
 }
+
+#[test]
+fn scene_summarises_what_it_will_simulate() {
+    let examples = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
+    let o = dipolar(&["scene", examples.join("default.toml").to_str().unwrap(), "--json"], "");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["patterns"], 82);
+    assert_eq!(v["frames"], 164);
+    assert!(v["effects_on"].as_array().unwrap().iter().any(|e| e == "subsurface"));
+    let pitch = v["projector"]["pixel_mm"].as_f64().unwrap();
+    assert!((0.2..0.5).contains(&pitch), "projector pitch {pitch} mm");
+    assert!(v["region_area_fraction"]["lips"].as_f64().unwrap() > 0.0);
+    let none = dipolar(&["scene", examples.join("no-effects.toml").to_str().unwrap(), "--json"], "");
+    let v: serde_json::Value = serde_json::from_str(&stdout(&none)).unwrap();
+    assert!(v["effects_on"].as_array().unwrap().is_empty());
+    // The mesh can be written for a 3-D viewer.
+    let dir = scratch("scene-obj");
+    let obj = dir.join("head.obj");
+    let o = dipolar(
+        &["scene", examples.join("flat-slab.toml").to_str().unwrap(), "--mesh-obj", obj.to_str().unwrap()],
+        "",
+    );
+    assert!(o.status.success());
+    let text = std::fs::read_to_string(&obj).unwrap();
+    assert_eq!(text.lines().filter(|l| l.starts_with("f ")).count(), 8192);
+}
+
+#[test]
+fn scene_errors_name_the_file_and_the_key() {
+    let dir = scratch("scene-bad");
+    let path = dir.join("bad.toml");
+    std::fs::write(&path, "format = \"dipolar-scene/1\"\n[head]\nmesh = \"builtin\"\n").unwrap();
+    let o = dipolar(&["scene", path.to_str().unwrap()], "");
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("bad.toml") && err.contains("skin"), "{err}");
+    let o = dipolar(&["scene", dir.join("missing.toml").to_str().unwrap()], "");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing.toml"));
+}

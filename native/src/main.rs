@@ -7,6 +7,7 @@ mod args;
 mod cmd;
 mod files;
 mod report;
+mod scene;
 mod tables;
 
 use clap::{Parser, Subcommand};
@@ -47,6 +48,7 @@ enum Command {
     Optics(cmd::optics::Args),
     Patterns(cmd::patterns::Args),
     Profiles(cmd::profiles::Args),
+    Scene(cmd::scene::Args),
     FitProfiles(cmd::fit_profiles::Args),
     Sog(cmd::sog::Args),
     Report(report::Args),
@@ -58,6 +60,7 @@ fn main() -> ExitCode {
         Command::Optics(a) => cmd::optics::run(&a),
         Command::Patterns(a) => cmd::patterns::run(&a),
         Command::Profiles(a) => cmd::profiles::run(&a),
+        Command::Scene(a) => cmd::scene::run(&a),
         Command::FitProfiles(a) => cmd::fit_profiles::run(&a),
         Command::Sog(a) => cmd::sog::run(&a),
         Command::Report(a) => report::run(&a),

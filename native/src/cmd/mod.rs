@@ -4,4 +4,5 @@ pub mod fit_profiles;
 pub mod optics;
 pub mod patterns;
 pub mod profiles;
+pub mod scene;
 pub mod sog;

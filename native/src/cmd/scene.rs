@@ -1,0 +1,170 @@
+//! `dipolar scene`: check a scene file and say what it will simulate.
+
+use crate::scene::{self, MeshSource, SkinSource};
+use anyhow::Result;
+use dipolar_core::sequence::SequenceSpec;
+use glam::DVec3;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Check a scene file (dipolar-scene/1) and summarise the rig, the skin and the
+/// effects it declares: exactly what `dipolar simulate` would compute.
+#[derive(clap::Args, Debug)]
+#[command(
+    after_help = "Examples:\n  dipolar scene examples/scenes/default.toml\n  dipolar scene examples/scenes/flat-slab.toml --json"
+)]
+pub struct Args {
+    /// The scene file (TOML, see docs/scene-format.md).
+    scene: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Also write the scene's mesh (in mm) as a Wavefront OBJ file, to look at it in
+    /// any 3-D viewer.
+    #[arg(long, value_name = "FILE")]
+    mesh_obj: Option<PathBuf>,
+}
+
+/// Footprint of one pixel, mm, at the distance of the look-at point, facing the view.
+fn pixel_mm(resolution: [u32; 2], fov_deg: f64, position: [f64; 3], look_at: [f64; 3]) -> (f64, f64) {
+    let distance = (DVec3::from(look_at) - DVec3::from(position)).length();
+    (2.0 * distance * (fov_deg.to_radians() / 2.0).tan() / f64::from(resolution[0]), distance)
+}
+
+pub fn run(args: &Args) -> Result<ExitCode> {
+    let loaded = scene::load(&args.scene)?;
+    let s = &loaded.scene;
+    let mesh = loaded.load_mesh()?;
+    if let Some(path) = &args.mesh_obj {
+        crate::files::write_atomic(path, obj_text(&mesh).as_bytes())?;
+    }
+    let (lo, hi) = mesh.bounds();
+    let size = hi - lo;
+    let (cam_px, cam_d) =
+        pixel_mm(s.camera.resolution, s.camera.fov_deg, s.camera.position_mm, s.camera.look_at_mm);
+    let (proj_px, proj_d) = pixel_mm(
+        s.projector.resolution,
+        s.projector.fov_deg,
+        s.projector.position_mm,
+        s.projector.look_at_mm,
+    );
+    let sequence = SequenceSpec {
+        width_px: s.projector.resolution[0],
+        height_px: s.projector.resolution[1],
+        stripes: loaded.stripes,
+        gray_columns: s.patterns.gray_columns,
+        gray_rows: s.patterns.gray_rows,
+    };
+    let patterns = sequence.images().len();
+    let frames = patterns * s.capture.exposures.len();
+    let mesh_name = match &loaded.mesh {
+        MeshSource::BuiltinHead => "built-in head".to_string(),
+        MeshSource::BuiltinPlane => "built-in plane".to_string(),
+        MeshSource::File(p) => p.display().to_string(),
+    };
+    let skin = match &loaded.skin {
+        SkinSource::Regions(subject) => {
+            format!("{subject:?} Table 2 regions over the face-wide mean").to_lowercase()
+        }
+        SkinSource::Uniform(p) => format!("uniform {} ({})", p.name, p.source),
+    };
+    let (on, off): (Vec<_>, Vec<_>) = s.effects.list().into_iter().partition(|(_, on)| *on);
+    fn names(v: &[(&'static str, bool)]) -> Vec<&'static str> {
+        v.iter().map(|(n, _)| *n).collect()
+    }
+    let period_mm = f64::from(loaded.stripes.period_px()) * proj_px;
+    let regions = loaded.region_areas(&mesh);
+    let region_text: Vec<String> = regions.iter().map(|(r, a)| format!("{r} {:.1} %", 100.0 * a)).collect();
+    if args.json {
+        let v = serde_json::json!({
+            "scene": args.scene.display().to_string(),
+            "name": s.name,
+            "mesh": {"source": mesh_name, "vertices": mesh.positions.len(), "triangles": mesh.triangles.len(),
+                     "size_mm": [size.x, size.y, size.z]},
+            "skin": skin,
+            "region_area_fraction": regions.iter().map(|(r, a)| (r.to_string(), *a)).collect::<std::collections::BTreeMap<_, _>>(),
+            "camera": {"resolution": s.camera.resolution, "pixel_mm": cam_px, "distance_mm": cam_d},
+            "projector": {"resolution": s.projector.resolution, "pixel_mm": proj_px, "distance_mm": proj_d,
+                          "stripe_period_mm": period_mm},
+            "patterns": patterns,
+            "frames": frames,
+            "effects_on": names(&on),
+            "effects_off": names(&off),
+        });
+        println!("{v}");
+    } else {
+        println!(
+            "scene     {} {}",
+            args.scene.display(),
+            s.name.as_deref().map(|n| format!("({n})")).unwrap_or_default()
+        );
+        println!(
+            "mesh      {mesh_name}: {} vertices, {} triangles, {:.0} x {:.0} x {:.0} mm",
+            mesh.positions.len(),
+            mesh.triangles.len(),
+            size.x,
+            size.y,
+            size.z
+        );
+        println!("skin      {skin}, eta {}", s.skin.eta);
+        if !region_text.is_empty() {
+            println!("regions   of the surface: {}", region_text.join(", "));
+        }
+        if let SkinSource::Regions(subject) = loaded.skin {
+            for (region, centre) in scene::regions::CENTRES {
+                if !regions.iter().any(|(r, _)| *r == region) {
+                    continue;
+                }
+                let (sa, ss) = scene::regions::coefficients(subject, DVec3::from(centre));
+                let ld: Vec<String> = (0..3)
+                    .map(|c| {
+                        dipolar_core::Medium::from_coefficients(sa[c], ss[c], s.skin.eta)
+                            .map_or("-".into(), |m| format!("{:.3}", m.ld_mm()))
+                    })
+                    .collect();
+                println!(
+                    "          {region:<9} sigma_a {sa:.4?} /mm, sigma_s' {ss:.4?} /mm, ld {} mm",
+                    ld.join(", ")
+                );
+            }
+        }
+        println!(
+            "camera    {}x{}, {} bit, {:.3} mm per pixel at {:.0} mm",
+            s.camera.resolution[0], s.camera.resolution[1], s.camera.bit_depth, cam_px, cam_d
+        );
+        println!(
+            "projector {}x{}, {:.3} mm per pixel at {:.0} mm: stripe period {} px = {:.1} mm",
+            s.projector.resolution[0],
+            s.projector.resolution[1],
+            proj_px,
+            proj_d,
+            loaded.stripes.period_px(),
+            period_mm
+        );
+        println!("sequence  {patterns} patterns x {} exposures = {frames} frames", s.capture.exposures.len());
+        println!("effects   on: {}", if on.is_empty() { "none".into() } else { names(&on).join(", ") });
+        println!("          off: {}", if off.is_empty() { "none".into() } else { names(&off).join(", ") });
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The mesh as Wavefront OBJ text (positions, UVs, normals; 1-based indices).
+fn obj_text(mesh: &scene::head::Mesh) -> String {
+    use std::fmt::Write;
+    let mut s = String::from("# dipolar scene mesh, millimetres\n");
+    for p in &mesh.positions {
+        let _ = writeln!(s, "v {} {} {}", p.x, p.y, p.z);
+    }
+    for uv in &mesh.uvs {
+        // OBJ's v runs up, glTF's down.
+        let _ = writeln!(s, "vt {} {}", uv[0], 1.0 - uv[1]);
+    }
+    for n in &mesh.normals {
+        let _ = writeln!(s, "vn {} {} {}", n.x, n.y, n.z);
+    }
+    for t in &mesh.triangles {
+        let [a, b, c] = t.map(|i| i + 1);
+        let _ = writeln!(s, "f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}");
+    }
+    s
+}

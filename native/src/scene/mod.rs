@@ -1,0 +1,402 @@
+//! Scene files (`dipolar-scene/1`, `docs/scene-format.md`): the virtual rig the
+//! simulator renders. Parsing rejects unknown keys (a typo is an error, not a silent
+//! default) and validates every value with its key in the message.
+
+pub mod head;
+pub mod mesh_file;
+pub mod regions;
+
+use anyhow::{Context, Result, bail};
+use dipolar_core::{Orientation, StripePattern};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// The one format version this build reads.
+pub const FORMAT: &str = "dipolar-scene/1";
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    pub format: String,
+    #[serde(default)]
+    pub name: Option<String>,
+    pub head: Head,
+    pub skin: Skin,
+    pub camera: Camera,
+    pub projector: Projector,
+    #[serde(default)]
+    pub patterns: Patterns,
+    #[serde(default)]
+    pub capture: Capture,
+    #[serde(default)]
+    pub effects: Effects,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Head {
+    /// `builtin` (= `builtin:head`), `builtin:plane`, or a `.glb`/`.gltf` path relative
+    /// to the scene file.
+    pub mesh: String,
+    /// Millimetres per mesh unit.
+    #[serde(default = "one")]
+    pub mm_per_unit: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Skin {
+    /// `female` or `male` (Table 2 regions on the face), or `uniform:NAME` with a
+    /// preset of `dipolar profiles --list-presets`.
+    pub preset: String,
+    #[serde(default = "default_eta")]
+    pub eta: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Camera {
+    pub resolution: [u32; 2],
+    /// Horizontal field of view, degrees.
+    pub fov_deg: f64,
+    pub position_mm: [f64; 3],
+    pub look_at_mm: [f64; 3],
+    #[serde(default = "up")]
+    pub up: [f64; 3],
+    #[serde(default = "bit_depth")]
+    pub bit_depth: u32,
+    /// Black level, fraction of full scale.
+    #[serde(default)]
+    pub black_level: f64,
+    /// Read noise, standard deviation as a fraction of full scale.
+    #[serde(default)]
+    pub read_noise: f64,
+    /// Electrons at full scale (sets shot noise).
+    #[serde(default = "full_well")]
+    pub full_well_e: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Projector {
+    pub resolution: [u32; 2],
+    /// Horizontal field of view, degrees.
+    pub fov_deg: f64,
+    pub position_mm: [f64; 3],
+    pub look_at_mm: [f64; 3],
+    #[serde(default = "up")]
+    pub up: [f64; 3],
+    /// Light of a black pixel as a fraction of a white one (1 / contrast).
+    #[serde(default)]
+    pub black_level: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Patterns {
+    #[serde(default = "stripe_width")]
+    pub stripe_width: u32,
+    #[serde(default = "stripe_gap")]
+    pub stripe_gap: u32,
+    #[serde(default = "vertical")]
+    pub orientation: String,
+    #[serde(default = "yes")]
+    pub gray_columns: bool,
+    #[serde(default = "yes")]
+    pub gray_rows: bool,
+}
+
+impl Default for Patterns {
+    fn default() -> Self {
+        Self { stripe_width: 8, stripe_gap: 32, orientation: vertical(), gray_columns: true, gray_rows: true }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Capture {
+    /// Relative exposure times, one frame per pattern and exposure.
+    #[serde(default = "exposures")]
+    pub exposures: Vec<f64>,
+    /// Reflectance of the white standard imaged under the fully lit pattern.
+    #[serde(default = "reflectance_standard")]
+    pub reflectance_standard: f64,
+}
+
+impl Default for Capture {
+    fn default() -> Self {
+        Self { exposures: exposures(), reflectance_standard: reflectance_standard() }
+    }
+}
+
+/// Every physical effect the simulator can add; absent means off.
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Effects {
+    #[serde(default)]
+    pub subsurface: bool,
+    #[serde(default)]
+    pub indirect: bool,
+    #[serde(default)]
+    pub shadows: bool,
+    #[serde(default)]
+    pub noise: bool,
+    #[serde(default)]
+    pub saturation: bool,
+    #[serde(default)]
+    pub projector_black: bool,
+    /// Fraction of specular reflection leaking through the crossed polarisers.
+    #[serde(default)]
+    pub specular_leak: f64,
+    #[serde(default)]
+    pub defocus: bool,
+}
+
+impl Effects {
+    /// `(name, on)` of every effect, in a fixed order.
+    pub fn list(&self) -> [(&'static str, bool); 8] {
+        [
+            ("subsurface", self.subsurface),
+            ("indirect", self.indirect),
+            ("shadows", self.shadows),
+            ("noise", self.noise),
+            ("saturation", self.saturation),
+            ("projector_black", self.projector_black),
+            ("specular_leak", self.specular_leak > 0.0),
+            ("defocus", self.defocus),
+        ]
+    }
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn default_eta() -> f64 {
+    1.3
+}
+fn up() -> [f64; 3] {
+    [0.0, 1.0, 0.0]
+}
+fn bit_depth() -> u32 {
+    16
+}
+fn full_well() -> f64 {
+    20_000.0
+}
+fn stripe_width() -> u32 {
+    8
+}
+fn stripe_gap() -> u32 {
+    32
+}
+fn vertical() -> String {
+    "vertical".into()
+}
+fn yes() -> bool {
+    true
+}
+fn exposures() -> Vec<f64> {
+    vec![1.0, 0.25]
+}
+fn reflectance_standard() -> f64 {
+    0.99
+}
+
+/// Which mesh a scene asks for.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MeshSource {
+    /// The project's generated head (`head::builtin_head`), in mm.
+    BuiltinHead,
+    /// A flat square of skin facing +z, 200 mm wide, in mm.
+    BuiltinPlane,
+    /// A glTF file.
+    File(PathBuf),
+}
+
+/// How skin coefficients are placed on the mesh.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SkinSource {
+    /// Table 2 regions of one subject on the face.
+    Regions(regions::Subject),
+    /// One preset everywhere.
+    Uniform(&'static dipolar_core::presets::Preset),
+}
+
+/// A parsed and validated scene, with paths resolved.
+#[derive(Debug, Clone)]
+pub struct LoadedScene {
+    pub scene: Scene,
+    pub mesh: MeshSource,
+    pub skin: SkinSource,
+    pub stripes: StripePattern,
+}
+
+impl LoadedScene {
+    /// Area fraction of the mesh in each skin region (`regions::weights`), for a region
+    /// preset; the built-in head is in the regions' frame, other meshes are mapped into
+    /// it by their bounding box (approximate for a bust with shoulders).
+    pub fn region_areas(&self, mesh: &head::Mesh) -> Vec<(&'static str, f64)> {
+        let SkinSource::Regions(subject) = self.skin else { return Vec::new() };
+        let (lo, hi) = mesh.bounds();
+        let (centre, half) = match self.mesh {
+            MeshSource::BuiltinHead => {
+                (glam::DVec3::ZERO, glam::DVec3::from(head::HEAD_HALF_AXES_MM) * self.scene.head.mm_per_unit)
+            }
+            _ => ((lo + hi) / 2.0, ((hi - lo) / 2.0).max(glam::DVec3::splat(1e-9))),
+        };
+        let mut areas: Vec<(&'static str, f64)> = Vec::new();
+        let mut total = 0.0;
+        for t in &mesh.triangles {
+            let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
+            let area = 0.5 * (b - a).cross(c - a).length();
+            total += area;
+            let n = ((a + b + c) / 3.0 - centre) / half;
+            for w in regions::weights(subject, n) {
+                match areas.iter_mut().find(|(r, _)| *r == w.region) {
+                    Some(e) => e.1 += w.weight * area,
+                    None => areas.push((w.region, w.weight * area)),
+                }
+            }
+        }
+        areas.iter_mut().for_each(|e| e.1 /= total.max(f64::MIN_POSITIVE));
+        areas
+    }
+
+    /// The scene's mesh, in mm.
+    /// The scene's mesh, in mm (`head.mm_per_unit` scales builtins and files alike).
+    pub fn load_mesh(&self) -> Result<head::Mesh> {
+        let scale = self.scene.head.mm_per_unit;
+        let mut mesh = match &self.mesh {
+            MeshSource::BuiltinHead => head::builtin_head(160, 256),
+            MeshSource::BuiltinPlane => head::builtin_plane(200.0, 64),
+            MeshSource::File(path) => return mesh_file::load_gltf(path, scale),
+        };
+        mesh.positions.iter_mut().for_each(|p| *p *= scale);
+        Ok(mesh)
+    }
+}
+
+/// Reads, parses and validates a scene file.
+pub fn load(path: &Path) -> Result<LoadedScene> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading scene {}", path.display()))?;
+    parse(&text, path)
+}
+
+/// Parses and validates scene text; `path` names it in messages and anchors relative paths.
+pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
+    let scene: Scene =
+        toml::from_str(text).with_context(|| format!("{}: not a valid scene", path.display()))?;
+    let at = |key: &str| format!("{}: {key}", path.display());
+    if scene.format != FORMAT {
+        bail!("{}: format = \"{}\": this build reads \"{FORMAT}\"", path.display(), scene.format);
+    }
+    let mesh = match scene.head.mesh.as_str() {
+        "builtin" | "builtin:head" => MeshSource::BuiltinHead,
+        "builtin:plane" => MeshSource::BuiltinPlane,
+        other if other.ends_with(".glb") || other.ends_with(".gltf") => {
+            let base = path.parent().unwrap_or(Path::new("."));
+            MeshSource::File(base.join(other))
+        }
+        other => {
+            bail!("{}: \"{other}\": expected builtin, builtin:plane or a .glb/.gltf path", at("head.mesh"))
+        }
+    };
+    positive(scene.head.mm_per_unit, &at("head.mm_per_unit"))?;
+    let skin = match scene.skin.preset.as_str() {
+        "female" => SkinSource::Regions(regions::Subject::Female),
+        "male" => SkinSource::Regions(regions::Subject::Male),
+        other => match other.strip_prefix("uniform:").and_then(dipolar_core::presets::preset) {
+            Some(p) => SkinSource::Uniform(p),
+            None => bail!(
+                "{}: \"{other}\": expected female, male or uniform:NAME (NAME from `dipolar profiles --list-presets`)",
+                at("skin.preset")
+            ),
+        },
+    };
+    if !dipolar_core::fresnel::eta_is_valid(scene.skin.eta) {
+        bail!("{}: {} outside [1, 3]", at("skin.eta"), scene.skin.eta);
+    }
+    check_view(
+        "camera",
+        scene.camera.resolution,
+        scene.camera.fov_deg,
+        scene.camera.position_mm,
+        scene.camera.look_at_mm,
+        scene.camera.up,
+        &at,
+    )?;
+    check_view(
+        "projector",
+        scene.projector.resolution,
+        scene.projector.fov_deg,
+        scene.projector.position_mm,
+        scene.projector.look_at_mm,
+        scene.projector.up,
+        &at,
+    )?;
+    let c = &scene.camera;
+    if !(8..=16).contains(&c.bit_depth) {
+        bail!("{}: {} (8 to 16)", at("camera.bit_depth"), c.bit_depth);
+    }
+    fraction(c.black_level, &at("camera.black_level"))?;
+    fraction(c.read_noise, &at("camera.read_noise"))?;
+    positive(c.full_well_e, &at("camera.full_well_e"))?;
+    fraction(scene.projector.black_level, &at("projector.black_level"))?;
+    let orientation = match scene.patterns.orientation.as_str() {
+        "vertical" => Orientation::Vertical,
+        "horizontal" => Orientation::Horizontal,
+        other => bail!("{}: \"{other}\": vertical or horizontal", at("patterns.orientation")),
+    };
+    let stripes = StripePattern::new(scene.patterns.stripe_width, scene.patterns.stripe_gap, orientation)
+        .with_context(|| at("patterns"))?;
+    let e = &scene.capture.exposures;
+    if e.is_empty() || e.len() > 8 || e.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+        bail!("{}: {e:?}: 1 to 8 exposures, each finite and > 0", at("capture.exposures"));
+    }
+    fraction(scene.capture.reflectance_standard, &at("capture.reflectance_standard"))?;
+    if scene.capture.reflectance_standard == 0.0 {
+        bail!("{}: must be > 0", at("capture.reflectance_standard"));
+    }
+    fraction(scene.effects.specular_leak, &at("effects.specular_leak"))?;
+    Ok(LoadedScene { scene, mesh, skin, stripes })
+}
+
+fn check_view(
+    name: &str,
+    resolution: [u32; 2],
+    fov_deg: f64,
+    position: [f64; 3],
+    look_at: [f64; 3],
+    up: [f64; 3],
+    at: &dyn Fn(&str) -> String,
+) -> Result<()> {
+    if resolution.iter().any(|&r| r == 0 || r > 16384) {
+        bail!("{}: {resolution:?}: each side 1 to 16384", at(&format!("{name}.resolution")));
+    }
+    if !(fov_deg > 0.1 && fov_deg < 170.0) {
+        bail!("{}: {fov_deg}: between 0.1 and 170 degrees", at(&format!("{name}.fov_deg")));
+    }
+    let all = position.iter().chain(&look_at).chain(&up);
+    if all.clone().any(|v| !v.is_finite()) {
+        bail!("{}: position, look_at and up must be finite", at(name));
+    }
+    let d = glam::DVec3::from(look_at) - glam::DVec3::from(position);
+    if d.length() < 1e-6 {
+        bail!("{}: looks at its own position", at(name));
+    }
+    if d.normalize().cross(glam::DVec3::from(up)).length() < 1e-6 {
+        bail!("{}: up is parallel to the viewing direction", at(&format!("{name}.up")));
+    }
+    Ok(())
+}
+
+fn positive(v: f64, at: &str) -> Result<()> {
+    if v.is_finite() && v > 0.0 { Ok(()) } else { bail!("{at}: {v}: must be finite and > 0") }
+}
+
+fn fraction(v: f64, at: &str) -> Result<()> {
+    if (0.0..=1.0).contains(&v) { Ok(()) } else { bail!("{at}: {v}: must lie in [0, 1]") }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,121 @@
+//! Tests of [`super`] (scene files).
+
+use super::*;
+
+fn examples() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes")
+}
+
+#[test]
+fn every_example_scene_parses() {
+    let mut seen = 0;
+    for entry in std::fs::read_dir(examples()).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let s = load(&path).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
+            assert_eq!(s.scene.format, FORMAT);
+            seen += 1;
+        }
+    }
+    assert!(seen >= 4);
+    let all = load(&examples().join("default.toml")).unwrap();
+    assert!(
+        all.scene.effects.list().iter().filter(|(_, on)| *on).count() >= 6,
+        "default has every effect a capture has"
+    );
+    let none = load(&examples().join("no-effects.toml")).unwrap();
+    assert!(none.scene.effects.list().iter().all(|(_, on)| !on), "absent effects are off");
+    let slab = load(&examples().join("flat-slab.toml")).unwrap();
+    assert_eq!(slab.mesh, MeshSource::BuiltinPlane);
+    assert!(matches!(slab.skin, SkinSource::Uniform(p) if p.name == "skin1"));
+}
+
+const MINIMAL: &str = r#"
+format = "dipolar-scene/1"
+[head]
+mesh = "builtin"
+[skin]
+preset = "female"
+[camera]
+resolution = [64, 48]
+fov_deg = 30.0
+position_mm = [0.0, 0.0, 600.0]
+look_at_mm = [0.0, 0.0, 0.0]
+[projector]
+resolution = [128, 96]
+fov_deg = 30.0
+position_mm = [50.0, 0.0, 600.0]
+look_at_mm = [0.0, 0.0, 0.0]
+"#;
+
+fn error_of(text: &str) -> String {
+    format!("{:#}", parse(text, Path::new("s.toml")).unwrap_err())
+}
+
+#[test]
+fn defaults_fill_what_is_absent() {
+    let s = parse(MINIMAL, Path::new("s.toml")).unwrap();
+    assert_eq!(s.stripes, StripePattern::default());
+    assert_eq!(s.scene.capture.exposures, vec![1.0, 0.25]);
+    assert_eq!(s.scene.effects, Effects::default());
+    assert_eq!(s.scene.skin.eta, 1.3);
+}
+
+#[test]
+fn errors_name_the_file_the_key_and_the_fix() {
+    for (from, to, needle) in [
+        ("dipolar-scene/1", "dipolar-scene/2", "this build reads"),
+        ("mesh = \"builtin\"", "mesh = \"head.obj\"", "head.mesh"),
+        ("preset = \"female\"", "preset = \"alien\"", "skin.preset"),
+        ("preset = \"female\"", "preset = \"uniform:nothing\"", "list-presets"),
+        ("resolution = [64, 48]", "resolution = [0, 48]", "camera.resolution"),
+        ("fov_deg = 30.0\nposition_mm = [0.0", "fov_deg = 400.0\nposition_mm = [0.0", "camera.fov_deg"),
+        (
+            "look_at_mm = [0.0, 0.0, 0.0]\n[projector]",
+            "look_at_mm = [0.0, 0.0, 600.0]\n[projector]",
+            "own position",
+        ),
+        ("[skin]", "[skin]\ncolour = 3", "unknown field"),
+        ("[head]", "[effects]\nsubsurfac = true\n[head]", "unknown field"),
+    ] {
+        assert!(MINIMAL.contains(from), "{from}");
+        let text = MINIMAL.replacen(from, to, 1);
+        let e = error_of(&text);
+        assert!(e.contains("s.toml") && e.contains(needle), "{to}: {e}");
+    }
+    let e = error_of(&format!("{MINIMAL}\n[capture]\nexposures = [1.0, -2.0]\n"));
+    assert!(e.contains("capture.exposures"), "{e}");
+    let e = error_of(&format!("{MINIMAL}\n[patterns]\nstripe_gap = 0\n"));
+    assert!(e.contains("patterns") && e.contains("gap"), "{e}");
+    let e = error_of("not toml at all [");
+    assert!(e.contains("s.toml"), "{e}");
+}
+
+#[test]
+fn mesh_paths_are_relative_to_the_scene() {
+    let text = MINIMAL.replacen("mesh = \"builtin\"", "mesh = \"meshes/head.glb\"", 1);
+    let s = parse(&text, Path::new("/data/scenes/s.toml")).unwrap();
+    assert_eq!(s.mesh, MeshSource::File(PathBuf::from("/data/scenes/meshes/head.glb")));
+    let e = format!("{:#}", s.load_mesh().unwrap_err());
+    assert!(e.contains("/data/scenes/meshes/head.glb"), "{e}");
+}
+
+/// The scanned head of ../shared/data loads when it is there (it is not part of the
+/// repository; the project runs without it).
+#[test]
+fn scanned_head_loads_when_present() {
+    let scene = load(&examples().join("lps-head.toml")).unwrap();
+    let MeshSource::File(path) = &scene.mesh else { panic!("a file mesh") };
+    if !path.exists() {
+        eprintln!("skipped: {} not present", path.display());
+        return;
+    }
+    let mesh = scene.load_mesh().unwrap();
+    assert_eq!(mesh.positions.len(), 9279);
+    assert_eq!(mesh.triangles.len(), 17684);
+    let (lo, hi) = mesh.bounds();
+    let size = hi - lo;
+    // About 8.55 x 7.95 x 5.18 units at 41.7 mm per unit.
+    assert!((size.x / 41.7 - 8.55).abs() < 0.1 && (size.z / 41.7 - 5.18).abs() < 0.1, "{size}");
+    assert!(mesh.normals.iter().all(|n| (n.length() - 1.0).abs() < 1e-6));
+}
