@@ -15,6 +15,7 @@
 //! | [`sog`] | the sum-of-Gaussians approximation of `Rd(r)` for real-time rendering |
 //! | [`presets`] | named coefficient sets from reference-values.md |
 //! | [`bessel`], [`quadrature`] | `x K1(x)` and Gauss-Legendre rules the above rest on |
+//! | [`rng`] | a small deterministic generator for synthetic data |
 //!
 //! # Conventions
 //!
@@ -35,6 +36,7 @@ pub mod matching;
 pub mod medium;
 pub mod presets;
 pub mod quadrature;
+pub mod rng;
 pub mod sequence;
 pub mod sog;
 pub mod stripes;

@@ -5,6 +5,7 @@ use crate::args::{Channels, StripeArgs, parse_channels, same_length};
 use crate::tables::channel_name;
 use anyhow::{Context, Result, bail};
 use dipolar_core::presets::{PRESETS, preset};
+use dipolar_core::rng::XorShift;
 use dipolar_core::synth::synthesize_profile;
 use dipolar_core::{Channel, Medium};
 use std::io::Write;
@@ -89,7 +90,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     }
     let stripes = args.stripes.pattern()?;
     let period = f64::from(stripes.period_px());
-    let mut rng = XorShift(args.seed.max(1));
+    let mut rng = XorShift::new(args.seed);
     let mut out = std::io::stdout().lock();
     for (c, (a, s)) in sigma_a.iter().zip(&sigma_s_prime).enumerate() {
         let medium = Medium::from_coefficients(*a, *s, args.eta).with_context(|| format!("channel {c}"))?;
@@ -118,21 +119,4 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// A small deterministic generator (xorshift64, Box-Muller): reproducible noise without
-/// a dependency.
-struct XorShift(u64);
-
-impl XorShift {
-    fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn gaussian(&mut self) -> f64 {
-        let (a, b) = (self.uniform().max(f64::MIN_POSITIVE), self.uniform());
-        (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
-    }
 }

@@ -1,5 +1,6 @@
 //! Synthetic cases with ground truth, and timing of fits over them.
 
+use dipolar_core::rng::XorShift;
 use dipolar_core::synth::synthesize_profile;
 use dipolar_core::{Channel, FitOptions, Medium, ProfileInput, ScatterTable, StripePattern, fit_profile};
 use rayon::prelude::*;
@@ -18,26 +19,10 @@ pub struct Case {
 const RANGES: [((f64, f64), (f64, f64)); 3] =
     [((0.14, 0.62), (0.65, 4.8)), ((0.075, 0.43), (0.61, 1.7)), ((0.06, 0.34), (0.61, 1.09))];
 
-/// Deterministic xorshift64 with Box-Muller, so every run draws the same cases.
-pub struct Rng(pub u64);
-
-impl Rng {
-    pub fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    pub fn gaussian(&mut self) -> f64 {
-        let (a, b) = (self.uniform().max(f64::MIN_POSITIVE), self.uniform());
-        (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
-    }
-}
-
 /// `n` cases, channels in turn, rd and ld uniform in each channel's range, random
 /// phase; readings by real-space quadrature (independent of the tables).
 pub fn make_cases(n: usize, stripes: StripePattern, pitch_mm: f64, seed: u64) -> Vec<Case> {
-    let mut rng = Rng(seed.max(1));
+    let mut rng = XorShift::new(seed);
     let draws: Vec<(usize, f64, f64, f64)> = (0..n)
         .map(|i| {
             let c = i % 3;
@@ -111,7 +96,7 @@ pub fn evaluate(
     seed: u64,
     repeats: usize,
 ) -> Outcome {
-    let mut rng = Rng(seed.max(1));
+    let mut rng = XorShift::new(seed);
     let inputs: Vec<(usize, Vec<f64>)> = cases
         .iter()
         .map(|case| {

@@ -1,5 +1,6 @@
 //! Tests of [`super`] (`matching`).
 use super::*;
+use crate::rng::XorShift;
 use crate::synth::synthesize_profile;
 use crate::table::{Channel, TableSpec};
 use crate::{Medium, StripePattern};
@@ -27,21 +28,6 @@ fn skin_medium() -> impl Strategy<Value = (Channel, f64, f64)> {
         (0.075f64..0.43, 0.61f64..1.7).prop_map(|(rd, ld)| (Channel::G, rd, ld)),
         (0.06f64..0.34, 0.61f64..1.09).prop_map(|(rd, ld)| (Channel::B, rd, ld)),
     ]
-}
-
-/// A small deterministic generator for the noise tests (xorshift, Box-Muller).
-struct Noise(u64);
-impl Noise {
-    fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn gaussian(&mut self) -> f64 {
-        let (a, b) = (self.uniform().max(1e-300), self.uniform());
-        libm::sqrt(-2.0 * libm::log(a)) * libm::cos(2.0 * PI * b)
-    }
 }
 
 fn rel(a: f64, b: f64) -> f64 {
@@ -72,7 +58,7 @@ proptest! {
         let truth = Medium::from_rd_ld(rd, ld, 1.3).unwrap();
         let mut profile = synthesize_profile(&truth, &StripePattern::default(), u, 0.3).unwrap();
         let peak = profile.iter().cloned().fold(0.0, f64::max);
-        let mut rng = Noise(seed);
+        let mut rng = XorShift::new(seed);
         profile.iter_mut().for_each(|v| *v += 0.02 * peak * rng.gaussian());
         let input = ProfileInput { rd, pitch_mm: 0.3, profile: &profile, column_px: Some(u) };
         let fast = fit_profile(table(channel), &input, &FitOptions::default()).unwrap();
@@ -186,7 +172,7 @@ fn median_errors(noise_rel: f64, indirect_rel: f64, indirect: Indirect) -> [f64;
 }
 
 fn median_errors_with(noise_rel: f64, indirect_rel: f64, options: FitOptions) -> [f64; 3] {
-    let mut rng = Noise(0x9e37_79b9_7f4a_7c15);
+    let mut rng = XorShift::new(0x9e37_79b9_7f4a_7c15);
     let mut errs = [alloc::vec::Vec::new(), alloc::vec::Vec::new(), alloc::vec::Vec::new()];
     for i in 0..60 {
         let channel = [Channel::R, Channel::G, Channel::B][i % 3];
