@@ -25,12 +25,6 @@ pub struct Args {
     mesh_obj: Option<PathBuf>,
 }
 
-/// Footprint of one pixel, mm, at the distance of the look-at point, facing the view.
-fn pixel_mm(resolution: [u32; 2], fov_deg: f64, position: [f64; 3], look_at: [f64; 3]) -> (f64, f64) {
-    let distance = (DVec3::from(look_at) - DVec3::from(position)).length();
-    (2.0 * distance * (fov_deg.to_radians() / 2.0).tan() / f64::from(resolution[0]), distance)
-}
-
 pub fn run(args: &Args) -> Result<ExitCode> {
     let loaded = scene::load(&args.scene)?;
     let s = &loaded.scene;
@@ -40,14 +34,8 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     }
     let (lo, hi) = mesh.bounds();
     let size = hi - lo;
-    let (cam_px, cam_d) =
-        pixel_mm(s.camera.resolution, s.camera.fov_deg, s.camera.position_mm, s.camera.look_at_mm);
-    let (proj_px, proj_d) = pixel_mm(
-        s.projector.resolution,
-        s.projector.fov_deg,
-        s.projector.position_mm,
-        s.projector.look_at_mm,
-    );
+    let (cam_d, cam_px) = s.camera.view().distance_and_pixel_mm();
+    let (proj_d, proj_px) = s.projector.view().distance_and_pixel_mm();
     let sequence = SequenceSpec {
         width_px: s.projector.resolution[0],
         height_px: s.projector.resolution[1],

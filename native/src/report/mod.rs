@@ -203,21 +203,11 @@ fn table_resolution(r: &mut Report, cases: &[harness::Case], args: &Args, repeat
              refinement ({s:.2} s/Mpx to fit, {b:.0} ms to build)."
         );
     }
-    r.plot(
-        "table-resolution",
-        &Plot {
-            title: "Table resolution: error against fitting time".into(),
-            x_label: "fitting time, s per megapixel (3 channels, 1 core)".into(),
-            y_label: "median relative error of ld".into(),
-            log_x: true,
-            log_y: true,
-            series: vec![
-                Series { name: "nearest column".into(), points: nearest },
-                Series { name: "parabolic".into(), points: parabolic },
-            ],
-            pareto: true,
-        },
-    )
+    let series = vec![
+        Series { name: "nearest column".into(), points: nearest },
+        Series { name: "parabolic".into(), points: parabolic },
+    ];
+    r.plot("table-resolution", &cost_plot("Table resolution: error against fitting time", series))
 }
 
 fn compare(
@@ -236,18 +226,36 @@ fn compare(
         row(&mut r.md, &name, &o);
         series.push(Series { name, points: vec![(o.seconds_per_megapixel(), o.median[0])] });
     }
-    r.plot(
-        plot.0,
-        &Plot {
-            title: plot.1.into(),
-            x_label: "fitting time, s per megapixel (3 channels, 1 core)".into(),
-            y_label: "median relative error of ld".into(),
-            log_x: true,
-            log_y: true,
-            series,
-            pareto: true,
-        },
-    )
+    r.plot(plot.0, &cost_plot(plot.1, series))
+}
+
+/// Median `ld` error against fitting time, log-log, with the Pareto front.
+fn cost_plot(title: &str, series: Vec<Series>) -> Plot {
+    Plot {
+        title: title.into(),
+        x_label: "fitting time, s per megapixel (3 channels, 1 core)".into(),
+        y_label: "median relative error of ld".into(),
+        log_x: true,
+        log_y: true,
+        series,
+        pareto: true,
+    }
+}
+
+/// Median and 95th percentile of the `ld` error against a parameter, log-log.
+fn spread_plot(title: &str, x_label: &str, median: Vec<(f64, f64)>, p95: Vec<(f64, f64)>) -> Plot {
+    Plot {
+        title: title.into(),
+        x_label: x_label.into(),
+        y_label: "relative error of ld".into(),
+        log_x: true,
+        log_y: true,
+        series: vec![
+            Series { name: "median".into(), points: median },
+            Series { name: "95th percentile".into(), points: p95 },
+        ],
+        pareto: false,
+    }
 }
 
 fn matching_domain(
@@ -319,18 +327,7 @@ fn noise(r: &mut Report, t: &[ScatterTable; 3], cases: &[harness::Case], seed: u
     }
     r.plot(
         "noise",
-        &Plot {
-            title: "Error of ld against camera noise".into(),
-            x_label: "noise, fraction of the peak reading".into(),
-            y_label: "relative error of ld".into(),
-            log_x: true,
-            log_y: true,
-            series: vec![
-                Series { name: "median".into(), points: median },
-                Series { name: "95th percentile".into(), points: p95 },
-            ],
-            pareto: false,
-        },
+        &spread_plot("Error of ld against camera noise", "noise, fraction of the peak reading", median, p95),
     )
 }
 
@@ -355,18 +352,12 @@ fn stripe_width(r: &mut Report, args: &Args, n: usize) -> Result<()> {
     }
     r.plot(
         "stripe-width",
-        &Plot {
-            title: "Error of ld against stripe width (noise 0.2 % of fully lit)".into(),
-            x_label: "stripe width, projector pixels (gap 32)".into(),
-            y_label: "relative error of ld".into(),
-            log_x: true,
-            log_y: true,
-            series: vec![
-                Series { name: "median".into(), points: median },
-                Series { name: "95th percentile".into(), points: p95 },
-            ],
-            pareto: false,
-        },
+        &spread_plot(
+            "Error of ld against stripe width (noise 0.2 % of fully lit)",
+            "stripe width, projector pixels (gap 32)",
+            median,
+            p95,
+        ),
     )
 }
 

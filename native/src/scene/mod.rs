@@ -202,6 +202,52 @@ fn reflectance_standard() -> f64 {
     0.99
 }
 
+/// The pinhole part that camera and projector share.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct View {
+    pub resolution: [u32; 2],
+    /// Horizontal field of view, degrees.
+    pub fov_deg: f64,
+    pub position_mm: [f64; 3],
+    pub look_at_mm: [f64; 3],
+    pub up: [f64; 3],
+}
+
+impl View {
+    /// Distance to the look-at point, and the footprint of one pixel there (mm) on a
+    /// surface facing the view.
+    pub fn distance_and_pixel_mm(&self) -> (f64, f64) {
+        let distance = (glam::DVec3::from(self.look_at_mm) - glam::DVec3::from(self.position_mm)).length();
+        (distance, 2.0 * distance * (self.fov_deg.to_radians() / 2.0).tan() / f64::from(self.resolution[0]))
+    }
+}
+
+impl Camera {
+    /// The camera's pinhole.
+    pub fn view(&self) -> View {
+        View {
+            resolution: self.resolution,
+            fov_deg: self.fov_deg,
+            position_mm: self.position_mm,
+            look_at_mm: self.look_at_mm,
+            up: self.up,
+        }
+    }
+}
+
+impl Projector {
+    /// The projector's pinhole.
+    pub fn view(&self) -> View {
+        View {
+            resolution: self.resolution,
+            fov_deg: self.fov_deg,
+            position_mm: self.position_mm,
+            look_at_mm: self.look_at_mm,
+            up: self.up,
+        }
+    }
+}
+
 /// Which mesh a scene asks for.
 #[derive(Debug, Clone, PartialEq)]
 pub enum MeshSource {
@@ -316,24 +362,8 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
     if !dipolar_core::fresnel::eta_is_valid(scene.skin.eta) {
         bail!("{}: {} outside [1, 3]", at("skin.eta"), scene.skin.eta);
     }
-    check_view(
-        "camera",
-        scene.camera.resolution,
-        scene.camera.fov_deg,
-        scene.camera.position_mm,
-        scene.camera.look_at_mm,
-        scene.camera.up,
-        &at,
-    )?;
-    check_view(
-        "projector",
-        scene.projector.resolution,
-        scene.projector.fov_deg,
-        scene.projector.position_mm,
-        scene.projector.look_at_mm,
-        scene.projector.up,
-        &at,
-    )?;
+    check_view("camera", scene.camera.view(), &at)?;
+    check_view("projector", scene.projector.view(), &at)?;
     let c = &scene.camera;
     if !(8..=16).contains(&c.bit_depth) {
         bail!("{}: {} (8 to 16)", at("camera.bit_depth"), c.bit_depth);
@@ -361,15 +391,8 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
     Ok(LoadedScene { scene, mesh, skin, stripes })
 }
 
-fn check_view(
-    name: &str,
-    resolution: [u32; 2],
-    fov_deg: f64,
-    position: [f64; 3],
-    look_at: [f64; 3],
-    up: [f64; 3],
-    at: &dyn Fn(&str) -> String,
-) -> Result<()> {
+fn check_view(name: &str, view: View, at: &dyn Fn(&str) -> String) -> Result<()> {
+    let View { resolution, fov_deg, position_mm: position, look_at_mm: look_at, up } = view;
     if resolution.iter().any(|&r| r == 0 || r > 16384) {
         bail!("{}: {resolution:?}: each side 1 to 16384", at(&format!("{name}.resolution")));
     }
