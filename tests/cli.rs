@@ -265,6 +265,17 @@ fn scene_summarises_what_it_will_simulate() {
     assert!(o.status.success());
     let text = std::fs::read_to_string(&obj).unwrap();
     assert_eq!(text.lines().filter(|l| l.starts_with("f ")).count(), 8192);
+    // And the camera's view previewed: the head in the middle, background at the corners.
+    let png = dir.join("camera.png");
+    let o = dipolar(
+        &["scene", examples.join("default.toml").to_str().unwrap(), "--camera-png", png.to_str().unwrap()],
+        "",
+    );
+    assert!(o.status.success());
+    let img = image::open(&png).unwrap().into_luma8();
+    assert_eq!(img.dimensions(), (640, 480));
+    assert_eq!(img.get_pixel(0, 0)[0], 0);
+    assert!(img.get_pixel(320, 240)[0] > 100, "the face is lit");
 }
 
 #[test]

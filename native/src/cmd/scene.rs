@@ -23,6 +23,11 @@ pub struct Args {
     /// any 3-D viewer.
     #[arg(long, value_name = "FILE")]
     mesh_obj: Option<PathBuf>,
+    /// Also write what the camera sees under the fully lit pattern as a PNG: direct
+    /// diffuse light from the projector (cosine falloff, and its shadows when the scene
+    /// declares them), no subsurface scattering. A preview of the rig, not a simulation.
+    #[arg(long, value_name = "FILE")]
+    camera_png: Option<PathBuf>,
 }
 
 pub fn run(args: &Args) -> Result<ExitCode> {
@@ -31,6 +36,9 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let mesh = loaded.load_mesh()?;
     if let Some(path) = &args.mesh_obj {
         crate::files::write_atomic(path, obj_text(&mesh).as_bytes())?;
+    }
+    if let Some(path) = &args.camera_png {
+        crate::files::write_atomic(path, &camera_preview_png(&loaded, &mesh)?)?;
     }
     let (lo, hi) = mesh.bounds();
     let size = hi - lo;
@@ -155,4 +163,43 @@ fn obj_text(mesh: &scene::head::Mesh) -> String {
         let _ = writeln!(s, "f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}");
     }
     s
+}
+
+/// The camera's view under the fully lit pattern (see `Args::camera_png`), 8-bit PNG.
+fn camera_preview_png(loaded: &scene::LoadedScene, mesh: &scene::head::Mesh) -> Result<Vec<u8>> {
+    use image::ImageEncoder;
+    use scene::raster::Raster;
+    use scene::rig::Pinhole;
+    let camera = Pinhole::from_view(&loaded.scene.camera.view());
+    let projector = Pinhole::from_view(&loaded.scene.projector.view());
+    let seen = Raster::render(mesh, &camera);
+    let shadow_map = loaded.scene.effects.shadows.then(|| Raster::render(mesh, &projector));
+    let mut pixels = vec![0u8; (camera.width * camera.height) as usize];
+    for y in 0..camera.height {
+        for x in 0..camera.width {
+            let Some(s) = seen.surface(mesh, x, y) else { continue };
+            let to_projector = (projector.position_mm - s.position_mm).normalize();
+            let cosine = s.normal.dot(to_projector).max(0.0);
+            // Slope-scaled tolerance: a projector pixel spans more depth at grazing angles.
+            let footprint_mm = projector.view_from_world(s.position_mm).z / projector.focal_px;
+            let tolerance_mm = 1.0 + 2.0 * footprint_mm / cosine.max(0.05);
+            let lit = shadow_map.as_ref().is_none_or(|m| m.sees(&projector, s.position_mm, tolerance_mm));
+            let inside = projector.project(s.position_mm).is_some_and(|p| {
+                p.x >= 0.0
+                    && p.y >= 0.0
+                    && p.x < f64::from(projector.width)
+                    && p.y < f64::from(projector.height)
+            });
+            let value = if lit && inside { 0.1 + 0.9 * cosine } else { 0.05 };
+            pixels[(y * camera.width + x) as usize] = (255.0 * value).round() as u8;
+        }
+    }
+    let mut png = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut png).write_image(
+        &pixels,
+        camera.width,
+        camera.height,
+        image::ExtendedColorType::L8,
+    )?;
+    Ok(png)
 }

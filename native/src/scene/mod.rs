@@ -4,7 +4,9 @@
 
 pub mod head;
 pub mod mesh_file;
+pub mod raster;
 pub mod regions;
+pub mod rig;
 
 use anyhow::{Context, Result, bail};
 use dipolar_core::{Orientation, StripePattern};

@@ -1,0 +1,102 @@
+//! Pinhole models of the camera and the projector, from a scene's `View`.
+//!
+//! Camera space follows the computer-vision convention: x right, y down, z forward.
+//! Pixel `(u, v)` covers `[u, u+1) x [v, v+1)`, so the optical axis passes through the
+//! image centre `(W/2, H/2)`; square pixels, `f = (W/2) / tan(fov/2)`.
+
+use super::View;
+use glam::{DMat3, DVec2, DVec3};
+
+/// A calibrated pinhole: intrinsics and pose (`world_from_view`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pinhole {
+    pub width: u32,
+    pub height: u32,
+    /// Focal length in pixels (square pixels).
+    pub focal_px: f64,
+    /// Principal point, pixels.
+    pub centre_px: DVec2,
+    /// Columns: right, down, forward in world coordinates.
+    pub world_from_view_rotation: DMat3,
+    /// The pinhole's position, mm.
+    pub position_mm: DVec3,
+}
+
+impl Pinhole {
+    /// The pinhole a scene's view describes (validated by `scene::parse`).
+    pub fn from_view(view: &View) -> Self {
+        let position = DVec3::from(view.position_mm);
+        let forward = (DVec3::from(view.look_at_mm) - position).normalize();
+        let right = forward.cross(DVec3::from(view.up)).normalize();
+        let down = forward.cross(right);
+        let [w, h] = view.resolution;
+        Self {
+            width: w,
+            height: h,
+            focal_px: 0.5 * f64::from(w) / (0.5 * view.fov_deg.to_radians()).tan(),
+            centre_px: DVec2::new(0.5 * f64::from(w), 0.5 * f64::from(h)),
+            world_from_view_rotation: DMat3::from_cols(right, down, forward),
+            position_mm: position,
+        }
+    }
+
+    /// A world point in view coordinates (mm).
+    pub fn view_from_world(&self, p: DVec3) -> DVec3 {
+        self.world_from_view_rotation.transpose() * (p - self.position_mm)
+    }
+
+    /// Continuous pixel coordinates of a view-space point in front of the pinhole.
+    pub fn project_view(&self, q: DVec3) -> Option<DVec2> {
+        (q.z > 0.0).then(|| self.centre_px + self.focal_px * DVec2::new(q.x / q.z, q.y / q.z))
+    }
+
+    /// Continuous pixel coordinates of a world point, if in front.
+    pub fn project(&self, p: DVec3) -> Option<DVec2> {
+        self.project_view(self.view_from_world(p))
+    }
+
+    /// The unit world direction of the ray through continuous pixel coordinates.
+    #[allow(dead_code, reason = "the simulator's camera rays (issue 3); tested now")]
+    pub fn ray(&self, pixel: DVec2) -> DVec3 {
+        let d = (pixel - self.centre_px) / self.focal_px;
+        (self.world_from_view_rotation * DVec3::new(d.x, d.y, 1.0)).normalize()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn view() -> View {
+        View {
+            resolution: [640, 480],
+            fov_deg: 30.0,
+            position_mm: [70.0, 20.0, 600.0],
+            look_at_mm: [0.0, -10.0, 0.0],
+            up: [0.0, 1.0, 0.0],
+        }
+    }
+
+    #[test]
+    fn the_look_at_point_is_the_image_centre_and_up_is_up() {
+        let p = Pinhole::from_view(&view());
+        let c = p.project(DVec3::new(0.0, -10.0, 0.0)).unwrap();
+        assert!((c - DVec2::new(320.0, 240.0)).length() < 1e-9);
+        // A point above the look-at point is higher in the image (smaller v).
+        assert!(p.project(DVec3::new(0.0, 40.0, 0.0)).unwrap().y < 240.0);
+        // The projection is the inverse of the ray.
+        for px in [DVec2::new(0.5, 0.5), DVec2::new(600.0, 100.0), DVec2::new(320.0, 479.5)] {
+            let world = p.position_mm + p.ray(px) * 500.0;
+            assert!((p.project(world).unwrap() - px).length() < 1e-9);
+        }
+        assert!(p.project(p.position_mm - p.ray(DVec2::new(320.0, 240.0))).is_none(), "behind");
+    }
+
+    #[test]
+    fn the_field_of_view_spans_the_image_width() {
+        let p = Pinhole::from_view(&view());
+        let left = p.ray(DVec2::new(0.0, 240.0));
+        let right = p.ray(DVec2::new(640.0, 240.0));
+        assert!((left.angle_between(right).to_degrees() - 30.0).abs() < 1e-9);
+    }
+}
