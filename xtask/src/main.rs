@@ -47,6 +47,13 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
 }
 
+/// The `dipolar` binary of a release build (honours `CARGO_TARGET_DIR`).
+fn release_binary() -> PathBuf {
+    let target =
+        std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("target"));
+    root().join(target).join("release/dipolar")
+}
+
 fn cargo() -> Command {
     let mut c = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
     c.current_dir(root());
@@ -136,7 +143,7 @@ fn demo() -> Result {
     let mut build = cargo();
     build.args(["build", "--release", "--quiet", "-p", "dipolar"]);
     run(build, "cargo build --release -p dipolar")?;
-    let exe = root().join("target/release/dipolar");
+    let exe = release_binary();
     let step = |title: &str| println!("\n--- {title}");
     step("Optics of Jensen's Skin1 (per channel R, G, B)");
     run_dipolar(&exe, &["optics", "--sigma-a", "0.032,0.17,0.48", "--sigma-s-prime", "0.74,0.88,1.01"])?;
@@ -157,7 +164,7 @@ fn demo() -> Result {
     }
     step("Sum-of-Gaussians weights for real-time rendering (Skin1)");
     run_dipolar(&exe, &["sog", "--sigma-a", "0.032,0.17,0.48", "--sigma-s-prime", "0.74,0.88,1.01"])?;
-    println!("\nMore: target/release/dipolar --help");
+    println!("\nMore: {} --help", exe.display());
     Ok(())
 }
 
@@ -165,7 +172,7 @@ fn report() -> Result {
     let mut build = cargo();
     build.args(["build", "--release", "--quiet", "-p", "dipolar"]);
     run(build, "cargo build --release -p dipolar")?;
-    let mut report = Command::new(root().join("target/release/dipolar"));
+    let mut report = Command::new(release_binary());
     report.args(["report", "--out"]).arg(root().join("docs"));
     run(report, "dipolar report --out docs")
 }
