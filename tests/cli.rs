@@ -291,3 +291,27 @@ fn scene_errors_name_the_file_and_the_key() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("missing.toml"));
 }
+
+/// Hostile profile lines: each gets a line of output (an error or a fit), no panic.
+#[test]
+fn fit_profiles_survives_hostile_lines() {
+    let huge = format!("{{\"rd\":0.3,\"pitch_mm\":0.3,\"profile\":[{}]}}", vec!["1"; 100_000].join(","));
+    let nested = format!("{}1{}", "[".repeat(10_000), "]".repeat(10_000));
+    let lines = [
+        huge.as_str(),
+        nested.as_str(),
+        "{\"rd\":1e400,\"pitch_mm\":0.3,\"profile\":[]}",
+        "{\"rd\":\"0.3\",\"pitch_mm\":0.3,\"profile\":[1]}",
+        "{\"rd\":0.3,\"pitch_mm\":-0.3,\"profile\":[1,2,3,4,5,6,7,8,9,10,1,2,3,4,5,6,7,8,9,10,1,2,3,4,5,6,7,8,9,10,1,2,3,4,5,6,7,8,9,10]}",
+        "{\"rd\":0.3,\"pitch_mm\":0.3,\"channel\":\"ultraviolet\",\"profile\":[1]}",
+        "\u{feff}{}",
+        "null",
+    ];
+    let o = dipolar(&["fit-profiles"], &(lines.join("\n") + "\n"));
+    assert_eq!(o.status.code(), Some(3));
+    let out = json_lines(&o);
+    assert_eq!(out.len(), lines.len());
+    assert!(out[0]["error"].as_str().unwrap().contains("100000 readings"));
+    assert!(out[4]["flags"][0] == "invalid_pitch", "{}", out[4]);
+    assert!(out[5]["error"].as_str().unwrap().contains("ultraviolet"));
+}

@@ -119,3 +119,46 @@ fn scanned_head_loads_when_present() {
     assert!((size.x / 41.7 - 8.55).abs() < 0.1 && (size.z / 41.7 - 5.18).abs() < 0.1, "{size}");
     assert!(mesh.normals.iter().all(|n| (n.length() - 1.0).abs() < 1e-6));
 }
+
+mod hostile {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        /// Mutated scene text (bytes replaced, lines dropped or duplicated, numbers
+        /// swapped for extremes) is parsed or refused with a message: never a panic.
+        #[test]
+        fn mutated_scenes_never_panic(edits in prop::collection::vec((0usize..2000, 0u8..8, any::<u8>()), 1..6)) {
+            let mut text = MINIMAL.to_string();
+            for (at, kind, byte) in edits {
+                let lines: Vec<&str> = text.lines().collect();
+                let i = at % lines.len().max(1);
+                let replacement = ["-1e309", "nan", "inf", "0", "1e308", "[]", "\"\"", "[1e9, 1e9]"][kind as usize];
+                text = match kind % 4 {
+                    0 => lines.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, l)| *l).collect::<Vec<_>>().join("\n"),
+                    1 => {
+                        let mut l: Vec<&str> = lines.clone();
+                        l.insert(i, lines[i]);
+                        l.join("\n")
+                    }
+                    2 => {
+                        let mut bytes = text.into_bytes();
+                        let k = at % bytes.len().max(1);
+                        if !bytes.is_empty() {
+                            bytes[k] = byte;
+                        }
+                        String::from_utf8_lossy(&bytes).into_owned()
+                    }
+                    _ => text.replacen("30.0", replacement, 1),
+                };
+            }
+            if let Ok(scene) = parse(&text, Path::new("fuzz.toml")) {
+                // Whatever parses is valid: the rig can be built from it.
+                let _ = scene.scene.camera.view().distance_and_pixel_mm();
+                let _ = rig::Pinhole::from_view(&scene.scene.projector.view());
+            }
+        }
+    }
+}
