@@ -8,7 +8,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Check a scene file (dipolar-scene/1) and summarise the rig, the skin and the
-/// effects it declares: exactly what `dipolar simulate` would compute.
+/// effects it declares (what the simulator of issue 3 is to compute; it does not
+/// exist yet).
 #[derive(clap::Args, Debug)]
 #[command(
     after_help = "Examples:\n  dipolar scene examples/scenes/default.toml\n  dipolar scene examples/scenes/flat-slab.toml --json"

@@ -310,7 +310,6 @@ impl LoadedScene {
         areas
     }
 
-    /// The scene's mesh, in mm.
     /// The scene's mesh, in mm (`head.mm_per_unit` scales builtins and files alike).
     pub fn load_mesh(&self) -> Result<head::Mesh> {
         let scale = self.scene.head.mm_per_unit;
@@ -395,8 +394,9 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
 
 fn check_view(name: &str, view: View, at: &dyn Fn(&str) -> String) -> Result<()> {
     let View { resolution, fov_deg, position_mm: position, look_at_mm: look_at, up } = view;
-    if resolution.iter().any(|&r| r == 0 || r > 16384) {
-        bail!("{}: {resolution:?}: each side 1 to 16384", at(&format!("{name}.resolution")));
+    // A view's raster holds ~28 bytes per pixel: 8192 x 8192 is ~1.9 GB.
+    if resolution.iter().any(|&r| r == 0 || r > 8192) {
+        bail!("{}: {resolution:?}: each side 1 to 8192", at(&format!("{name}.resolution")));
     }
     if !(fov_deg > 0.1 && fov_deg < 170.0) {
         bail!("{}: {fov_deg}: between 0.1 and 170 degrees", at(&format!("{name}.fov_deg")));
@@ -405,12 +405,16 @@ fn check_view(name: &str, view: View, at: &dyn Fn(&str) -> String) -> Result<()>
     if all.clone().any(|v| !v.is_finite()) {
         bail!("{}: position, look_at and up must be finite", at(name));
     }
+    if all.clone().any(|v| v.abs() > 1e9) {
+        bail!("{}: coordinates beyond 1e9 mm", at(name));
+    }
     let d = glam::DVec3::from(look_at) - glam::DVec3::from(position);
+    // Finite and below 1e9 (checked above), so nothing below can overflow to NaN.
     if d.length() < 1e-6 {
         bail!("{}: looks at its own position", at(name));
     }
     if d.normalize().cross(glam::DVec3::from(up)).length() < 1e-6 {
-        bail!("{}: up is parallel to the viewing direction", at(&format!("{name}.up")));
+        bail!("{}: up is parallel to the viewing direction (or zero)", at(&format!("{name}.up")));
     }
     Ok(())
 }

@@ -1,5 +1,9 @@
 //! Visibility by z-buffer rasterisation: which triangle each pixel of a pinhole sees,
 //! where on it, and how far; the projector's raster doubles as its shadow map.
+//!
+//! Limitation: there is no near-plane clipping. A triangle with a vertex at or behind
+//! the pinhole plane is dropped, so views must be outside the mesh (every scene rig
+//! is: camera and projector stand in front of the head).
 
 use super::head::Mesh;
 use super::rig::Pinhole;
@@ -88,8 +92,11 @@ impl Raster {
 
     /// The surface seen at pixel (`x`, `y`), if any.
     pub fn surface(&self, mesh: &Mesh, x: u32, y: u32) -> Option<SurfacePoint> {
+        if x >= self.width || y >= self.height {
+            return None;
+        }
         let i = (y * self.width + x) as usize;
-        let t = *self.triangle.get(i)?;
+        let t = self.triangle[i];
         if t == NO_TRIANGLE {
             return None;
         }
