@@ -8,6 +8,7 @@ mod cmd;
 mod files;
 mod report;
 mod scene;
+mod sim;
 mod tables;
 
 use clap::{Parser, Subcommand};

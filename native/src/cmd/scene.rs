@@ -2,7 +2,6 @@
 
 use crate::scene::{self, MeshSource, SkinSource};
 use anyhow::Result;
-use dipolar_core::sequence::SequenceSpec;
 use glam::DVec3;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -45,13 +44,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let size = hi - lo;
     let (cam_d, cam_px) = s.camera.view().distance_and_pixel_mm();
     let (proj_d, proj_px) = s.projector.view().distance_and_pixel_mm();
-    let sequence = SequenceSpec {
-        width_px: s.projector.resolution[0],
-        height_px: s.projector.resolution[1],
-        stripes: loaded.stripes,
-        gray_columns: s.patterns.gray_columns,
-        gray_rows: s.patterns.gray_rows,
-    };
+    let sequence = loaded.sequence();
     let patterns = sequence.images().len();
     let frames = patterns * s.capture.exposures.len();
     let mesh_name = match &loaded.mesh {
@@ -166,40 +159,21 @@ fn obj_text(mesh: &scene::head::Mesh) -> String {
     s
 }
 
-/// The camera's view under the fully lit pattern (see `Args::camera_png`), 8-bit PNG.
+/// The camera's view under the fully lit pattern (see `Args::camera_png`): the
+/// simulator's direct irradiance (1 = a surface facing the projector at its look-at
+/// point; closer surfaces get more), 8-bit PNG with 1.5 at white.
 fn camera_preview_png(loaded: &scene::LoadedScene, mesh: &scene::head::Mesh) -> Result<Vec<u8>> {
+    use crate::sim::irradiance::{Counters, direct_irradiance};
+    use dipolar_core::sequence::PatternImage;
     use image::ImageEncoder;
-    use scene::raster::Raster;
-    use scene::rig::Pinhole;
-    let camera = Pinhole::from_view(&loaded.scene.camera.view());
-    let projector = Pinhole::from_view(&loaded.scene.projector.view());
-    let seen = Raster::render(mesh, &camera);
-    let shadow_map = loaded.scene.effects.shadows.then(|| Raster::render(mesh, &projector));
-    let mut pixels = vec![0u8; (camera.width * camera.height) as usize];
-    for y in 0..camera.height {
-        for x in 0..camera.width {
-            let Some(s) = seen.surface(mesh, x, y) else { continue };
-            let to_projector = (projector.position_mm - s.position_mm).normalize();
-            let cosine = s.normal.dot(to_projector).max(0.0);
-            // Slope-scaled tolerance: a projector pixel spans more depth at grazing angles.
-            let footprint_mm = projector.view_from_world(s.position_mm).z / projector.focal_px;
-            let tolerance_mm = 1.0 + 2.0 * footprint_mm / cosine.max(0.05);
-            let lit = shadow_map.as_ref().is_none_or(|m| m.sees(&projector, s.position_mm, tolerance_mm));
-            let inside = projector.project(s.position_mm).is_some_and(|p| {
-                p.x >= 0.0
-                    && p.y >= 0.0
-                    && p.x < f64::from(projector.width)
-                    && p.y < f64::from(projector.height)
-            });
-            let value = if lit && inside { 0.1 + 0.9 * cosine } else { 0.05 };
-            pixels[(y * camera.width + x) as usize] = (255.0 * value).round() as u8;
-        }
-    }
+    let e = direct_irradiance(loaded, mesh, &[PatternImage::FullyLit], 2, &Counters::default());
+    let full = e.of(PatternImage::FullyLit).unwrap_or_default();
+    let pixels: Vec<u8> = full.iter().map(|v| (170.0 * v).clamp(0.0, 255.0).round() as u8).collect();
     let mut png = Vec::new();
     image::codecs::png::PngEncoder::new(&mut png).write_image(
         &pixels,
-        camera.width,
-        camera.height,
+        e.width,
+        e.height,
         image::ExtendedColorType::L8,
     )?;
     Ok(png)

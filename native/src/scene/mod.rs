@@ -280,6 +280,18 @@ pub struct LoadedScene {
 }
 
 impl LoadedScene {
+    /// The projector's pattern sequence the scene declares.
+    pub fn sequence(&self) -> dipolar_core::sequence::SequenceSpec {
+        let s = &self.scene;
+        dipolar_core::sequence::SequenceSpec {
+            width_px: s.projector.resolution[0],
+            height_px: s.projector.resolution[1],
+            stripes: self.stripes,
+            gray_columns: s.patterns.gray_columns,
+            gray_rows: s.patterns.gray_rows,
+        }
+    }
+
     /// Area fraction of the mesh in each skin region (`regions::weights`), for a region
     /// preset; the built-in head is in the regions' frame, other meshes are mapped into
     /// it by their bounding box (approximate for a bust with shoulders).

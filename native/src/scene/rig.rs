@@ -56,7 +56,6 @@ impl Pinhole {
     }
 
     /// The unit world direction of the ray through continuous pixel coordinates.
-    #[allow(dead_code, reason = "the simulator's camera rays (issue 3); tested now")]
     pub fn ray(&self, pixel: DVec2) -> DVec3 {
         let d = (pixel - self.centre_px) / self.focal_px;
         (self.world_from_view_rotation * DVec3::new(d.x, d.y, 1.0)).normalize()

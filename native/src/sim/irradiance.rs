@@ -1,0 +1,154 @@
+//! Direct irradiance from the projector on the surface seen by each camera pixel, for
+//! every image of the pattern sequence.
+//!
+//! Units: a white projector pixel gives `E = cos(theta) (d0 / d)^2`, where `theta` is
+//! the angle between the surface normal and the direction to the projector, `d` the
+//! distance to the projector's pinhole and `d0` the distance to its look-at point; so
+//! a surface facing the projector at its look-at point receives `E = 1`.
+//!
+//! Each camera pixel's footprint is supersampled (`S x S` rays through the pixel,
+//! intersected with the surface's tangent plane and projected into the projector), so
+//! stripe edges inside a footprint give the lit fraction, not an aliased 0 or 1.
+//!
+//! Effects, computed only when the scene declares them: `shadows` (projector
+//! visibility by shadow map), `projector_black` (dark pixels give `black_level` of a
+//! white one). [`Counters`] records the work each did, so tests can check that a
+//! disabled effect did none.
+
+use crate::scene::LoadedScene;
+use crate::scene::head::Mesh;
+use crate::scene::raster::Raster;
+use crate::scene::rig::Pinhole;
+use dipolar_core::sequence::PatternImage;
+use glam::DVec2;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Work done per effect (for tests of "a disabled effect costs nothing").
+#[derive(Debug, Default)]
+pub struct Counters {
+    /// Shadow-map lookups.
+    pub shadow_tests: AtomicU64,
+    /// Projector pixels that took the black level instead of 0.
+    pub black_level_samples: AtomicU64,
+}
+
+/// The direct irradiance of every pattern at every camera pixel.
+#[derive(Debug, Clone)]
+pub struct DirectIrradiance {
+    pub width: u32,
+    pub height: u32,
+    pub images: Vec<PatternImage>,
+    /// `irradiance[image][pixel]`, row-major pixels; 0 where the camera sees nothing.
+    pub irradiance: Vec<Vec<f64>>,
+}
+
+impl DirectIrradiance {
+    /// The irradiance of `image`, if it was computed.
+    pub fn of(&self, image: PatternImage) -> Option<&[f64]> {
+        self.images.iter().position(|&i| i == image).map(|k| self.irradiance[k].as_slice())
+    }
+}
+
+/// Per camera pixel: where its footprint lands in the projector, and the light scale.
+struct Footprint {
+    /// Projector pixel coordinates of the sub-samples (inside the projector image).
+    samples: Vec<(u32, u32)>,
+    /// Number of sub-samples taken (lit fraction = lit / taken).
+    taken: u32,
+    /// `cos(theta) (d0/d)^2`, or 0 where the projector cannot light the point.
+    scale: f64,
+}
+
+/// Computes the direct irradiance of `images` for `scene` on `mesh`, with
+/// `supersample^2` rays per camera pixel.
+pub fn direct_irradiance(
+    scene: &LoadedScene,
+    mesh: &Mesh,
+    images: &[PatternImage],
+    supersample: u32,
+    counters: &Counters,
+) -> DirectIrradiance {
+    let s = &scene.scene;
+    let camera = Pinhole::from_view(&s.camera.view());
+    let projector = Pinhole::from_view(&s.projector.view());
+    let seen = Raster::render(mesh, &camera);
+    let shadow_map = s.effects.shadows.then(|| Raster::render(mesh, &projector));
+    let d0 = s.projector.view().distance_and_pixel_mm().0;
+    let n = supersample.max(1);
+    let footprints: Vec<Option<Footprint>> = (0..camera.width * camera.height)
+        .into_par_iter()
+        .map(|i| {
+            let (x, y) = (i % camera.width, i / camera.width);
+            let surface = seen.surface(mesh, x, y)?;
+            let (p, normal) = (surface.position_mm, surface.normal);
+            let to_projector = projector.position_mm - p;
+            let d = to_projector.length();
+            let cosine = normal.dot(to_projector / d);
+            if cosine <= 0.0 {
+                return Some(Footprint { samples: Vec::new(), taken: 1, scale: 0.0 });
+            }
+            if let Some(map) = &shadow_map {
+                counters.shadow_tests.fetch_add(1, Ordering::Relaxed);
+                // Slope-scaled tolerance: a projector pixel spans more depth at grazing angles.
+                let footprint_mm = projector.view_from_world(p).z / projector.focal_px;
+                if !map.sees(&projector, p, 1.0 + 2.0 * footprint_mm / cosine.max(0.05)) {
+                    return Some(Footprint { samples: Vec::new(), taken: 1, scale: 0.0 });
+                }
+            }
+            let mut samples = Vec::with_capacity((n * n) as usize);
+            for j in 0..n {
+                for k in 0..n {
+                    let sub = DVec2::new(
+                        f64::from(x) + (f64::from(k) + 0.5) / f64::from(n),
+                        f64::from(y) + (f64::from(j) + 0.5) / f64::from(n),
+                    );
+                    let ray = camera.ray(sub);
+                    // Intersect with the tangent plane at p.
+                    let denom = ray.dot(normal);
+                    if denom.abs() < 1e-12 {
+                        continue;
+                    }
+                    let t = (p - camera.position_mm).dot(normal) / denom;
+                    let q = camera.position_mm + ray * t;
+                    if let Some(px) = projector.project(q) {
+                        if px.x >= 0.0
+                            && px.y >= 0.0
+                            && px.x < f64::from(projector.width)
+                            && px.y < f64::from(projector.height)
+                        {
+                            samples.push((px.x as u32, px.y as u32));
+                        }
+                    }
+                }
+            }
+            Some(Footprint { samples, taken: n * n, scale: cosine * (d0 / d) * (d0 / d) })
+        })
+        .collect();
+    let sequence = scene.sequence();
+    let black = if s.effects.projector_black { s.projector.black_level } else { 0.0 };
+    let irradiance = images
+        .par_iter()
+        .map(|&image| {
+            footprints
+                .iter()
+                .map(|f| {
+                    let Some(f) = f else { return 0.0 };
+                    if f.scale == 0.0 {
+                        return 0.0;
+                    }
+                    let lit = f.samples.iter().filter(|&&(c, r)| sequence.is_lit(image, c, r)).count();
+                    let dark = f.samples.len() - lit;
+                    if black > 0.0 && dark > 0 {
+                        counters.black_level_samples.fetch_add(dark as u64, Ordering::Relaxed);
+                    }
+                    f.scale * (lit as f64 + black * dark as f64) / f64::from(f.taken)
+                })
+                .collect()
+        })
+        .collect();
+    DirectIrradiance { width: camera.width, height: camera.height, images: images.to_vec(), irradiance }
+}
+
+#[cfg(test)]
+mod tests;
