@@ -162,6 +162,8 @@ const FLAT_MODULATION: f64 = 1e-6;
 /// Smallest fraction of the readings' sum that the matched stripe shape must explain
 /// when the offset is free; below it the offset "dominates".
 const MIN_MODULATED_FRACTION: f64 = 0.05;
+/// Most alternations of column refinement and `ld` search when the column is estimated.
+const PHASE_ROUNDS: usize = 6;
 /// Truncation bound above which the fit says the table lacks harmonics.
 const TRUNCATION_LIMIT: f64 = 1e-3;
 
@@ -227,9 +229,17 @@ pub fn fit_profile(
     let mut best = matcher.search(&raw, options, free_offset);
     if flags.contains(FitFlags::PHASE_ESTIMATED) && options.domain == MatchDomain::Profile {
         // The first harmonic's phase is biased for sharp profiles (aliasing): refine
-        // the column by a shrinking pattern search on the error, then match again.
-        matcher.refine_column(best.x, free_offset);
-        best = matcher.search(&raw, options, free_offset);
+        // the column by a shrinking pattern search on the error, match again, and
+        // repeat while that still lowers the error (phase and ld are coupled).
+        for _ in 0..PHASE_ROUNDS {
+            matcher.refine_column(best.x, free_offset);
+            let next = matcher.search(&raw, options, free_offset);
+            let improved = next.ssd < best.ssd * (1.0 - 1e-9);
+            best = next;
+            if !improved {
+                break;
+            }
+        }
     }
     let column = matcher.column;
     match options.indirect {

@@ -134,6 +134,12 @@ fn test() -> Result {
     run(doc, "cargo doc -D warnings")?;
     let mut tests = cargo();
     tests.args(["test", "--workspace"]);
+    // CI gates a landing: there the property tests draw a fixed set of cases (any
+    // failure is then reproducible); elsewhere each run explores new ones.
+    if std::env::var_os("CI").is_some() && std::env::var_os("PROPTEST_RNG_SEED").is_none() {
+        tests.env("PROPTEST_RNG_SEED", "20261213");
+        eprintln!("    (CI: PROPTEST_RNG_SEED=20261213)");
+    }
     run(tests, "cargo test --workspace")?;
     eprintln!("\nall checks passed in {:.0} s", start.elapsed().as_secs_f64());
     Ok(())
