@@ -315,3 +315,13 @@ fn fit_profiles_survives_hostile_lines() {
     assert!(out[4]["flags"][0] == "invalid_pitch", "{}", out[4]);
     assert!(out[5]["error"].as_str().unwrap().contains("ultraviolet"));
 }
+
+#[test]
+fn absurd_eta_is_refused_before_any_line_is_read() {
+    for eta in ["0.5", "1e9", "nan"] {
+        let o = dipolar(&["fit-profiles", "--eta", eta], "");
+        assert_eq!(o.status.code(), Some(1), "eta {eta}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("eta"), "eta {eta}: {err}");
+    }
+}
