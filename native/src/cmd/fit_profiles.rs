@@ -3,7 +3,7 @@
 use crate::args::{StripeArgs, json_number};
 use crate::exit;
 use crate::tables::{self, channel_from_name};
-use anyhow::Result;
+use anyhow::{Context, Result};
 use dipolar_core::{
     FitOptions, Indirect, MatchDomain, ProfileFit, ProfileInput, ScatterTable, TableSpec, fit_profile,
 };
@@ -90,7 +90,8 @@ struct Truth {
 
 pub fn run(args: &Args) -> Result<ExitCode> {
     let stripes = args.stripes.pattern()?;
-    let channels = tables::build_channels(stripes, args.eta)?;
+    let channels =
+        tables::build_channels(stripes, args.eta).with_context(|| format!("--eta {}", args.eta))?;
     let all: OnceLock<Result<ScatterTable>> = OnceLock::new();
     let indirect = match args.indirect {
         IndirectMode::Harmonics => Indirect::Harmonics,
