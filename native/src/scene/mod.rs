@@ -53,6 +53,14 @@ pub struct Skin {
     pub preset: String,
     #[serde(default = "default_eta")]
     pub eta: f64,
+    /// Centre of the head frame the regions are placed in, mm (default: the built-in
+    /// head's origin, or the mesh's bounding-box centre).
+    #[serde(default)]
+    pub region_centre_mm: Option<[f64; 3]>,
+    /// Half-axes of that frame, mm (default: 75, 110, 95 for the built-in head, or the
+    /// mesh's bounding-box half-extents).
+    #[serde(default)]
+    pub region_half_axes_mm: Option<[f64; 3]>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -292,18 +300,30 @@ impl LoadedScene {
         }
     }
 
+    /// The frame the skin regions are placed in: `(centre, half-axes)` in mm, from the
+    /// scene when it gives one, else the built-in head's, else the bounding box
+    /// `lo..hi` of the mesh.
+    pub fn region_frame(&self, lo: glam::DVec3, hi: glam::DVec3) -> (glam::DVec3, glam::DVec3) {
+        let skin = &self.scene.skin;
+        let (default_centre, default_half) = match self.mesh {
+            MeshSource::BuiltinHead => {
+                (glam::DVec3::ZERO, glam::DVec3::from(head::HEAD_HALF_AXES_MM) * self.scene.head.mm_per_unit)
+            }
+            _ => ((lo + hi) / 2.0, ((hi - lo) / 2.0).max(glam::DVec3::splat(1e-9))),
+        };
+        (
+            skin.region_centre_mm.map_or(default_centre, glam::DVec3::from),
+            skin.region_half_axes_mm.map_or(default_half, glam::DVec3::from),
+        )
+    }
+
     /// Area fraction of the mesh in each skin region (`regions::weights`), for a region
     /// preset; the built-in head is in the regions' frame, other meshes are mapped into
     /// it by their bounding box (approximate for a bust with shoulders).
     pub fn region_areas(&self, mesh: &head::Mesh) -> Vec<(&'static str, f64)> {
         let SkinSource::Regions(subject) = self.skin else { return Vec::new() };
         let (lo, hi) = mesh.bounds();
-        let (centre, half) = match self.mesh {
-            MeshSource::BuiltinHead => {
-                (glam::DVec3::ZERO, glam::DVec3::from(head::HEAD_HALF_AXES_MM) * self.scene.head.mm_per_unit)
-            }
-            _ => ((lo + hi) / 2.0, ((hi - lo) / 2.0).max(glam::DVec3::splat(1e-9))),
-        };
+        let (centre, half) = self.region_frame(lo, hi);
         let mut areas: Vec<(&'static str, f64)> = Vec::new();
         let mut total = 0.0;
         for t in &mesh.triangles {
@@ -372,6 +392,16 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
             ),
         },
     };
+    if let Some(c) = scene.skin.region_centre_mm {
+        if c.iter().any(|v| !v.is_finite() || v.abs() > 1e9) {
+            bail!("{}: {c:?}: finite, within 1e9 mm", at("skin.region_centre_mm"));
+        }
+    }
+    if let Some(h) = scene.skin.region_half_axes_mm {
+        if h.iter().any(|v| v.is_nan() || *v <= 0.0 || *v > 1e9) {
+            bail!("{}: {h:?}: each > 0 and within 1e9 mm", at("skin.region_half_axes_mm"));
+        }
+    }
     if !dipolar_core::fresnel::eta_is_valid(scene.skin.eta) {
         bail!("{}: {} outside [1, 3]", at("skin.eta"), scene.skin.eta);
     }

@@ -162,3 +162,27 @@ mod hostile {
         }
     }
 }
+
+#[test]
+fn a_region_frame_can_be_given_and_is_validated() {
+    let text = MINIMAL.replacen(
+        "preset = \"female\"",
+        "preset = \"female\"\nregion_centre_mm = [0.0, 10.0, 0.0]\nregion_half_axes_mm = [70.0, 100.0, 90.0]",
+        1,
+    );
+    let s = parse(&text, Path::new("s.toml")).unwrap();
+    let (c, h) = s.region_frame(glam::DVec3::ZERO, glam::DVec3::ONE);
+    assert_eq!((c, h), (glam::DVec3::new(0.0, 10.0, 0.0), glam::DVec3::new(70.0, 100.0, 90.0)));
+    let bad = MINIMAL.replacen(
+        "preset = \"female\"",
+        "preset = \"female\"\nregion_half_axes_mm = [0.0, 1.0, 1.0]",
+        1,
+    );
+    assert!(error_of(&bad).contains("skin.region_half_axes_mm"));
+    // Without one, a built-in head uses its own frame.
+    let plain = parse(MINIMAL, Path::new("s.toml")).unwrap();
+    assert_eq!(
+        plain.region_frame(glam::DVec3::ZERO, glam::DVec3::ONE).1,
+        glam::DVec3::new(75.0, 110.0, 95.0)
+    );
+}
