@@ -272,10 +272,14 @@ fn scene_summarises_what_it_will_simulate() {
         "",
     );
     assert!(o.status.success());
-    let img = image::open(&png).unwrap().into_luma8();
+    let img = image::open(&png).unwrap().into_rgb8();
     assert_eq!(img.dimensions(), (640, 480));
-    assert_eq!(img.get_pixel(0, 0)[0], 0);
-    assert!(img.get_pixel(320, 240)[0] > 100, "the face is lit");
+    // Background: only the camera's black level, 0.01 of full scale, shown with a 2.2 gamma.
+    let black = (255.0 * 0.01f64.powf(1.0 / 2.2)).round() as i32;
+    // The scene declares read noise of 0.001: within 4 sigma (about 5 display levels).
+    assert!((i32::from(img.get_pixel(0, 0)[0]) - black).abs() <= 5, "{:?} vs {black}", img.get_pixel(0, 0));
+    let face = img.get_pixel(320, 240);
+    assert!(face[0] > 100 && face[0] > face[2], "the face is lit, and skin is redder than blue: {face:?}");
 }
 
 #[test]

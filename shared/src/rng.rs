@@ -7,9 +7,15 @@
 pub struct XorShift(u64);
 
 impl XorShift {
-    /// A generator from `seed` (0 is replaced by 1: the state must not be zero).
+    /// A generator from any `seed`. The seed is scrambled first (splitmix64, Steele et
+    /// al. 2014): raw xorshift seeded with a small number starts with tiny outputs, whose
+    /// Gaussian draws are wild (seed 1 gave a 6-sigma first draw).
     pub fn new(seed: u64) -> Self {
-        Self(seed.max(1))
+        let mut z = seed.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^= z >> 31;
+        Self(z.max(1)) // the state must not be zero
     }
 
     /// The next 64 random bits.
@@ -50,6 +56,10 @@ mod tests {
         let nf = n as f64;
         assert!((s / nf).abs() < 0.01 && (s2 / nf - 1.0).abs() < 0.01 && (u / nf - 0.5).abs() < 0.005);
         assert_eq!(XorShift::new(7).next_u64(), XorShift::new(7).next_u64());
-        assert_eq!(XorShift::new(0).next_u64(), XorShift::new(1).next_u64());
+        assert_ne!(XorShift::new(0).next_u64(), XorShift::new(1).next_u64());
+        // Small seeds start well mixed: the first draws are ordinary.
+        for seed in 0..64 {
+            assert!(XorShift::new(seed).gaussian().abs() < 4.5, "seed {seed}");
+        }
     }
 }

@@ -23,9 +23,11 @@ pub struct Args {
     /// any 3-D viewer.
     #[arg(long, value_name = "FILE")]
     mesh_obj: Option<PathBuf>,
-    /// Also write what the camera sees under the fully lit pattern as a PNG: direct
-    /// diffuse light from the projector (cosine falloff, and its shadows when the scene
-    /// declares them), no subsurface scattering. A preview of the rig, not a simulation.
+    /// Also write what the camera records under the fully lit pattern as an RGB PNG:
+    /// direct light from the projector (falloff, shadows and black level as declared),
+    /// reflected with each point's Rd per channel, through the camera model (noise and
+    /// saturation as declared), shown with a 2.2 gamma. No subsurface transport: a
+    /// preview of the rig.
     #[arg(long, value_name = "FILE")]
     camera_png: Option<PathBuf>,
 }
@@ -159,22 +161,49 @@ fn obj_text(mesh: &scene::head::Mesh) -> String {
     s
 }
 
-/// The camera's view under the fully lit pattern (see `Args::camera_png`): the
-/// simulator's direct irradiance (1 = a surface facing the projector at its look-at
-/// point; closer surfaces get more), 8-bit PNG with 1.5 at white.
+/// The camera's frame under the fully lit pattern at the first exposure (see
+/// `Args::camera_png`), as RGB: the simulator's direct irradiance, reflected where it
+/// enters with each point's total diffuse reflectance `Rd` per channel (subsurface
+/// transport left out: a preview of the rig), through the camera model with the noise
+/// and saturation the scene declares.
 fn camera_preview_png(loaded: &scene::LoadedScene, mesh: &scene::head::Mesh) -> Result<Vec<u8>> {
+    use crate::sim::camera::{Counters as CameraCounters, expose};
     use crate::sim::irradiance::{Counters, direct_irradiance};
+    use crate::sim::skin::coefficients_at;
     use dipolar_core::sequence::PatternImage;
     use image::ImageEncoder;
+    let s = &loaded.scene;
     let e = direct_irradiance(loaded, mesh, &[PatternImage::FullyLit], 2, &Counters::default());
     let full = e.of(PatternImage::FullyLit).unwrap_or_default();
-    let pixels: Vec<u8> = full.iter().map(|v| (170.0 * v).clamp(0.0, 255.0).round() as u8).collect();
+    let camera = scene::rig::Pinhole::from_view(&s.camera.view());
+    let seen = scene::raster::Raster::render(mesh, &camera);
+    let (lo, hi) = mesh.bounds();
+    let frame = loaded.region_frame(lo, hi);
+    let mut radiance = [vec![0.0; full.len()], vec![0.0; full.len()], vec![0.0; full.len()]];
+    for (i, irradiance) in full.iter().enumerate() {
+        let Some(p) = seen.surface(mesh, i as u32 % e.width, i as u32 / e.width) else { continue };
+        let (sa, ss) = coefficients_at(loaded, frame, p.position_mm);
+        for c in 0..3 {
+            let rd =
+                dipolar_core::Medium::from_coefficients(sa[c], ss[c], s.skin.eta).map_or(0.0, |m| m.rd());
+            radiance[c][i] = rd * irradiance;
+        }
+    }
+    let exposure = s.capture.exposures[0];
+    let channels =
+        radiance.map(|r| expose(&r, exposure, &s.camera, &s.effects, 1, &CameraCounters::default()));
+    let pixels: Vec<u8> = (0..full.len())
+        // Displayed with a 2.2 gamma: the frame itself is linear.
+        .flat_map(|i| {
+            channels.iter().map(move |ch| (255.0 * ch[i].clamp(0.0, 1.0).powf(1.0 / 2.2)).round() as u8)
+        })
+        .collect();
     let mut png = Vec::new();
     image::codecs::png::PngEncoder::new(&mut png).write_image(
         &pixels,
         e.width,
         e.height,
-        image::ExtendedColorType::L8,
+        image::ExtendedColorType::Rgb8,
     )?;
     Ok(png)
 }

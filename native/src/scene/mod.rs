@@ -84,6 +84,10 @@ pub struct Camera {
     /// Electrons at full scale (sets shot noise).
     #[serde(default = "full_well")]
     pub full_well_e: f64,
+    /// Fraction of full scale that unit radiance (a perfect white surface facing the
+    /// projector at its look-at point, fully lit) reaches at exposure 1.
+    #[serde(default = "exposure_gain")]
+    pub exposure_gain: f64,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -192,6 +196,9 @@ fn bit_depth() -> u32 {
 }
 fn full_well() -> f64 {
     20_000.0
+}
+fn exposure_gain() -> f64 {
+    0.8
 }
 fn stripe_width() -> u32 {
     8
@@ -414,6 +421,7 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
     fraction(c.black_level, &at("camera.black_level"))?;
     fraction(c.read_noise, &at("camera.read_noise"))?;
     positive(c.full_well_e, &at("camera.full_well_e"))?;
+    positive(c.exposure_gain, &at("camera.exposure_gain"))?;
     fraction(scene.projector.black_level, &at("projector.black_level"))?;
     let orientation = match scene.patterns.orientation.as_str() {
         "vertical" => Orientation::Vertical,
