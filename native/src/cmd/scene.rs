@@ -175,13 +175,11 @@ fn camera_preview_png(loaded: &scene::LoadedScene, mesh: &scene::head::Mesh) -> 
     let s = &loaded.scene;
     let e = direct_irradiance(loaded, mesh, &[PatternImage::FullyLit], 2, &Counters::default());
     let full = e.of(PatternImage::FullyLit).unwrap_or_default();
-    let camera = scene::rig::Pinhole::from_view(&s.camera.view());
-    let seen = scene::raster::Raster::render(mesh, &camera);
     let (lo, hi) = mesh.bounds();
     let frame = loaded.region_frame(lo, hi);
     let mut radiance = [vec![0.0; full.len()], vec![0.0; full.len()], vec![0.0; full.len()]];
     for (i, irradiance) in full.iter().enumerate() {
-        let Some(p) = seen.surface(mesh, i as u32 % e.width, i as u32 / e.width) else { continue };
+        let Some(p) = e.seen.surface(mesh, i as u32 % e.width, i as u32 / e.width) else { continue };
         let (sa, ss) = coefficients_at(loaded, frame, p.position_mm);
         for c in 0..3 {
             let rd =

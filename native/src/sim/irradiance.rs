@@ -41,6 +41,8 @@ pub struct DirectIrradiance {
     pub images: Vec<PatternImage>,
     /// `irradiance[image][pixel]`, row-major pixels; 0 where the camera sees nothing.
     pub irradiance: Vec<Vec<f64>>,
+    /// What each camera pixel sees (the raster the irradiance was computed on).
+    pub seen: Raster,
 }
 
 impl DirectIrradiance {
@@ -147,7 +149,7 @@ pub fn direct_irradiance(
                 .collect()
         })
         .collect();
-    DirectIrradiance { width: camera.width, height: camera.height, images: images.to_vec(), irradiance }
+    DirectIrradiance { width: camera.width, height: camera.height, images: images.to_vec(), irradiance, seen }
 }
 
 #[cfg(test)]
