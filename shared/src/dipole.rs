@@ -24,6 +24,44 @@ impl Medium {
         self.alpha_prime() / (4.0 * PI) * (term(self.z_r_mm()) + term(self.z_v_mm()))
     }
 
+    /// Slope `dRd/dr` in 1/mm^3 (for first-order corrections of sums over patches):
+    /// `-alpha'/(4 pi) r sum_z z e^{-sigma_tr d} (sigma_tr^2 d^2 + 3 sigma_tr d + 3) / d^5`,
+    /// by differentiating [`Medium::rd_radial`] through `d = sqrt(r^2 + z^2)`.
+    pub fn rd_radial_slope(&self, r_mm: f64) -> f64 {
+        if r_mm.is_infinite() {
+            return 0.0;
+        }
+        let term = |z: f64| {
+            let d = libm::hypot(r_mm, z);
+            let sd = self.sigma_tr() * d;
+            let d2 = d * d;
+            z * libm::exp(-sd) * (sd * sd + 3.0 * sd + 3.0) / (d2 * d2 * d)
+        };
+        -self.alpha_prime() / (4.0 * PI) * r_mm * (term(self.z_r_mm()) + term(self.z_v_mm()))
+    }
+
+    /// Disc integral `int_{|r| < a} Rd(r) dA`, dimensionless: the fraction of light
+    /// entering at a point that leaves within `a_mm` of it (the near field of a patch).
+    ///
+    /// Since `r (sigma d + 1) e^{-sigma d} / d^3 = -d/dr (e^{-sigma d} / d)`:
+    /// `alpha'/2 sum_z z [e^{-sigma_tr z}/z - e^{-sigma_tr d(a)}/d(a)]`; its limit at
+    /// `a -> inf` is `Rd_total` (method.md section 2).
+    pub fn rd_disc(&self, a_mm: f64) -> f64 {
+        let term = |z: f64| {
+            let inner = libm::exp(-self.sigma_tr() * z);
+            if a_mm.is_infinite() {
+                return inner;
+            }
+            // e^{-sigma z} - z e^{-sigma d}/d = -e^{-sigma z} expm1(ln(z/d) - sigma (d - z)),
+            // with d - z = a^2 / (d + z): no cancellation for a << z.
+            let d = libm::hypot(a_mm, z);
+            let ratio = a_mm / z;
+            let exponent = -0.5 * libm::log1p(ratio * ratio) - self.sigma_tr() * a_mm * a_mm / (d + z);
+            -inner * libm::expm1(exponent)
+        };
+        0.5 * self.alpha_prime() * (term(self.z_r_mm()) + term(self.z_v_mm()))
+    }
+
     /// Line-source response `L(x)` in 1/mm: the radiant exitance at distance `x_mm` from
     /// an infinite line of unit irradiance, `int Rd(sqrt(x^2 + y^2)) dy`.
     ///

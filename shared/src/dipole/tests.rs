@@ -86,3 +86,36 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn disc_integral_and_slope_match_quadrature() {
+    let rule = gauss_legendre(12);
+    for (sa, ss) in [(0.032, 0.74), (0.48, 1.01), (0.013, 1.09), (0.6707, 0.6648)] {
+        let m = Medium::from_coefficients(sa, ss, 1.3).unwrap();
+        for a in [1e-3, 0.1, 0.5, 2.0, 10.0] {
+            let direct = crate::quadrature::integrate_panels(&rule, 0.0, a, m.z_r_mm(), m.ld_mm(), a, |r| {
+                2.0 * PI * r * m.rd_radial(r)
+            });
+            let got = m.rd_disc(a);
+            assert!(rel(got, direct) < 1e-10, "({sa}, {ss}) a = {a}: {got:e} vs {direct:e}");
+        }
+        assert!(rel(m.rd_disc(f64::INFINITY), m.rd()) < 1e-14);
+        assert!(rel(m.rd_disc(1e9), m.rd()) < 1e-12);
+        assert_eq!(m.rd_radial_slope(0.0), 0.0, "Rd is even in r");
+        for r in [0.05, 0.7, 4.0] {
+            let h = 1e-5 * r;
+            let numeric = (m.rd_radial(r + h) - m.rd_radial(r - h)) / (2.0 * h);
+            let got = m.rd_radial_slope(r);
+            assert!(
+                (got - numeric).abs() <= 1e-6 * m.rd_radial(0.0).abs() + 1e-7 * got.abs(),
+                "slope at {r}: {got:e} vs {numeric:e}"
+            );
+        }
+    }
+    let opaque = Medium::from_coefficients(1e6, 1e6, 1.3).unwrap();
+    assert!(
+        opaque.rd_disc(0.0) == 0.0
+            && opaque.rd_disc(1.0).is_finite()
+            && opaque.rd_radial_slope(0.1).is_finite()
+    );
+}
