@@ -4,8 +4,10 @@
 //! building in [`tables`] and the argument parsers in [`args`].
 
 mod args;
+mod capture;
 mod cmd;
 mod files;
+mod imageio;
 mod report;
 mod scene;
 mod sim;
@@ -36,7 +38,8 @@ mod exit {
     after_help = "Examples:\n  \
         dipolar optics --sigma-a 0.032,0.17,0.48 --sigma-s-prime 0.74,0.88,1.01\n  \
         dipolar profiles --preset female-cheek --pitch-mm 0.3 | dipolar fit-profiles\n  \
-        dipolar patterns --projector 1024x768 --out patterns\n\n\
+        dipolar patterns --projector 1024x768 --out patterns\n  \
+        dipolar simulate examples/scenes/default.toml --out capture\n\n\
         Exit codes: 0 success, 1 bad input, 2 bad command line, 3 some input lines failed."
 )]
 struct Cli {
@@ -50,6 +53,8 @@ enum Command {
     Patterns(cmd::patterns::Args),
     Profiles(cmd::profiles::Args),
     Scene(cmd::scene::Args),
+    Simulate(cmd::simulate::Args),
+    Check(cmd::check::Args),
     FitProfiles(cmd::fit_profiles::Args),
     Sog(cmd::sog::Args),
     Report(report::Args),
@@ -62,6 +67,8 @@ fn main() -> ExitCode {
         Command::Patterns(a) => cmd::patterns::run(&a),
         Command::Profiles(a) => cmd::profiles::run(&a),
         Command::Scene(a) => cmd::scene::run(&a),
+        Command::Simulate(a) => cmd::simulate::run(&a),
+        Command::Check(a) => cmd::check::run(&a),
         Command::FitProfiles(a) => cmd::fit_profiles::run(&a),
         Command::Sog(a) => cmd::sog::run(&a),
         Command::Report(a) => report::run(&a),

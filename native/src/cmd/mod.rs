@@ -1,8 +1,10 @@
 //! One module per subcommand.
 
+pub mod check;
 pub mod fit_profiles;
 pub mod optics;
 pub mod patterns;
 pub mod profiles;
 pub mod scene;
+pub mod simulate;
 pub mod sog;

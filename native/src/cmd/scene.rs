@@ -1,6 +1,7 @@
 //! `dipolar scene`: check a scene file and say what it will simulate.
 
 use crate::scene::{self, MeshSource, SkinSource};
+use crate::sim::emission::Emission;
 use anyhow::Result;
 use glam::DVec3;
 use std::path::PathBuf;
@@ -173,7 +174,14 @@ fn camera_preview_png(loaded: &scene::LoadedScene, mesh: &scene::head::Mesh) -> 
     use dipolar_core::sequence::PatternImage;
     use image::ImageEncoder;
     let s = &loaded.scene;
-    let e = direct_irradiance(loaded, mesh, &[PatternImage::FullyLit], 2, &Counters::default());
+    let e = direct_irradiance(
+        loaded,
+        mesh,
+        &[PatternImage::FullyLit],
+        &Emission::new(loaded, &[PatternImage::FullyLit]),
+        2,
+        &Counters::default(),
+    );
     let full = e.of(PatternImage::FullyLit).unwrap_or_default();
     let (lo, hi) = mesh.bounds();
     let frame = loaded.region_frame(lo, hi);

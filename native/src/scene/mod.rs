@@ -2,6 +2,7 @@
 //! simulator renders. Parsing rejects unknown keys (a typo is an error, not a silent
 //! default) and validates every value with its key in the message.
 
+pub mod bvh;
 pub mod head;
 pub mod mesh_file;
 pub mod raster;
@@ -88,6 +89,9 @@ pub struct Camera {
     /// projector at its look-at point, fully lit) reaches at exposure 1.
     #[serde(default = "exposure_gain")]
     pub exposure_gain: f64,
+    /// Defocus blur, standard deviation in camera pixels (used when `effects.defocus`).
+    #[serde(default = "camera_blur")]
+    pub blur_px: f64,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -103,6 +107,9 @@ pub struct Projector {
     /// Light of a black pixel as a fraction of a white one (1 / contrast).
     #[serde(default)]
     pub black_level: f64,
+    /// Defocus blur, standard deviation in projector pixels (used when `effects.defocus`).
+    #[serde(default = "projector_blur")]
+    pub blur_px: f64,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -199,6 +206,12 @@ fn full_well() -> f64 {
 }
 fn exposure_gain() -> f64 {
     0.8
+}
+fn camera_blur() -> f64 {
+    0.7
+}
+fn projector_blur() -> f64 {
+    1.0
 }
 fn stripe_width() -> u32 {
     8
@@ -423,6 +436,11 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
     positive(c.full_well_e, &at("camera.full_well_e"))?;
     positive(c.exposure_gain, &at("camera.exposure_gain"))?;
     fraction(scene.projector.black_level, &at("projector.black_level"))?;
+    for (v, key) in [(c.blur_px, "camera.blur_px"), (scene.projector.blur_px, "projector.blur_px")] {
+        if !(0.0..=50.0).contains(&v) {
+            bail!("{}: {v}: blur sigma in pixels, 0 to 50", at(key));
+        }
+    }
     let orientation = match scene.patterns.orientation.as_str() {
         "vertical" => Orientation::Vertical,
         "horizontal" => Orientation::Horizontal,

@@ -36,6 +36,12 @@ pub struct SurfacePoint {
 impl Raster {
     /// Rasterises `mesh` as seen by `view`, sampling each pixel at its centre.
     pub fn render(mesh: &Mesh, view: &Pinhole) -> Self {
+        Self::render_beyond(mesh, view, None)
+    }
+
+    /// Depth peeling: the nearest surface behind what `front` saw at each pixel (by more
+    /// than 1e-6 of the depth), or the nearest surface when `front` is `None`.
+    pub fn render_beyond(mesh: &Mesh, view: &Pinhole, front: Option<&Raster>) -> Self {
         let (w, h) = (view.width as usize, view.height as usize);
         let mut r = Self {
             width: view.width,
@@ -79,6 +85,9 @@ impl Raster {
                     let inv_z = l0 / a.1 + l1 / b.1 + l2 / c.1;
                     let z = 1.0 / inv_z;
                     let i = y * w + x;
+                    if front.is_some_and(|f| z <= f.depth_mm[i] * (1.0 + 1e-6)) {
+                        continue;
+                    }
                     if z < r.depth_mm[i] {
                         r.depth_mm[i] = z;
                         r.triangle[i] = t as u32;
@@ -162,6 +171,26 @@ mod tests {
             assert!((px - DVec2::new(f64::from(x) + 0.5, f64::from(y) + 0.5)).length() < 1e-6);
             assert!((s.normal - DVec3::Z).length() < 1e-12);
         }
+    }
+
+    #[test]
+    fn peeling_finds_the_surfaces_behind() {
+        // Two parallel planes: z = 0 and z = -50 (the second shifted back).
+        let mut mesh = builtin_plane(400.0, 4);
+        let mut back = builtin_plane(400.0, 4);
+        back.positions.iter_mut().for_each(|p| p.z -= 50.0);
+        let offset = mesh.positions.len() as u32;
+        mesh.positions.extend(back.positions);
+        mesh.normals.extend(back.normals);
+        mesh.uvs.extend(back.uvs);
+        mesh.triangles.extend(back.triangles.iter().map(|t| t.map(|i| i + offset)));
+        let v = view([0.0, 0.0, 600.0], [32, 24]);
+        let first = Raster::render(&mesh, &v);
+        let second = Raster::render_beyond(&mesh, &v, Some(&first));
+        let third = Raster::render_beyond(&mesh, &v, Some(&second));
+        assert!(first.depth_mm.iter().all(|d| (d - 600.0).abs() < 1e-9));
+        assert!(second.depth_mm.iter().all(|d| (d - 650.0).abs() < 1e-9));
+        assert!(third.triangle.iter().all(|&t| t == NO_TRIANGLE));
     }
 
     #[test]

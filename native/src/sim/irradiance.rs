@@ -10,15 +10,16 @@
 //! intersected with the surface's tangent plane and projected into the projector), so
 //! stripe edges inside a footprint give the lit fraction, not an aliased 0 or 1.
 //!
-//! Effects, computed only when the scene declares them: `shadows` (projector
-//! visibility by shadow map), `projector_black` (dark pixels give `black_level` of a
-//! white one). [`Counters`] records the work each did, so tests can check that a
-//! disabled effect did none.
+//! What the projector emits (pattern, black level and defocus as declared) comes from
+//! [`Emission`]; `shadows` (projector visibility by shadow map) only when declared.
+//! [`Counters`] records the work it did, so tests can check that a disabled effect did
+//! none.
 
 use crate::scene::LoadedScene;
 use crate::scene::head::Mesh;
 use crate::scene::raster::Raster;
 use crate::scene::rig::Pinhole;
+use crate::sim::emission::Emission;
 use dipolar_core::sequence::PatternImage;
 use glam::DVec2;
 use rayon::prelude::*;
@@ -29,8 +30,6 @@ use std::sync::atomic::{AtomicU64, Ordering};
 pub struct Counters {
     /// Shadow-map lookups.
     pub shadow_tests: AtomicU64,
-    /// Projector pixels that took the black level instead of 0.
-    pub black_level_samples: AtomicU64,
 }
 
 /// The direct irradiance of every pattern at every camera pixel.
@@ -63,11 +62,12 @@ struct Footprint {
 }
 
 /// Computes the direct irradiance of `images` for `scene` on `mesh`, with
-/// `supersample^2` rays per camera pixel.
+/// `supersample^2` rays per camera pixel; `emission` is [`Emission::new`] of `images`.
 pub fn direct_irradiance(
     scene: &LoadedScene,
     mesh: &Mesh,
     images: &[PatternImage],
+    emission: &Emission,
     supersample: u32,
     counters: &Counters,
 ) -> DirectIrradiance {
@@ -127,11 +127,9 @@ pub fn direct_irradiance(
             Some(Footprint { samples, taken: n * n, scale: cosine * (d0 / d) * (d0 / d) })
         })
         .collect();
-    let sequence = scene.sequence();
-    let black = if s.effects.projector_black { s.projector.black_level } else { 0.0 };
-    let irradiance = images
-        .par_iter()
-        .map(|&image| {
+    let irradiance = (0..images.len())
+        .into_par_iter()
+        .map(|k| {
             footprints
                 .iter()
                 .map(|f| {
@@ -139,12 +137,9 @@ pub fn direct_irradiance(
                     if f.scale == 0.0 {
                         return 0.0;
                     }
-                    let lit = f.samples.iter().filter(|&&(c, r)| sequence.is_lit(image, c, r)).count();
-                    let dark = f.samples.len() - lit;
-                    if black > 0.0 && dark > 0 {
-                        counters.black_level_samples.fetch_add(dark as u64, Ordering::Relaxed);
-                    }
-                    f.scale * (lit as f64 + black * dark as f64) / f64::from(f.taken)
+                    let emitted: f64 =
+                        f.samples.iter().map(|&(c, r)| f64::from(emission.value(k, c, r))).sum();
+                    f.scale * emitted / f64::from(f.taken)
                 })
                 .collect()
         })

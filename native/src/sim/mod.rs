@@ -1,8 +1,13 @@
-//! The simulator (issue 3), built up effect by effect. Today: the direct irradiance the
-//! projector's patterns put on every camera pixel's surface point, and camera formation
-//! (exposure, black level, noise, saturation, quantisation). Still to come:
-//! the subsurface integral, indirect light, the capture directory.
+//! The simulator (issue 3): what a camera records of a head under the projector's
+//! patterns, with ground truth beside it. [`run::simulate`] is the pipeline; each
+//! module is one stage or effect, computed only when the scene declares it.
 
 pub mod camera;
+pub mod emission;
+pub mod indirect;
 pub mod irradiance;
+pub mod light;
+pub mod run;
 pub mod skin;
+pub mod specular;
+pub mod subsurface;

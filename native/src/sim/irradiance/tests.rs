@@ -2,6 +2,7 @@
 
 use super::*;
 use crate::scene;
+use crate::sim::emission::Emission;
 use dipolar_core::sequence::{Axis, decode_gray, gray_bits};
 use std::path::Path;
 
@@ -41,7 +42,14 @@ fn stripes_sum_to_w_times_fully_lit() {
     let s = scene("builtin:plane", [60.0, 0.0, 600.0], [0.0, 0.0, 600.0], "");
     let mesh = s.load_mesh().unwrap();
     let counters = Counters::default();
-    let e = direct_irradiance(&s, &mesh, &s.sequence().images(), 4, &counters);
+    let e = direct_irradiance(
+        &s,
+        &mesh,
+        &s.sequence().images(),
+        &Emission::new(&s, &s.sequence().images()),
+        4,
+        &counters,
+    );
     let full = e.of(PatternImage::FullyLit).unwrap();
     let black = e.of(PatternImage::Black).unwrap();
     let mut checked = 0;
@@ -59,7 +67,6 @@ fn stripes_sum_to_w_times_fully_lit() {
     let stripe = &e.irradiance[index(&e.images, PatternImage::Stripe { index: 3 })];
     assert!(stripe.iter().zip(full).any(|(s, f)| *f > 0.0 && *s > 0.05 * f && *s < 0.95 * f));
     assert_eq!(counters.shadow_tests.load(Ordering::Relaxed), 0, "shadows off: no shadow work");
-    assert_eq!(counters.black_level_samples.load(Ordering::Relaxed), 0, "contrast off: no black level");
 }
 
 /// The Gray codes of the simulated images decode to the projector column that the
@@ -68,7 +75,14 @@ fn stripes_sum_to_w_times_fully_lit() {
 fn gray_codes_decode_to_the_geometric_correspondence() {
     let s = scene("builtin", [0.0, 0.0, 600.0], [70.0, 0.0, 600.0], "");
     let mesh = s.load_mesh().unwrap();
-    let e = direct_irradiance(&s, &mesh, &s.sequence().images(), 3, &Counters::default());
+    let e = direct_irradiance(
+        &s,
+        &mesh,
+        &s.sequence().images(),
+        &Emission::new(&s, &s.sequence().images()),
+        3,
+        &Counters::default(),
+    );
     let camera = Pinhole::from_view(&s.scene.camera.view());
     let projector = Pinhole::from_view(&s.scene.projector.view());
     let seen = Raster::render(&mesh, &camera);
@@ -113,11 +127,24 @@ fn shadows_and_projector_black_do_their_work_only_when_declared() {
     let s_on = scene("builtin", camera, projector, "shadows = true\nprojector_black = true");
     let mesh = s_off.load_mesh().unwrap();
     let (c_off, c_on) = (Counters::default(), Counters::default());
-    let off = direct_irradiance(&s_off, &mesh, &s_off.sequence().images(), 2, &c_off);
-    let on = direct_irradiance(&s_on, &mesh, &s_on.sequence().images(), 2, &c_on);
+    let off = direct_irradiance(
+        &s_off,
+        &mesh,
+        &s_off.sequence().images(),
+        &Emission::new(&s_off, &s_off.sequence().images()),
+        2,
+        &c_off,
+    );
+    let on = direct_irradiance(
+        &s_on,
+        &mesh,
+        &s_on.sequence().images(),
+        &Emission::new(&s_on, &s_on.sequence().images()),
+        2,
+        &c_on,
+    );
     assert_eq!(c_off.shadow_tests.load(Ordering::Relaxed), 0);
     assert!(c_on.shadow_tests.load(Ordering::Relaxed) > 1000);
-    assert!(c_on.black_level_samples.load(Ordering::Relaxed) > 0);
     let full = index(&off.images, PatternImage::FullyLit);
     let shadowed = off.irradiance[full]
         .iter()
@@ -135,6 +162,6 @@ fn shadows_and_projector_black_do_their_work_only_when_declared() {
     // The black image now carries the projector's black level.
     let black = index(&on.images, PatternImage::Black);
     for (b, f) in on.irradiance[black].iter().zip(&on.irradiance[full]) {
-        assert!((b - 0.01 * f).abs() < 1e-12);
+        assert!((b - 0.01 * f).abs() < 1e-9, "f32 emission tables");
     }
 }

@@ -1,0 +1,262 @@
+//! The capture directory (`dipolar-capture/1`, `docs/capture-format.md`): what a
+//! capture, real or simulated, leaves for the fit. A manifest (`capture.json`) with the
+//! rig's calibration, the pattern sequence, exposures, black levels and a checksum per
+//! file, and the frames: linear, one file per pattern and exposure. The simulator adds
+//! `truth/` (camera-space ground truth, EXR).
+//!
+//! The manifest is written last, so a directory with a manifest is complete;
+//! [`validate`] checks one against this format.
+
+pub mod write;
+
+use crate::files::sha256_hex;
+use anyhow::{Context, Result, bail};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The format version this build writes and reads.
+pub const FORMAT: &str = "dipolar-capture/1";
+/// The manifest's file name.
+pub const MANIFEST: &str = "capture.json";
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    pub format: String,
+    /// Program and version that wrote the capture.
+    pub software: String,
+    pub source: Source,
+    pub camera: CameraCalibration,
+    pub projector: ProjectorCalibration,
+    pub patterns: Patterns,
+    /// Relative exposure times; frames are recorded at each.
+    pub exposures: Vec<f64>,
+    /// Reflectance of the white standard in the `standard` frames.
+    pub reflectance_standard: f64,
+    pub frame_encoding: FrameEncoding,
+    /// One per pattern and exposure, patterns in sequence order, exposures in order.
+    pub frames: Vec<Frame>,
+    /// The reflectance standard under the fully lit pattern, one per exposure.
+    pub standard_frames: Vec<Frame>,
+    /// Ground truth maps by name (simulated captures), camera space, EXR.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub truth: BTreeMap<String, FileRef>,
+    /// Seconds per stage (simulated captures).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub timings_s: Vec<Timing>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Source {
+    /// `simulated` or `camera`.
+    pub kind: String,
+    /// The scene file (simulated captures).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scene: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scene_sha256: Option<String>,
+    /// Effects the simulation included.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub effects: Vec<String>,
+}
+
+/// A pinhole's calibration. Camera space: x right, y down, z forward; pixel `(u, v)`
+/// covers `[u, u+1) x [v, v+1)`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pinhole {
+    pub resolution: [u32; 2],
+    pub focal_px: f64,
+    pub centre_px: [f64; 2],
+    /// Columns: the view's right, down and forward axes in world coordinates.
+    pub world_from_view: [[f64; 3]; 3],
+    pub position_mm: [f64; 3],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraCalibration {
+    #[serde(flatten)]
+    pub pinhole: Pinhole,
+    pub bit_depth: u32,
+    /// Fraction of full scale read with no light.
+    pub black_level: f64,
+    /// Channel order of the frames.
+    pub channels: Vec<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProjectorCalibration {
+    #[serde(flatten)]
+    pub pinhole: Pinhole,
+    /// Light of a black pixel as a fraction of a white one.
+    pub black_level: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Patterns {
+    pub stripe_width: u32,
+    pub stripe_gap: u32,
+    /// `vertical` or `horizontal`.
+    pub orientation: String,
+    pub gray_columns: bool,
+    pub gray_rows: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FrameEncoding {
+    /// 16-bit RGB PNG, fractions of full scale (frames that clip at full scale).
+    Png16,
+    /// 32-bit float RGB EXR, fractions of full scale, unbounded.
+    Exr,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Frame {
+    /// Pattern name (`black`, `full`, `stripe-07`, `gray-col-03-inv`, ... or `standard`).
+    pub pattern: String,
+    /// Index into `exposures`.
+    pub exposure_index: usize,
+    pub file: String,
+    pub sha256: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileRef {
+    pub file: String,
+    pub sha256: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Timing {
+    pub stage: String,
+    pub seconds: f64,
+}
+
+impl Manifest {
+    /// The pattern sequence this capture records.
+    pub fn sequence(&self) -> Result<dipolar_core::sequence::SequenceSpec> {
+        let p = &self.patterns;
+        let orientation = match p.orientation.as_str() {
+            "vertical" => dipolar_core::Orientation::Vertical,
+            "horizontal" => dipolar_core::Orientation::Horizontal,
+            o => bail!("patterns.orientation = \"{o}\": vertical or horizontal"),
+        };
+        let stripes = dipolar_core::StripePattern::new(p.stripe_width, p.stripe_gap, orientation)
+            .context("patterns")?;
+        Ok(dipolar_core::sequence::SequenceSpec {
+            width_px: self.projector.pinhole.resolution[0],
+            height_px: self.projector.pinhole.resolution[1],
+            stripes,
+            gray_columns: p.gray_columns,
+            gray_rows: p.gray_rows,
+        })
+    }
+}
+
+/// Reads `dir/capture.json` and checks the directory against the format: version,
+/// the frame list (every pattern of the sequence at every exposure, once, in order),
+/// every file's presence, checksum, encoding and size.
+pub fn validate(dir: &Path) -> Result<Manifest> {
+    let path = dir.join(MANIFEST);
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("reading {} (is {} a capture directory?)", path.display(), dir.display()))?;
+    let version: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    match version.get("format").and_then(|f| f.as_str()) {
+        Some(FORMAT) => {}
+        Some(other) => bail!("{}: format \"{other}\": this build reads \"{FORMAT}\"", path.display()),
+        None => bail!("{}: no \"format\" field", path.display()),
+    }
+    let m: Manifest = serde_json::from_value(version)
+        .with_context(|| format!("{}: not a valid manifest", path.display()))?;
+    let at = |what: &str| format!("{}: {what}", path.display());
+    let [w, h] = m.camera.pinhole.resolution;
+    if w == 0 || h == 0 || w > 16384 || h > 16384 {
+        bail!("{}", at(&format!("camera.resolution {w} x {h}")));
+    }
+    if m.exposures.is_empty() || m.exposures.iter().any(|e| !(e.is_finite() && *e > 0.0)) {
+        bail!("{}", at("exposures: at least one, each finite and > 0"));
+    }
+    if m.camera.channels != ["R", "G", "B"] {
+        bail!("{}", at("camera.channels: this version records R, G, B"));
+    }
+    let sequence = m.sequence().with_context(|| at("patterns"))?;
+    let mut expected = Vec::new();
+    for image in sequence.images() {
+        for e in 0..m.exposures.len() {
+            expected.push((image.name(), e));
+        }
+    }
+    let got: Vec<(String, usize)> = m.frames.iter().map(|f| (f.pattern.clone(), f.exposure_index)).collect();
+    if got != expected {
+        let first =
+            got.iter().zip(&expected).position(|(a, b)| a != b).unwrap_or(got.len().min(expected.len()));
+        bail!(
+            "{}",
+            at(&format!(
+                "frames: {} listed, {} expected; first difference at entry {first} (expected {:?})",
+                got.len(),
+                expected.len(),
+                expected.get(first)
+            ))
+        );
+    }
+    let standards: Vec<usize> = m.standard_frames.iter().map(|f| f.exposure_index).collect();
+    if standards != (0..m.exposures.len()).collect::<Vec<_>>()
+        || m.standard_frames.iter().any(|f| f.pattern != "standard")
+    {
+        bail!("{}", at("standard_frames: one `standard` frame per exposure, in order"));
+    }
+    for f in m.frames.iter().chain(&m.standard_frames) {
+        check_file(dir, &f.file, &f.sha256)?;
+        let file = dir.join(&f.file);
+        let (fw, fh) = match m.frame_encoding {
+            FrameEncoding::Png16 => {
+                let (fw, fh, _) = crate::imageio::read_png16_rgb(&file)?;
+                (fw, fh)
+            }
+            FrameEncoding::Exr => {
+                let img = crate::imageio::read_exr(&file)?;
+                for c in ["R", "G", "B"] {
+                    if img.channel(c).is_none() {
+                        bail!("{}: no channel {c}", file.display());
+                    }
+                }
+                (img.width, img.height)
+            }
+        };
+        if (fw, fh) != (w, h) {
+            bail!("{}: {fw} x {fh}, the camera is {w} x {h}", file.display());
+        }
+    }
+    for r in m.truth.values() {
+        check_file(dir, &r.file, &r.sha256)?;
+    }
+    Ok(m)
+}
+
+fn check_file(dir: &Path, file: &str, sha256: &str) -> Result<()> {
+    let rel = Path::new(file);
+    if rel.is_absolute() || rel.components().any(|c| matches!(c, std::path::Component::ParentDir)) {
+        bail!("{file}: file names must stay inside the capture directory");
+    }
+    let path = dir.join(rel);
+    let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+    let actual = sha256_hex(&bytes);
+    if actual != sha256 {
+        bail!(
+            "{}: checksum {actual} differs from the manifest's {sha256} (file changed or truncated)",
+            path.display()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,185 @@
+//! Writing a capture directory from a simulation: camera formation per frame
+//! (exposure, black level, and noise and saturation as declared), the frames, the
+//! ground truth, and the manifest last.
+
+use super::{
+    CameraCalibration, FORMAT, FileRef, Frame, FrameEncoding, MANIFEST, Manifest, Patterns, Pinhole,
+    ProjectorCalibration, Source, Timing,
+};
+use crate::files::{sha256_hex, write_atomic};
+use crate::imageio::{exr_bytes, png16_rgb_bytes};
+use crate::scene::LoadedScene;
+use crate::sim::camera::{self, expose};
+use crate::sim::run::{Progress, Simulation};
+use anyhow::{Context, Result};
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::atomic::Ordering;
+use std::time::Instant;
+
+/// Seed of frame `frame`, channel `channel`: noise is reproducible and independent
+/// between frames and channels.
+fn seed(frame: usize, channel: usize) -> u64 {
+    0x5eed_0000_0000 + (frame as u64) * 3 + channel as u64
+}
+
+/// Writes `sim` of `scene` (read from `scene_path`) as a capture directory `dir`.
+/// Returns the manifest; `work` gains camera counters and `timings` the writing time.
+pub fn write_simulated(
+    dir: &Path,
+    scene_path: &Path,
+    scene: &LoadedScene,
+    sim: &mut Simulation,
+    progress: &dyn Progress,
+) -> Result<Manifest> {
+    let s = &scene.scene;
+    std::fs::create_dir_all(dir.join("frames")).with_context(|| format!("creating {}", dir.display()))?;
+    std::fs::create_dir_all(dir.join("truth"))
+        .with_context(|| format!("creating {}/truth", dir.display()))?;
+    // A directory with a manifest is complete: take the old one away before anything changes.
+    match std::fs::remove_file(dir.join(MANIFEST)) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => {
+            return Err(e).with_context(|| format!("removing the old {}", dir.join(MANIFEST).display()));
+        }
+    }
+    let start = Instant::now();
+    let (w, h) = (sim.radiance.width, sim.radiance.height);
+    let n = (w * h) as usize;
+    let encoding = if s.effects.saturation { FrameEncoding::Png16 } else { FrameEncoding::Exr };
+    let counters = camera::Counters::default();
+    let exposures = &s.capture.exposures;
+    // (pattern name, exposure index, radiance per channel) of every frame, then the standard.
+    let jobs: Vec<(String, usize, Option<usize>)> = sim
+        .images
+        .iter()
+        .enumerate()
+        .flat_map(|(j, image)| (0..exposures.len()).map(move |e| (image.name(), e, Some(j))))
+        .chain((0..exposures.len()).map(|e| ("standard".to_string(), e, None)))
+        .collect();
+    progress.stage("camera frames", jobs.len() as u64);
+    let radiance = &sim.radiance;
+    let standard = &sim.standard;
+    let frames: Vec<Frame> = jobs
+        .par_iter()
+        .enumerate()
+        .map(|(index, (pattern, e, image))| -> Result<Frame> {
+            let channels: Vec<Vec<f32>> = (0..3)
+                .map(|c| {
+                    let plane: Vec<f64> = match image {
+                        Some(j) => (0..n).map(|i| f64::from(radiance.get(i, c, *j))).collect(),
+                        None => standard.iter().map(|&v| f64::from(v)).collect(),
+                    };
+                    expose(&plane, exposures[*e], &s.camera, &s.effects, seed(index, c), &counters)
+                })
+                .collect();
+            let ext = match encoding {
+                FrameEncoding::Png16 => "png",
+                FrameEncoding::Exr => "exr",
+            };
+            let file = format!("frames/{pattern}-e{e}.{ext}");
+            let bytes = match encoding {
+                FrameEncoding::Png16 => {
+                    let rgb: Vec<[f32; 3]> =
+                        (0..n).map(|i| [channels[0][i], channels[1][i], channels[2][i]]).collect();
+                    png16_rgb_bytes(w, h, &rgb)?
+                }
+                FrameEncoding::Exr => {
+                    exr_bytes(w, h, &[("R", &channels[0]), ("G", &channels[1]), ("B", &channels[2])])?
+                }
+            };
+            write_atomic(&dir.join(&file), &bytes)?;
+            progress.advance(1);
+            Ok(Frame { pattern: pattern.clone(), exposure_index: *e, file, sha256: sha256_hex(&bytes) })
+        })
+        .collect::<Result<_>>()?;
+    let (standard_frames, frames): (Vec<Frame>, Vec<Frame>) =
+        frames.into_iter().partition(|f| f.pattern == "standard");
+    sim.work.push(("noise: random draws".into(), counters.noise_draws.load(Ordering::Relaxed)));
+    sim.work.push(("saturation: samples clipped".into(), counters.clipped.load(Ordering::Relaxed)));
+    sim.timings.push(("camera formation and frames".into(), start.elapsed().as_secs_f64()));
+
+    let start = Instant::now();
+    progress.stage("ground truth", 1);
+    let t = &sim.truth;
+    let rgb = |v: &[[f32; 3]]| -> [Vec<f32>; 3] { [0, 1, 2].map(|c| v.iter().map(|p| p[c]).collect()) };
+    let mut truth = BTreeMap::new();
+    let maps: Vec<(&str, Vec<(&str, Vec<f32>)>)> = vec![
+        ("sigma_a", zip_rgb(rgb(&t.sigma_a))),
+        ("sigma_s_prime", zip_rgb(rgb(&t.sigma_s_prime))),
+        ("ld", zip_rgb(rgb(&t.ld_mm))),
+        ("rd", zip_rgb(rgb(&t.rd))),
+        ("depth", vec![("Y", t.depth_mm.clone())]),
+        ("normal", zip_rgb(rgb(&t.normal))),
+        ("indirect", zip_rgb(rgb(&t.indirect))),
+        ("mask", vec![("Y", t.mask.clone())]),
+    ];
+    for (name, channels) in maps {
+        let refs: Vec<(&str, &[f32])> = channels.iter().map(|(c, v)| (*c, v.as_slice())).collect();
+        let bytes = exr_bytes(w, h, &refs)?;
+        let file = format!("truth/{name}.exr");
+        write_atomic(&dir.join(&file), &bytes)?;
+        truth.insert(name.to_string(), FileRef { file, sha256: sha256_hex(&bytes) });
+    }
+    sim.timings.push(("ground truth files".into(), start.elapsed().as_secs_f64()));
+
+    let pinhole = |view: &crate::scene::View| {
+        let p = crate::scene::rig::Pinhole::from_view(view);
+        let r = p.world_from_view_rotation;
+        Pinhole {
+            resolution: view.resolution,
+            focal_px: p.focal_px,
+            centre_px: p.centre_px.to_array(),
+            world_from_view: [r.x_axis.to_array(), r.y_axis.to_array(), r.z_axis.to_array()],
+            position_mm: p.position_mm.to_array(),
+        }
+    };
+    let scene_bytes = std::fs::read(scene_path).ok();
+    let manifest = Manifest {
+        format: FORMAT.into(),
+        software: format!("dipolar {}", env!("CARGO_PKG_VERSION")),
+        source: Source {
+            kind: "simulated".into(),
+            scene: Some(scene_path.display().to_string()),
+            scene_sha256: scene_bytes.as_deref().map(sha256_hex),
+            effects: s.effects.list().iter().filter(|(_, on)| *on).map(|(e, _)| e.to_string()).collect(),
+        },
+        camera: CameraCalibration {
+            pinhole: pinhole(&s.camera.view()),
+            bit_depth: s.camera.bit_depth,
+            black_level: s.camera.black_level,
+            channels: vec!["R".into(), "G".into(), "B".into()],
+        },
+        projector: ProjectorCalibration {
+            pinhole: pinhole(&s.projector.view()),
+            black_level: if s.effects.projector_black { s.projector.black_level } else { 0.0 },
+        },
+        patterns: Patterns {
+            stripe_width: s.patterns.stripe_width,
+            stripe_gap: s.patterns.stripe_gap,
+            orientation: s.patterns.orientation.clone(),
+            gray_columns: s.patterns.gray_columns,
+            gray_rows: s.patterns.gray_rows,
+        },
+        exposures: exposures.clone(),
+        reflectance_standard: s.capture.reflectance_standard,
+        frame_encoding: encoding,
+        frames,
+        standard_frames,
+        truth,
+        timings_s: sim
+            .timings
+            .iter()
+            .map(|(stage, seconds)| Timing { stage: stage.clone(), seconds: *seconds })
+            .collect(),
+    };
+    let json = serde_json::to_string_pretty(&manifest).context("encoding the manifest")?;
+    write_atomic(&dir.join(MANIFEST), format!("{json}\n").as_bytes())?;
+    Ok(manifest)
+}
+
+fn zip_rgb([r, g, b]: [Vec<f32>; 3]) -> Vec<(&'static str, Vec<f32>)> {
+    vec![("R", r), ("G", g), ("B", b)]
+}

@@ -1,0 +1,126 @@
+//! `dipolar simulate`: render a scene's capture with the virtual rig and write it as a
+//! capture directory (`docs/capture-format.md`) with ground truth.
+
+use crate::capture;
+use crate::scene;
+use crate::sim::run::{Options, Progress, simulate};
+use crate::sim::subsurface::Accuracy;
+use anyhow::{Result, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// Simulate what the camera records of a scene under the projector's patterns, and
+/// write it as a capture directory with ground truth (`truth/*.exr`).
+///
+/// Only the effects the scene declares under [effects] are computed; the summary
+/// gives the time and the work of each. The directory is what `dipolar fit` reads
+/// (docs/capture-format.md); its manifest, written last, checksums every file.
+#[derive(clap::Args, Debug)]
+#[command(after_help = "Examples:\n  \
+    dipolar simulate examples/scenes/default.toml --out capture\n  \
+    dipolar simulate examples/scenes/no-effects.toml --out plain\n  \
+    dipolar simulate examples/scenes/flat-slab.toml --out slab --theta 0.15\n  \
+    dipolar check capture")]
+pub struct Args {
+    /// The scene file (TOML, docs/scene-format.md).
+    scene: PathBuf,
+    /// Output directory (created if missing; an earlier capture there is replaced).
+    #[arg(long)]
+    out: PathBuf,
+    /// Accuracy of the subsurface sum: a patch of light is taken whole when its size is
+    /// below THETA times its distance and the diffusion length. Smaller is slower and
+    /// more accurate (0.3: profiles within ~0.4 % of the flat-slab reference).
+    #[arg(long, default_value_t = 0.3, value_parser = parse_theta)]
+    theta: f64,
+    /// Rays per camera pixel side for direct light at each pixel's footprint (used
+    /// without subsurface scattering and for the specular leak).
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=16))]
+    supersample: u32,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+fn parse_theta(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v <= 2.0 => Ok(v),
+        _ => Err(format!("'{s}': a number in (0, 2]")),
+    }
+}
+
+/// A progress bar per stage on stderr (hidden when stderr is not a terminal).
+struct Bars {
+    quiet: bool,
+    bar: Mutex<Option<ProgressBar>>,
+}
+
+impl Progress for Bars {
+    fn stage(&self, name: &str, total: u64) {
+        let mut bar = self.bar.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(b) = bar.take() {
+            b.finish_and_clear();
+        }
+        if self.quiet {
+            return;
+        }
+        let b = ProgressBar::new(total).with_message(name.to_string());
+        let style = if total > 1 {
+            ProgressStyle::with_template("{msg:36} [{bar:30}] {percent:>3}% {elapsed_precise} eta {eta}")
+        } else {
+            ProgressStyle::with_template("{spinner} {msg} {elapsed_precise}")
+        };
+        if let Ok(style) = style {
+            b.set_style(style.progress_chars("=> "));
+        }
+        b.enable_steady_tick(std::time::Duration::from_millis(200));
+        *bar = Some(b);
+    }
+    fn advance(&self, steps: u64) {
+        if let Some(b) = self.bar.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
+            b.inc(steps);
+        }
+    }
+}
+
+pub fn run(args: &Args) -> Result<ExitCode> {
+    if args.out.is_file() {
+        bail!("--out {}: is a file; give a directory", args.out.display());
+    }
+    let start = Instant::now();
+    let loaded = scene::load(&args.scene)?;
+    let mesh = loaded.load_mesh()?;
+    let options = Options {
+        supersample: args.supersample,
+        accuracy: Accuracy { theta: args.theta, ..Accuracy::default() },
+    };
+    let bars = Bars { quiet: args.quiet, bar: Mutex::new(None) };
+    let mut sim = simulate(&loaded, &mesh, &options, &bars);
+    let manifest = capture::write::write_simulated(&args.out, &args.scene, &loaded, &mut sim, &bars)?;
+    bars.stage("", 0);
+    let s = &loaded.scene;
+    let on: Vec<&str> = s.effects.list().iter().filter(|(_, on)| *on).map(|(e, _)| *e).collect();
+    println!(
+        "{}: {} x {} camera, {} patterns x {} exposures = {} frames (+{} of the reflectance standard)",
+        args.out.display(),
+        s.camera.resolution[0],
+        s.camera.resolution[1],
+        sim.images.len(),
+        s.capture.exposures.len(),
+        manifest.frames.len(),
+        manifest.standard_frames.len()
+    );
+    println!("effects: {}", if on.is_empty() { "none".to_string() } else { on.join(", ") });
+    println!("time per stage:");
+    for (stage, seconds) in &sim.timings {
+        println!("  {stage:38} {seconds:8.2} s");
+    }
+    println!("  {:38} {:8.2} s", "total (with loading)", start.elapsed().as_secs_f64());
+    println!("work per effect:");
+    for (what, count) in &sim.work {
+        println!("  {what:52} {count:>12}");
+    }
+    Ok(ExitCode::SUCCESS)
+}

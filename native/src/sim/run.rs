@@ -1,0 +1,315 @@
+//! The simulator's pipeline: from a scene to what reaches the camera for every image
+//! of the sequence, with ground truth beside it. Each effect runs only when the scene
+//! declares it, and its time and work are recorded (`Simulation::timings`, `work`).
+//!
+//! Stages: raster the camera's view (exit points, truth) -> the projector's emission
+//! -> light samples in projector space (visibility = `shadows`) -> exitance:
+//! `subsurface` ([`subsurface`]) or, without it, local reflection `Rd_total E` at each
+//! pixel's footprint -> `indirect` ([`indirect`]) -> `specular_leak` ([`specular`]) ->
+//! camera `defocus` -> the reflectance standard's reading. Camera formation (exposure,
+//! black level, noise, saturation) happens per frame when the capture is written.
+
+use crate::scene::LoadedScene;
+use crate::scene::bvh::Bvh;
+use crate::scene::head::Mesh;
+use crate::scene::raster::Raster;
+use crate::scene::rig::Pinhole;
+use crate::sim::emission::{Emission, gaussian_blur};
+use crate::sim::irradiance::{self, DirectIrradiance, direct_irradiance};
+use crate::sim::light::LightSamples;
+use crate::sim::subsurface::{self, Accuracy, Exit, Exitance};
+use crate::sim::{indirect, skin, specular};
+use dipolar_core::Medium;
+use dipolar_core::sequence::PatternImage;
+use glam::DVec3;
+use rayon::prelude::*;
+use std::sync::atomic::Ordering;
+use std::time::Instant;
+
+/// Simulation settings that are not part of the scene (they trade accuracy for time).
+#[derive(Debug, Clone, Copy)]
+pub struct Options {
+    /// Rays per camera pixel side for footprint irradiance (local reflection, specular).
+    pub supersample: u32,
+    pub accuracy: Accuracy,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self { supersample: 4, accuracy: Accuracy::default() }
+    }
+}
+
+/// Reports progress: a stage with `total` steps begins, then steps are done.
+pub trait Progress: Sync {
+    fn stage(&self, name: &str, total: u64);
+    fn advance(&self, steps: u64);
+}
+
+/// No progress reports.
+impl Progress for () {
+    fn stage(&self, _: &str, _: u64) {}
+    fn advance(&self, _: u64) {}
+}
+
+/// Camera-space ground truth, row-major per pixel.
+#[derive(Debug, Clone, Default)]
+pub struct Truth {
+    pub sigma_a: Vec<[f32; 3]>,
+    pub sigma_s_prime: Vec<[f32; 3]>,
+    pub ld_mm: Vec<[f32; 3]>,
+    pub rd: Vec<[f32; 3]>,
+    /// Camera-space depth (z), mm; 0 where no skin.
+    pub depth_mm: Vec<f32>,
+    /// World-space unit normal.
+    pub normal: Vec<[f32; 3]>,
+    /// Indirect exitance, mean over the stripe images (0 without `indirect`).
+    pub indirect: Vec<[f32; 3]>,
+    /// 1 where the pixel sees skin.
+    pub mask: Vec<f32>,
+}
+
+/// What reaches the camera, before camera formation.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    pub images: Vec<PatternImage>,
+    /// Exitance per pixel, channel and image (fraction of a white diffuser's `E = 1`).
+    pub radiance: Exitance,
+    /// The reflectance standard's reading under the fully lit image (all channels).
+    pub standard: Vec<f32>,
+    pub truth: Truth,
+    /// Seconds per stage, in order.
+    pub timings: Vec<(String, f64)>,
+    /// Work per effect (counters), for the summary and tests.
+    pub work: Vec<(String, u64)>,
+}
+
+/// Runs the simulator on `scene` and its `mesh`.
+pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &dyn Progress) -> Simulation {
+    let s = &scene.scene;
+    let effects = s.effects;
+    let images = scene.sequence().images();
+    let camera = Pinhole::from_view(&s.camera.view());
+    let projector = Pinhole::from_view(&s.projector.view());
+    let (w, h) = (camera.width, camera.height);
+    let n = (w * h) as usize;
+    let mut timings = Vec::new();
+    let mut work = Vec::new();
+    let mut clock = Instant::now();
+    let mut lap = |name: &str, timings: &mut Vec<(String, f64)>| {
+        timings.push((name.to_string(), clock.elapsed().as_secs_f64()));
+        clock = Instant::now();
+    };
+
+    progress.stage("camera view and ground truth", 1);
+    let seen = Raster::render(mesh, &camera);
+    let (lo, hi) = mesh.bounds();
+    let frame = scene.region_frame(lo, hi);
+    let eta = s.skin.eta;
+    let media_at = |p: DVec3| -> Option<[Medium; 3]> {
+        let (sa, ss) = skin::coefficients_at(scene, frame, p);
+        let m = [0, 1, 2].map(|c| Medium::from_coefficients(sa[c], ss[c], eta));
+        match m {
+            [Ok(r), Ok(g), Ok(b)] => Some([r, g, b]),
+            _ => None,
+        }
+    };
+    let exits: Vec<Option<Exit>> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let surface = seen.surface(mesh, i as u32 % w, i as u32 / w)?;
+            let media = media_at(surface.position_mm)?;
+            Some(Exit { position_mm: surface.position_mm, normal: surface.normal, media })
+        })
+        .collect();
+    let mut truth = truth_maps(&exits, &seen);
+    lap("camera view and ground truth", &mut timings);
+
+    let emission = Emission::new(scene, &images);
+    work.push(("projector_black: dark texels at the black level".into(), emission.black_texels));
+    work.push(("defocus: projector texels blurred".into(), emission.blurred_texels));
+    let light = (effects.subsurface || effects.indirect).then(|| {
+        progress.stage("light samples in projector space", 1);
+        let d0 = s.projector.view().distance_and_pixel_mm().0;
+        let light = LightSamples::new(mesh, &projector, d0, &emission, effects.shadows);
+        work.push(("light samples: layers peeled (no shadows)".into(), light.peeled_layers as u64));
+        lap("light samples (visibility)", &mut timings);
+        light
+    });
+
+    let mut footprint: Option<DirectIrradiance> = None;
+    let direct_footprint = |work: &mut Vec<(String, u64)>| {
+        progress.stage("direct irradiance per camera pixel", 1);
+        let counters = irradiance::Counters::default();
+        let e = direct_irradiance(scene, mesh, &images, &emission, options.supersample, &counters);
+        work.push(("shadows: shadow-map lookups".into(), counters.shadow_tests.load(Ordering::Relaxed)));
+        e
+    };
+
+    let mut radiance = if let (true, Some(light)) = (effects.subsurface, &light) {
+        let seen_count = exits.iter().filter(|e| e.is_some()).count() as u64;
+        progress.stage("subsurface scattering", seen_count);
+        let counters = subsurface::Counters::default();
+        let r =
+            subsurface::exitance(light, &exits, w, h, options.accuracy, &counters, &|d| progress.advance(d));
+        work.push(("subsurface: pyramid nodes".into(), counters.nodes.load(Ordering::Relaxed)));
+        work.push(("subsurface: pixel patches".into(), counters.patches.load(Ordering::Relaxed)));
+        lap("subsurface", &mut timings);
+        r
+    } else {
+        let e = direct_footprint(&mut work);
+        let mut r = Exitance::zeros(w, h, images.len());
+        let k = r.images;
+        for (i, exit) in exits.iter().enumerate() {
+            let Some(exit) = exit else { continue };
+            for c in 0..3 {
+                let rd = exit.media[c].rd();
+                for j in 0..k {
+                    r.data[(i * 3 + c) * k + j] = (rd * e.irradiance[j][i]) as f32;
+                }
+            }
+        }
+        footprint = Some(e);
+        lap("local reflection (no subsurface)", &mut timings);
+        r
+    };
+
+    if let (true, Some(light)) = (effects.indirect, &light) {
+        progress.stage("indirect light (one bounce)", 1);
+        let bvh = Bvh::new(mesh);
+        let counters = indirect::Counters::default();
+        let stripes: Vec<bool> = images.iter().map(|i| matches!(i, PatternImage::Stripe { .. })).collect();
+        let rd_at = |p: DVec3| media_at(p).map_or([0.0; 3], |m| m.map(|m| m.rd()));
+        truth.indirect =
+            indirect::add_indirect(light, &exits, &rd_at, &bvh, &mut radiance, &stripes, &counters);
+        work.push(("indirect: visibility rays".into(), counters.rays.load(Ordering::Relaxed)));
+        lap("indirect", &mut timings);
+    }
+
+    if effects.specular_leak > 0.0 {
+        let e = match footprint.take() {
+            Some(e) => e,
+            None => direct_footprint(&mut work),
+        };
+        progress.stage("specular leak", 1);
+        let k = radiance.images;
+        let mut lobes = 0u64;
+        for (i, exit) in exits.iter().enumerate() {
+            let Some(exit) = exit else { continue };
+            let p = exit.position_mm;
+            let to_light = (projector.position_mm - p).normalize();
+            let to_camera = (camera.position_mm - p).normalize();
+            lobes += 1;
+            for j in 0..k {
+                let v = specular::specular_reading(exit.normal, to_light, to_camera, e.irradiance[j][i], eta);
+                let v = (effects.specular_leak * v) as f32;
+                for c in 0..3 {
+                    radiance.data[(i * 3 + c) * k + j] += v;
+                }
+            }
+        }
+        work.push(("specular_leak: lobes evaluated".into(), lobes));
+        lap("specular leak", &mut timings);
+    }
+
+    let mut standard = standard_reading(scene, &camera, &projector);
+    if effects.defocus && s.camera.blur_px > 0.0 {
+        progress.stage("camera defocus", 1);
+        let k = radiance.images;
+        let sigma = s.camera.blur_px;
+        let planes: Vec<Vec<f32>> = (0..3 * k)
+            .into_par_iter()
+            .map(|ck| {
+                let plane: Vec<f32> = (0..n).map(|i| radiance.data[i * 3 * k + ck]).collect();
+                blur_image(&plane, w, h, sigma)
+            })
+            .collect();
+        for (ck, plane) in planes.iter().enumerate() {
+            for (i, v) in plane.iter().enumerate() {
+                radiance.data[i * 3 * k + ck] = *v;
+            }
+        }
+        standard = blur_image(&standard, w, h, sigma);
+        work.push(("defocus: camera planes blurred".into(), planes.len() as u64));
+        lap("camera defocus", &mut timings);
+    }
+    Simulation { images, radiance, standard, truth, timings, work }
+}
+
+/// Ground-truth maps of the exit points.
+fn truth_maps(exits: &[Option<Exit>], seen: &Raster) -> Truth {
+    let n = exits.len();
+    let mut t = Truth {
+        sigma_a: vec![[0.0; 3]; n],
+        sigma_s_prime: vec![[0.0; 3]; n],
+        ld_mm: vec![[0.0; 3]; n],
+        rd: vec![[0.0; 3]; n],
+        depth_mm: vec![0.0; n],
+        normal: vec![[0.0; 3]; n],
+        indirect: vec![[0.0; 3]; n],
+        mask: vec![0.0; n],
+    };
+    for (i, exit) in exits.iter().enumerate() {
+        let Some(e) = exit else { continue };
+        t.sigma_a[i] = e.media.map(|m| m.sigma_a() as f32);
+        t.sigma_s_prime[i] = e.media.map(|m| m.sigma_s_prime() as f32);
+        t.ld_mm[i] = e.media.map(|m| m.ld_mm() as f32);
+        t.rd[i] = e.media.map(|m| m.rd() as f32);
+        t.depth_mm[i] = seen.depth_mm[i] as f32;
+        t.normal[i] = e.normal.as_vec3().to_array();
+        t.mask[i] = 1.0;
+    }
+    t
+}
+
+/// The reflectance standard (a white diffuser of the scene's reflectance, put in the
+/// plane through the projector's look-at point facing the projector) under the fully
+/// lit image: `rho cos(theta) (d0/d)^2` at each camera pixel, 0 where the projector
+/// cannot reach.
+fn standard_reading(scene: &LoadedScene, camera: &Pinhole, projector: &Pinhole) -> Vec<f32> {
+    let s = &scene.scene;
+    let rho = s.capture.reflectance_standard;
+    let look_at = DVec3::from(s.projector.look_at_mm);
+    let normal = (projector.position_mm - look_at).normalize();
+    let d0 = (projector.position_mm - look_at).length();
+    (0..camera.width * camera.height)
+        .map(|i| {
+            let px = glam::DVec2::new(f64::from(i % camera.width) + 0.5, f64::from(i / camera.width) + 0.5);
+            let ray = camera.ray(px);
+            let denom = ray.dot(normal);
+            if denom.abs() < 1e-12 {
+                return 0.0;
+            }
+            let t = (look_at - camera.position_mm).dot(normal) / denom;
+            if t <= 0.0 {
+                return 0.0;
+            }
+            let p = camera.position_mm + ray * t;
+            let Some(q) = projector.project(p) else { return 0.0 };
+            if q.x < 0.0
+                || q.y < 0.0
+                || q.x >= f64::from(projector.width)
+                || q.y >= f64::from(projector.height)
+            {
+                return 0.0;
+            }
+            let to_projector = projector.position_mm - p;
+            let d = to_projector.length();
+            (rho * normal.dot(to_projector / d).max(0.0) * (d0 / d).powi(2)) as f32
+        })
+        .collect()
+}
+
+/// Separable Gaussian blur of a `w x h` image.
+fn blur_image(plane: &[f32], w: u32, h: u32, sigma: f64) -> Vec<f32> {
+    let (w, h) = (w as usize, h as usize);
+    let rows: Vec<f32> = plane.chunks(w).flat_map(|row| gaussian_blur(row, sigma)).collect();
+    let mut out = vec![0.0; w * h];
+    for x in 0..w {
+        let column: Vec<f32> = (0..h).map(|y| rows[y * w + x]).collect();
+        for (y, v) in gaussian_blur(&column, sigma).into_iter().enumerate() {
+            out[y * w + x] = v;
+        }
+    }
+    out
+}
