@@ -40,6 +40,51 @@ impl Medium {
         -self.alpha_prime() / (4.0 * PI) * r_mm * (term(self.z_r_mm()) + term(self.z_v_mm()))
     }
 
+    /// Curvature `d^2 Rd / dr^2` in 1/mm^4 (for second-order corrections of sums over
+    /// patches). With `g(d) = (sigma d + 1) e^{-sigma d} / d^3`:
+    /// `g'(d) = -e^{-sigma d} (sigma^2 d^2 + 3 sigma d + 3) / d^4`,
+    /// `g''(d) = e^{-sigma d} (sigma^3 d^3 + 5 sigma^2 d^2 + 12 sigma d + 12) / d^5`, and
+    /// `Rd'' = alpha'/(4 pi) sum_z z [g'(d) z^2 / d^3 + g''(d) r^2 / d^2]`.
+    pub fn rd_radial_curvature(&self, r_mm: f64) -> f64 {
+        if r_mm.is_infinite() {
+            return 0.0;
+        }
+        let s = self.sigma_tr();
+        let term = |z: f64| {
+            let d = libm::hypot(r_mm, z);
+            let sd = s * d;
+            let e = libm::exp(-sd);
+            let d2 = d * d;
+            let g1 = -e * (sd * sd + 3.0 * sd + 3.0) / (d2 * d2);
+            let g2 = e * (sd * sd * sd + 5.0 * sd * sd + 12.0 * sd + 12.0) / (d2 * d2 * d);
+            z * (g1 * z * z / (d2 * d) + g2 * r_mm * r_mm / d2)
+        };
+        self.alpha_prime() / (4.0 * PI) * (term(self.z_r_mm()) + term(self.z_v_mm()))
+    }
+
+    /// `[Rd, dRd/dr, d^2Rd/dr^2]` at `r_mm` in one pass (shared square roots and
+    /// exponentials): [`Medium::rd_radial`], [`Medium::rd_radial_slope`],
+    /// [`Medium::rd_radial_curvature`].
+    pub fn rd_radial_jet(&self, r_mm: f64) -> [f64; 3] {
+        if r_mm.is_infinite() {
+            return [0.0; 3];
+        }
+        let s = self.sigma_tr();
+        let term = |z: f64| {
+            let d = libm::hypot(r_mm, z);
+            let sd = s * d;
+            let e = libm::exp(-sd);
+            let d2 = d * d;
+            let g0 = (sd + 1.0) * e / (d2 * d);
+            let g1 = -e * (sd * sd + 3.0 * sd + 3.0) / (d2 * d2);
+            let g2 = e * (sd * sd * sd + 5.0 * sd * sd + 12.0 * sd + 12.0) / (d2 * d2 * d);
+            [z * g0, z * g1 * r_mm / d, z * (g1 * z * z / (d2 * d) + g2 * r_mm * r_mm / d2)]
+        };
+        let (a, b) = (term(self.z_r_mm()), term(self.z_v_mm()));
+        let k = self.alpha_prime() / (4.0 * PI);
+        [k * (a[0] + b[0]), k * (a[1] + b[1]), k * (a[2] + b[2])]
+    }
+
     /// Disc integral `int_{|r| < a} Rd(r) dA`, dimensionless: the fraction of light
     /// entering at a point that leaves within `a_mm` of it (the near field of a patch).
     ///

@@ -106,7 +106,7 @@ pub fn write_simulated(
     let t = &sim.truth;
     let rgb = |v: &[[f32; 3]]| -> [Vec<f32>; 3] { [0, 1, 2].map(|c| v.iter().map(|p| p[c]).collect()) };
     let mut truth = BTreeMap::new();
-    let maps: Vec<(&str, Vec<(&str, Vec<f32>)>)> = vec![
+    let maps: Vec<(&str, Channels)> = vec![
         ("sigma_a", zip_rgb(rgb(&t.sigma_a))),
         ("sigma_s_prime", zip_rgb(rgb(&t.sigma_s_prime))),
         ("ld", zip_rgb(rgb(&t.ld_mm))),
@@ -180,6 +180,9 @@ pub fn write_simulated(
     Ok(manifest)
 }
 
-fn zip_rgb([r, g, b]: [Vec<f32>; 3]) -> Vec<(&'static str, Vec<f32>)> {
+/// Named channels of one EXR file.
+type Channels = Vec<(&'static str, Vec<f32>)>;
+
+fn zip_rgb([r, g, b]: [Vec<f32>; 3]) -> Channels {
     vec![("R", r), ("G", g), ("B", b)]
 }

@@ -12,7 +12,9 @@
 //! A node of the pyramid keeps, per image, the power `P_k` of its samples and its first
 //! moments `m_k = sum P_k,j (uv_j - uv)` (projector pixels about the node's power
 //! centroid), so a sum over its samples of any smooth kernel is exact to first order
-//! in the node's size whatever the pattern inside it (the moments see a stripe edge).
+//! in the node's size whatever the pattern inside it (the moments see a stripe edge);
+//! and the covariance of its white-image power, for a second-order term that is exact
+//! for the fully lit image and approximate for patterns.
 //!
 //! Visibility: the first layer holds only surfaces the projector sees first, which is
 //! what `shadows` means. Without `shadows`, hidden layers are peeled and lit too, as if
@@ -50,6 +52,9 @@ pub struct Node {
     pub area_mm2: f64,
     /// Power under a white image (`E A`), in irradiance units x mm^2.
     pub power: f64,
+    /// Covariance `(uu, uv, vv)` of that power about `uv_px`, projector pixels^2 (a
+    /// pixel, uniform over its square: 1/12, 0, 1/12).
+    pub cov_uv_px2: [f64; 3],
     /// Cell coordinates in its level.
     pub cell: (u32, u32),
 }
@@ -174,6 +179,7 @@ impl Sheet {
                     extent_mm: extent,
                     area_mm2: area,
                     power,
+                    cov_uv_px2: [1.0 / 12.0, 0.0, 1.0 / 12.0],
                     cell: (u, v),
                 };
                 let powers =
@@ -212,7 +218,9 @@ impl Sheet {
 fn coarsen(fine: &Level, k_images: usize) -> Level {
     let (w, h) = (fine.width.div_ceil(2), fine.height.div_ceil(2));
     let fine_moments = !fine.moments.is_empty();
-    let built: Vec<Option<(Node, Vec<f32>, Vec<f32>)>> = (0..w * h)
+    // Per cell: the node, its powers and its moments.
+    type Built = Option<(Node, Vec<f32>, Vec<f32>)>;
+    let built: Vec<Built> = (0..w * h)
         .into_par_iter()
         .map(|i| {
             let (x, y) = (i % w, i / w);
@@ -234,6 +242,13 @@ fn coarsen(fine: &Level, k_images: usize) -> Level {
                 nodes.iter().map(|n| n.normal * n.area_mm2).sum::<DVec3>().normalize_or(nodes[0].normal);
             let extent =
                 nodes.iter().map(|n| (n.centre_mm - centre).length() + n.extent_mm).fold(0.0, f64::max);
+            let mut cov = [0.0; 3];
+            for n in &nodes {
+                let o = n.uv_px - uv;
+                cov[0] += n.power * (n.cov_uv_px2[0] + o.x * o.x);
+                cov[1] += n.power * (n.cov_uv_px2[1] + o.x * o.y);
+                cov[2] += n.power * (n.cov_uv_px2[2] + o.y * o.y);
+            }
             let node = Node {
                 centre_mm: centre,
                 uv_px: uv,
@@ -243,6 +258,7 @@ fn coarsen(fine: &Level, k_images: usize) -> Level {
                 extent_mm: extent,
                 area_mm2: area,
                 power,
+                cov_uv_px2: cov.map(|c| c / power),
                 cell: (x, y),
             };
             let mut powers = vec![0f32; k_images];

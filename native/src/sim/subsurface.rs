@@ -5,9 +5,13 @@
 //! flat-surface line model is used, so the fit's assumptions are tested, not assumed.
 //!
 //! The sum is hierarchical (after Jensen and Buhler 2002): a pyramid node is taken
-//! whole, with its first moments (exact to first order whatever the pattern inside
-//! it), once its extent is below `theta` times both its distance and the exit
-//! point's diffusion length `ld`; otherwise its children are visited. Projector
+//! whole once its extent is below `theta` times its distance, otherwise its children
+//! are visited. A node taken whole is exact to first order whatever the pattern inside
+//! it (its first moments per image) and carries the second-order term of its
+//! white-image covariance (`1/2 tr(H C)`, the Hessian of `Rd` from
+//! [`Medium::rd_radial_jet`]); without that term the node size would also have to stay
+//! below a fraction of `ld`, which cost 10 to 35 times more for the same error
+//! (measured on the flat slab, `docs/performance.md`). Projector
 //! pixels near the exit point are integrated over their patch, since `Rd` peaks
 //! within `z_r` of the point: each pixel patch is split into `n x n` pieces
 //! (`n` from the patch size over `z_r`), each the mean of `Rd` over the ring its
@@ -29,7 +33,7 @@ const SUBDIVIDE_Z_R: f64 = 3.0;
 /// Accuracy knobs of the hierarchical sum.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Accuracy {
-    /// Opening ratio: a node is taken whole when `extent < theta min(d, ld)`.
+    /// Opening ratio: a node is taken whole when `extent < theta d`.
     pub theta: f64,
     /// Fraction of `Rd_total` allowed beyond the cut-off radius.
     pub tail: f64,
@@ -37,7 +41,7 @@ pub struct Accuracy {
 
 impl Default for Accuracy {
     fn default() -> Self {
-        Self { theta: 0.3, tail: 1e-4 }
+        Self { theta: 0.3, tail: 1e-3 }
     }
 }
 
@@ -129,7 +133,6 @@ fn gather(samples: &LightSamples, exit: &Exit, accuracy: Accuracy, acc: &mut [f3
     let x_o = exit.position_mm;
     let cut = exit.media.map(|m| cutoff_radius(&m, accuracy.tail));
     let reach = cut.iter().copied().fold(0.0, f64::max);
-    let ld = exit.media.map(|m| m.ld_mm());
     let (mut nodes, mut patches) = (0u64, 0u64);
     let mut stack: Vec<(usize, usize, u32)> = Vec::new();
     for (s, sheet) in samples.sheets.iter().enumerate() {
@@ -147,8 +150,7 @@ fn gather(samples: &LightSamples, exit: &Exit, accuracy: Accuracy, acc: &mut [f3
         }
         let active = [0, 1, 2].map(|c| cut[c] > gap);
         if l > 0 {
-            let ld_active = (0..3).filter(|&c| active[c]).map(|c| ld[c]).fold(f64::INFINITY, f64::min);
-            if node.extent_mm > accuracy.theta * d.min(ld_active) {
+            if node.extent_mm > accuracy.theta * d {
                 let fine = &samples.sheets[s].levels[l - 1];
                 let (x, y) = node.cell;
                 for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
@@ -165,9 +167,9 @@ fn gather(samples: &LightSamples, exit: &Exit, accuracy: Accuracy, acc: &mut [f3
             let mu = &level.moments[2 * n as usize * k..(2 * n as usize + 1) * k];
             let mv = &level.moments[(2 * n as usize + 1) * k..(2 * n as usize + 2) * k];
             for c in (0..3).filter(|&c| active[c]) {
-                let m = &exit.media[c];
-                let w = m.rd_radial(d) as f32;
-                let slope = m.rd_radial_slope(d);
+                let jet = exit.media[c].rd_radial_jet(d);
+                let w = (jet[0] + second_order(jet, node, e, d)) as f32;
+                let slope = jet[1];
                 let (gu, gv) = ((slope * eu) as f32, (slope * ev) as f32);
                 let out = &mut acc[c * k..(c + 1) * k];
                 for (((o, p), a), b) in out.iter_mut().zip(power).zip(mu).zip(mv) {
@@ -194,6 +196,21 @@ fn gather(samples: &LightSamples, exit: &Exit, accuracy: Accuracy, acc: &mut [f3
     }
     counters.nodes.fetch_add(nodes, Ordering::Relaxed);
     counters.patches.fetch_add(patches, Ordering::Relaxed);
+}
+
+/// Second-order term of the sum of `Rd(|x - x_o|)` over a node's power:
+/// `1/2 tr(H C)` per unit power, `H` the Hessian of the radial `Rd` at the centroid
+/// (`Rd'' e e^T + Rd'/d (I - e e^T)`) in projector pixel coordinates through the
+/// tangents, `C` the node's covariance.
+fn second_order([_, slope, curvature]: [f64; 3], node: &Node, e: DVec3, d: f64) -> f64 {
+    let (ju, jv) = (node.tangent_u_mm, node.tangent_v_mm);
+    let (au, av) = (e.dot(ju), e.dot(jv));
+    let radial = slope / d;
+    let huu = curvature * au * au + radial * (ju.dot(ju) - au * au);
+    let huv = curvature * au * av + radial * (ju.dot(jv) - au * av);
+    let hvv = curvature * av * av + radial * (jv.dot(jv) - av * av);
+    let [cuu, cuv, cvv] = node.cov_uv_px2;
+    0.5 * (huu * cuu + 2.0 * huv * cuv + hvv * cvv)
 }
 
 /// Mean of `Rd(|x_o - x|)` over a projector pixel's patch: the midpoint rule on

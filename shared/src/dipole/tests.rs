@@ -102,9 +102,18 @@ fn disc_integral_and_slope_match_quadrature() {
         assert!(rel(m.rd_disc(f64::INFINITY), m.rd()) < 1e-14);
         assert!(rel(m.rd_disc(1e9), m.rd()) < 1e-12);
         assert_eq!(m.rd_radial_slope(0.0), 0.0, "Rd is even in r");
+        let h = 1e-4 * m.z_r_mm();
+        let at_zero = 2.0 * (m.rd_radial(h) - m.rd_radial(0.0)) / (h * h);
+        assert!(rel(m.rd_radial_curvature(0.0), at_zero) < 1e-3, "curvature at 0");
         for r in [0.05, 0.7, 4.0] {
             let h = 1e-5 * r;
             let numeric = (m.rd_radial(r + h) - m.rd_radial(r - h)) / (2.0 * h);
+            let curvature = (m.rd_radial_slope(r + h) - m.rd_radial_slope(r - h)) / (2.0 * h);
+            let c = m.rd_radial_curvature(r);
+            assert!(rel(c, curvature) < 1e-5, "curvature at {r}: {c:e} vs {curvature:e}");
+            let jet = m.rd_radial_jet(r);
+            assert!(rel(jet[0], m.rd_radial(r)) < 1e-14 && rel(jet[1], m.rd_radial_slope(r)) < 1e-14);
+            assert!(rel(jet[2], c) < 1e-14);
             let got = m.rd_radial_slope(r);
             assert!(
                 (got - numeric).abs() <= 1e-6 * m.rd_radial(0.0).abs() + 1e-7 * got.abs(),

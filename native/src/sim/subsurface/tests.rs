@@ -15,13 +15,13 @@ fn slab() -> LoadedScene {
     scene::load(&dir.join("flat-slab.toml")).unwrap()
 }
 
-/// Exitance of `images` at the camera pixels within `radius` of the image centre.
-fn centre_exitance(
+/// Light samples of `images`, and the exit points of the camera pixels within `radius`
+/// of the image centre.
+fn setup(
     s: &LoadedScene,
     images: &[PatternImage],
     radius: u32,
-    accuracy: Accuracy,
-) -> (Exitance, Vec<Option<Exit>>) {
+) -> (LightSamples, Vec<Option<Exit>>, (u32, u32)) {
     let mesh = s.load_mesh().unwrap();
     let camera = Pinhole::from_view(&s.scene.camera.view());
     let projector = Pinhole::from_view(&s.scene.projector.view());
@@ -43,7 +43,18 @@ fn centre_exitance(
             Some(Exit { position_mm: p, normal: surface.normal, media })
         })
         .collect();
-    let e = exitance(&light, &exits, camera.width, camera.height, accuracy, &Counters::default(), &|_| ());
+    (light, exits, (camera.width, camera.height))
+}
+
+/// Exitance of `images` at the camera pixels within `radius` of the image centre.
+fn centre_exitance(
+    s: &LoadedScene,
+    images: &[PatternImage],
+    radius: u32,
+    accuracy: Accuracy,
+) -> (Exitance, Vec<Option<Exit>>) {
+    let (light, exits, (w, h)) = setup(s, images, radius);
+    let e = exitance(&light, &exits, w, h, accuracy, &Counters::default(), &|_| ());
     (e, exits)
 }
 
@@ -97,4 +108,45 @@ fn cutoff_radius_holds_all_but_the_tail() {
     }
     let clear = Medium::from_coefficients(0.0, 1.0, 1.3).unwrap();
     assert_eq!(cutoff_radius(&clear, 1e-4), 500.0, "no absorption: capped");
+}
+
+#[test]
+#[ignore = "exploration: accuracy against time of the hierarchical sum"]
+fn explore_accuracy_and_time() {
+    let s = slab();
+    let images: Vec<PatternImage> = (0..40).map(|index| PatternImage::Stripe { index }).collect();
+    let projector = Pinhole::from_view(&s.scene.projector.view());
+    let pitch = s.scene.projector.view().distance_and_pixel_mm().1;
+    let (light, exits, (w, h)) = setup(&s, &images, 20);
+    for tail in [1e-3] {
+        for theta in [0.15, 0.2, 0.3, 0.4, 0.5, 0.7] {
+            let t = std::time::Instant::now();
+            let counters = Counters::default();
+            let e = exitance(&light, &exits, w, h, Accuracy { theta, tail }, &counters, &|_| ());
+            let secs = t.elapsed().as_secs_f64();
+            let mut worst: f64 = 0.0;
+            for (pixel, exit) in exits.iter().enumerate() {
+                let Some(exit) = exit else { continue };
+                if pixel % 7 != 0 {
+                    continue;
+                }
+                let u = projector.project(exit.position_mm).unwrap().x;
+                for c in 0..3 {
+                    let want = synthesize_profile(&exit.media[c], &s.stripes, u, pitch).unwrap();
+                    let peak = want.iter().copied().fold(0.0, f64::max);
+                    for (k, w) in want.iter().enumerate() {
+                        worst = worst.max((f64::from(e.get(pixel, c, k)) - w).abs() / peak);
+                    }
+                }
+            }
+            let n = exits.iter().flatten().count() as f64;
+            eprintln!(
+                "tail {tail:e} theta {theta}: worst {:.3} %  {:.0} us/px, {:.0} nodes + {:.0} patches per px",
+                100.0 * worst,
+                1e6 * secs / n,
+                counters.nodes.load(std::sync::atomic::Ordering::Relaxed) as f64 / n,
+                counters.patches.load(std::sync::atomic::Ordering::Relaxed) as f64 / n
+            );
+        }
+    }
 }
