@@ -329,3 +329,90 @@ fn absurd_eta_is_refused_before_any_line_is_read() {
         assert!(err.contains("eta"), "eta {eta}: {err}");
     }
 }
+
+/// A small version of the default scene (every effect), written to `dir`.
+fn small_scene(dir: &std::path::Path, effects: Option<&str>) -> std::path::PathBuf {
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/scenes/default.toml"))
+            .unwrap();
+    let mut text = text
+        .replace("resolution = [640, 480]", "resolution = [64, 48]")
+        .replace("resolution = [1024, 768]", "resolution = [256, 192]");
+    if let Some(e) = effects {
+        text = format!("{}[effects]\n{e}\n", text.split("[effects]").next().unwrap());
+    }
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn simulate_writes_a_capture_that_checks_and_tampering_is_caught() {
+    let dir = scratch("simulate");
+    let scene = small_scene(&dir, None);
+    let out = dir.join("capture");
+    let o = dipolar(&["simulate", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"], "");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = stdout(&o);
+    for want in [
+        "time per stage",
+        "subsurface",
+        "indirect",
+        "noise: random draws",
+        "74 patterns x 2 exposures = 148 frames",
+    ] {
+        assert!(text.contains(want), "summary lacks {want:?}:\n{text}");
+    }
+    let o = dipolar(&["check", out.to_str().unwrap()], "");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        stdout(&o)
+            .contains("valid dipolar-capture/1 capture (simulated), 148 frames + 2 standard, 8 truth maps")
+    );
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("capture.json")).unwrap()).unwrap();
+    assert_eq!(manifest["frame_encoding"], "png16", "saturation declared: frames fit in full scale");
+    assert_eq!(manifest["frames"][0]["pattern"], "black");
+    assert_eq!(manifest["camera"]["bit_depth"], 12);
+    assert!(manifest["timings_s"].as_array().unwrap().iter().any(|t| t["stage"] == "subsurface"));
+    for map in ["sigma_a", "sigma_s_prime", "ld", "rd", "depth", "normal", "indirect", "mask"] {
+        assert!(out.join(format!("truth/{map}.exr")).is_file(), "{map}");
+    }
+    // A changed frame is caught, with its name.
+    let frame = out.join("frames/stripe-03-e1.png");
+    let mut bytes = std::fs::read(&frame).unwrap();
+    bytes.push(0);
+    std::fs::write(&frame, bytes).unwrap();
+    let o = dipolar(&["check", out.to_str().unwrap()], "");
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("stripe-03-e1.png") && err.contains("checksum"), "{err}");
+    // Not a capture directory.
+    let o = dipolar(&["check", dir.to_str().unwrap()], "");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("capture directory"));
+}
+
+#[test]
+fn simulate_without_effects_writes_float_frames_and_refuses_bad_scenes() {
+    let dir = scratch("simulate-plain");
+    let scene = small_scene(&dir, Some(""));
+    let out = dir.join("capture");
+    let o = dipolar(&["simulate", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"], "");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout(&o).contains("effects: none"));
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("capture.json")).unwrap()).unwrap();
+    assert_eq!(manifest["frame_encoding"], "exr", "no saturation: values may pass full scale");
+    assert!(dipolar(&["check", out.to_str().unwrap()], "").status.success());
+    // A bad scene fails before anything is written.
+    std::fs::write(&scene, "format = \"dipolar-scene/1\"\n[head]\nmesh = \"builtin\"\n").unwrap();
+    let fresh = dir.join("never");
+    let o = dipolar(&["simulate", scene.to_str().unwrap(), "--out", fresh.to_str().unwrap()], "");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("scene.toml"));
+    assert!(!fresh.exists());
+    let o =
+        dipolar(&["simulate", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--theta", "0"], "");
+    assert_eq!(o.status.code(), Some(2), "bad command line");
+}

@@ -47,11 +47,16 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
 }
 
-/// The `dipolar` binary of a release build (honours `CARGO_TARGET_DIR`).
-fn release_binary() -> PathBuf {
+/// The build's target directory (honours `CARGO_TARGET_DIR`).
+fn target_dir() -> PathBuf {
     let target =
         std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("target"));
-    root().join(target).join("release/dipolar")
+    root().join(target)
+}
+
+/// The `dipolar` binary of a release build.
+fn release_binary() -> PathBuf {
+    target_dir().join("release/dipolar")
 }
 
 fn cargo() -> Command {
@@ -170,6 +175,11 @@ fn demo() -> Result {
     }
     step("Sum-of-Gaussians weights for real-time rendering (Skin1)");
     run_dipolar(&exe, &["sog", "--sigma-a", "0.032,0.17,0.48", "--sigma-s-prime", "0.74,0.88,1.01"])?;
+    step("A simulated capture of the built-in head, every effect on (about 25 s on 2 cores)");
+    let capture = target_dir().join("demo/capture");
+    let (scene, out) = (root().join("examples/scenes/default.toml"), capture.display().to_string());
+    run_dipolar(&exe, &["simulate", &scene.display().to_string(), "--out", &out])?;
+    run_dipolar(&exe, &["check", &out])?;
     println!("\nMore: {} --help", exe.display());
     Ok(())
 }

@@ -103,25 +103,11 @@ pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &
 
     progress.stage("camera view and ground truth", 1);
     let seen = Raster::render(mesh, &camera);
+    let exits = exit_points(scene, mesh, &seen, &|_, _| true);
+    let eta = s.skin.eta;
     let (lo, hi) = mesh.bounds();
     let frame = scene.region_frame(lo, hi);
-    let eta = s.skin.eta;
-    let media_at = |p: DVec3| -> Option<[Medium; 3]> {
-        let (sa, ss) = skin::coefficients_at(scene, frame, p);
-        let m = [0, 1, 2].map(|c| Medium::from_coefficients(sa[c], ss[c], eta));
-        match m {
-            [Ok(r), Ok(g), Ok(b)] => Some([r, g, b]),
-            _ => None,
-        }
-    };
-    let exits: Vec<Option<Exit>> = (0..n)
-        .into_par_iter()
-        .map(|i| {
-            let surface = seen.surface(mesh, i as u32 % w, i as u32 / w)?;
-            let media = media_at(surface.position_mm)?;
-            Some(Exit { position_mm: surface.position_mm, normal: surface.normal, media })
-        })
-        .collect();
+    let media_at = |p: DVec3| media(scene, frame, p);
     let mut truth = truth_maps(&exits, &seen);
     lap("camera view and ground truth", &mut timings);
 
@@ -236,6 +222,41 @@ pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &
     Simulation { images, radiance, standard, truth, timings, work }
 }
 
+/// The skin's media (R, G, B) at `p_mm` in the region frame `frame`; `None` if the
+/// scene's coefficients make no valid medium.
+fn media(scene: &LoadedScene, frame: (DVec3, DVec3), p_mm: DVec3) -> Option<[Medium; 3]> {
+    let (sa, ss) = skin::coefficients_at(scene, frame, p_mm);
+    match [0, 1, 2].map(|c| Medium::from_coefficients(sa[c], ss[c], scene.scene.skin.eta)) {
+        [Ok(r), Ok(g), Ok(b)] => Some([r, g, b]),
+        _ => None,
+    }
+}
+
+/// The exit point of every camera pixel of `seen` that sees skin and that `keep(x, y)`
+/// accepts (row-major, `None` elsewhere).
+pub fn exit_points(
+    scene: &LoadedScene,
+    mesh: &Mesh,
+    seen: &Raster,
+    keep: &(dyn Fn(u32, u32) -> bool + Sync),
+) -> Vec<Option<Exit>> {
+    let (lo, hi) = mesh.bounds();
+    let frame = scene.region_frame(lo, hi);
+    let w = seen.width;
+    (0..(seen.width * seen.height) as usize)
+        .into_par_iter()
+        .map(|i| {
+            let (x, y) = (i as u32 % w, i as u32 / w);
+            if !keep(x, y) {
+                return None;
+            }
+            let surface = seen.surface(mesh, x, y)?;
+            let media = media(scene, frame, surface.position_mm)?;
+            Some(Exit { position_mm: surface.position_mm, normal: surface.normal, media })
+        })
+        .collect()
+}
+
 /// Ground-truth maps of the exit points.
 fn truth_maps(exits: &[Option<Exit>], seen: &Raster) -> Truth {
     let n = exits.len();
@@ -313,3 +334,6 @@ fn blur_image(plane: &[f32], w: u32, h: u32, sigma: f64) -> Vec<f32> {
     }
     out
 }
+
+#[cfg(test)]
+mod tests;

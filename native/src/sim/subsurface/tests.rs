@@ -5,7 +5,6 @@ use crate::scene::raster::Raster;
 use crate::scene::rig::Pinhole;
 use crate::scene::{self, LoadedScene};
 use crate::sim::emission::Emission;
-use crate::sim::skin;
 use dipolar_core::sequence::PatternImage;
 use dipolar_core::synth::synthesize_profile;
 use std::path::Path;
@@ -29,20 +28,8 @@ fn setup(
     let light = LightSamples::new(&mesh, &projector, d0, &Emission::new(s, images), true);
     let seen = Raster::render(&mesh, &camera);
     let (cx, cy) = (camera.width / 2, camera.height / 2);
-    let frame = s.region_frame(DVec3::ZERO, DVec3::ONE);
-    let exits: Vec<Option<Exit>> = (0..camera.width * camera.height)
-        .map(|i| {
-            let (x, y) = (i % camera.width, i / camera.width);
-            if x.abs_diff(cx) > radius || y.abs_diff(cy) > radius {
-                return None;
-            }
-            let surface = seen.surface(&mesh, x, y)?;
-            let p = surface.position_mm;
-            let (sa, ss) = skin::coefficients_at(s, frame, p);
-            let media = [0, 1, 2].map(|c| Medium::from_coefficients(sa[c], ss[c], s.scene.skin.eta).unwrap());
-            Some(Exit { position_mm: p, normal: surface.normal, media })
-        })
-        .collect();
+    let keep = |x: u32, y: u32| x.abs_diff(cx) <= radius && y.abs_diff(cy) <= radius;
+    let exits = crate::sim::run::exit_points(s, &mesh, &seen, &keep);
     (light, exits, (camera.width, camera.height))
 }
 
@@ -108,45 +95,4 @@ fn cutoff_radius_holds_all_but_the_tail() {
     }
     let clear = Medium::from_coefficients(0.0, 1.0, 1.3).unwrap();
     assert_eq!(cutoff_radius(&clear, 1e-4), 500.0, "no absorption: capped");
-}
-
-#[test]
-#[ignore = "exploration: accuracy against time of the hierarchical sum"]
-fn explore_accuracy_and_time() {
-    let s = slab();
-    let images: Vec<PatternImage> = (0..40).map(|index| PatternImage::Stripe { index }).collect();
-    let projector = Pinhole::from_view(&s.scene.projector.view());
-    let pitch = s.scene.projector.view().distance_and_pixel_mm().1;
-    let (light, exits, (w, h)) = setup(&s, &images, 20);
-    for tail in [1e-3] {
-        for theta in [0.15, 0.2, 0.3, 0.4, 0.5, 0.7] {
-            let t = std::time::Instant::now();
-            let counters = Counters::default();
-            let e = exitance(&light, &exits, w, h, Accuracy { theta, tail }, &counters, &|_| ());
-            let secs = t.elapsed().as_secs_f64();
-            let mut worst: f64 = 0.0;
-            for (pixel, exit) in exits.iter().enumerate() {
-                let Some(exit) = exit else { continue };
-                if pixel % 7 != 0 {
-                    continue;
-                }
-                let u = projector.project(exit.position_mm).unwrap().x;
-                for c in 0..3 {
-                    let want = synthesize_profile(&exit.media[c], &s.stripes, u, pitch).unwrap();
-                    let peak = want.iter().copied().fold(0.0, f64::max);
-                    for (k, w) in want.iter().enumerate() {
-                        worst = worst.max((f64::from(e.get(pixel, c, k)) - w).abs() / peak);
-                    }
-                }
-            }
-            let n = exits.iter().flatten().count() as f64;
-            eprintln!(
-                "tail {tail:e} theta {theta}: worst {:.3} %  {:.0} us/px, {:.0} nodes + {:.0} patches per px",
-                100.0 * worst,
-                1e6 * secs / n,
-                counters.nodes.load(std::sync::atomic::Ordering::Relaxed) as f64 / n,
-                counters.patches.load(std::sync::atomic::Ordering::Relaxed) as f64 / n
-            );
-        }
-    }
 }

@@ -1,0 +1,132 @@
+//! Tests of [`super`]: each effect does its work only when declared, and changes only
+//! what it should.
+
+use super::*;
+use crate::scene;
+use std::path::Path;
+
+/// The default scene at low resolution, the projector further to the side (a longer
+/// nose shadow), with `effects` only.
+fn scene_with(effects: &str) -> (LoadedScene, Mesh) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
+    let text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
+    let text = text.split("[effects]").next().unwrap();
+    let text = text.replace("resolution = [640, 480]", "resolution = [96, 72]");
+    let text = text.replace("resolution = [1024, 768]", "resolution = [256, 192]");
+    let text = text.replace("position_mm = [70.0, 0.0, 600.0]", "position_mm = [250.0, 0.0, 550.0]");
+    let s = scene::parse(&format!("{text}\n[effects]\n{effects}\n"), &dir.join("x.toml")).unwrap();
+    let mesh = s.load_mesh().unwrap();
+    (s, mesh)
+}
+
+fn run(effects: &str) -> Simulation {
+    let (s, mesh) = scene_with(effects);
+    simulate(&s, &mesh, &Options { supersample: 2, ..Options::default() }, &())
+}
+
+fn work(sim: &Simulation, key: &str) -> u64 {
+    sim.work.iter().find(|(k, _)| k.starts_with(key)).map_or(0, |w| w.1)
+}
+
+fn image(sim: &Simulation, wanted: PatternImage) -> usize {
+    sim.images.iter().position(|&i| i == wanted).unwrap()
+}
+
+#[test]
+fn without_effects_no_effect_does_work() {
+    let sim = run("");
+    assert!(sim.work.iter().all(|(_, n)| *n == 0), "{:?}", sim.work);
+    let stages: Vec<&str> = sim.timings.iter().map(|(s, _)| s.as_str()).collect();
+    assert_eq!(stages, ["camera view and ground truth", "local reflection (no subsurface)"]);
+    assert!(sim.truth.indirect.iter().all(|v| *v == [0.0; 3]));
+    let seen = sim.truth.mask.iter().filter(|&&m| m == 1.0).count();
+    assert!(seen > 96 * 72 / 4, "the head fills the view: {seen}");
+}
+
+#[test]
+fn every_declared_effect_does_its_work() {
+    let sim = run(
+        "subsurface = true\nindirect = true\nshadows = true\nprojector_black = true\nspecular_leak = 0.05\ndefocus = true",
+    );
+    for key in [
+        "projector_black",
+        "defocus: projector",
+        "subsurface: pyramid",
+        "indirect",
+        "specular_leak",
+        "defocus: camera",
+    ] {
+        assert!(work(&sim, key) > 0, "{key}: {:?}", sim.work);
+    }
+    assert_eq!(work(&sim, "light samples: layers peeled"), 0, "shadows declared: nothing peeled");
+    assert!(sim.radiance.data.iter().all(|v| v.is_finite() && *v >= 0.0));
+}
+
+/// Enabling one effect changes only what it should, against the same scene without it.
+#[test]
+fn each_effect_changes_only_what_it_should() {
+    let base = run("");
+    let k = base.radiance.images;
+    let (full, black) = (image(&base, PatternImage::FullyLit), image(&base, PatternImage::Black));
+    let stripe = image(&base, PatternImage::Stripe { index: 4 });
+    let at = |s: &Simulation, i: usize, c: usize, j: usize| s.radiance.data[(i * 3 + c) * k + j];
+    let pixels = base.truth.mask.len();
+
+    let b = run("projector_black = true");
+    for i in 0..pixels {
+        assert_eq!(at(&b, i, 0, full), at(&base, i, 0, full), "fully lit: no dark pixels");
+        assert!(at(&b, i, 1, stripe) >= at(&base, i, 1, stripe));
+    }
+    assert!(
+        (0..pixels).any(|i| at(&b, i, 0, black) > 0.0) && (0..pixels).all(|i| at(&base, i, 0, black) == 0.0)
+    );
+
+    let sh = run("shadows = true");
+    assert!((0..pixels).all(|i| at(&sh, i, 0, full) <= at(&base, i, 0, full)), "shadows only remove light");
+    assert!(
+        (0..pixels).any(|i| at(&sh, i, 0, full) < 0.5 * at(&base, i, 0, full)),
+        "the nose casts a shadow"
+    );
+
+    let ind = run("indirect = true");
+    assert!((0..pixels).all(|i| at(&ind, i, 2, full) >= at(&base, i, 2, full)), "inter-reflection only adds");
+    assert!(
+        (0..pixels).any(|i| at(&ind, i, 2, full) > 1.01 * at(&base, i, 2, full)),
+        "concavities gain light"
+    );
+    assert!(ind.truth.indirect.iter().any(|v| v[0] > 0.0));
+
+    let sp = run("specular_leak = 0.1");
+    for i in 0..pixels {
+        let d: Vec<f32> = (0..3).map(|c| at(&sp, i, c, full) - at(&base, i, c, full)).collect();
+        assert!(
+            d[0] >= 0.0 && (d[0] - d[1]).abs() <= 1e-6 && (d[1] - d[2]).abs() <= 1e-6,
+            "white specular: {d:?}"
+        );
+        assert_eq!(at(&sp, i, 0, black), 0.0);
+    }
+    assert!((0..pixels).any(|i| at(&sp, i, 0, full) > at(&base, i, 0, full)));
+
+    let ss = run("subsurface = true");
+    // Fully lit: light moves but is not made or lost (a few % at the silhouette and in shadowless
+    // concavities, where it leaves the view).
+    let total = |s: &Simulation, j: usize| (0..pixels).map(|i| f64::from(at(s, i, 0, j))).sum::<f64>();
+    assert!(
+        (total(&ss, full) / total(&base, full) - 1.0).abs() < 0.05,
+        "{} vs {}",
+        total(&ss, full),
+        total(&base, full)
+    );
+    // Stripes: light bleeds into the gaps.
+    let dark_in_base = (0..pixels).filter(|&i| base.truth.mask[i] == 1.0 && at(&base, i, 0, stripe) == 0.0);
+    assert!(dark_in_base.clone().count() > 100);
+    assert!(
+        dark_in_base.filter(|&i| at(&ss, i, 0, stripe) > 0.0).count() > 50,
+        "red light bleeds into the gaps"
+    );
+    assert!(ss.standard == base.standard, "the standard is not skin");
+
+    let df = run("defocus = true");
+    assert!((total(&df, full) / total(&base, full) - 1.0).abs() < 0.02, "blur keeps the light");
+    assert!((0..pixels).any(|i| (at(&df, i, 0, stripe) - at(&base, i, 0, stripe)).abs() > 1e-3));
+}
