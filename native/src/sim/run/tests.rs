@@ -130,3 +130,31 @@ fn each_effect_changes_only_what_it_should() {
     assert!((total(&df, full) / total(&base, full) - 1.0).abs() < 0.02, "blur keeps the light");
     assert!((0..pixels).any(|i| (at(&df, i, 0, stripe) - at(&base, i, 0, stripe)).abs() > 1e-3));
 }
+
+/// The scanned head of `../shared/data/lps-head` simulates, when it is there.
+#[test]
+fn the_scanned_head_simulates_when_present() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
+    let text = std::fs::read_to_string(dir.join("lps-head.toml")).unwrap();
+    let s = scene::parse(
+        &text
+            .replace("resolution = [640, 480]", "resolution = [64, 48]")
+            .replace("resolution = [1024, 768]", "resolution = [256, 192]"),
+        &dir.join("lps-head.toml"),
+    )
+    .unwrap();
+    let Ok(mesh) = s.load_mesh() else {
+        eprintln!("skipped: ../shared/data/lps-head is not here");
+        return;
+    };
+    let sim = simulate(&s, &mesh, &Options::default(), &());
+    let seen = sim.truth.mask.iter().filter(|&&m| m == 1.0).count();
+    assert!(seen > 64 * 48 / 4, "the head fills the view: {seen}");
+    let full = image(&sim, PatternImage::FullyLit);
+    let k = sim.radiance.images;
+    let lit = (0..sim.truth.mask.len())
+        .filter(|&i| sim.truth.mask[i] == 1.0 && sim.radiance.data[(i * 3) * k + full] > 0.05)
+        .count();
+    assert!(lit * 2 > seen, "most of the face is lit: {lit} of {seen}");
+    assert!(sim.radiance.data.iter().all(|v| v.is_finite()));
+}
