@@ -15,7 +15,9 @@ fn main() {
     let scenes = concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/scenes");
     let out = std::env::temp_dir().join(format!("dipolar-bench-simulate-{}", std::process::id()));
     let mut failed = false;
-    for (scene, target_s) in [("no-effects.toml", 15.0), ("default.toml", 120.0)] {
+    for (scene, target_s) in
+        [("no-effects.toml", 15.0), ("default.toml", 120.0), ("every-effect.toml", 120.0)]
+    {
         let dir = out.join(scene.trim_end_matches(".toml"));
         let start = Instant::now();
         let status = Command::new(exe)

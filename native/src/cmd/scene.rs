@@ -60,6 +60,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             format!("{subject:?} Table 2 regions over the face-wide mean").to_lowercase()
         }
         SkinSource::Uniform(p) => format!("uniform {} ({})", p.name, p.source),
+        SkinSource::Maps(_) => "coefficient maps in UV space".to_string(),
     };
     let (on, off): (Vec<_>, Vec<_>) = s.effects.list().into_iter().partition(|(_, on)| *on);
     fn names(v: &[(&'static str, bool)]) -> Vec<&'static str> {
@@ -188,7 +189,7 @@ fn camera_preview_png(loaded: &scene::LoadedScene, mesh: &scene::head::Mesh) -> 
     let mut radiance = [vec![0.0; full.len()], vec![0.0; full.len()], vec![0.0; full.len()]];
     for (i, irradiance) in full.iter().enumerate() {
         let Some(p) = e.seen.surface(mesh, i as u32 % e.width, i as u32 / e.width) else { continue };
-        let (sa, ss) = coefficients_at(loaded, frame, p.position_mm);
+        let (sa, ss) = coefficients_at(loaded, frame, p.position_mm, p.uv);
         for c in 0..3 {
             let rd =
                 dipolar_core::Medium::from_coefficients(sa[c], ss[c], s.skin.eta).map_or(0.0, |m| m.rd());

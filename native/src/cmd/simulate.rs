@@ -15,7 +15,7 @@ use std::time::Instant;
 /// Simulate what the camera records of a scene under the projector's patterns, and
 /// write it as a capture directory with ground truth (`truth/*.exr`).
 ///
-/// Only the effects the scene declares under [effects] are computed; the summary
+/// Only the effects the scene declares (its effects table) are computed; the summary
 /// gives the time and the work of each. The directory is what `dipolar fit` reads
 /// (docs/capture-format.md); its manifest, written last, checksums every file.
 #[derive(clap::Args, Debug)]

@@ -8,6 +8,7 @@ pub mod mesh_file;
 pub mod raster;
 pub mod regions;
 pub mod rig;
+pub mod skin_maps;
 
 use anyhow::{Context, Result, bail};
 use dipolar_core::{Orientation, StripePattern};
@@ -50,8 +51,15 @@ pub struct Head {
 #[serde(deny_unknown_fields)]
 pub struct Skin {
     /// `female` or `male` (Table 2 regions on the face), or `uniform:NAME` with a
-    /// preset of `dipolar profiles --list-presets`.
-    pub preset: String,
+    /// preset of `dipolar profiles --list-presets`; or absent, with both maps given.
+    #[serde(default)]
+    pub preset: Option<String>,
+    /// RGB EXR of `sigma_a` (1/mm) in the mesh's UV space, relative to the scene file.
+    #[serde(default)]
+    pub sigma_a_map: Option<String>,
+    /// RGB EXR of `sigma_s'` (1/mm) in the mesh's UV space.
+    #[serde(default)]
+    pub sigma_s_prime_map: Option<String>,
     #[serde(default = "default_eta")]
     pub eta: f64,
     /// Centre of the head frame the regions are placed in, mm (default: the built-in
@@ -296,6 +304,8 @@ pub enum SkinSource {
     Regions(regions::Subject),
     /// One preset everywhere.
     Uniform(&'static dipolar_core::presets::Preset),
+    /// Coefficient maps in UV space.
+    Maps(std::sync::Arc<skin_maps::SkinMaps>),
 }
 
 /// A parsed and validated scene, with paths resolved.
@@ -401,16 +411,27 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
         }
     };
     positive(scene.head.mm_per_unit, &at("head.mm_per_unit"))?;
-    let skin = match scene.skin.preset.as_str() {
-        "female" => SkinSource::Regions(regions::Subject::Female),
-        "male" => SkinSource::Regions(regions::Subject::Male),
-        other => match other.strip_prefix("uniform:").and_then(dipolar_core::presets::preset) {
-            Some(p) => SkinSource::Uniform(p),
-            None => bail!(
-                "{}: \"{other}\": expected female, male or uniform:NAME (NAME from `dipolar profiles --list-presets`)",
-                at("skin.preset")
-            ),
+    let base = path.parent().unwrap_or(Path::new("."));
+    let skin = match (&scene.skin.preset, &scene.skin.sigma_a_map, &scene.skin.sigma_s_prime_map) {
+        (Some(preset), None, None) => match preset.as_str() {
+            "female" => SkinSource::Regions(regions::Subject::Female),
+            "male" => SkinSource::Regions(regions::Subject::Male),
+            other => match other.strip_prefix("uniform:").and_then(dipolar_core::presets::preset) {
+                Some(p) => SkinSource::Uniform(p),
+                None => bail!(
+                    "{}: \"{other}\": expected female, male or uniform:NAME (NAME from `dipolar profiles --list-presets`)",
+                    at("skin.preset")
+                ),
+            },
         },
+        (None, Some(a), Some(s_prime)) => SkinSource::Maps(std::sync::Arc::new(
+            skin_maps::SkinMaps::load(&base.join(a), &base.join(s_prime))
+                .with_context(|| at("skin.sigma_a_map / sigma_s_prime_map"))?,
+        )),
+        _ => bail!(
+            "{}: give either preset, or both sigma_a_map and sigma_s_prime_map (RGB EXR in the mesh's UV space)",
+            at("skin")
+        ),
     };
     if let Some(c) = scene.skin.region_centre_mm {
         if c.iter().any(|v| !v.is_finite() || v.abs() > 1e9) {

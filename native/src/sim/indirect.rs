@@ -48,7 +48,7 @@ struct Source {
 pub fn add_indirect(
     samples: &LightSamples,
     exits: &[Option<Exit>],
-    rd_at: &(dyn Fn(DVec3) -> [f64; 3] + Sync),
+    rd_at: &(dyn Fn(DVec3, [f64; 2]) -> [f64; 3] + Sync),
     bvh: &Bvh,
     exitance: &mut Exitance,
     average_over: &[bool],
@@ -104,7 +104,7 @@ pub fn add_indirect(
             let exit = exit.as_ref()?;
             let (x, y) = (i as u32 % w, i as u32 / w);
             let e = interpolate(exits, &receivers, (x, y), (w, gw, gh, step), exit)?;
-            let rd = rd_at(exit.position_mm);
+            let rd = rd_at(exit.position_mm, exit.uv);
             let mut m = vec![0f32; 3 * k];
             let mut mean = [0f32; 3];
             for c in 0..3 {
@@ -129,7 +129,7 @@ pub fn add_indirect(
 }
 
 /// The finest pyramid level (the same in every sheet) with at most [`MAX_SOURCES`] nodes.
-fn sources(samples: &LightSamples, rd_at: &(dyn Fn(DVec3) -> [f64; 3] + Sync)) -> Vec<Source> {
+fn sources(samples: &LightSamples, rd_at: &(dyn Fn(DVec3, [f64; 2]) -> [f64; 3] + Sync)) -> Vec<Source> {
     let levels = samples.sheets.iter().map(|s| s.levels.len()).min().unwrap_or(0);
     let level = (0..levels)
         .find(|&l| samples.sheets.iter().map(|s| s.levels[l].nodes.len()).sum::<usize>() <= MAX_SOURCES)
@@ -142,7 +142,7 @@ fn sources(samples: &LightSamples, rd_at: &(dyn Fn(DVec3) -> [f64; 3] + Sync)) -
                 centre: node.centre_mm,
                 normal: node.normal,
                 area: node.area_mm2,
-                rd: rd_at(node.centre_mm),
+                rd: rd_at(node.centre_mm, node.uv),
                 at: (s, level, n),
             });
         }

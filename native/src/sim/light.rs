@@ -46,6 +46,8 @@ pub struct Node {
     pub tangent_v_mm: DVec3,
     /// Area-weighted mean normal (unit).
     pub normal: DVec3,
+    /// Power-weighted mean texture coordinates (approximate across UV seams).
+    pub uv: [f64; 2],
     /// Radius about `centre_mm` that holds every sample's patch, mm.
     pub extent_mm: f64,
     /// Surface area, mm^2.
@@ -176,6 +178,7 @@ impl Sheet {
                     tangent_u_mm: tangent_u,
                     tangent_v_mm: tangent_v,
                     normal: n,
+                    uv: s.uv,
                     extent_mm: extent,
                     area_mm2: area,
                     power,
@@ -255,6 +258,7 @@ fn coarsen(fine: &Level, k_images: usize) -> Level {
                 tangent_u_mm: weighted(&|n| n.tangent_u_mm),
                 tangent_v_mm: weighted(&|n| n.tangent_v_mm),
                 normal,
+                uv: [0, 1].map(|c| nodes.iter().map(|n| n.uv[c] * n.power).sum::<f64>() / power),
                 extent_mm: extent,
                 area_mm2: area,
                 power,

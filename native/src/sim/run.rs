@@ -107,7 +107,7 @@ pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &
     let eta = s.skin.eta;
     let (lo, hi) = mesh.bounds();
     let frame = scene.region_frame(lo, hi);
-    let media_at = |p: DVec3| media(scene, frame, p);
+    let media_at = |p: DVec3, uv: [f64; 2]| media(scene, frame, p, uv);
     let mut truth = truth_maps(&exits, &seen);
     lap("camera view and ground truth", &mut timings);
 
@@ -165,7 +165,7 @@ pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &
         let bvh = Bvh::new(mesh);
         let counters = indirect::Counters::default();
         let stripes: Vec<bool> = images.iter().map(|i| matches!(i, PatternImage::Stripe { .. })).collect();
-        let rd_at = |p: DVec3| media_at(p).map_or([0.0; 3], |m| m.map(|m| m.rd()));
+        let rd_at = |p: DVec3, uv: [f64; 2]| media_at(p, uv).map_or([0.0; 3], |m| m.map(|m| m.rd()));
         truth.indirect =
             indirect::add_indirect(light, &exits, &rd_at, &bvh, &mut radiance, &stripes, &counters);
         work.push(("indirect: visibility rays".into(), counters.rays.load(Ordering::Relaxed)));
@@ -224,8 +224,8 @@ pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &
 
 /// The skin's media (R, G, B) at `p_mm` in the region frame `frame`; `None` if the
 /// scene's coefficients make no valid medium.
-fn media(scene: &LoadedScene, frame: (DVec3, DVec3), p_mm: DVec3) -> Option<[Medium; 3]> {
-    let (sa, ss) = skin::coefficients_at(scene, frame, p_mm);
+fn media(scene: &LoadedScene, frame: (DVec3, DVec3), p_mm: DVec3, uv: [f64; 2]) -> Option<[Medium; 3]> {
+    let (sa, ss) = skin::coefficients_at(scene, frame, p_mm, uv);
     match [0, 1, 2].map(|c| Medium::from_coefficients(sa[c], ss[c], scene.scene.skin.eta)) {
         [Ok(r), Ok(g), Ok(b)] => Some([r, g, b]),
         _ => None,
@@ -251,8 +251,8 @@ pub fn exit_points(
                 return None;
             }
             let surface = seen.surface(mesh, x, y)?;
-            let media = media(scene, frame, surface.position_mm)?;
-            Some(Exit { position_mm: surface.position_mm, normal: surface.normal, media })
+            let media = media(scene, frame, surface.position_mm, surface.uv)?;
+            Some(Exit { position_mm: surface.position_mm, normal: surface.normal, uv: surface.uv, media })
         })
         .collect()
 }

@@ -51,6 +51,8 @@ pub struct Exit {
     pub position_mm: DVec3,
     /// Unit surface normal.
     pub normal: DVec3,
+    /// Texture coordinates.
+    pub uv: [f64; 2],
     pub media: [Medium; 3],
 }
 

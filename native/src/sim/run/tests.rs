@@ -158,3 +158,42 @@ fn the_scanned_head_simulates_when_present() {
     assert!(lit * 2 > seen, "most of the face is lit: {lit} of {seen}");
     assert!(sim.radiance.data.iter().all(|v| v.is_finite()));
 }
+
+/// Coefficient maps in UV space: constant maps of Skin1 simulate as the uniform preset.
+#[test]
+fn uniform_maps_match_the_uniform_preset() {
+    let dir = std::env::temp_dir().join(format!("dipolar-maps-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let skin1 = dipolar_core::presets::preset("skin1").unwrap();
+    for (name, values) in [("a.exr", skin1.sigma_a), ("s.exr", skin1.sigma_s_prime)] {
+        let channels: Vec<Vec<f32>> = values.iter().map(|v| vec![*v as f32; 16]).collect();
+        let bytes =
+            crate::imageio::exr_bytes(4, 4, &[("R", &channels[0]), ("G", &channels[1]), ("B", &channels[2])])
+                .unwrap();
+        std::fs::write(dir.join(name), bytes).unwrap();
+    }
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
+    let text = std::fs::read_to_string(scenes.join("flat-slab.toml")).unwrap();
+    let text = text
+        .replace("resolution = [320, 240]", "resolution = [40, 30]")
+        .replace("resolution = [1024, 768]", "resolution = [128, 96]");
+    let preset = scene::parse(&text, &scenes.join("x.toml")).unwrap();
+    let maps_text =
+        text.replace("preset = \"uniform:skin1\"", "sigma_a_map = \"a.exr\"\nsigma_s_prime_map = \"s.exr\"");
+    let maps = scene::parse(&maps_text, &dir.join("x.toml")).unwrap();
+    assert!(matches!(maps.skin, crate::scene::SkinSource::Maps(_)));
+    let mesh = preset.load_mesh().unwrap();
+    let a = simulate(&preset, &mesh, &Options::default(), &());
+    let b = simulate(&maps, &mesh, &Options::default(), &());
+    for (x, y) in a.radiance.data.iter().zip(&b.radiance.data) {
+        assert!((x - y).abs() <= 1e-5 * x.abs().max(1e-6), "{x} vs {y}");
+    }
+    // One map alone, or a preset with maps, is refused with the key.
+    let one = text.replace("preset = \"uniform:skin1\"", "sigma_a_map = \"a.exr\"");
+    let e = format!("{:#}", scene::parse(&one, &dir.join("x.toml")).unwrap_err());
+    assert!(e.contains("skin") && e.contains("both"), "{e}");
+    let missing = maps_text.replace("a.exr", "nope.exr");
+    let e = format!("{:#}", scene::parse(&missing, &dir.join("x.toml")).unwrap_err());
+    assert!(e.contains("nope.exr"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
