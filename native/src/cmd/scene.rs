@@ -8,8 +8,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Check a scene file (dipolar-scene/1) and summarise the rig, the skin and the
-/// effects it declares (what the simulator of issue 3 is to compute; it does not
-/// exist yet).
+/// effects it declares: what `dipolar simulate` will compute.
 #[derive(clap::Args, Debug)]
 #[command(
     after_help = "Examples:\n  dipolar scene examples/scenes/default.toml\n  dipolar scene examples/scenes/flat-slab.toml --json"
