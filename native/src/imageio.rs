@@ -25,6 +25,9 @@ impl FloatImage {
     }
 }
 
+/// Named channels of one image (`R`, `G`, `B` or `Y`...), each row-major.
+pub type Channels = Vec<(&'static str, Vec<f32>)>;
+
 /// EXR bytes (32-bit float, ZIP-compressed) of `channels`, each `width * height` long.
 pub fn exr_bytes(width: u32, height: u32, channels: &[(&str, &[f32])]) -> Result<Vec<u8>> {
     let n = (width * height) as usize;

@@ -7,6 +7,7 @@ mod args;
 mod capture;
 mod cmd;
 mod files;
+mod fit;
 mod imageio;
 mod report;
 mod scene;
@@ -39,7 +40,8 @@ mod exit {
         dipolar optics --sigma-a 0.032,0.17,0.48 --sigma-s-prime 0.74,0.88,1.01\n  \
         dipolar profiles --preset female-cheek --pitch-mm 0.3 | dipolar fit-profiles\n  \
         dipolar patterns --projector 1024x768 --out patterns\n  \
-        dipolar simulate examples/scenes/default.toml --out capture\n\n\
+        dipolar simulate examples/scenes/default.toml --out capture\n  \
+        dipolar fit capture --out face\n\n\
         Exit codes: 0 success, 1 bad input, 2 bad command line, 3 some input lines failed."
 )]
 struct Cli {
@@ -55,6 +57,7 @@ enum Command {
     Scene(cmd::scene::Args),
     Simulate(cmd::simulate::Args),
     Check(cmd::check::Args),
+    Fit(cmd::fit::Args),
     FitProfiles(cmd::fit_profiles::Args),
     Sog(cmd::sog::Args),
     Report(report::Args),
@@ -69,6 +72,7 @@ fn main() -> ExitCode {
         Command::Scene(a) => cmd::scene::run(&a),
         Command::Simulate(a) => cmd::simulate::run(&a),
         Command::Check(a) => cmd::check::run(&a),
+        Command::Fit(a) => cmd::fit::run(&a),
         Command::FitProfiles(a) => cmd::fit_profiles::run(&a),
         Command::Sog(a) => cmd::sog::run(&a),
         Command::Report(a) => report::run(&a),

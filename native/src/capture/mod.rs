@@ -34,6 +34,9 @@ pub struct Manifest {
     pub exposures: Vec<f64>,
     /// Reflectance of the white standard in the `standard` frames.
     pub reflectance_standard: f64,
+    /// Where the standard stood: a point on its plane and its unit normal (world, mm),
+    /// so the fit knows the irradiance it received at every pixel.
+    pub reflectance_standard_plane: Plane,
     pub frame_encoding: FrameEncoding,
     /// One per pattern and exposure, patterns in sequence order, exposures in order.
     pub frames: Vec<Frame>,
@@ -94,6 +97,13 @@ pub struct ProjectorCalibration {
     pub pinhole: Pinhole,
     /// Light of a black pixel as a fraction of a white one.
     pub black_level: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Plane {
+    pub point_mm: [f64; 3],
+    pub normal: [f64; 3],
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -162,6 +172,19 @@ impl Manifest {
     }
 }
 
+/// The rig's pinhole model of a manifest calibration.
+pub fn pinhole_model(p: &Pinhole) -> crate::scene::rig::Pinhole {
+    let [a, b, c] = p.world_from_view;
+    crate::scene::rig::Pinhole {
+        width: p.resolution[0],
+        height: p.resolution[1],
+        focal_px: p.focal_px,
+        centre_px: glam::DVec2::from(p.centre_px),
+        world_from_view_rotation: glam::DMat3::from_cols(a.into(), b.into(), c.into()),
+        position_mm: p.position_mm.into(),
+    }
+}
+
 /// Reads `dir/capture.json` and checks the directory against the format: version,
 /// the frame list (every pattern of the sequence at every exposure, once, in order),
 /// every file's presence, checksum, encoding and size.
@@ -185,6 +208,14 @@ pub fn validate(dir: &Path) -> Result<Manifest> {
     }
     if m.exposures.is_empty() || m.exposures.iter().any(|e| !(e.is_finite() && *e > 0.0)) {
         bail!("{}", at("exposures: at least one, each finite and > 0"));
+    }
+    let plane = m.reflectance_standard_plane;
+    let n = glam::DVec3::from(plane.normal);
+    if plane.point_mm.iter().chain(&plane.normal).any(|v| !v.is_finite()) || (n.length() - 1.0).abs() > 1e-6 {
+        bail!("{}", at("reflectance_standard_plane: finite point, unit normal"));
+    }
+    if !(m.reflectance_standard > 0.0 && m.reflectance_standard <= 1.0) {
+        bail!("{}", at("reflectance_standard: in (0, 1]"));
     }
     if m.camera.channels != ["R", "G", "B"] {
         bail!("{}", at("camera.channels: this version records R, G, B"));

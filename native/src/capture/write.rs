@@ -3,11 +3,11 @@
 //! ground truth, and the manifest last.
 
 use super::{
-    CameraCalibration, FORMAT, FileRef, Frame, FrameEncoding, MANIFEST, Manifest, Patterns, Pinhole,
+    CameraCalibration, FORMAT, FileRef, Frame, FrameEncoding, MANIFEST, Manifest, Patterns, Pinhole, Plane,
     ProjectorCalibration, Source, Timing,
 };
 use crate::files::{sha256_hex, write_atomic};
-use crate::imageio::{exr_bytes, png16_rgb_bytes};
+use crate::imageio::{Channels, exr_bytes, png16_rgb_bytes};
 use crate::scene::LoadedScene;
 use crate::sim::camera::{self, expose};
 use crate::sim::run::{Progress, Simulation};
@@ -165,6 +165,11 @@ pub fn write_simulated(
         },
         exposures: exposures.clone(),
         reflectance_standard: s.capture.reflectance_standard,
+        reflectance_standard_plane: {
+            let look_at = glam::DVec3::from(s.projector.look_at_mm);
+            let normal = (glam::DVec3::from(s.projector.position_mm) - look_at).normalize();
+            Plane { point_mm: look_at.to_array(), normal: normal.to_array() }
+        },
         frame_encoding: encoding,
         frames,
         standard_frames,
@@ -179,9 +184,6 @@ pub fn write_simulated(
     write_atomic(&dir.join(MANIFEST), format!("{json}\n").as_bytes())?;
     Ok(manifest)
 }
-
-/// Named channels of one EXR file.
-type Channels = Vec<(&'static str, Vec<f32>)>;
 
 fn zip_rgb([r, g, b]: [Vec<f32>; 3]) -> Channels {
     vec![("R", r), ("G", g), ("B", b)]

@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod check;
+pub mod fit;
 pub mod fit_profiles;
 pub mod optics;
 pub mod patterns;

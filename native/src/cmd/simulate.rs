@@ -52,9 +52,16 @@ fn parse_theta(s: &str) -> Result<f64, String> {
 }
 
 /// A progress bar per stage on stderr (hidden when stderr is not a terminal).
-struct Bars {
+pub struct Bars {
     quiet: bool,
     bar: Mutex<Option<ProgressBar>>,
+}
+
+impl Bars {
+    /// Bars on stderr, or none when `quiet`.
+    pub fn new(quiet: bool) -> Self {
+        Self { quiet, bar: Mutex::new(None) }
+    }
 }
 
 impl Progress for Bars {
@@ -96,7 +103,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         supersample: args.supersample,
         accuracy: Accuracy { theta: args.theta, ..Accuracy::default() },
     };
-    let bars = Bars { quiet: args.quiet, bar: Mutex::new(None) };
+    let bars = Bars::new(args.quiet);
     let mut sim = simulate(&loaded, &mesh, &options, &bars);
     let manifest = capture::write::write_simulated(&args.out, &args.scene, &loaded, &mut sim, &bars)?;
     bars.stage("", 0);

@@ -1,0 +1,101 @@
+//! `dipolar fit`: a capture directory to a face directory.
+
+use crate::cmd::simulate::Bars;
+use crate::fit::pixels::{Compensation, Reason};
+use crate::fit::{fit_capture, write::write_face};
+use crate::sim::run::Progress;
+use anyhow::{Result, bail};
+use dipolar_core::Indirect;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// Estimate the skin's scattering per pixel from a capture directory and write a face
+/// directory: camera-space maps of sigma_a, sigma_s', ld, rd (RGB), residual,
+/// indirect light, confidence, mask (a reason code per pixel), depth and normals, and
+/// report.json (docs/face-format.md).
+///
+/// Stages: verify the capture, merge exposures (HDR) and calibrate by the reflectance
+/// standard, decode the structured light, triangulate, correct each image by the
+/// angle and distance to the projector, fit each pixel with the lookup tables (all
+/// cores), mask what cannot be trusted. The face is written beside --out and moved
+/// into place when complete.
+#[derive(clap::Args, Debug)]
+#[command(after_help = "Examples:\n  \
+    dipolar simulate examples/scenes/default.toml --out capture && dipolar fit capture --out face\n  \
+    dipolar fit capture --out face-plain --no-indirect --no-cosine   (what the compensations buy)")]
+pub struct Args {
+    /// The capture directory (docs/capture-format.md).
+    capture: PathBuf,
+    /// Output face directory (replaced if it exists).
+    #[arg(long)]
+    out: PathBuf,
+    /// Relative index of refraction of skin the tables assume.
+    #[arg(long, default_value_t = 1.3)]
+    eta: f64,
+    /// Do not compensate constant indirect light (fit the profile as it is).
+    #[arg(long)]
+    no_indirect: bool,
+    /// Do not divide by the cosine to the projector (as if every pixel faced it).
+    #[arg(long)]
+    no_cosine: bool,
+    /// Use the facing footprint of a projector pixel instead of the tilted one.
+    #[arg(long)]
+    no_angle_aware_pitch: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+pub fn run(args: &Args) -> Result<ExitCode> {
+    if !dipolar_core::fresnel::eta_is_valid(args.eta) {
+        bail!("--eta {}: outside [1, 3]", args.eta);
+    }
+    if args.out.is_file() {
+        bail!("--out {}: is a file; give a directory", args.out.display());
+    }
+    let start = Instant::now();
+    let mut compensation = Compensation {
+        cosine: !args.no_cosine,
+        angle_aware_pitch: !args.no_angle_aware_pitch,
+        ..Compensation::default()
+    };
+    if args.no_indirect {
+        compensation.options.indirect = Indirect::Off;
+    }
+    let bars = Bars::new(args.quiet);
+    let mut face = fit_capture(&args.capture, args.eta, &compensation, &bars)?;
+    bars.stage("writing the face", 1);
+    let write_start = Instant::now();
+    let report = write_face(&args.out, &face, &args.capture)?;
+    face.timings.push(("write maps and report".into(), write_start.elapsed().as_secs_f64()));
+    bars.stage("", 0);
+    let total = face.mask.len();
+    let fitted = face.mask.iter().filter(|m| **m == Reason::Fitted).count();
+    println!(
+        "{}: {} x {} pixels, {fitted} fitted ({:.1} %)",
+        args.out.display(),
+        face.width,
+        face.height,
+        100.0 * fitted as f64 / total.max(1) as f64
+    );
+    println!("pixels per mask reason:");
+    for (reason, name) in Reason::ALL {
+        let n = face.mask.iter().filter(|m| **m == reason).count();
+        if n > 0 {
+            println!("  {name:20} {n:>9}");
+        }
+    }
+    println!("median over fitted pixels (R, G, B):");
+    for key in ["sigma_a", "sigma_s_prime", "ld", "rd"] {
+        let s = &report["statistics"][key];
+        let m = |c: &str| s[c]["median"].as_f64().map_or("-".to_string(), |v| format!("{v:.4}"));
+        println!("  {key:14} {:>9} {:>9} {:>9}", m("R"), m("G"), m("B"));
+    }
+    println!("time per stage:");
+    for (stage, seconds) in &face.timings {
+        println!("  {stage:38} {seconds:8.2} s");
+    }
+    println!("  {:38} {:8.2} s", "total", start.elapsed().as_secs_f64());
+    Ok(ExitCode::SUCCESS)
+}

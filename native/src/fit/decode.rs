@@ -1,0 +1,110 @@
+//! Stage 3 of the fit: structured light. Each pixel's projector column from the Gray
+//! code of the columns (pattern against inverse; decoding stops at the first bit whose
+//! two readings differ by less than a fraction of the pixel's fully lit reading, where
+//! subsurface scattering has blurred the code, method.md section 3), refined to a
+//! sub-pixel column by the phase of the stripe sequence, which is a phase-shift
+//! sequence: its first harmonic places the stripe's centre.
+
+use super::hdr::Merged;
+use dipolar_core::StripePattern;
+use dipolar_core::sequence::{Axis, PatternImage, SequenceSpec, decode_gray, gray_bits, unwrap_phase};
+use rayon::prelude::*;
+use std::f64::consts::PI;
+
+/// Smallest pattern-inverse difference of a certain bit, as a fraction of the fully lit reading.
+pub const MIN_CONTRAST: f64 = 0.1;
+
+/// Per pixel: the continuous projector column across the stripes (`None`: undecodable).
+pub fn columns(merged: &Merged, sequence: &SequenceSpec) -> Vec<Option<f64>> {
+    let stripes = sequence.stripes;
+    let p = stripes.period_px() as usize;
+    let (axis, n) = match stripes.orientation() {
+        dipolar_core::Orientation::Vertical => (Axis::Column, sequence.width_px),
+        dipolar_core::Orientation::Horizontal => (Axis::Row, sequence.height_px),
+    };
+    let bits = gray_bits(n);
+    let has_code = match axis {
+        Axis::Column => sequence.gray_columns,
+        Axis::Row => sequence.gray_rows,
+    };
+    let brightness = |v: &[f32; 3]| f64::from(v[0]) + f64::from(v[1]) + f64::from(v[2]);
+    let full = merged.of(PatternImage::FullyLit);
+    let stripe_images: Vec<&[[f32; 3]]> =
+        (0..p as u32).filter_map(|index| merged.of(PatternImage::Stripe { index })).collect();
+    // Per bit: the pattern's image and its inverse's.
+    type Pair<'a> = (&'a [[f32; 3]], &'a [[f32; 3]]);
+    let code: Vec<Pair> = if has_code {
+        (0..bits)
+            .filter_map(|bit| {
+                Some((
+                    merged.of(PatternImage::Gray { axis, bit, inverted: false })?,
+                    merged.of(PatternImage::Gray { axis, bit, inverted: true })?,
+                ))
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let (Some(full), true, true) = (full, stripe_images.len() == p, code.len() == bits as usize) else {
+        return vec![None; (merged.width * merged.height) as usize];
+    };
+    (0..(merged.width * merged.height) as usize)
+        .into_par_iter()
+        .map(|i| {
+            let lit = brightness(&full[i]);
+            if lit.is_nan() || lit <= 0.0 {
+                return None;
+            }
+            let readings: Vec<(f64, f64)> =
+                code.iter().map(|(a, b)| (brightness(&a[i]), brightness(&b[i]))).collect();
+            let g = decode_gray(&readings, MIN_CONTRAST * lit);
+            let resolution = g.resolution(bits) as f64;
+            if resolution > f64::from(stripes.period_px()) {
+                return None;
+            }
+            let profile: Vec<f64> = stripe_images.iter().map(|img| brightness(&img[i])).collect();
+            let phase = stripe_phase(&profile, &stripes)?;
+            let coarse = f64::from(g.value) + resolution / 2.0;
+            Some(unwrap_phase(coarse, phase, f64::from(stripes.period_px())))
+        })
+        .collect()
+}
+
+/// The projector coordinate (modulo the period) of the point whose stripe profile is
+/// `profile`: reading `k` is brightest when the lit pixels `[k, k + w)` are centred on
+/// it, so the first harmonic's phase gives the centre `k* = u - w/2`.
+pub fn stripe_phase(profile: &[f64], stripes: &StripePattern) -> Option<f64> {
+    let p = profile.len() as f64;
+    let (mut re, mut im) = (0.0, 0.0);
+    for (k, v) in profile.iter().enumerate() {
+        let a = 2.0 * PI * k as f64 / p;
+        re += v * a.cos();
+        im -= v * a.sin();
+    }
+    if !re.is_finite() || !im.is_finite() || re.hypot(im) == 0.0 {
+        return None;
+    }
+    let centre = (-im.atan2(re)) * p / (2.0 * PI);
+    Some(dipolar_core::stripes::wrap(centre + 0.5 * f64::from(stripes.width_px()), p))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dipolar_core::Medium;
+    use dipolar_core::synth::synthesize_profile;
+
+    #[test]
+    fn the_stripe_phase_recovers_the_projector_coordinate() {
+        let stripes = StripePattern::default();
+        let m = Medium::from_coefficients(0.032, 0.74, 1.3).unwrap();
+        for u in [0.0, 3.3, 17.5, 39.9, 123.25] {
+            let profile = synthesize_profile(&m, &stripes, u, 0.3).unwrap();
+            let got = stripe_phase(&profile, &stripes).unwrap();
+            let want = dipolar_core::stripes::wrap(u, 40.0);
+            let diff = dipolar_core::stripes::wrap(got - want + 20.0, 40.0) - 20.0;
+            assert!(diff.abs() < 0.02, "u {u}: phase gives {got}, want {want}");
+        }
+        assert_eq!(stripe_phase(&[0.0; 40], &stripes), None);
+    }
+}

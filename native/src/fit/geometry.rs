@@ -1,0 +1,217 @@
+//! Stage 4 of the fit: geometry from the decoded projector columns (method.md section
+//! 5). Each pixel's camera ray meets the plane of its projector column; the depths
+//! are smoothed (a Gaussian over neighbours on the same surface), normals come from
+//! the smoothed points, and per pixel the fit gets:
+//! - `pitch_mm`: the footprint of one projector pixel across the stripes on the
+//!   surface's tangent plane, so tilt stretches it (angle-aware fitting without a 3-D
+//!   table, method.md section 8);
+//! - the irradiance factor `E = cos(theta_projector) / d^2` (the convention of the
+//!   reflectance-standard gain in `hdr`), the cosines to projector and camera, and
+//!   whether the pixel sits at a depth discontinuity.
+
+use crate::scene::rig::Pinhole;
+use dipolar_core::Orientation;
+use glam::{DVec2, DVec3};
+use rayon::prelude::*;
+
+/// Gaussian sigma of the depth smoothing, camera pixels.
+const SMOOTH_SIGMA_PX: f64 = 1.5;
+/// Neighbours further than this many of their own pixel footprints in depth are on
+/// another surface.
+const SAME_SURFACE: f64 = 6.0;
+
+/// Geometry of one camera pixel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PixelGeometry {
+    pub position_mm: DVec3,
+    pub normal: DVec3,
+    /// Camera-space depth (z), mm.
+    pub depth_mm: f64,
+    pub pitch_mm: f64,
+    pub irradiance: f64,
+    pub cos_projector: f64,
+    pub cos_camera: f64,
+    /// A neighbour is missing or on another surface.
+    pub discontinuity: bool,
+}
+
+/// Triangulates every pixel with a column (`columns[i]`, projector pixels across the
+/// stripes of `orientation`).
+pub fn triangulate(
+    camera: &Pinhole,
+    projector: &Pinhole,
+    orientation: Orientation,
+    columns: &[Option<f64>],
+) -> Vec<Option<PixelGeometry>> {
+    let (w, h) = (camera.width as usize, camera.height as usize);
+    // Raw distance along each camera ray.
+    let raw: Vec<Option<f64>> = (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            let u = columns[i]?;
+            let ray = camera.ray(DVec2::new((i % w) as f64 + 0.5, (i / w) as f64 + 0.5));
+            let normal = stripe_plane_normal(projector, orientation, u);
+            let denom = ray.dot(normal);
+            if denom.abs() < 1e-9 {
+                return None;
+            }
+            let t = (projector.position_mm - camera.position_mm).dot(normal) / denom;
+            (t.is_finite() && t > 0.0).then_some(t)
+        })
+        .collect();
+    let pixel_angle = 1.0 / camera.focal_px;
+    let reach = (3.0 * SMOOTH_SIGMA_PX).ceil() as i64;
+    let smoothed: Vec<Option<(f64, bool)>> = (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            let t0 = raw[i]?;
+            let tolerance = SAME_SURFACE * t0 * pixel_angle;
+            let (x, y) = ((i % w) as i64, (i / w) as i64);
+            let (mut sum, mut total, mut broken) = (0.0, 0.0, false);
+            for dy in -reach..=reach {
+                for dx in -reach..=reach {
+                    let (nx, ny) = (x + dx, y + dy);
+                    let near = dx.abs() <= 1 && dy.abs() <= 1;
+                    let t = if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                        None
+                    } else {
+                        raw[ny as usize * w + nx as usize].filter(|t| (t - t0).abs() < tolerance)
+                    };
+                    match t {
+                        Some(t) => {
+                            let g = (-0.5 * ((dx * dx + dy * dy) as f64)
+                                / (SMOOTH_SIGMA_PX * SMOOTH_SIGMA_PX))
+                                .exp();
+                            sum += g * t;
+                            total += g;
+                        }
+                        None => broken |= near,
+                    }
+                }
+            }
+            Some((sum / total, broken))
+        })
+        .collect();
+    let point = |i: usize| -> Option<DVec3> {
+        let (t, _) = smoothed[i]?;
+        Some(camera.position_mm + camera.ray(DVec2::new((i % w) as f64 + 0.5, (i / w) as f64 + 0.5)) * t)
+    };
+    (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            let (_, broken) = smoothed[i]?;
+            let p = point(i)?;
+            let (x, y) = (i % w, i / w);
+            // Central differences where both sides exist, else one-sided.
+            let along = |a: Option<usize>, b: Option<usize>| match (a.and_then(point), b.and_then(point)) {
+                (Some(pa), Some(pb)) => Some(pb - pa),
+                (Some(pa), None) => Some(p - pa),
+                (None, Some(pb)) => Some(pb - p),
+                (None, None) => None,
+            };
+            let dx = along((x > 0).then(|| i - 1), (x + 1 < w).then(|| i + 1))?;
+            let dy = along((y > 0).then(|| i - w), (y + 1 < h).then(|| i + w))?;
+            let mut normal = dx.cross(dy).normalize_or_zero();
+            if normal == DVec3::ZERO {
+                return None;
+            }
+            let to_camera = (camera.position_mm - p).normalize();
+            if normal.dot(to_camera) < 0.0 {
+                normal = -normal;
+            }
+            let to_projector = projector.position_mm - p;
+            let d = to_projector.length();
+            let cos_projector = normal.dot(to_projector / d);
+            let cos_camera = normal.dot(to_camera);
+            let pitch_mm = footprint_across(projector, orientation, p, normal);
+            Some(PixelGeometry {
+                position_mm: p,
+                normal,
+                depth_mm: camera.view_from_world(p).z,
+                pitch_mm,
+                irradiance: cos_projector.max(0.0) / (d * d),
+                cos_projector,
+                cos_camera,
+                discontinuity: broken,
+            })
+        })
+        .collect()
+}
+
+/// Normal of the plane through the projector's pinhole holding its column `u`
+/// (vertical stripes) or row `u` (horizontal).
+fn stripe_plane_normal(projector: &Pinhole, orientation: Orientation, u: f64) -> DVec3 {
+    let (a, b) = match orientation {
+        Orientation::Vertical => (DVec2::new(u, 0.0), DVec2::new(u, f64::from(projector.height))),
+        Orientation::Horizontal => (DVec2::new(0.0, u), DVec2::new(f64::from(projector.width), u)),
+    };
+    projector.ray(a).cross(projector.ray(b)).normalize()
+}
+
+/// Distance on the tangent plane at `p` between the rays through the projector
+/// coordinates half a pixel either side of `p`'s, across the stripes; infinite where
+/// the plane is edge-on to the projector.
+fn footprint_across(projector: &Pinhole, orientation: Orientation, p: DVec3, normal: DVec3) -> f64 {
+    let Some(q) = projector.project(p) else { return f64::INFINITY };
+    let step = match orientation {
+        Orientation::Vertical => DVec2::new(0.5, 0.0),
+        Orientation::Horizontal => DVec2::new(0.0, 0.5),
+    };
+    let on_plane = |px: DVec2| {
+        let ray = projector.ray(px);
+        let denom = ray.dot(normal);
+        (denom.abs() > 1e-9)
+            .then(|| projector.position_mm + ray * ((p - projector.position_mm).dot(normal) / denom))
+    };
+    match (on_plane(q - step), on_plane(q + step)) {
+        (Some(a), Some(b)) => (b - a).length(),
+        _ => f64::INFINITY,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::View;
+
+    #[test]
+    fn a_plane_triangulates_exactly_and_tilt_stretches_the_pitch() {
+        let view = |position: [f64; 3], res: [u32; 2]| {
+            Pinhole::from_view(&View {
+                resolution: res,
+                fov_deg: 20.0,
+                position_mm: position,
+                look_at_mm: [0.0, 0.0, 0.0],
+                up: [0.0, 1.0, 0.0],
+            })
+        };
+        let camera = view([60.0, 0.0, 600.0], [64, 48]);
+        let projector = view([0.0, 0.0, 600.0], [1024, 768]);
+        // The plane z = 0 tilted by 30 degrees about y: n = (sin 30, 0, cos 30).
+        let n = DVec3::new(0.5, 0.0, 0.75f64.sqrt());
+        let columns: Vec<Option<f64>> = (0..64 * 48)
+            .map(|i| {
+                let ray = camera.ray(DVec2::new((i % 64) as f64 + 0.5, (i / 64) as f64 + 0.5));
+                let t = -(camera.position_mm).dot(n) / ray.dot(n);
+                Some(projector.project(camera.position_mm + ray * t)?.x)
+            })
+            .collect();
+        let g = triangulate(&camera, &projector, Orientation::Vertical, &columns);
+        let centre = g[24 * 64 + 32].unwrap();
+        // Smoothing a depth that is not linear in the pixel coordinates leaves ~0.05 mm.
+        assert!(centre.position_mm.dot(n).abs() < 0.1, "on the plane: {:?}", centre.position_mm);
+        assert!((centre.normal - n).length() < 1e-3, "{:?}", centre.normal);
+        assert!(!centre.discontinuity);
+        // Facing pitch at 600 mm: 2 * 600 * tan(10 deg) / 1024; the tilt stretches it by ~1/cos.
+        let facing = 2.0 * 600.0 * 10f64.to_radians().tan() / 1024.0;
+        let ratio = centre.pitch_mm / facing;
+        assert!(ratio > 1.1 && ratio < 1.2, "{ratio}");
+        assert!(
+            (centre.cos_projector - n.dot((projector.position_mm - centre.position_mm).normalize())).abs()
+                < 1e-3
+        );
+        let edge = g[0].unwrap();
+        assert!(edge.discontinuity, "the image border has no neighbour");
+        assert!(g.iter().all(|p| p.is_some()));
+    }
+}

@@ -1,0 +1,207 @@
+//! Stages 1 and 2 of the fit: load the frames of a validated capture directory and
+//! merge each pattern's exposures into one linear image (method.md section 4).
+//!
+//! Per pixel and channel, each exposure's reading `v` gives `(v - black) / t`; readings
+//! at full scale (saturated) are dropped, the rest weighted by `t` (the inverse
+//! variance when shot noise dominates). Then the projector's black: the black image
+//! holds `b M_full`, and every image `M_k + b (M_full - M_k)`, so `(I_k - I_black) /
+//! (1 - b)` is exactly `M_k`. Last, the reflectance standard: its merged reading
+//! divided by `rho E_std(x)` (the irradiance its plane received, from the rig) is the
+//! camera's gain, averaged over the standard's pixels per channel; dividing by it puts
+//! every image in units of irradiance (1 = a white diffuser facing the projector at
+//! unit distance... in the capture's own consistent units, see `geometry`).
+
+use crate::capture::{FrameEncoding, Manifest};
+use crate::imageio::{read_exr, read_png16_rgb};
+use anyhow::{Result, bail};
+use dipolar_core::sequence::PatternImage;
+use glam::DVec3;
+use rayon::prelude::*;
+use std::path::Path;
+
+/// Readings at or above this fraction of full scale count as saturated (`png16`).
+const SATURATED: f32 = 0.999;
+
+/// The merged, calibrated images of a capture.
+#[derive(Debug, Clone)]
+pub struct Merged {
+    pub width: u32,
+    pub height: u32,
+    pub images: Vec<PatternImage>,
+    /// Per image, per pixel, RGB: exitance in irradiance units, black levels removed.
+    pub data: Vec<Vec<[f32; 3]>>,
+    /// Per pixel: some channel of some image was saturated at every exposure.
+    pub saturated: Vec<bool>,
+    /// Camera gain per channel from the reflectance standard (reading per unit exitance).
+    pub gain: [f64; 3],
+}
+
+impl Merged {
+    /// The image of `pattern`.
+    pub fn of(&self, pattern: PatternImage) -> Option<&[[f32; 3]]> {
+        self.images.iter().position(|&p| p == pattern).map(|k| self.data[k].as_slice())
+    }
+}
+
+/// One frame's pixels as fractions of full scale.
+fn read_frame(dir: &Path, file: &str, encoding: FrameEncoding, (w, h): (u32, u32)) -> Result<Vec<[f32; 3]>> {
+    let path = dir.join(file);
+    let pixels = match encoding {
+        FrameEncoding::Png16 => read_png16_rgb(&path)?.2,
+        FrameEncoding::Exr => {
+            let img = read_exr(&path)?;
+            let (Some(r), Some(g), Some(b)) = (img.channel("R"), img.channel("G"), img.channel("B")) else {
+                bail!("{}: needs channels R, G, B", path.display());
+            };
+            (0..r.len()).map(|i| [r[i], g[i], b[i]]).collect()
+        }
+    };
+    if pixels.len() != (w * h) as usize {
+        bail!("{}: {} pixels, the camera has {w} x {h}", path.display(), pixels.len());
+    }
+    if let Some(i) = pixels.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
+        bail!("{}: pixel ({}, {}) is not a finite number", path.display(), i as u32 % w, i as u32 / w);
+    }
+    Ok(pixels)
+}
+
+/// Merges the exposures of each pattern (`frames` of one pattern, in exposure order).
+fn merge_exposures(
+    dir: &Path,
+    m: &Manifest,
+    files: &[&str],
+    saturated: &mut [bool],
+) -> Result<Vec<[f32; 3]>> {
+    let [w, h] = m.camera.pinhole.resolution;
+    let black = m.camera.black_level as f32;
+    let n = (w * h) as usize;
+    let mut sum = vec![[0f32; 3]; n];
+    let mut weight = vec![[0f32; 3]; n];
+    let mut brightest = vec![[0f32; 3]; n];
+    for (e, file) in files.iter().enumerate() {
+        let t = m.exposures[e] as f32;
+        let frame = read_frame(dir, file, m.frame_encoding, (w, h))?;
+        for i in 0..n {
+            for c in 0..3 {
+                let v = frame[i][c];
+                let value = (v - black) / t;
+                if m.frame_encoding == FrameEncoding::Png16 && v >= SATURATED {
+                    brightest[i][c] = brightest[i][c].max(value);
+                    continue;
+                }
+                sum[i][c] += t * value;
+                weight[i][c] += t;
+            }
+        }
+    }
+    Ok((0..n)
+        .map(|i| {
+            [0, 1, 2].map(|c| {
+                if weight[i][c] > 0.0 {
+                    sum[i][c] / weight[i][c]
+                } else {
+                    saturated[i] = true;
+                    brightest[i][c]
+                }
+            })
+        })
+        .collect())
+}
+
+/// Loads and merges every pattern of the capture in `dir` (validated manifest `m`).
+pub fn load_and_merge(dir: &Path, m: &Manifest) -> Result<Merged> {
+    let [w, h] = m.camera.pinhole.resolution;
+    let n = (w * h) as usize;
+    let images = m.sequence()?.images();
+    let exposures = m.exposures.len();
+    let per_pattern: Vec<(Vec<[f32; 3]>, Vec<bool>)> = (0..images.len())
+        .into_par_iter()
+        .map(|k| {
+            let files: Vec<&str> =
+                m.frames[k * exposures..(k + 1) * exposures].iter().map(|f| f.file.as_str()).collect();
+            let mut saturated = vec![false; n];
+            let image = merge_exposures(dir, m, &files, &mut saturated)?;
+            Ok((image, saturated))
+        })
+        .collect::<Result<_>>()?;
+    let standard_files: Vec<&str> = m.standard_frames.iter().map(|f| f.file.as_str()).collect();
+    let mut standard_saturated = vec![false; n];
+    let standard = merge_exposures(dir, m, &standard_files, &mut standard_saturated)?;
+    let mut saturated = vec![false; n];
+    let mut data = Vec::with_capacity(images.len());
+    for (image, sat) in per_pattern {
+        saturated.iter_mut().zip(&sat).for_each(|(a, b)| *a |= b);
+        data.push(image);
+    }
+    // Projector black.
+    let b = m.projector.black_level as f32;
+    let black_index = images.iter().position(|&p| p == PatternImage::Black);
+    if let Some(bk) = black_index {
+        let black = data[bk].clone();
+        for image in &mut data {
+            for (p, q) in image.iter_mut().zip(&black) {
+                for c in 0..3 {
+                    p[c] = (p[c] - q[c]) / (1.0 - b).max(1e-6);
+                }
+            }
+        }
+    }
+    let gain = standard_gain(m, &standard, &standard_saturated)?;
+    for image in &mut data {
+        for p in image.iter_mut() {
+            for c in 0..3 {
+                p[c] = (f64::from(p[c]) / gain[c]) as f32;
+            }
+        }
+    }
+    Ok(Merged { width: w, height: h, images, data, saturated, gain })
+}
+
+/// The camera's gain per channel: mean over the standard's pixels of its reading over
+/// `rho E_std(x)`, with `E = cos(theta) / d^2` (unit distance; the fit uses the same).
+fn standard_gain(m: &Manifest, standard: &[[f32; 3]], saturated: &[bool]) -> Result<[f64; 3]> {
+    let cam = crate::capture::pinhole_model(&m.camera.pinhole);
+    let projector = DVec3::from(m.projector.pinhole.position_mm);
+    let plane = m.reflectance_standard_plane;
+    let (p0, normal) = (DVec3::from(plane.point_mm), DVec3::from(plane.normal));
+    let proj = crate::capture::pinhole_model(&m.projector.pinhole);
+    let mut sums = [0.0f64; 3];
+    let mut count = 0usize;
+    for (i, reading) in standard.iter().enumerate() {
+        if saturated[i] {
+            continue;
+        }
+        let (x, y) = (i as u32 % cam.width, i as u32 / cam.width);
+        let ray = cam.ray(glam::DVec2::new(f64::from(x) + 0.5, f64::from(y) + 0.5));
+        let denom = ray.dot(normal);
+        if denom.abs() < 1e-9 {
+            continue;
+        }
+        let t = (p0 - cam.position_mm).dot(normal) / denom;
+        if t <= 0.0 {
+            continue;
+        }
+        let p = cam.position_mm + ray * t;
+        let Some(q) = proj.project(p) else { continue };
+        // Inside the projector's image, away from its edge (half-lit border pixels).
+        if q.x < 1.0 || q.y < 1.0 || q.x > f64::from(proj.width) - 1.0 || q.y > f64::from(proj.height) - 1.0 {
+            continue;
+        }
+        let to_projector = projector - p;
+        let d2 = to_projector.length_squared();
+        let e = normal.dot(to_projector / d2.sqrt()).max(0.0) / d2;
+        if e <= 0.0 || reading.iter().any(|v| *v <= 0.0) {
+            continue;
+        }
+        for c in 0..3 {
+            sums[c] += f64::from(reading[c]) / (m.reflectance_standard * e);
+        }
+        count += 1;
+    }
+    if count < 16 {
+        bail!(
+            "the reflectance standard lights only {count} pixels: check reflectance_standard_plane and the standard frames"
+        );
+    }
+    Ok(sums.map(|s| s / count as f64))
+}

@@ -1,0 +1,83 @@
+//! `dipolar fit`: from a capture directory to a face (issue 4), stage by stage
+//! (method.md sections 4 to 6): [`hdr`] loads and merges exposures and calibrates by
+//! the reflectance standard; [`decode`] reads the structured light; [`geometry`]
+//! triangulates; [`pixels`] corrects, fits and masks each pixel; [`write`] writes the
+//! face directory (`docs/face-format.md`).
+
+pub mod decode;
+pub mod geometry;
+pub mod hdr;
+pub mod pixels;
+pub mod write;
+
+use crate::capture::{self, Manifest};
+use crate::sim::run::Progress;
+use anyhow::Result;
+use geometry::PixelGeometry;
+use hdr::Merged;
+use pixels::{Compensation, PixelFit, Reason};
+use std::path::Path;
+use std::time::Instant;
+
+/// Everything the fit found.
+#[derive(Debug)]
+pub struct Face {
+    pub manifest: Manifest,
+    pub width: u32,
+    pub height: u32,
+    pub geometry: Vec<Option<PixelGeometry>>,
+    pub fits: Vec<PixelFit>,
+    pub mask: Vec<Reason>,
+    /// Camera gain per channel found from the reflectance standard.
+    pub gain: [f64; 3],
+    /// Seconds per stage, in order.
+    pub timings: Vec<(String, f64)>,
+}
+
+/// Runs the whole fit on the capture in `dir`.
+/// `eta` is the skin's relative index of refraction the tables assume.
+pub fn fit_capture(
+    dir: &Path,
+    eta: f64,
+    compensation: &Compensation,
+    progress: &dyn Progress,
+) -> Result<Face> {
+    let mut timings = Vec::new();
+    let mut clock = Instant::now();
+    let mut lap = |name: &str, timings: &mut Vec<(String, f64)>| {
+        timings.push((name.to_string(), clock.elapsed().as_secs_f64()));
+        clock = Instant::now();
+    };
+    progress.stage("verifying the capture", 1);
+    let manifest = capture::validate(dir)?;
+    lap("verify (checksums, sizes, order)", &mut timings);
+    progress.stage("loading and merging exposures", 1);
+    let merged: Merged = hdr::load_and_merge(dir, &manifest)?;
+    lap("load and HDR merge", &mut timings);
+    let sequence = manifest.sequence()?;
+    progress.stage("decoding structured light", 1);
+    let columns = decode::columns(&merged, &sequence);
+    lap("structured light decoding", &mut timings);
+    progress.stage("triangulating", 1);
+    let camera = capture::pinhole_model(&manifest.camera.pinhole);
+    let projector = capture::pinhole_model(&manifest.projector.pinhole);
+    let geometry = geometry::triangulate(&camera, &projector, sequence.stripes.orientation(), &columns);
+    lap("geometry", &mut timings);
+    progress.stage("lookup tables", 1);
+    let tables = crate::tables::build_channels(sequence.stripes, eta)?;
+    lap("lookup tables (3 channels)", &mut timings);
+    progress.stage("fitting pixels", geometry.len() as u64);
+    let (fits, mask) =
+        pixels::fit_pixels(&merged, &geometry, &tables, compensation, &|n| progress.advance(n));
+    lap("per-pixel fit", &mut timings);
+    Ok(Face {
+        width: merged.width,
+        height: merged.height,
+        manifest,
+        geometry,
+        fits,
+        mask,
+        gain: merged.gain,
+        timings,
+    })
+}

@@ -1,0 +1,131 @@
+//! The face directory (`dipolar-face/1`, `docs/face-format.md`): camera-space EXR maps
+//! and `report.json`. Written into a staging directory beside the target and renamed
+//! into place when complete, so a failed fit never leaves a face that looks whole.
+
+use super::Face;
+use super::pixels::Reason;
+use crate::files::{sha256_hex, write_atomic};
+use crate::imageio::{Channels, exr_bytes};
+use anyhow::{Context, Result};
+use serde_json::json;
+use std::path::Path;
+
+/// The format version this build writes.
+pub const FORMAT: &str = "dipolar-face/1";
+
+/// Writes `face` as the directory `out` (replacing an earlier one), with `timings` and
+/// the capture it came from in the report.
+pub fn write_face(out: &Path, face: &Face, capture_dir: &Path) -> Result<serde_json::Value> {
+    let name = out.file_name().and_then(|n| n.to_str()).context("--out has no directory name")?;
+    let staging = out.with_file_name(format!(".{name}.partial-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&staging);
+    let result = (|| -> Result<serde_json::Value> {
+        std::fs::create_dir_all(staging.join("maps"))
+            .with_context(|| format!("creating {}", staging.display()))?;
+        let report = write_into(&staging, face, capture_dir)?;
+        if out.exists() {
+            std::fs::remove_dir_all(out).with_context(|| format!("replacing {}", out.display()))?;
+        }
+        std::fs::rename(&staging, out).with_context(|| format!("moving the face into {}", out.display()))?;
+        Ok(report)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_dir_all(&staging);
+    }
+    result
+}
+
+fn write_into(dir: &Path, face: &Face, capture_dir: &Path) -> Result<serde_json::Value> {
+    let (w, h) = (face.width, face.height);
+    let n = (w * h) as usize;
+    let fitted = |i: usize| face.mask[i] == Reason::Fitted;
+    let rgb = |f: &dyn Fn(usize) -> [f32; 3]| -> [Vec<f32>; 3] {
+        let values: Vec<[f32; 3]> = (0..n).map(|i| if fitted(i) { f(i) } else { [0.0; 3] }).collect();
+        [0, 1, 2].map(|c| values.iter().map(|v| v[c]).collect())
+    };
+    let geometry = |f: &dyn Fn(&super::geometry::PixelGeometry) -> [f32; 3]| -> [Vec<f32>; 3] {
+        let values: Vec<[f32; 3]> = face.geometry.iter().map(|g| g.as_ref().map_or([0.0; 3], f)).collect();
+        [0, 1, 2].map(|c| values.iter().map(|v| v[c]).collect())
+    };
+    let maps: Vec<(&str, Channels)> = vec![
+        ("sigma_a", named(rgb(&|i| face.fits[i].sigma_a))),
+        ("sigma_s_prime", named(rgb(&|i| face.fits[i].sigma_s_prime))),
+        ("ld", named(rgb(&|i| face.fits[i].ld_mm))),
+        ("rd", named(rgb(&|i| face.fits[i].rd))),
+        ("residual", named(rgb(&|i| face.fits[i].residual))),
+        ("indirect", named(rgb(&|i| face.fits[i].indirect))),
+        ("confidence", named(rgb(&|i| face.fits[i].confidence))),
+        ("mask", vec![("Y", face.mask.iter().map(|r| f32::from(*r as u8)).collect())]),
+        (
+            "depth",
+            vec![(
+                "Y",
+                face.geometry.iter().map(|g| g.as_ref().map_or(0.0, |g| g.depth_mm as f32)).collect(),
+            )],
+        ),
+        ("normal", named(geometry(&|g| g.normal.as_vec3().to_array()))),
+    ];
+    let mut files = serde_json::Map::new();
+    for (name, channels) in maps {
+        let refs: Vec<(&str, &[f32])> = channels.iter().map(|(c, v)| (*c, v.as_slice())).collect();
+        let bytes = exr_bytes(w, h, &refs)?;
+        let file = format!("maps/{name}.exr");
+        write_atomic(&dir.join(&file), &bytes)?;
+        files.insert(name.into(), json!({ "file": file, "sha256": sha256_hex(&bytes) }));
+    }
+    let report = report(face, capture_dir, files);
+    let text = serde_json::to_string_pretty(&report).context("encoding report.json")?;
+    write_atomic(&dir.join("report.json"), format!("{text}\n").as_bytes())?;
+    Ok(report)
+}
+
+fn named([r, g, b]: [Vec<f32>; 3]) -> Channels {
+    vec![("R", r), ("G", g), ("B", b)]
+}
+
+/// `report.json`: provenance, per-stage times, pixels per mask reason, per-channel
+/// statistics of each parameter over fitted pixels.
+fn report(
+    face: &Face,
+    capture_dir: &Path,
+    maps: serde_json::Map<String, serde_json::Value>,
+) -> serde_json::Value {
+    let counts: serde_json::Map<String, serde_json::Value> = Reason::ALL
+        .iter()
+        .map(|(r, name)| (name.to_string(), json!(face.mask.iter().filter(|m| *m == r).count())))
+        .collect();
+    let fitted: Vec<usize> = (0..face.mask.len()).filter(|&i| face.mask[i] == Reason::Fitted).collect();
+    let stats = |f: &dyn Fn(usize) -> [f32; 3]| -> serde_json::Value {
+        let per_channel: Vec<serde_json::Value> = (0..3)
+            .map(|c| {
+                let mut v: Vec<f64> = fitted.iter().map(|&i| f64::from(f(i)[c])).collect();
+                v.sort_by(f64::total_cmp);
+                if v.is_empty() {
+                    return json!(null);
+                }
+                let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+                json!({ "median": q(0.5), "p05": q(0.05), "p95": q(0.95), "mean": v.iter().sum::<f64>() / v.len() as f64 })
+            })
+            .collect();
+        json!({ "R": per_channel[0], "G": per_channel[1], "B": per_channel[2] })
+    };
+    json!({
+        "format": FORMAT,
+        "software": format!("dipolar {}", env!("CARGO_PKG_VERSION")),
+        "capture": capture_dir.display().to_string(),
+        "capture_source": face.manifest.source.kind,
+        "resolution": [face.width, face.height],
+        "camera_gain_from_standard": face.gain,
+        "units": { "sigma_a": "1/mm", "sigma_s_prime": "1/mm", "ld": "mm", "depth": "mm" },
+        "timings_s": face.timings.iter().map(|(s, t)| json!({ "stage": s, "seconds": t })).collect::<Vec<_>>(),
+        "mask_codes": Reason::ALL.iter().map(|(r, name)| json!({ "code": *r as u8, "reason": name })).collect::<Vec<_>>(),
+        "pixels": counts,
+        "statistics": {
+            "sigma_a": stats(&|i| face.fits[i].sigma_a),
+            "sigma_s_prime": stats(&|i| face.fits[i].sigma_s_prime),
+            "ld": stats(&|i| face.fits[i].ld_mm),
+            "rd": stats(&|i| face.fits[i].rd),
+        },
+        "maps": maps,
+    })
+}
