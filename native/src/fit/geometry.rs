@@ -148,23 +148,31 @@ fn stripe_plane_normal(projector: &Pinhole, orientation: Orientation, u: f64) ->
     projector.ray(a).cross(projector.ray(b)).normalize()
 }
 
-/// Distance on the tangent plane at `p` between the rays through the projector
-/// coordinates half a pixel either side of `p`'s, across the stripes; infinite where
-/// the plane is edge-on to the projector.
+/// Spacing of the stripe lines on the surface: within the tangent plane at `p`, the
+/// distance, perpendicular to the line where the plane of `p`'s projector coordinate
+/// meets it, to the lines of the coordinates half a pixel either side. (The
+/// displacement of the ray at a fixed other coordinate is longer wherever the lines
+/// run slanted on the surface, which made `ld` up to 2x too large on the head's
+/// doubly tilted parts.) Infinite where the tangent plane is edge-on to the projector.
 fn footprint_across(projector: &Pinhole, orientation: Orientation, p: DVec3, normal: DVec3) -> f64 {
     let Some(q) = projector.project(p) else { return f64::INFINITY };
-    let step = match orientation {
-        Orientation::Vertical => DVec2::new(0.5, 0.0),
-        Orientation::Horizontal => DVec2::new(0.0, 0.5),
+    let u = match orientation {
+        Orientation::Vertical => q.x,
+        Orientation::Horizontal => q.y,
     };
-    let on_plane = |px: DVec2| {
-        let ray = projector.ray(px);
-        let denom = ray.dot(normal);
-        (denom.abs() > 1e-9)
-            .then(|| projector.position_mm + ray * ((p - projector.position_mm).dot(normal) / denom))
+    let line = normal.cross(stripe_plane_normal(projector, orientation, u));
+    let across = normal.cross(line).normalize_or_zero();
+    if across == DVec3::ZERO {
+        return f64::INFINITY;
+    }
+    // Distance along `across` from p to the plane of coordinate `v`.
+    let to_plane = |v: f64| {
+        let n = stripe_plane_normal(projector, orientation, v);
+        let denom = n.dot(across);
+        (denom.abs() > 1e-12).then(|| -n.dot(p - projector.position_mm) / denom)
     };
-    match (on_plane(q - step), on_plane(q + step)) {
-        (Some(a), Some(b)) => (b - a).length(),
+    match (to_plane(u - 0.5), to_plane(u + 0.5)) {
+        (Some(a), Some(b)) => (b - a).abs(),
         _ => f64::INFINITY,
     }
 }
@@ -206,6 +214,26 @@ mod tests {
         let facing = 2.0 * 600.0 * 10f64.to_radians().tan() / 1024.0;
         let ratio = centre.pitch_mm / facing;
         assert!(ratio > 1.1 && ratio < 1.2, "{ratio}");
+        // Doubly tilted: the spacing perpendicular to the lines on the surface, which is
+        // what the table's line model needs, checked against a direct construction.
+        let n2 = DVec3::new(0.4, 0.6, 0.6928203230275509).normalize();
+        let p = DVec3::new(20.0, -10.0, 0.0);
+        let got = footprint_across(&projector, Orientation::Vertical, p, n2);
+        let u = projector.project(p).unwrap().x;
+        // Points of the surface on the columns u and u + 1, at many rows: the smallest
+        // distance between the two lines.
+        let on_column = |c: f64, v: f64| {
+            let ray = projector.ray(DVec2::new(c, v));
+            projector.position_mm + ray * ((p - projector.position_mm).dot(n2) / ray.dot(n2))
+        };
+        let v0 = projector.project(p).unwrap().y;
+        let a = on_column(u, v0);
+        let want = (0..2000)
+            .map(|k| (on_column(u + 1.0, v0 - 50.0 + 0.05 * f64::from(k)) - a).length())
+            .fold(f64::INFINITY, f64::min);
+        assert!((got / want - 1.0).abs() < 1e-3, "{got} vs {want}");
+        let naive = (on_column(u + 0.5, v0) - on_column(u - 0.5, v0)).length();
+        assert!(naive > 1.05 * got, "the slanted displacement is longer: {naive} vs {got}");
         assert!(
             (centre.cos_projector - n.dot((projector.position_mm - centre.position_mm).normalize())).abs()
                 < 1e-3
