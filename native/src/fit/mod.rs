@@ -81,3 +81,6 @@ pub fn fit_capture(
         timings,
     })
 }
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,262 @@
+//! End-to-end tests of the fit on small simulated captures with ground truth: the
+//! accuracy targets of issue 4 and the recovery of the Table 2 regions.
+
+use super::*;
+use crate::scene::{self, LoadedScene, raster::Raster, regions, rig::Pinhole};
+use crate::sim::run::{Options, exit_points, simulate};
+use dipolar_core::presets::preset;
+
+/// The default rig at 320 x 240 with `effects`, `skin` in place of the female preset.
+fn scene_with(effects: &str, skin: &str) -> LoadedScene {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
+    let text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
+    let text =
+        text.split("[effects]").next().unwrap().replace("resolution = [640, 480]", "resolution = [320, 240]");
+    let text = text.replace("preset = \"female\"", &format!("preset = \"{skin}\""));
+    scene::parse(&format!("{text}\n[effects]\n{effects}\n"), &dir.join("x.toml")).unwrap()
+}
+
+struct Run {
+    scene: LoadedScene,
+    sim: crate::sim::run::Simulation,
+    face: Face,
+}
+
+fn simulate_and_fit(name: &str, scene: LoadedScene, compensation: &Compensation) -> Run {
+    let dir = std::env::temp_dir().join(format!("dipolar-fit-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mesh = scene.load_mesh().unwrap();
+    let mut sim = simulate(&scene, &mesh, &Options::default(), &());
+    crate::capture::write::write_simulated(&dir, &dir.join("scene.toml"), &scene, &mut sim, &()).unwrap();
+    let face = fit_capture(&dir, 1.3, compensation, &()).unwrap();
+    Run { scene, sim, face }
+}
+
+/// Median relative error per channel of `fit` against `truth` over fitted skin pixels.
+fn median_errors(run: &Run, pick: impl Fn(&PixelFit) -> [f32; 3], truth: &[[f32; 3]]) -> [f64; 3] {
+    let pixels: Vec<usize> = (0..run.face.mask.len())
+        .filter(|&i| run.face.mask[i] == Reason::Fitted && run.sim.truth.mask[i] == 1.0)
+        .collect();
+    assert!(pixels.len() > 5000, "{} fitted pixels", pixels.len());
+    [0, 1, 2].map(|c| {
+        let mut e: Vec<f64> = pixels
+            .iter()
+            .map(|&i| (f64::from(pick(&run.face.fits[i])[c]) / f64::from(truth[i][c]) - 1.0).abs())
+            .collect();
+        e.sort_by(f64::total_cmp);
+        e[e.len() / 2]
+    })
+}
+
+fn check_accuracy(run: &Run, bound: f64) {
+    let t = &run.sim.truth;
+    for (name, errors) in [
+        ("ld", median_errors(run, |f| f.ld_mm, &t.ld_mm)),
+        ("sigma_a", median_errors(run, |f| f.sigma_a, &t.sigma_a)),
+        ("sigma_s_prime", median_errors(run, |f| f.sigma_s_prime, &t.sigma_s_prime)),
+    ] {
+        eprintln!(
+            "{name}: median errors R {:.2} % G {:.2} % B {:.2} %",
+            100.0 * errors[0],
+            100.0 * errors[1],
+            100.0 * errors[2]
+        );
+        assert!(errors.iter().all(|e| *e < bound), "{name}: {errors:?} against {bound}");
+    }
+}
+
+/// Median fitted `(ld, sigma_a, sigma_s')` per channel over fitted pixels at least 95 %
+/// in `region` (medians: the crease between the lips breaks the locally-flat model
+/// and gives outliers; see docs/accuracy.md).
+fn region_median(run: &Run, subject: regions::Subject, region: &str) -> [[f64; 3]; 3] {
+    let s = &run.scene;
+    let mesh = s.load_mesh().unwrap();
+    let camera = Pinhole::from_view(&s.scene.camera.view());
+    let seen = Raster::render(&mesh, &camera);
+    let exits = exit_points(s, &mesh, &seen, &|_, _| true);
+    let (lo, hi) = mesh.bounds();
+    let (centre, half) = s.region_frame(lo, hi);
+    let mut values: [[Vec<f64>; 3]; 3] = Default::default();
+    for (i, e) in exits.iter().enumerate() {
+        let Some(e) = e else { continue };
+        if run.face.mask[i] != Reason::Fitted {
+            continue;
+        }
+        let w = regions::weights(subject, (e.position_mm - centre) / half);
+        if w.iter().any(|r| r.region == region && r.weight >= 0.95) {
+            let f = &run.face.fits[i];
+            for (k, quantity) in [f.ld_mm, f.sigma_a, f.sigma_s_prime].into_iter().enumerate() {
+                for (c, v) in quantity.into_iter().enumerate() {
+                    values[k][c].push(f64::from(v));
+                }
+            }
+        }
+    }
+    assert!(values[0][0].len() >= 10, "{region}: {} pixels", values[0][0].len());
+    values.map(|q| {
+        q.map(|mut v| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        })
+    })
+}
+
+/// Checks the region's medians against Table 2: `(ld, sigma_a, sigma_s')` per channel
+/// within `bound(quantity, channel)`.
+fn check_region(
+    run: &Run,
+    subject: regions::Subject,
+    region: &str,
+    who: &str,
+    bound: impl Fn(usize, usize) -> f64,
+) -> [[f64; 3]; 3] {
+    let got = region_median(run, subject, region);
+    let p = preset(&format!("{who}-{region}")).unwrap();
+    eprintln!(
+        "{who} {region}: ld {:.3?} sigma_a {:.4?} sigma_s' {:.3?}; Table 2 sigma_a {:?} sigma_s' {:?}",
+        got[0], got[1], got[2], p.sigma_a, p.sigma_s_prime
+    );
+    for (c, (&sa, &ss)) in p.sigma_a.iter().zip(&p.sigma_s_prime).enumerate() {
+        let m = dipolar_core::Medium::from_coefficients(sa, ss, 1.3).unwrap();
+        for (k, want) in [m.ld_mm(), sa, ss].into_iter().enumerate() {
+            let rel = got[k][c] / want - 1.0;
+            assert!(
+                rel.abs() < bound(k, c),
+                "{who} {region} quantity {k} channel {c}: {} vs Table 2 {want}",
+                got[k][c]
+            );
+        }
+    }
+    got
+}
+
+#[test]
+fn subsurface_only_recovers_the_female_regions_within_targets() {
+    let run = simulate_and_fit(
+        "female-subsurface",
+        scene_with("subsurface = true", "female"),
+        &Compensation::default(),
+    );
+    check_accuracy(&run, 0.03);
+    let within = |_: usize, _: usize| 0.10;
+    let forehead = check_region(&run, regions::Subject::Female, "forehead", "female", within);
+    check_region(&run, regions::Subject::Female, "cheek", "female", within);
+    // The built-in head's lips are a tight convex ridge, 16 mm tall: red light (ld 2 mm)
+    // leaves the locally flat model there and reads 8 % less translucent and 19 % more
+    // absorbing (measured; the same regions on a plane are recovered within 1 %, next test).
+    let lips = check_region(&run, regions::Subject::Female, "lips", "female", |k, c| {
+        if c == 0 && k < 2 { 0.25 } else { 0.10 }
+    });
+    let _ = (lips, forehead);
+    // Lips are more translucent than the forehead in red (22 % in Table 2) and blue
+    // (9 %); in green by 1.3 % only, under the lips' curvature bias.
+    check_order(&run, regions::Subject::Female, "female", ("lips", "forehead"), 0.05, 2);
+}
+
+/// Wherever Table 2 tells regions `a` and `b` apart by more than `threshold` (relative,
+/// in `ld`, `sigma_a` or `sigma_s'` of a channel), the fit agrees on which is larger;
+/// at least `at_least` such differences are compared.
+fn check_order(
+    run: &Run,
+    subject: regions::Subject,
+    who: &str,
+    (a, b): (&str, &str),
+    threshold: f64,
+    at_least: usize,
+) {
+    let (fit_a, fit_b) = (region_median(run, subject, a), region_median(run, subject, b));
+    let table = |region: &str| {
+        let p = preset(&format!("{who}-{region}")).unwrap();
+        let ld = [0, 1, 2].map(|c| {
+            dipolar_core::Medium::from_coefficients(p.sigma_a[c], p.sigma_s_prime[c], 1.3).unwrap().ld_mm()
+        });
+        [ld, p.sigma_a, p.sigma_s_prime]
+    };
+    let (t_a, t_b) = (table(a), table(b));
+    let mut compared = 0;
+    for k in 0..3 {
+        for c in 0..3 {
+            let truth = t_a[k][c] / t_b[k][c] - 1.0;
+            if truth.abs() > threshold {
+                let fitted = fit_a[k][c] / fit_b[k][c] - 1.0;
+                assert!(
+                    fitted.signum() == truth.signum(),
+                    "{who} {a} vs {b}, quantity {k} channel {c}: Table 2 {truth:+.2}, fit {fitted:+.2}"
+                );
+                compared += 1;
+            }
+        }
+    }
+    assert!(compared >= at_least, "{compared} differences compared");
+}
+
+/// Where the locally flat model holds (a plane), the Table 2 regions come back within 10 %.
+#[test]
+fn regions_on_a_plane_are_recovered_within_ten_percent() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
+    let text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
+    let text =
+        text.split("[effects]").next().unwrap().replace("resolution = [640, 480]", "resolution = [320, 240]");
+    // The plane through z = 0, placed in the regions' frame at the face's depth (n.z = 0.9).
+    let text = text.replace("mesh = \"builtin\"", "mesh = \"builtin:plane\"").replace(
+        "preset = \"female\"",
+        "preset = \"female\"\nregion_centre_mm = [0.0, 0.0, -85.5]\nregion_half_axes_mm = [75.0, 110.0, 95.0]",
+    );
+    let scene =
+        scene::parse(&format!("{text}\n[effects]\nsubsurface = true\n"), &dir.join("x.toml")).unwrap();
+    let run = simulate_and_fit("plane-regions", scene, &Compensation::default());
+    for region in ["lips", "forehead", "cheek"] {
+        check_region(&run, regions::Subject::Female, region, "female", |_, _| 0.10);
+    }
+}
+
+#[test]
+fn every_effect_stays_within_targets_and_the_male_regions_keep_their_order() {
+    let effects = "subsurface = true\nindirect = true\nshadows = true\nnoise = true\nsaturation = true\nprojector_black = true";
+    let run = simulate_and_fit("male-every", scene_with(effects, "male"), &Compensation::default());
+    check_accuracy(&run, 0.08);
+    // Table 2 has stubble more absorbing and less translucent than lips in red; in green
+    // and blue the two differ by under 10 % (green sigma_a even the other way).
+    check_order(&run, regions::Subject::Male, "male", ("stubble", "lips"), 0.10, 3);
+    // Indirect light: the fit's estimate is larger where the true one is (concavities).
+    let t = &run.sim.truth;
+    let fitted: Vec<usize> = (0..t.mask.len()).filter(|&i| run.face.mask[i] == Reason::Fitted).collect();
+    let mut by_truth: Vec<(f32, f32)> =
+        fitted.iter().map(|&i| (t.indirect[i][0], run.face.fits[i].indirect[0])).collect();
+    by_truth.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let tenth = by_truth.len() / 10;
+    let mean = |s: &[(f32, f32)]| s.iter().map(|p| p.1).sum::<f32>() / s.len() as f32;
+    let (low, high) = (mean(&by_truth[..tenth]), mean(&by_truth[by_truth.len() - tenth..]));
+    assert!(
+        high > 2.0 * low.max(0.0),
+        "the fit's indirect light is larger where the true one is: {high} vs {low}"
+    );
+}
+
+#[test]
+fn bad_captures_fail_with_the_file_named() {
+    let run_dir = std::env::temp_dir().join(format!("dipolar-fit-bad-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&run_dir);
+    let s = scene_with("", "female");
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes/default.toml"),
+    )
+    .unwrap();
+    let _ = text;
+    let mesh = s.load_mesh().unwrap();
+    let mut sim = simulate(&s, &mesh, &Options::default(), &());
+    crate::capture::write::write_simulated(&run_dir, &run_dir.join("scene.toml"), &s, &mut sim, &()).unwrap();
+    let frame = run_dir.join("frames/stripe-07-e0.exr");
+    let good = std::fs::read(&frame).unwrap();
+    // Truncated.
+    std::fs::write(&frame, &good[..good.len() / 2]).unwrap();
+    let e = format!("{:#}", fit_capture(&run_dir, 1.3, &Compensation::default(), &()).unwrap_err());
+    assert!(e.contains("stripe-07-e0.exr"), "{e}");
+    // Missing.
+    std::fs::remove_file(&frame).unwrap();
+    let e = format!("{:#}", fit_capture(&run_dir, 1.3, &Compensation::default(), &()).unwrap_err());
+    assert!(e.contains("stripe-07-e0.exr"), "{e}");
+    std::fs::write(&frame, &good).unwrap();
+    assert!(fit_capture(&run_dir, 1.3, &Compensation::default(), &()).is_ok());
+    let _ = std::fs::remove_dir_all(&run_dir);
+}
