@@ -416,3 +416,84 @@ fn simulate_without_effects_writes_float_frames_and_refuses_bad_scenes() {
         dipolar(&["simulate", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--theta", "0"], "");
     assert_eq!(o.status.code(), Some(2), "bad command line");
 }
+
+#[test]
+fn fit_writes_a_face_and_a_broken_capture_leaves_none() {
+    let dir = scratch("fit");
+    let scene = small_scene(&dir, Some("subsurface = true"));
+    // A camera large enough for a face, the rest small.
+    let text =
+        std::fs::read_to_string(&scene).unwrap().replace("resolution = [64, 48]", "resolution = [128, 96]");
+    std::fs::write(&scene, text.replace("resolution = [256, 192]", "resolution = [1024, 768]")).unwrap();
+    let capture = dir.join("capture");
+    let o = dipolar(&["simulate", scene.to_str().unwrap(), "--out", capture.to_str().unwrap(), "-q"], "");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let face = dir.join("face");
+    let o = dipolar(&["fit", capture.to_str().unwrap(), "--out", face.to_str().unwrap(), "-q"], "");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = stdout(&o);
+    assert!(text.contains("fitted") && text.contains("per-pixel fit"), "{text}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(face.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["format"], "dipolar-face/1");
+    assert!(report["pixels"]["fitted"].as_u64().unwrap() > 1000, "{}", report["pixels"]);
+    let ld = report["statistics"]["ld"]["R"]["median"].as_f64().unwrap();
+    assert!(ld > 1.0 && ld < 3.0, "red ld of female skin: {ld}");
+    for map in [
+        "sigma_a",
+        "sigma_s_prime",
+        "ld",
+        "rd",
+        "residual",
+        "indirect",
+        "confidence",
+        "mask",
+        "depth",
+        "normal",
+    ] {
+        assert!(face.join(format!("maps/{map}.exr")).is_file(), "{map}");
+    }
+    // A frame with a NaN pixel (checksum updated, so only the content is wrong).
+    let manifest_path = capture.join("capture.json");
+    let mut manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&manifest_path).unwrap()).unwrap();
+    let file = manifest["frames"][5]["file"].as_str().unwrap().to_string();
+    let n = 128 * 96;
+    let mut r = vec![0.1f32; n];
+    r[77] = f32::NAN;
+    let g = vec![0.1f32; n];
+    let image = exr::prelude::Image::from_channels(
+        (128, 96),
+        exr::prelude::AnyChannels::sort(
+            [("R", r), ("G", g.clone()), ("B", g)]
+                .into_iter()
+                .map(|(c, v)| exr::prelude::AnyChannel::new(c, exr::prelude::FlatSamples::F32(v)))
+                .collect(),
+        ),
+    );
+    exr::prelude::WritableImage::write(&image).to_file(capture.join(&file)).unwrap();
+    use sha2::Digest;
+    let sum: String = sha2::Sha256::digest(std::fs::read(capture.join(&file)).unwrap())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    manifest["frames"][5]["sha256"] = serde_json::Value::String(sum);
+    std::fs::write(&manifest_path, serde_json::to_string_pretty(&manifest).unwrap()).unwrap();
+    let fresh = dir.join("face2");
+    let o = dipolar(&["fit", capture.to_str().unwrap(), "--out", fresh.to_str().unwrap()], "");
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains(&file) && err.contains("not a finite number"), "{err}");
+    assert!(!fresh.exists(), "no partial face");
+    assert!(
+        std::fs::read_dir(&dir).unwrap().all(|e| !e
+            .unwrap()
+            .file_name()
+            .to_string_lossy()
+            .contains("partial"))
+    );
+    // The earlier face is untouched by a failed refit.
+    let o = dipolar(&["fit", capture.to_str().unwrap(), "--out", face.to_str().unwrap()], "");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(face.join("report.json").is_file());
+}

@@ -33,6 +33,11 @@ pub struct PixelGeometry {
     pub cos_camera: f64,
     /// A neighbour is missing or on another surface.
     pub discontinuity: bool,
+    /// The decoded projector coordinate across the stripes.
+    pub column_px: f64,
+    /// A projector pixel's footprint on a surface facing the projector at this
+    /// distance, mm (the pitch without the tilt; for measuring what the tilt buys).
+    pub facing_pitch_mm: f64,
 }
 
 /// Triangulates every pixel with a column (`columns[i]`, projector pixels across the
@@ -133,6 +138,8 @@ pub fn triangulate(
                 cos_projector,
                 cos_camera,
                 discontinuity: broken,
+                column_px: columns[i].unwrap_or(f64::NAN),
+                facing_pitch_mm: d / projector.focal_px,
             })
         })
         .collect()
