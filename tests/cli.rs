@@ -453,6 +453,14 @@ fn fit_writes_a_face_and_a_broken_capture_leaves_none() {
     ] {
         assert!(face.join(format!("maps/{map}.exr")).is_file(), "{map}");
     }
+    if let Some(v) = validate_gltf(&face.join("face.glb")) {
+        let issues = &v["issues"];
+        assert_eq!(issues["numErrors"], 0, "{}", issues["messages"]);
+        assert_eq!(issues["numWarnings"], 0, "{}", issues["messages"]);
+        let extensions = v["info"]["extensionsUsed"].as_array().cloned().unwrap_or_default();
+        assert!(extensions.iter().any(|e| e == "DIPOLAR_subsurface"), "{}", v["info"]);
+        assert!(v["info"]["totalVertexCount"].as_u64().unwrap_or(0) > 500, "{}", v["info"]);
+    }
     // A frame with a NaN pixel (checksum updated, so only the content is wrong).
     let manifest_path = capture.join("capture.json");
     let mut manifest: serde_json::Value =
@@ -496,4 +504,18 @@ fn fit_writes_a_face_and_a_broken_capture_leaves_none() {
     let o = dipolar(&["fit", capture.to_str().unwrap(), "--out", face.to_str().unwrap()], "");
     assert_eq!(o.status.code(), Some(1));
     assert!(face.join("report.json").is_file());
+}
+
+/// Khronos glTF-Validator on a face bundle (installed into tools/ by `cargo xtask test`;
+/// outside CI the check is skipped with a note when it is not installed).
+fn validate_gltf(file: &std::path::Path) -> Option<serde_json::Value> {
+    let tools = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tools");
+    if !tools.join("node_modules/gltf-validator/package.json").is_file() {
+        assert!(std::env::var("CI").is_err(), "CI must have the glTF validator: run cargo xtask test");
+        eprintln!("skipped: glTF-Validator not installed (cargo xtask test installs it)");
+        return None;
+    }
+    let o = Command::new("node").arg(tools.join("validate-gltf.mjs")).arg(file).output().expect("node runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    Some(serde_json::from_slice(&o.stdout).expect("the validator prints JSON"))
 }

@@ -107,6 +107,31 @@ fn setup() -> Result {
             run(rustup(&["component", "add", component]), &format!("rustup component add {component}"))?;
         }
     }
+    node_tools()
+}
+
+/// Node and the npm tools the tests drive (Khronos glTF-Validator), from `tools/package.json`.
+fn node_tools() -> Result {
+    let has = |probe: &str| {
+        Command::new(probe)
+            .arg("--version")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    if !(has("node") && has("npm")) {
+        let mut apt = Command::new("apt-get");
+        apt.args(["install", "-y", "--no-install-recommends", "nodejs", "npm"])
+            .env("DEBIAN_FRONTEND", "noninteractive");
+        run(apt, "apt-get install nodejs npm (needs root; or install Node 18+ yourself)")?;
+    }
+    let tools = root().join("tools");
+    if !tools.join("node_modules/gltf-validator/package.json").is_file() {
+        let mut npm = Command::new("npm");
+        npm.args(["install", "--no-audit", "--no-fund"]).current_dir(&tools);
+        run(npm, "npm install (tools/)")?;
+    }
     Ok(())
 }
 

@@ -13,6 +13,9 @@ use std::f64::consts::PI;
 
 /// Smallest pattern-inverse difference of a certain bit, as a fraction of the fully lit reading.
 pub const MIN_CONTRAST: f64 = 0.1;
+/// Pixels whose fully lit reading is below this fraction of the image's 99th percentile
+/// are not lit skin (background noise would otherwise decode to random columns).
+pub const MIN_LIT: f64 = 0.02;
 
 /// Per pixel: the continuous projector column across the stripes (`None`: undecodable).
 pub fn columns(merged: &Merged, sequence: &SequenceSpec) -> Vec<Option<f64>> {
@@ -48,26 +51,55 @@ pub fn columns(merged: &Merged, sequence: &SequenceSpec) -> Vec<Option<f64>> {
     let (Some(full), true, true) = (full, stripe_images.len() == p, code.len() == bits as usize) else {
         return vec![None; (merged.width * merged.height) as usize];
     };
+    let floor = {
+        let mut b: Vec<f64> = full.iter().map(brightness).filter(|v| v.is_finite()).collect();
+        b.sort_by(f64::total_cmp);
+        MIN_LIT * b.get(b.len() * 99 / 100).copied().unwrap_or(0.0)
+    };
     (0..(merged.width * merged.height) as usize)
         .into_par_iter()
         .map(|i| {
             let lit = brightness(&full[i]);
-            if lit.is_nan() || lit <= 0.0 {
+            if lit.is_nan() || lit <= floor.max(0.0) {
                 return None;
             }
             let readings: Vec<(f64, f64)> =
                 code.iter().map(|(a, b)| (brightness(&a[i]), brightness(&b[i]))).collect();
             let g = decode_gray(&readings, MIN_CONTRAST * lit);
-            let resolution = g.resolution(bits) as f64;
+            let mut resolution = g.resolution(bits) as f64;
+            let mut value = f64::from(g.value);
             if resolution > f64::from(stripes.period_px()) {
-                return None;
+                // One uncertain bit among certain ones is a pixel on that bit's edge:
+                // in a Gray code the columns either side differ in that bit only, so
+                // either reading is within a pixel (the stripe phase does the rest).
+                let (guess, uncertain) =
+                    edge_decode(&readings, MIN_CONTRAST * lit, bits, stripes.period_px())?;
+                value = f64::from(guess);
+                resolution = f64::from(1u32 << uncertain);
             }
             let profile: Vec<f64> = stripe_images.iter().map(|img| brightness(&img[i])).collect();
             let phase = stripe_phase(&profile, &stripes)?;
-            let coarse = f64::from(g.value) + resolution / 2.0;
+            let coarse = value + resolution / 2.0;
             Some(unwrap_phase(coarse, phase, f64::from(stripes.period_px())))
         })
         .collect()
+}
+
+/// Decodes a Gray code whose leading (coarse) bits are all certain but one: returns the
+/// column with every bit read by comparison, and how many trailing bits stay
+/// uncertain. `None` when two or more coarse bits are uncertain (not an edge: no signal).
+fn edge_decode(readings: &[(f64, f64)], min_contrast: f64, bits: u32, period: u32) -> Option<(u32, u32)> {
+    // Bits whose place value is at least half the period must be right for unwrapping.
+    let fine = (f64::from(period) / 2.0).log2().floor().max(0.0) as u32;
+    let coarse = bits.saturating_sub(fine) as usize;
+    let certain = |(a, b): &(f64, f64)| (a - b).abs() >= min_contrast;
+    let uncertain_coarse = readings.iter().take(coarse).filter(|r| !certain(r)).count();
+    if uncertain_coarse > 1 {
+        return None;
+    }
+    let code = readings.iter().fold(0u32, |code, (a, b)| (code << 1) | u32::from(a > b));
+    let trailing = readings.iter().rev().take_while(|r| !certain(r)).count() as u32;
+    Some((dipolar_core::sequence::gray_decode(code), trailing.min(fine)))
 }
 
 /// The projector coordinate (modulo the period) of the point whose stripe profile is
@@ -106,5 +138,36 @@ mod tests {
             assert!(diff.abs() < 0.02, "u {u}: phase gives {got}, want {want}");
         }
         assert_eq!(stripe_phase(&[0.0; 40], &stripes), None);
+    }
+
+    #[test]
+    fn a_pixel_on_a_coarse_bit_edge_still_decodes_within_a_pixel() {
+        use dipolar_core::sequence::gray_encode;
+        let bits = 10;
+        for column in [255u32, 511, 127, 300] {
+            // The pixel straddles column and column + 1: the bit where their codes differ reads equal.
+            let (a, b) = (gray_encode(column), gray_encode(column + 1));
+            let readings: Vec<(f64, f64)> = (0..bits)
+                .map(|k| {
+                    let shift = bits - 1 - k;
+                    let (x, y) = ((a >> shift) & 1, (b >> shift) & 1);
+                    if x != y {
+                        (0.5, 0.5)
+                    } else if x == 1 {
+                        (1.0, 0.0)
+                    } else {
+                        (0.0, 1.0)
+                    }
+                })
+                .collect();
+            let (value, uncertain) = edge_decode(&readings, 0.1, bits, 40).unwrap();
+            assert!(value == column || value == column + 1, "{column}: {value}");
+            assert!(uncertain <= 1, "only an edge in the last bit leaves it uncertain: {uncertain}");
+        }
+        // Two uncertain coarse bits: no signal, no guess.
+        let mut readings = vec![(1.0, 0.0); 10];
+        readings[0] = (0.5, 0.5);
+        readings[2] = (0.5, 0.5);
+        assert_eq!(edge_decode(&readings, 0.1, 10, 40), None);
     }
 }

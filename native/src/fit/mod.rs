@@ -1,11 +1,12 @@
 //! `dipolar fit`: from a capture directory to a face (issue 4), stage by stage
 //! (method.md sections 4 to 6): [`hdr`] loads and merges exposures and calibrates by
 //! the reflectance standard; [`decode`] reads the structured light; [`geometry`]
-//! triangulates; [`pixels`] corrects, fits and masks each pixel; [`write`] writes the
+//! triangulates; [`pixels`] corrects, fits and masks each pixel; [`mod@write`] writes the
 //! face directory (`docs/face-format.md`).
 
 pub mod decode;
 pub mod geometry;
+pub mod glb;
 pub mod hdr;
 pub mod pixels;
 pub mod write;
@@ -30,6 +31,8 @@ pub struct Face {
     pub mask: Vec<Reason>,
     /// Camera gain per channel found from the reflectance standard.
     pub gain: [f64; 3],
+    /// The index of refraction the tables assumed.
+    pub eta: f64,
     /// Seconds per stage, in order.
     pub timings: Vec<(String, f64)>,
 }
@@ -78,6 +81,7 @@ pub fn fit_capture(
         fits,
         mask,
         gain: merged.gain,
+        eta,
         timings,
     })
 }

@@ -73,7 +73,18 @@ fn write_into(dir: &Path, face: &Face, capture_dir: &Path) -> Result<serde_json:
         write_atomic(&dir.join(&file), &bytes)?;
         files.insert(name.into(), json!({ "file": file, "sha256": sha256_hex(&bytes) }));
     }
-    let report = report(face, capture_dir, files);
+    let report = report(face, capture_dir, files.clone());
+    let medians: serde_json::Value = ["sigma_a", "sigma_s_prime", "ld", "rd"]
+        .iter()
+        .map(|key| {
+            let per_channel: Vec<serde_json::Value> =
+                ["R", "G", "B"].iter().map(|c| report["statistics"][key][c]["median"].clone()).collect();
+            (key.to_string(), serde_json::Value::Array(per_channel))
+        })
+        .collect::<serde_json::Map<_, _>>()
+        .into();
+    let glb = super::glb::face_glb(face, &files, medians)?;
+    write_atomic(&dir.join("face.glb"), &glb)?;
     let text = serde_json::to_string_pretty(&report).context("encoding report.json")?;
     write_atomic(&dir.join("report.json"), format!("{text}\n").as_bytes())?;
     Ok(report)
