@@ -42,6 +42,9 @@ pub struct Args {
     /// Use the facing footprint of a projector pixel instead of the tilted one.
     #[arg(long)]
     no_angle_aware_pitch: bool,
+    /// Use only the first exposure of each pattern (no HDR merge; saturated pixels are masked).
+    #[arg(long)]
+    no_hdr: bool,
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
@@ -58,6 +61,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let mut compensation = Compensation {
         cosine: !args.no_cosine,
         angle_aware_pitch: !args.no_angle_aware_pitch,
+        hdr: !args.no_hdr,
         ..Compensation::default()
     };
     if args.no_indirect {

@@ -108,8 +108,10 @@ fn merge_exposures(
         .collect())
 }
 
-/// Loads and merges every pattern of the capture in `dir` (validated manifest `m`).
-pub fn load_and_merge(dir: &Path, m: &Manifest) -> Result<Merged> {
+/// Loads and merges every pattern of the capture in `dir` (validated manifest `m`);
+/// with `hdr` off only the first exposure of each pattern is used (to measure what
+/// merging buys; the reflectance standard is merged regardless).
+pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool) -> Result<Merged> {
     let [w, h] = m.camera.pinhole.resolution;
     let n = (w * h) as usize;
     let images = m.sequence()?.images();
@@ -117,13 +119,15 @@ pub fn load_and_merge(dir: &Path, m: &Manifest) -> Result<Merged> {
     let per_pattern: Vec<(Vec<[f32; 3]>, Vec<bool>)> = (0..images.len())
         .into_par_iter()
         .map(|k| {
+            let used = if hdr { exposures } else { 1 };
             let files: Vec<&str> =
-                m.frames[k * exposures..(k + 1) * exposures].iter().map(|f| f.file.as_str()).collect();
+                m.frames[k * exposures..k * exposures + used].iter().map(|f| f.file.as_str()).collect();
             let mut saturated = vec![false; n];
             let image = merge_exposures(dir, m, &files, &mut saturated)?;
             Ok((image, saturated))
         })
         .collect::<Result<_>>()?;
+    // The standard is a calibration: always merged (at the long exposure alone it clips).
     let standard_files: Vec<&str> = m.standard_frames.iter().map(|f| f.file.as_str()).collect();
     let mut standard_saturated = vec![false; n];
     let standard = merge_exposures(dir, m, &standard_files, &mut standard_saturated)?;

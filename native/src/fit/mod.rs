@@ -55,7 +55,7 @@ pub fn fit_capture(
     let manifest = capture::validate(dir)?;
     lap("verify (checksums, sizes, order)", &mut timings);
     progress.stage("loading and merging exposures", 1);
-    let merged: Merged = hdr::load_and_merge(dir, &manifest)?;
+    let merged: Merged = hdr::load_and_merge(dir, &manifest, compensation.hdr)?;
     lap("load and HDR merge", &mut timings);
     let sequence = manifest.sequence()?;
     progress.stage("decoding structured light", 1);

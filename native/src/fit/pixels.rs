@@ -54,13 +54,15 @@ pub struct Compensation {
     pub cosine: bool,
     /// Per-pixel pitch from the tilted tangent plane (off: the facing footprint).
     pub angle_aware_pitch: bool,
+    /// Merge all exposures (off: the first exposure only).
+    pub hdr: bool,
     /// The core's fit options (indirect handling among them).
     pub options: FitOptions,
 }
 
 impl Default for Compensation {
     fn default() -> Self {
-        Self { cosine: true, angle_aware_pitch: true, options: FitOptions::default() }
+        Self { cosine: true, angle_aware_pitch: true, hdr: true, options: FitOptions::default() }
     }
 }
 
