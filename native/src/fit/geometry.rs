@@ -14,8 +14,12 @@ use dipolar_core::Orientation;
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 
-/// Gaussian sigma of the depth smoothing, camera pixels.
-const SMOOTH_SIGMA_PX: f64 = 1.5;
+/// Gaussian sigma of the depth smoothing on the surface, mm: the fit needs the geometry
+/// at the scale of the stripe profile, and smoothing in camera pixels let the normals'
+/// noise grow with resolution (rd error 1.3 % at 640 x 480 but 2.5 % at 2700 x 1700).
+const SMOOTH_SIGMA_MM: f64 = 0.65;
+/// At least this many camera pixels.
+const MIN_SIGMA_PX: f64 = 1.5;
 /// Neighbours further than this many of their own pixel footprints in depth are on
 /// another surface.
 const SAME_SURFACE: f64 = 6.0;
@@ -65,7 +69,12 @@ pub fn triangulate(
         })
         .collect();
     let pixel_angle = 1.0 / camera.focal_px;
-    let reach = (3.0 * SMOOTH_SIGMA_PX).ceil() as i64;
+    // The camera pixel's footprint at the median depth sets the smoothing in pixels.
+    let mut depths: Vec<f64> = raw.iter().flatten().copied().collect();
+    depths.sort_by(f64::total_cmp);
+    let footprint_mm = depths.get(depths.len() / 2).map_or(1.0, |t| t * pixel_angle);
+    let sigma_px = (SMOOTH_SIGMA_MM / footprint_mm).max(MIN_SIGMA_PX);
+    let reach = (3.0 * sigma_px).ceil() as i64;
     let smoothed: Vec<Option<(f64, bool)>> = (0..w * h)
         .into_par_iter()
         .map(|i| {
@@ -80,13 +89,12 @@ pub fn triangulate(
                     let t = if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
                         None
                     } else {
-                        raw[ny as usize * w + nx as usize].filter(|t| (t - t0).abs() < tolerance)
+                        raw[ny as usize * w + nx as usize]
+                            .filter(|t| (t - t0).abs() < tolerance * (1.0 + (dx.abs().max(dy.abs()) as f64)))
                     };
                     match t {
                         Some(t) => {
-                            let g = (-0.5 * ((dx * dx + dy * dy) as f64)
-                                / (SMOOTH_SIGMA_PX * SMOOTH_SIGMA_PX))
-                                .exp();
+                            let g = (-0.5 * ((dx * dx + dy * dy) as f64) / (sigma_px * sigma_px)).exp();
                             sum += g * t;
                             total += g;
                         }
