@@ -519,3 +519,21 @@ fn validate_gltf(file: &std::path::Path) -> Option<serde_json::Value> {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     Some(serde_json::from_slice(&o.stdout).expect("the validator prints JSON"))
 }
+
+/// A reader that stops early (`dipolar ... | head -1`) ends the command quietly.
+#[test]
+fn a_closed_pipe_is_not_a_crash() {
+    use std::io::{BufRead, BufReader};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_dipolar"))
+        .args(["profiles", "--preset", "female-cheek", "--points", "20000"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut first).unwrap();
+    assert!(first.starts_with('{'));
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && !err.contains("panicked"), "{:?} {err}", out.status);
+}

@@ -3,6 +3,15 @@
 //! Each subcommand lives in its own module under `cmd/`; they share the table
 //! building in [`tables`] and the argument parsers in [`args`].
 
+/// `println!` that returns an I/O error instead of panicking (`dipolar ... | head`
+/// closes the pipe early; `main` then ends quietly). Use inside functions returning
+/// `anyhow::Result`.
+macro_rules! outln {
+    ($($arg:tt)*) => {
+        std::io::Write::write_fmt(&mut std::io::stdout(), format_args!("{}\n", format_args!($($arg)*)))?
+    };
+}
+
 mod args;
 mod capture;
 mod cmd;
@@ -79,6 +88,15 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(code) => code,
+        // The reader went away (e.g. `| head`): nothing is wrong with the work.
+        Err(e)
+            if e.chain().any(|c| {
+                c.downcast_ref::<std::io::Error>()
+                    .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+            }) =>
+        {
+            ExitCode::SUCCESS
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::from(exit::INPUT)

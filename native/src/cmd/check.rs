@@ -19,7 +19,7 @@ pub struct Args {
 
 pub fn run(args: &Args) -> Result<ExitCode> {
     let m = capture::validate(&args.dir)?;
-    println!(
+    outln!(
         "{}: valid {} capture ({}), {} frames + {} standard, {} truth maps",
         args.dir.display(),
         m.format,

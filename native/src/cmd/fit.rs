@@ -76,30 +76,30 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     bars.stage("", 0);
     let total = face.mask.len();
     let fitted = face.mask.iter().filter(|m| **m == Reason::Fitted).count();
-    println!(
+    outln!(
         "{}: {} x {} pixels, {fitted} fitted ({:.1} %)",
         args.out.display(),
         face.width,
         face.height,
         100.0 * fitted as f64 / total.max(1) as f64
     );
-    println!("pixels per mask reason:");
+    outln!("pixels per mask reason:");
     for (reason, name) in Reason::ALL {
         let n = face.mask.iter().filter(|m| **m == reason).count();
         if n > 0 {
-            println!("  {name:20} {n:>9}");
+            outln!("  {name:20} {n:>9}");
         }
     }
-    println!("median over fitted pixels (R, G, B):");
+    outln!("median over fitted pixels (R, G, B):");
     for key in ["sigma_a", "sigma_s_prime", "ld", "rd"] {
         let s = &report["statistics"][key];
         let m = |c: &str| s[c]["median"].as_f64().map_or("-".to_string(), |v| format!("{v:.4}"));
-        println!("  {key:14} {:>9} {:>9} {:>9}", m("R"), m("G"), m("B"));
+        outln!("  {key:14} {:>9} {:>9} {:>9}", m("R"), m("G"), m("B"));
     }
-    println!("time per stage:");
+    outln!("time per stage:");
     for (stage, seconds) in &face.timings {
-        println!("  {stage:38} {seconds:8.2} s");
+        outln!("  {stage:38} {seconds:8.2} s");
     }
-    println!("  {:38} {:8.2} s", "total", start.elapsed().as_secs_f64());
+    outln!("  {:38} {:8.2} s", "total", start.elapsed().as_secs_f64());
     Ok(ExitCode::SUCCESS)
 }

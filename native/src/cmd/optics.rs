@@ -49,16 +49,22 @@ pub fn run(args: &Args) -> Result<ExitCode> {
                 })
             })
             .collect();
-        println!("{}", serde_json::json!({ "eta": args.eta, "channels": channels }));
+        outln!("{}", serde_json::json!({ "eta": args.eta, "channels": channels }));
     } else {
         let m0 = media[0];
-        println!("eta = {}  (Fdr = {:.6}, A = {:.6})", args.eta, m0.fdr(), m0.a());
-        println!(
+        outln!("eta = {}  (Fdr = {:.6}, A = {:.6})", args.eta, m0.fdr(), m0.a());
+        outln!(
             "{:>7}  {:>12}  {:>12}  {:>10}  {:>10}  {:>10}  {:>10}",
-            "channel", "sigma_a/mm", "sigma_s'/mm", "alpha'", "rd", "ld/mm", "z_r/mm"
+            "channel",
+            "sigma_a/mm",
+            "sigma_s'/mm",
+            "alpha'",
+            "rd",
+            "ld/mm",
+            "z_r/mm"
         );
         for (i, m) in media.iter().enumerate() {
-            println!(
+            outln!(
                 "{:>7}  {:>12.6}  {:>12.6}  {:>10.6}  {:>10.6}  {:>10.4}  {:>10.4}",
                 channel_label(i, media.len()),
                 m.sigma_a(),

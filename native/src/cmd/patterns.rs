@@ -99,7 +99,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     });
     let text = serde_json::to_string_pretty(&manifest)?;
     write_atomic(&manifest_path, text.as_bytes())?;
-    println!("{}", manifest_path.display());
+    outln!("{}", manifest_path.display());
     Ok(ExitCode::SUCCESS)
 }
 

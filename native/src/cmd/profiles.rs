@@ -63,10 +63,7 @@ pub struct Args {
 pub fn run(args: &Args) -> Result<ExitCode> {
     if args.list_presets {
         for p in PRESETS {
-            println!(
-                "{:<16} {:<30} sigma_a {:?}  sigma_s' {:?}",
-                p.name, p.source, p.sigma_a, p.sigma_s_prime
-            );
+            outln!("{:<16} {:<30} sigma_a {:?}  sigma_s' {:?}", p.name, p.source, p.sigma_a, p.sigma_s_prime);
         }
         return Ok(ExitCode::SUCCESS);
     }

@@ -84,14 +84,14 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             "effects_on": names(&on),
             "effects_off": names(&off),
         });
-        println!("{v}");
+        outln!("{v}");
     } else {
-        println!(
+        outln!(
             "scene     {} {}",
             args.scene.display(),
             s.name.as_deref().map(|n| format!("({n})")).unwrap_or_default()
         );
-        println!(
+        outln!(
             "mesh      {mesh_name}: {} vertices, {} triangles, {:.0} x {:.0} x {:.0} mm",
             mesh.positions.len(),
             mesh.triangles.len(),
@@ -99,9 +99,9 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             size.y,
             size.z
         );
-        println!("skin      {skin}, eta {}", s.skin.eta);
+        outln!("skin      {skin}, eta {}", s.skin.eta);
         if !region_text.is_empty() {
-            println!("regions   of the surface: {}", region_text.join(", "));
+            outln!("regions   of the surface: {}", region_text.join(", "));
         }
         if let SkinSource::Regions(subject) = loaded.skin {
             for (region, centre) in scene::regions::CENTRES {
@@ -115,17 +115,21 @@ pub fn run(args: &Args) -> Result<ExitCode> {
                             .map_or("-".into(), |m| format!("{:.3}", m.ld_mm()))
                     })
                     .collect();
-                println!(
+                outln!(
                     "          {region:<9} sigma_a {sa:.4?} /mm, sigma_s' {ss:.4?} /mm, ld {} mm",
                     ld.join(", ")
                 );
             }
         }
-        println!(
+        outln!(
             "camera    {}x{}, {} bit, {:.3} mm per pixel at {:.0} mm",
-            s.camera.resolution[0], s.camera.resolution[1], s.camera.bit_depth, cam_px, cam_d
+            s.camera.resolution[0],
+            s.camera.resolution[1],
+            s.camera.bit_depth,
+            cam_px,
+            cam_d
         );
-        println!(
+        outln!(
             "projector {}x{}, {:.3} mm per pixel at {:.0} mm: stripe period {} px = {:.1} mm",
             s.projector.resolution[0],
             s.projector.resolution[1],
@@ -134,9 +138,9 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             loaded.stripes.period_px(),
             period_mm
         );
-        println!("sequence  {patterns} patterns x {} exposures = {frames} frames", s.capture.exposures.len());
-        println!("effects   on: {}", if on.is_empty() { "none".into() } else { names(&on).join(", ") });
-        println!("          off: {}", if off.is_empty() { "none".into() } else { names(&off).join(", ") });
+        outln!("sequence  {patterns} patterns x {} exposures = {frames} frames", s.capture.exposures.len());
+        outln!("effects   on: {}", if on.is_empty() { "none".into() } else { names(&on).join(", ") });
+        outln!("          off: {}", if off.is_empty() { "none".into() } else { names(&off).join(", ") });
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -109,7 +109,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     bars.stage("", 0);
     let s = &loaded.scene;
     let on: Vec<&str> = s.effects.list().iter().filter(|(_, on)| *on).map(|(e, _)| *e).collect();
-    println!(
+    outln!(
         "{}: {} x {} camera, {} patterns x {} exposures = {} frames (+{} of the reflectance standard)",
         args.out.display(),
         s.camera.resolution[0],
@@ -119,15 +119,15 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         manifest.frames.len(),
         manifest.standard_frames.len()
     );
-    println!("effects: {}", if on.is_empty() { "none".to_string() } else { on.join(", ") });
-    println!("time per stage:");
+    outln!("effects: {}", if on.is_empty() { "none".to_string() } else { on.join(", ") });
+    outln!("time per stage:");
     for (stage, seconds) in &sim.timings {
-        println!("  {stage:38} {seconds:8.2} s");
+        outln!("  {stage:38} {seconds:8.2} s");
     }
-    println!("  {:38} {:8.2} s", "total (with loading)", start.elapsed().as_secs_f64());
-    println!("work per effect:");
+    outln!("  {:38} {:8.2} s", "total (with loading)", start.elapsed().as_secs_f64());
+    outln!("work per effect:");
     for (what, count) in &sim.work {
-        println!("  {what:52} {count:>12}");
+        outln!("  {what:52} {count:>12}");
     }
     Ok(ExitCode::SUCCESS)
 }

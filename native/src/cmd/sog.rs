@@ -38,7 +38,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     for v in basis.variances_mm2() {
         print!("  {:>9}", format!("v={v}"));
     }
-    println!("  {:>9}  {:>9}", "L2 err", "Rd err");
+    outln!("  {:>9}  {:>9}", "L2 err", "Rd err");
     let n = sigma_a.len();
     for (i, (a, s)) in sigma_a.iter().zip(sigma_s_prime).enumerate() {
         let m = Medium::from_coefficients(*a, *s, args.eta)
@@ -48,7 +48,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         for w in &fit.weights {
             print!("  {w:>9.5}");
         }
-        println!("  {:>8.3}%  {:>+8.3}%", 100.0 * fit.rel_l2_error, 100.0 * fit.total_rel_error);
+        outln!("  {:>8.3}%  {:>+8.3}%", 100.0 * fit.rel_l2_error, 100.0 * fit.total_rel_error);
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -85,7 +85,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let _ = writeln!(r.md, "\n---\nGenerated in {:.0} s.", started.elapsed().as_secs_f64());
     let path = args.out.join("accuracy.md");
     write_atomic(&path, r.md.as_bytes())?;
-    println!("{}", path.display());
+    outln!("{}", path.display());
     Ok(ExitCode::SUCCESS)
 }
 
