@@ -5,6 +5,7 @@
 //! plots (error against time, log axes, Pareto front). Image-level experiments (the fit
 //! pipeline, Monte Carlo model mismatch, rendering, simulation) join as those parts land.
 
+mod fit_images;
 mod harness;
 mod simulator;
 mod svg;
@@ -69,18 +70,20 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     header(&mut r.md, args, n)?;
     let defaults = tables::build_channels(stripes, 1.3)?;
 
-    eprintln!("report: 1/6 table resolution");
+    eprintln!("report: 1/7 table resolution");
     table_resolution(&mut r, &cases, args, repeats)?;
-    eprintln!("report: 2/6 matching domain");
+    eprintln!("report: 2/7 matching domain");
     matching_domain(&mut r, &defaults, &cases, args.seed, repeats)?;
-    eprintln!("report: 3/6 indirect light");
+    eprintln!("report: 3/7 indirect light");
     indirect_light(&mut r, &defaults, &cases, args.seed, repeats)?;
-    eprintln!("report: 4/6 noise");
+    eprintln!("report: 4/7 noise");
     noise(&mut r, &defaults, &cases, args.seed)?;
-    eprintln!("report: 5/6 stripe width");
+    eprintln!("report: 5/7 stripe width");
     stripe_width(&mut r, args, n)?;
-    eprintln!("report: 6/6 the simulator's subsurface sum");
+    eprintln!("report: 6/7 the simulator's subsurface sum");
     simulator::subsurface_sum(&mut r, args.quick)?;
+    eprintln!("report: 7/7 the whole fit on a simulated capture");
+    fit_images::fit_on_images(&mut r, args.quick)?;
 
     let _ = writeln!(r.md, "\n---\nGenerated in {:.0} s.", started.elapsed().as_secs_f64());
     let path = args.out.join("accuracy.md");
@@ -114,8 +117,8 @@ fn header(md: &mut String, args: &Args, n: usize) -> Result<()> {
          quadrature of the dipole (`synth::synthesize_profile`), independent of the \
          tables. **Errors** are relative, against that ground truth; **time** is fitting \
          alone on one core, best of several runs, as seconds per megapixel of three \
-         channels. The last section measures the simulator; image-level experiments (fit pipeline, \
-         Monte Carlo mismatch, rendering) need issues 4, 5 and 10.",
+         channels. The last two sections measure the simulator and the whole fit on a simulated \
+         capture; Monte Carlo mismatch and rendering need issues 5 and 10.",
         args.out.display(),
         if args.quick { " --quick" } else { "" },
         args.seed,
