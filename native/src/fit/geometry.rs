@@ -14,10 +14,12 @@ use dipolar_core::Orientation;
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 
-/// Gaussian sigma of the depth smoothing on the surface, mm: the fit needs the geometry
-/// at the scale of the stripe profile, and smoothing in camera pixels let the normals'
-/// noise grow with resolution (rd error 1.3 % at 640 x 480 but 2.5 % at 2700 x 1700).
-const SMOOTH_SIGMA_MM: f64 = 0.65;
+/// Gaussian sigma of the depth smoothing on the surface, mm: the light a pixel returns
+/// entered over its diffusion footprint, so the normal that corrects it is the surface's
+/// at that scale, not at the camera pixel's (on the scanned head, whose skin has detail
+/// finer than that, median ld error 2.9 % at 0.65 mm, 2.1 % at 1.0 mm, 2.4 % at 2 mm; the
+/// built-in head is unchanged from 0.65 to 1.0 mm). Measured on simulated captures.
+const SMOOTH_SIGMA_MM: f64 = 1.0;
 /// At least this many camera pixels.
 const MIN_SIGMA_PX: f64 = 1.5;
 /// Neighbours further than this many of their own pixel footprints in depth are on
