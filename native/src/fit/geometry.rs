@@ -76,31 +76,33 @@ pub fn triangulate(
     depths.sort_by(f64::total_cmp);
     let footprint_mm = depths.get(depths.len() / 2).map_or(1.0, |t| t * pixel_angle);
     let sigma_px = (SMOOTH_SIGMA_MM / footprint_mm).max(MIN_SIGMA_PX);
-    let reach = (3.0 * sigma_px).ceil() as i64;
+    // Wide kernels are sampled every `stride` pixels (about 19 x 19 taps at most): the
+    // depth is smooth at that scale, and the cost stays flat with resolution.
+    let stride = ((sigma_px / 3.0).floor() as i64).max(1);
+    let taps = (3.0 * sigma_px / stride as f64).ceil() as i64;
     let smoothed: Vec<Option<(f64, bool)>> = (0..w * h)
         .into_par_iter()
         .map(|i| {
             let t0 = raw[i]?;
             let tolerance = SAME_SURFACE * t0 * pixel_angle;
             let (x, y) = ((i % w) as i64, (i / w) as i64);
-            let (mut sum, mut total, mut broken) = (0.0, 0.0, false);
-            for dy in -reach..=reach {
-                for dx in -reach..=reach {
-                    let (nx, ny) = (x + dx, y + dy);
-                    let near = dx.abs() <= 1 && dy.abs() <= 1;
-                    let t = if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
-                        None
-                    } else {
-                        raw[ny as usize * w + nx as usize]
-                            .filter(|t| (t - t0).abs() < tolerance * (1.0 + (dx.abs().max(dy.abs()) as f64)))
-                    };
-                    match t {
-                        Some(t) => {
-                            let g = (-0.5 * ((dx * dx + dy * dy) as f64) / (sigma_px * sigma_px)).exp();
-                            sum += g * t;
-                            total += g;
-                        }
-                        None => broken |= near,
+            let at = |dx: i64, dy: i64| -> Option<f64> {
+                let (nx, ny) = (x + dx, y + dy);
+                if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                    return None;
+                }
+                raw[ny as usize * w + nx as usize]
+                    .filter(|t| (t - t0).abs() < tolerance * (1.0 + (dx.abs().max(dy.abs()) as f64)))
+            };
+            let broken = (-1..=1).any(|dy| (-1..=1).any(|dx| at(dx, dy).is_none()));
+            let (mut sum, mut total) = (0.0, 0.0);
+            for ky in -taps..=taps {
+                for kx in -taps..=taps {
+                    let (dx, dy) = (kx * stride, ky * stride);
+                    if let Some(t) = at(dx, dy) {
+                        let g = (-0.5 * ((dx * dx + dy * dy) as f64) / (sigma_px * sigma_px)).exp();
+                        sum += g * t;
+                        total += g;
                     }
                 }
             }
