@@ -28,6 +28,12 @@ impl FloatImage {
 /// Named channels of one image (`R`, `G`, `B` or `Y`...), each row-major.
 pub type Channels = Vec<(&'static str, Vec<f32>)>;
 
+/// Interleaved RGB pixels as the channels `R`, `G`, `B`.
+pub fn rgb_channels(pixels: &[[f32; 3]]) -> Channels {
+    let [r, g, b] = [0, 1, 2].map(|c| pixels.iter().map(|p| p[c]).collect());
+    vec![("R", r), ("G", g), ("B", b)]
+}
+
 /// EXR bytes (32-bit float, ZIP-compressed) of `channels`, each `width * height` long.
 pub fn exr_bytes(width: u32, height: u32, channels: &[(&str, &[f32])]) -> Result<Vec<u8>> {
     let n = (width * height) as usize;

@@ -18,6 +18,7 @@ mod cmd;
 mod files;
 mod fit;
 mod imageio;
+mod progress;
 mod report;
 mod scene;
 mod sim;

@@ -28,16 +28,7 @@ impl Medium {
     /// `-alpha'/(4 pi) r sum_z z e^{-sigma_tr d} (sigma_tr^2 d^2 + 3 sigma_tr d + 3) / d^5`,
     /// by differentiating [`Medium::rd_radial`] through `d = sqrt(r^2 + z^2)`.
     pub fn rd_radial_slope(&self, r_mm: f64) -> f64 {
-        if r_mm.is_infinite() {
-            return 0.0;
-        }
-        let term = |z: f64| {
-            let d = libm::hypot(r_mm, z);
-            let sd = self.sigma_tr() * d;
-            let d2 = d * d;
-            z * libm::exp(-sd) * (sd * sd + 3.0 * sd + 3.0) / (d2 * d2 * d)
-        };
-        -self.alpha_prime() / (4.0 * PI) * r_mm * (term(self.z_r_mm()) + term(self.z_v_mm()))
+        self.rd_radial_jet(r_mm)[1]
     }
 
     /// Curvature `d^2 Rd / dr^2` in 1/mm^4 (for second-order corrections of sums over
@@ -46,25 +37,12 @@ impl Medium {
     /// `g''(d) = e^{-sigma d} (sigma^3 d^3 + 5 sigma^2 d^2 + 12 sigma d + 12) / d^5`, and
     /// `Rd'' = alpha'/(4 pi) sum_z z [g'(d) z^2 / d^3 + g''(d) r^2 / d^2]`.
     pub fn rd_radial_curvature(&self, r_mm: f64) -> f64 {
-        if r_mm.is_infinite() {
-            return 0.0;
-        }
-        let s = self.sigma_tr();
-        let term = |z: f64| {
-            let d = libm::hypot(r_mm, z);
-            let sd = s * d;
-            let e = libm::exp(-sd);
-            let d2 = d * d;
-            let g1 = -e * (sd * sd + 3.0 * sd + 3.0) / (d2 * d2);
-            let g2 = e * (sd * sd * sd + 5.0 * sd * sd + 12.0 * sd + 12.0) / (d2 * d2 * d);
-            z * (g1 * z * z / (d2 * d) + g2 * r_mm * r_mm / d2)
-        };
-        self.alpha_prime() / (4.0 * PI) * (term(self.z_r_mm()) + term(self.z_v_mm()))
+        self.rd_radial_jet(r_mm)[2]
     }
 
     /// `[Rd, dRd/dr, d^2Rd/dr^2]` at `r_mm` in one pass (shared square roots and
-    /// exponentials): [`Medium::rd_radial`], [`Medium::rd_radial_slope`],
-    /// [`Medium::rd_radial_curvature`].
+    /// exponentials): [`Medium::rd_radial`] and the formulas of
+    /// [`Medium::rd_radial_slope`] and [`Medium::rd_radial_curvature`].
     pub fn rd_radial_jet(&self, r_mm: f64) -> [f64; 3] {
         if r_mm.is_infinite() {
             return [0.0; 3];

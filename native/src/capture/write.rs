@@ -7,7 +7,7 @@ use super::{
     ProjectorCalibration, Source, Timing,
 };
 use crate::files::{sha256_hex, write_atomic};
-use crate::imageio::{Channels, exr_bytes, png16_rgb_bytes};
+use crate::imageio::{Channels, exr_bytes, png16_rgb_bytes, rgb_channels};
 use crate::scene::LoadedScene;
 use crate::sim::camera::{self, expose};
 use crate::sim::run::{Progress, Simulation};
@@ -104,16 +104,15 @@ pub fn write_simulated(
     let start = Instant::now();
     progress.stage("ground truth", 1);
     let t = &sim.truth;
-    let rgb = |v: &[[f32; 3]]| -> [Vec<f32>; 3] { [0, 1, 2].map(|c| v.iter().map(|p| p[c]).collect()) };
     let mut truth = BTreeMap::new();
     let maps: Vec<(&str, Channels)> = vec![
-        ("sigma_a", zip_rgb(rgb(&t.sigma_a))),
-        ("sigma_s_prime", zip_rgb(rgb(&t.sigma_s_prime))),
-        ("ld", zip_rgb(rgb(&t.ld_mm))),
-        ("rd", zip_rgb(rgb(&t.rd))),
+        ("sigma_a", rgb_channels(&t.sigma_a)),
+        ("sigma_s_prime", rgb_channels(&t.sigma_s_prime)),
+        ("ld", rgb_channels(&t.ld_mm)),
+        ("rd", rgb_channels(&t.rd)),
         ("depth", vec![("Y", t.depth_mm.clone())]),
-        ("normal", zip_rgb(rgb(&t.normal))),
-        ("indirect", zip_rgb(rgb(&t.indirect))),
+        ("normal", rgb_channels(&t.normal)),
+        ("indirect", rgb_channels(&t.indirect)),
         ("mask", vec![("Y", t.mask.clone())]),
     ];
     for (name, channels) in maps {
@@ -183,8 +182,4 @@ pub fn write_simulated(
     let json = serde_json::to_string_pretty(&manifest).context("encoding the manifest")?;
     write_atomic(&dir.join(MANIFEST), format!("{json}\n").as_bytes())?;
     Ok(manifest)
-}
-
-fn zip_rgb([r, g, b]: [Vec<f32>; 3]) -> Channels {
-    vec![("R", r), ("G", g), ("B", b)]
 }

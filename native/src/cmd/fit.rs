@@ -1,8 +1,8 @@
 //! `dipolar fit`: a capture directory to a face directory.
 
-use crate::cmd::simulate::Bars;
 use crate::fit::pixels::{Compensation, Reason};
 use crate::fit::{fit_capture, write::write_face};
+use crate::progress::Bars;
 use crate::sim::run::Progress;
 use anyhow::{Result, bail};
 use dipolar_core::Indirect;

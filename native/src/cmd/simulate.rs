@@ -2,14 +2,13 @@
 //! capture directory (`docs/capture-format.md`) with ground truth.
 
 use crate::capture;
+use crate::progress::Bars;
 use crate::scene;
 use crate::sim::run::{Options, Progress, simulate};
 use crate::sim::subsurface::Accuracy;
 use anyhow::{Result, bail};
-use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Mutex;
 use std::time::Instant;
 
 /// Simulate what the camera records of a scene under the projector's patterns, and
@@ -48,47 +47,6 @@ fn parse_theta(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v > 0.0 && v <= 2.0 => Ok(v),
         _ => Err(format!("'{s}': a number in (0, 2]")),
-    }
-}
-
-/// A progress bar per stage on stderr (hidden when stderr is not a terminal).
-pub struct Bars {
-    quiet: bool,
-    bar: Mutex<Option<ProgressBar>>,
-}
-
-impl Bars {
-    /// Bars on stderr, or none when `quiet`.
-    pub fn new(quiet: bool) -> Self {
-        Self { quiet, bar: Mutex::new(None) }
-    }
-}
-
-impl Progress for Bars {
-    fn stage(&self, name: &str, total: u64) {
-        let mut bar = self.bar.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(b) = bar.take() {
-            b.finish_and_clear();
-        }
-        if self.quiet {
-            return;
-        }
-        let b = ProgressBar::new(total).with_message(name.to_string());
-        let style = if total > 1 {
-            ProgressStyle::with_template("{msg:36} [{bar:30}] {percent:>3}% {elapsed_precise} eta {eta}")
-        } else {
-            ProgressStyle::with_template("{spinner} {msg} {elapsed_precise}")
-        };
-        if let Ok(style) = style {
-            b.set_style(style.progress_chars("=> "));
-        }
-        b.enable_steady_tick(std::time::Duration::from_millis(200));
-        *bar = Some(b);
-    }
-    fn advance(&self, steps: u64) {
-        if let Some(b) = self.bar.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
-            b.inc(steps);
-        }
     }
 }
 

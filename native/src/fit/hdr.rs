@@ -176,16 +176,8 @@ fn standard_gain(m: &Manifest, standard: &[[f32; 3]], saturated: &[bool]) -> Res
             continue;
         }
         let (x, y) = (i as u32 % cam.width, i as u32 / cam.width);
-        let ray = cam.ray(glam::DVec2::new(f64::from(x) + 0.5, f64::from(y) + 0.5));
-        let denom = ray.dot(normal);
-        if denom.abs() < 1e-9 {
-            continue;
-        }
-        let t = (p0 - cam.position_mm).dot(normal) / denom;
-        if t <= 0.0 {
-            continue;
-        }
-        let p = cam.position_mm + ray * t;
+        let pixel = glam::DVec2::new(f64::from(x) + 0.5, f64::from(y) + 0.5);
+        let Some(p) = cam.ray_on_plane(pixel, p0, normal) else { continue };
         let Some(q) = proj.project(p) else { continue };
         // Inside the projector's image, away from its edge (half-lit border pixels).
         if q.x < 1.0 || q.y < 1.0 || q.x > f64::from(proj.width) - 1.0 || q.y > f64::from(proj.height) - 1.0 {

@@ -5,7 +5,7 @@
 use super::Face;
 use super::pixels::Reason;
 use crate::files::{sha256_hex, write_atomic};
-use crate::imageio::{Channels, exr_bytes};
+use crate::imageio::{Channels, exr_bytes, rgb_channels};
 use anyhow::{Context, Result};
 use serde_json::json;
 use std::path::Path;
@@ -39,22 +39,20 @@ fn write_into(dir: &Path, face: &Face, capture_dir: &Path) -> Result<serde_json:
     let (w, h) = (face.width, face.height);
     let n = (w * h) as usize;
     let fitted = |i: usize| face.mask[i] == Reason::Fitted;
-    let rgb = |f: &dyn Fn(usize) -> [f32; 3]| -> [Vec<f32>; 3] {
-        let values: Vec<[f32; 3]> = (0..n).map(|i| if fitted(i) { f(i) } else { [0.0; 3] }).collect();
-        [0, 1, 2].map(|c| values.iter().map(|v| v[c]).collect())
+    let rgb = |f: &dyn Fn(usize) -> [f32; 3]| {
+        rgb_channels(&(0..n).map(|i| if fitted(i) { f(i) } else { [0.0; 3] }).collect::<Vec<_>>())
     };
-    let geometry = |f: &dyn Fn(&super::geometry::PixelGeometry) -> [f32; 3]| -> [Vec<f32>; 3] {
-        let values: Vec<[f32; 3]> = face.geometry.iter().map(|g| g.as_ref().map_or([0.0; 3], f)).collect();
-        [0, 1, 2].map(|c| values.iter().map(|v| v[c]).collect())
+    let geometry = |f: &dyn Fn(&super::geometry::PixelGeometry) -> [f32; 3]| {
+        rgb_channels(&face.geometry.iter().map(|g| g.as_ref().map_or([0.0; 3], f)).collect::<Vec<_>>())
     };
     let maps: Vec<(&str, Channels)> = vec![
-        ("sigma_a", named(rgb(&|i| face.fits[i].sigma_a))),
-        ("sigma_s_prime", named(rgb(&|i| face.fits[i].sigma_s_prime))),
-        ("ld", named(rgb(&|i| face.fits[i].ld_mm))),
-        ("rd", named(rgb(&|i| face.fits[i].rd))),
-        ("residual", named(rgb(&|i| face.fits[i].residual))),
-        ("indirect", named(rgb(&|i| face.fits[i].indirect))),
-        ("confidence", named(rgb(&|i| face.fits[i].confidence))),
+        ("sigma_a", rgb(&|i| face.fits[i].sigma_a)),
+        ("sigma_s_prime", rgb(&|i| face.fits[i].sigma_s_prime)),
+        ("ld", rgb(&|i| face.fits[i].ld_mm)),
+        ("rd", rgb(&|i| face.fits[i].rd)),
+        ("residual", rgb(&|i| face.fits[i].residual)),
+        ("indirect", rgb(&|i| face.fits[i].indirect)),
+        ("confidence", rgb(&|i| face.fits[i].confidence)),
         ("mask", vec![("Y", face.mask.iter().map(|r| f32::from(*r as u8)).collect())]),
         (
             "depth",
@@ -63,7 +61,7 @@ fn write_into(dir: &Path, face: &Face, capture_dir: &Path) -> Result<serde_json:
                 face.geometry.iter().map(|g| g.as_ref().map_or(0.0, |g| g.depth_mm as f32)).collect(),
             )],
         ),
-        ("normal", named(geometry(&|g| g.normal.as_vec3().to_array()))),
+        ("normal", geometry(&|g| g.normal.as_vec3().to_array())),
     ];
     let mut files = serde_json::Map::new();
     for (name, channels) in maps {
@@ -88,10 +86,6 @@ fn write_into(dir: &Path, face: &Face, capture_dir: &Path) -> Result<serde_json:
     let text = serde_json::to_string_pretty(&report).context("encoding report.json")?;
     write_atomic(&dir.join("report.json"), format!("{text}\n").as_bytes())?;
     Ok(report)
-}
-
-fn named([r, g, b]: [Vec<f32>; 3]) -> Channels {
-    vec![("R", r), ("G", g), ("B", b)]
 }
 
 /// `report.json`: provenance, per-stage times, pixels per mask reason, per-channel

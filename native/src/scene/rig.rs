@@ -60,6 +60,18 @@ impl Pinhole {
         let d = (pixel - self.centre_px) / self.focal_px;
         (self.world_from_view_rotation * DVec3::new(d.x, d.y, 1.0)).normalize()
     }
+
+    /// Where the ray through `pixel` meets the plane through `point` with `normal`, if
+    /// in front of the pinhole (`None` for a ray parallel to the plane or behind).
+    pub fn ray_on_plane(&self, pixel: DVec2, point: DVec3, normal: DVec3) -> Option<DVec3> {
+        let ray = self.ray(pixel);
+        let denom = ray.dot(normal);
+        if denom.abs() < 1e-12 {
+            return None;
+        }
+        let t = (point - self.position_mm).dot(normal) / denom;
+        (t.is_finite() && t > 0.0).then(|| self.position_mm + ray * t)
+    }
 }
 
 #[cfg(test)]

@@ -105,14 +105,8 @@ pub fn direct_irradiance(
                         f64::from(x) + (f64::from(k) + 0.5) / f64::from(n),
                         f64::from(y) + (f64::from(j) + 0.5) / f64::from(n),
                     );
-                    let ray = camera.ray(sub);
-                    // Intersect with the tangent plane at p.
-                    let denom = ray.dot(normal);
-                    if denom.abs() < 1e-12 {
-                        continue;
-                    }
-                    let t = (p - camera.position_mm).dot(normal) / denom;
-                    let q = camera.position_mm + ray * t;
+                    // On the tangent plane at p.
+                    let Some(q) = camera.ray_on_plane(sub, p, normal) else { continue };
                     if let Some(px) = projector.project(q) {
                         if px.x >= 0.0
                             && px.y >= 0.0

@@ -61,6 +61,9 @@ pub struct Node {
     pub cell: (u32, u32),
 }
 
+/// One cell of a level being built: a node, its per-image powers and moments.
+type Built = Option<(Node, Vec<f32>, Vec<f32>)>;
+
 /// One level of a sheet's pyramid.
 #[derive(Debug, Clone)]
 pub struct Level {
@@ -77,6 +80,28 @@ pub struct Level {
 }
 
 impl Level {
+    /// A `width x height` level from its cells in row-major order, each empty or a node
+    /// with its per-image powers and moments (moments empty at level 0).
+    fn assemble(width: u32, height: u32, cells: impl IntoIterator<Item = Built>) -> Self {
+        let mut level = Self {
+            width,
+            height,
+            cells: vec![EMPTY; (width * height) as usize],
+            nodes: Vec::new(),
+            power: Vec::new(),
+            moments: Vec::new(),
+        };
+        for (i, cell) in cells.into_iter().enumerate() {
+            if let Some((node, powers, moments)) = cell {
+                level.cells[i] = level.nodes.len() as u32;
+                level.nodes.push(node);
+                level.power.extend(powers);
+                level.moments.extend(moments);
+            }
+        }
+        level
+    }
+
     /// The node at cell (`x`, `y`), if any.
     pub fn node_at(&self, x: u32, y: u32) -> Option<u32> {
         if x >= self.width || y >= self.height {
@@ -159,13 +184,12 @@ impl Sheet {
                     return None;
                 }
                 // The pixel's corners' rays on the tangent plane at p.
-                let on_plane = |px: DVec2| {
-                    let ray = projector.ray(px);
-                    projector.position_mm + ray * ((p - projector.position_mm).dot(n) / ray.dot(n))
-                };
+                let on_plane = |px: DVec2| projector.ray_on_plane(px, p, n);
                 let (uf, vf) = (f64::from(u), f64::from(v));
-                let tangent_u = on_plane(DVec2::new(uf + 1.0, vf + 0.5)) - on_plane(DVec2::new(uf, vf + 0.5));
-                let tangent_v = on_plane(DVec2::new(uf + 0.5, vf + 1.0)) - on_plane(DVec2::new(uf + 0.5, vf));
+                let tangent_u =
+                    on_plane(DVec2::new(uf + 1.0, vf + 0.5))? - on_plane(DVec2::new(uf, vf + 0.5))?;
+                let tangent_v =
+                    on_plane(DVec2::new(uf + 0.5, vf + 1.0))? - on_plane(DVec2::new(uf + 0.5, vf))?;
                 let area = tangent_u.cross(tangent_v).length();
                 let power = cosine * (d0_mm / d).powi(2) * area;
                 if !(power.is_finite() && power > 0.0) {
@@ -190,21 +214,7 @@ impl Sheet {
                 Some((node, powers))
             })
             .collect();
-        let mut level = Level {
-            width: w,
-            height: h,
-            cells: vec![EMPTY; (w * h) as usize],
-            nodes: Vec::new(),
-            power: Vec::new(),
-            moments: Vec::new(),
-        };
-        for (i, leaf) in leaves.into_iter().enumerate() {
-            if let Some((node, powers)) = leaf {
-                level.cells[i] = level.nodes.len() as u32;
-                level.nodes.push(node);
-                level.power.extend(powers);
-            }
-        }
+        let level = Level::assemble(w, h, leaves.into_iter().map(|l| l.map(|(n, p)| (n, p, Vec::new()))));
         if level.nodes.is_empty() {
             return None;
         }
@@ -221,8 +231,6 @@ impl Sheet {
 fn coarsen(fine: &Level, k_images: usize) -> Level {
     let (w, h) = (fine.width.div_ceil(2), fine.height.div_ceil(2));
     let fine_moments = !fine.moments.is_empty();
-    // Per cell: the node, its powers and its moments.
-    type Built = Option<(Node, Vec<f32>, Vec<f32>)>;
     let built: Vec<Built> = (0..w * h)
         .into_par_iter()
         .map(|i| {
@@ -284,23 +292,7 @@ fn coarsen(fine: &Level, k_images: usize) -> Level {
             Some((node, powers, moments))
         })
         .collect();
-    let mut level = Level {
-        width: w,
-        height: h,
-        cells: vec![EMPTY; (w * h) as usize],
-        nodes: Vec::new(),
-        power: Vec::new(),
-        moments: Vec::new(),
-    };
-    for (i, b) in built.into_iter().enumerate() {
-        if let Some((node, powers, moments)) = b {
-            level.cells[i] = level.nodes.len() as u32;
-            level.nodes.push(node);
-            level.power.extend(powers);
-            level.moments.extend(moments);
-        }
-    }
-    level
+    Level::assemble(w, h, built)
 }
 
 #[cfg(test)]

@@ -296,16 +296,7 @@ fn standard_reading(scene: &LoadedScene, camera: &Pinhole, projector: &Pinhole) 
     (0..camera.width * camera.height)
         .map(|i| {
             let px = glam::DVec2::new(f64::from(i % camera.width) + 0.5, f64::from(i / camera.width) + 0.5);
-            let ray = camera.ray(px);
-            let denom = ray.dot(normal);
-            if denom.abs() < 1e-12 {
-                return 0.0;
-            }
-            let t = (look_at - camera.position_mm).dot(normal) / denom;
-            if t <= 0.0 {
-                return 0.0;
-            }
-            let p = camera.position_mm + ray * t;
+            let Some(p) = camera.ray_on_plane(px, look_at, normal) else { return 0.0 };
             let Some(q) = projector.project(p) else { return 0.0 };
             if q.x < 0.0
                 || q.y < 0.0
