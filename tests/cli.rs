@@ -461,6 +461,7 @@ fn fit_writes_a_face_and_a_broken_capture_leaves_none() {
         assert!(extensions.iter().any(|e| e == "DIPOLAR_subsurface"), "{}", v["info"]);
         assert!(v["info"]["totalVertexCount"].as_u64().unwrap_or(0) > 500, "{}", v["info"]);
     }
+    render_relights_the_face(&dir, &face);
     // A frame with a NaN pixel (checksum updated, so only the content is wrong).
     let manifest_path = capture.join("capture.json");
     let mut manifest: serde_json::Value =
@@ -504,6 +505,56 @@ fn fit_writes_a_face_and_a_broken_capture_leaves_none() {
     let o = dipolar(&["fit", capture.to_str().unwrap(), "--out", face.to_str().unwrap()], "");
     assert_eq!(o.status.code(), Some(1));
     assert!(face.join("report.json").is_file());
+}
+
+/// `dipolar render` on a fitted face: both backends, an EXR and a PNG, and errors that
+/// leave earlier output alone.
+fn render_relights_the_face(dir: &std::path::Path, face: &std::path::Path) {
+    let rig =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/lights/stripes-and-spots.toml");
+    let (rig, face_arg) = (rig.to_str().unwrap(), face.to_str().unwrap());
+    let png = dir.join("relit.png");
+    let o = dipolar(
+        &["render", face_arg, "--lights", rig, "--backend", "cpu", "--out", png.to_str().unwrap(), "-q"],
+        "",
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout(&o).contains("shadow rays"), "{}", stdout(&o));
+    let img = image::open(&png).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (128, 96));
+    assert!(img.pixels().any(|p| p[0] > 30), "the face is lit");
+    let exr = dir.join("relit.exr");
+    let texture = dir.join("texture.exr");
+    let o = dipolar(
+        &["render", face_arg, "--lights", rig, "--mode", "constant:skin1", "--out", exr.to_str().unwrap()]
+            .into_iter()
+            .chain(["--texture-out", texture.to_str().unwrap(), "-q"])
+            .collect::<Vec<_>>(),
+        "",
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    if o.status.success() {
+        assert!(exr.is_file() && texture.is_file());
+        assert!(stdout(&o).contains("blur passes"), "{}", stdout(&o));
+    } else {
+        assert!(std::env::var("CI").is_err(), "CI must have a Vulkan adapter (lavapipe): {err}");
+        assert!(err.contains("no GPU adapter"), "{err}");
+        eprintln!("skipped the GPU render: {err}");
+    }
+    // Bad input: a clear message, exit 1, and the earlier image is untouched.
+    let before = std::fs::read(&png).unwrap();
+    for (lights, extra, says) in [
+        (rig, "--mode=constant:nope", "no preset"),
+        (rig, "--backend=tpu", "expected cpu or gpu"),
+        ("/nonexistent/rig.toml", "--backend=cpu", "cannot read the light rig"),
+    ] {
+        let all = ["render", face_arg, "--lights", lights, "--out", png.to_str().unwrap(), extra];
+        let o = dipolar(&all, "");
+        assert_eq!(o.status.code(), Some(1));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says), "{err}");
+    }
+    assert_eq!(std::fs::read(&png).unwrap(), before);
 }
 
 /// Khronos glTF-Validator on a face bundle (installed into tools/ by `cargo xtask test`;

@@ -19,6 +19,7 @@ mod files;
 mod fit;
 mod imageio;
 mod progress;
+mod render;
 mod report;
 mod scene;
 mod sim;
@@ -51,7 +52,8 @@ mod exit {
         dipolar profiles --preset female-cheek --pitch-mm 0.3 | dipolar fit-profiles\n  \
         dipolar patterns --projector 1024x768 --out patterns\n  \
         dipolar simulate examples/scenes/default.toml --out capture\n  \
-        dipolar fit capture --out face\n\n\
+        dipolar fit capture --out face\n  \
+        dipolar render face --lights examples/lights/stripes-and-spots.toml --out relit.png\n\n\
         Exit codes: 0 success, 1 bad input, 2 bad command line, 3 some input lines failed."
 )]
 struct Cli {
@@ -70,6 +72,7 @@ enum Command {
     Fit(cmd::fit::Args),
     FitProfiles(cmd::fit_profiles::Args),
     Sog(cmd::sog::Args),
+    Render(cmd::render::Args),
     Report(report::Args),
 }
 
@@ -85,6 +88,7 @@ fn main() -> ExitCode {
         Command::Fit(a) => cmd::fit::run(&a),
         Command::FitProfiles(a) => cmd::fit_profiles::run(&a),
         Command::Sog(a) => cmd::sog::run(&a),
+        Command::Render(a) => cmd::render::run(&a),
         Command::Report(a) => report::run(&a),
     };
     match result {

@@ -7,12 +7,15 @@
 //! renderer needs one blur per Gaussian); the weights are fitted per medium by
 //! non-negative least squares on `int (Rd - sum_j w_j G_j)^2 2 pi r dr`.
 
+pub mod table;
+
 use crate::medium::Medium;
 use crate::quadrature::gauss_legendre;
 use alloc::vec;
 use alloc::vec::Vec;
 use core::f64::consts::PI;
 use core::fmt;
+pub use table::SogTable;
 
 /// d'Eon and Luebke's six variances for skin, mm^2.
 pub const DEON_SKIN_VARIANCES_MM2: [f64; 6] = [0.0064, 0.0484, 0.187, 0.567, 1.99, 7.41];

@@ -126,6 +126,16 @@ fn node_tools() -> Result {
             .env("DEBIAN_FRONTEND", "noninteractive");
         run(apt, "apt-get install nodejs npm (needs root; or install Node 18+ yourself)")?;
     }
+    // Mesa's lavapipe: a Vulkan CPU adapter, so the GPU renderer runs without a GPU.
+    let lavapipe = std::fs::read_dir("/usr/share/vulkan/icd.d")
+        .map(|d| d.flatten().any(|e| e.file_name().to_string_lossy().starts_with("lvp_icd")))
+        .unwrap_or(false);
+    if !lavapipe {
+        let mut apt = Command::new("apt-get");
+        apt.args(["install", "-y", "--no-install-recommends", "mesa-vulkan-drivers", "libvulkan1"])
+            .env("DEBIAN_FRONTEND", "noninteractive");
+        run(apt, "apt-get install mesa-vulkan-drivers libvulkan1 (needs root; or install a Vulkan driver)")?;
+    }
     let tools = root().join("tools");
     if !tools.join("node_modules/gltf-validator/package.json").is_file() {
         let mut npm = Command::new("npm");

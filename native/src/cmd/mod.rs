@@ -6,6 +6,7 @@ pub mod fit_profiles;
 pub mod optics;
 pub mod patterns;
 pub mod profiles;
+pub mod render;
 pub mod scene;
 pub mod simulate;
 pub mod sog;

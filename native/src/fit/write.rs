@@ -120,6 +120,8 @@ fn report(
         "capture": capture_dir.display().to_string(),
         "capture_source": face.manifest.source.kind,
         "resolution": [face.width, face.height],
+        "camera": face.manifest.camera.pinhole,
+        "eta": face.eta,
         "camera_gain_from_standard": face.gain,
         "units": { "sigma_a": "1/mm", "sigma_s_prime": "1/mm", "ld": "mm", "depth": "mm" },
         "timings_s": face.timings.iter().map(|(s, t)| json!({ "stage": s, "seconds": t })).collect::<Vec<_>>(),

@@ -7,6 +7,7 @@
 
 mod fit_images;
 mod harness;
+mod renderer;
 mod simulator;
 mod svg;
 
@@ -70,20 +71,22 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     header(&mut r.md, args, n)?;
     let defaults = tables::build_channels(stripes, 1.3)?;
 
-    eprintln!("report: 1/7 table resolution");
+    eprintln!("report: 1/8 table resolution");
     table_resolution(&mut r, &cases, args, repeats)?;
-    eprintln!("report: 2/7 matching domain");
+    eprintln!("report: 2/8 matching domain");
     matching_domain(&mut r, &defaults, &cases, args.seed, repeats)?;
-    eprintln!("report: 3/7 indirect light");
+    eprintln!("report: 3/8 indirect light");
     indirect_light(&mut r, &defaults, &cases, args.seed, repeats)?;
-    eprintln!("report: 4/7 noise");
+    eprintln!("report: 4/8 noise");
     noise(&mut r, &defaults, &cases, args.seed)?;
-    eprintln!("report: 5/7 stripe width");
+    eprintln!("report: 5/8 stripe width");
     stripe_width(&mut r, args, n)?;
-    eprintln!("report: 6/7 the simulator's subsurface sum");
+    eprintln!("report: 6/8 the simulator's subsurface sum");
     simulator::subsurface_sum(&mut r, args.quick)?;
-    eprintln!("report: 7/7 the whole fit on a simulated capture");
+    eprintln!("report: 7/8 the whole fit on a simulated capture");
     fit_images::fit_on_images(&mut r, args.quick)?;
+    eprintln!("report: 8/8 the renderer, GPU against the CPU reference");
+    renderer::gpu_against_cpu(&mut r, args.quick)?;
 
     let _ = writeln!(r.md, "\n---\nGenerated in {:.0} s.", started.elapsed().as_secs_f64());
     let path = args.out.join("accuracy.md");
@@ -118,7 +121,7 @@ fn header(md: &mut String, args: &Args, n: usize) -> Result<()> {
          tables. **Errors** are relative, against that ground truth; **time** is fitting \
          alone on one core, best of several runs, as seconds per megapixel of three \
          channels. The last two sections measure the simulator and the whole fit on a simulated \
-         capture; Monte Carlo mismatch and rendering need issues 5 and 10.",
+         capture, and the last the renderer against its CPU reference; Monte Carlo mismatch needs issue 10.",
         args.out.display(),
         if args.quick { " --quick" } else { "" },
         args.seed,

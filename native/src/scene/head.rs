@@ -13,7 +13,7 @@ use glam::DVec3;
 pub const HEAD_HALF_AXES_MM: [f64; 3] = [75.0, 110.0, 95.0];
 
 /// An indexed triangle mesh.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Mesh {
     pub positions: Vec<DVec3>,
     pub normals: Vec<DVec3>,

@@ -197,13 +197,13 @@ impl Effects {
     }
 }
 
-fn one() -> f64 {
+pub(crate) fn one() -> f64 {
     1.0
 }
 fn default_eta() -> f64 {
     1.3
 }
-fn up() -> [f64; 3] {
+pub(crate) fn up() -> [f64; 3] {
     [0.0, 1.0, 0.0]
 }
 fn bit_depth() -> u32 {
@@ -481,7 +481,7 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
     Ok(LoadedScene { scene, mesh, skin, stripes })
 }
 
-fn check_view(name: &str, view: View, at: &dyn Fn(&str) -> String) -> Result<()> {
+pub(crate) fn check_view(name: &str, view: View, at: &dyn Fn(&str) -> String) -> Result<()> {
     let View { resolution, fov_deg, position_mm: position, look_at_mm: look_at, up } = view;
     // A view's raster holds ~28 bytes per pixel: 8192 x 8192 is ~1.9 GB.
     if resolution.iter().any(|&r| r == 0 || r > 8192) {

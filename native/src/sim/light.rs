@@ -214,7 +214,21 @@ impl Sheet {
                 Some((node, powers))
             })
             .collect();
-        let level = Level::assemble(w, h, leaves.into_iter().map(|l| l.map(|(n, p)| (n, p, Vec::new()))));
+        Self::from_leaves(w, h, leaves, k_images)
+    }
+
+    /// A sheet over a `width x height` grid of patches in row-major order, each empty or a
+    /// patch (`uv_px` and `cov_uv_px2` in grid pixels, `cell` its grid coordinates) with
+    /// its power per image; the pyramid is built above it. `None` when every cell is empty.
+    /// The simulator's grid is the projector's pixels; the renderer's, the face's texels.
+    pub fn from_leaves(
+        width: u32,
+        height: u32,
+        leaves: Vec<Option<(Node, Vec<f32>)>>,
+        k_images: usize,
+    ) -> Option<Self> {
+        let level =
+            Level::assemble(width, height, leaves.into_iter().map(|l| l.map(|(n, p)| (n, p, Vec::new()))));
         if level.nodes.is_empty() {
             return None;
         }

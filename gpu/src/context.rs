@@ -1,0 +1,80 @@
+//! The device: natively any Vulkan adapter (Mesa's lavapipe without a GPU), in the
+//! browser WebGPU.
+
+use std::fmt;
+
+/// Why the GPU renderer could not run.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GpuError {
+    /// No adapter (natively: install a Vulkan driver, e.g. `mesa-vulkan-drivers`).
+    NoAdapter(String),
+    /// The adapter refused a device.
+    Device(String),
+    /// Input sizes disagree or exceed the device's limits.
+    Input(String),
+    /// Reading results back failed.
+    Readback(String),
+}
+
+impl fmt::Display for GpuError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NoAdapter(e) => {
+                write!(f, "no GPU adapter ({e}); without a GPU install Mesa's lavapipe (mesa-vulkan-drivers)")
+            }
+            Self::Device(e) => write!(f, "the GPU refused a device: {e}"),
+            Self::Input(e) => write!(f, "GPU input: {e}"),
+            Self::Readback(e) => write!(f, "reading results from the GPU: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for GpuError {}
+
+/// A device and its queue.
+#[derive(Debug)]
+pub struct Gpu {
+    pub(crate) device: wgpu::Device,
+    pub(crate) queue: wgpu::Queue,
+    /// The adapter's name and backend, for reports.
+    pub adapter: String,
+}
+
+impl Gpu {
+    /// Any adapter, asynchronously (the browser's way).
+    pub async fn new_async() -> Result<Self, GpuError> {
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = instance
+            .request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                force_fallback_adapter: false,
+                compatible_surface: None,
+                ..Default::default()
+            })
+            .await
+            .map_err(|e| GpuError::NoAdapter(e.to_string()))?;
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        let required_limits = wgpu::Limits {
+            max_storage_buffer_binding_size: limits.max_storage_buffer_binding_size,
+            max_buffer_size: limits.max_buffer_size,
+            ..wgpu::Limits::default()
+        };
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("dipolar"),
+                required_features: wgpu::Features::empty(),
+                required_limits,
+                ..Default::default()
+            })
+            .await
+            .map_err(|e| GpuError::Device(e.to_string()))?;
+        Ok(Self { device, queue, adapter: format!("{} ({:?})", info.name, info.backend) })
+    }
+
+    /// Any adapter, blocking (native).
+    #[cfg(not(target_arch = "wasm32"))]
+    pub fn new() -> Result<Self, GpuError> {
+        pollster::block_on(Self::new_async())
+    }
+}

@@ -1,0 +1,153 @@
+//! The GPU relighting renderer (issue 5): texture-space irradiance from a light rig,
+//! the sum-of-Gaussians diffusion as separable blur passes with stretch correction,
+//! and the face mesh shaded from a view. The WGSL sources in `shaders/` are the only
+//! shader code of the project; the native `dipolar render --backend gpu` and the web
+//! viewer both run them through this crate.
+//!
+//! Inputs are plain f32 data (the native side converts the face bundle and the rig);
+//! [`Gpu::render`] runs only the passes the rig asks for and says which ran ([`Work`]).
+
+mod context;
+mod layout;
+mod pack;
+mod render;
+
+pub use context::{Gpu, GpuError};
+pub use render::{Output, Work};
+
+/// The WGSL of every pass (common definitions first), as the pipelines compile it.
+pub mod shaders {
+    /// Pinhole model shared by the passes.
+    pub const COMMON: &str = include_str!("../shaders/common.wgsl");
+    /// Irradiance into texture space.
+    pub const IRRADIANCE: &str =
+        concat!(include_str!("../shaders/common.wgsl"), include_str!("../shaders/irradiance.wgsl"));
+    /// Sum-of-Gaussians diffusion and local reflection.
+    pub const DIFFUSION: &str = include_str!("../shaders/diffusion.wgsl");
+    /// Shadow maps.
+    pub const SHADOW: &str =
+        concat!(include_str!("../shaders/common.wgsl"), include_str!("../shaders/shadow.wgsl"));
+    /// Final shading from the view.
+    pub const VIEW: &str =
+        concat!(include_str!("../shaders/common.wgsl"), include_str!("../shaders/view.wgsl"));
+}
+
+/// A calibrated pinhole (as `native/src/scene/rig.rs`), in f32.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pinhole {
+    /// Image size, pixels.
+    pub width: u32,
+    /// Image size, pixels.
+    pub height: u32,
+    /// Focal length, pixels (square pixels).
+    pub focal_px: f32,
+    /// Principal point, pixels.
+    pub centre_px: [f32; 2],
+    /// Columns: right, down, forward in world coordinates.
+    pub world_from_view: [[f32; 3]; 3],
+    /// The pinhole's position, mm.
+    pub position_mm: [f32; 3],
+}
+
+/// What a projector shows, in its pixels (a pixel is lit by its centre's value).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Pattern {
+    /// `width_px` lit in every `period_px` along the direction at `angle_rad` from `u`.
+    #[allow(missing_docs)]
+    Stripes { period_px: f32, width_px: f32, angle_rad: f32, phase_px: f32, colour: [f32; 3] },
+    /// One line `width_px` wide, `offset_px` from the centre along the direction at `angle_rad`.
+    #[allow(missing_docs)]
+    Line { width_px: f32, offset_px: f32, angle_rad: f32, colour: [f32; 3] },
+    /// Linear RGB per projector pixel, row-major.
+    Image(Vec<[f32; 3]>),
+}
+
+/// A projector light.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Projector {
+    /// Pose and intrinsics.
+    pub pinhole: Pinhole,
+    /// Irradiance on a facing surface at `reference_distance_mm`.
+    pub intensity: f32,
+    /// Where `intensity` is reached, mm.
+    pub reference_distance_mm: f32,
+    /// What it shows.
+    pub pattern: Pattern,
+}
+
+/// A spotlight.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spotlight {
+    /// Where the light is, mm.
+    pub position_mm: [f32; 3],
+    /// Unit direction of the cone's axis.
+    pub axis: [f32; 3],
+    /// Half angle of the cone.
+    pub cone_rad: f32,
+    /// Soft edge inside the cone (smoothstep).
+    pub softness_rad: f32,
+    /// Linear RGB.
+    pub colour: [f32; 3],
+    /// Irradiance on a facing surface at `reference_distance_mm` on the axis.
+    pub intensity: f32,
+    /// Where `intensity` is reached, mm.
+    pub reference_distance_mm: f32,
+}
+
+/// The light rig, with the effects it declares.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lights {
+    /// Projectors.
+    pub projectors: Vec<Projector>,
+    /// Spotlights.
+    pub spotlights: Vec<Spotlight>,
+    /// Irradiance everywhere, RGB.
+    pub ambient: [f32; 3],
+    /// Visibility from each light (shadow maps).
+    pub shadows: bool,
+    /// Diffusion under the skin (else local reflection).
+    pub subsurface: bool,
+    /// Rows of the output colour matrix.
+    pub colour_matrix: [[f32; 3]; 3],
+}
+
+/// The face in texture space (its texels are the capture camera's pixels, possibly
+/// downsampled) and its mesh.
+#[derive(Debug, Clone, Copy)]
+pub struct Face<'a> {
+    /// The pinhole whose pixels are the texels.
+    pub texels: Pinhole,
+    /// Camera-space depth per texel, mm (0: no skin).
+    pub depth_mm: &'a [f32],
+    /// World-space unit normal per texel.
+    pub normals: &'a [[f32; 3]],
+    /// Per texel and channel: the basis weights `w_j` then `Rd_total`
+    /// (`[(t * 3 + c) * (n + 1) + j]`).
+    pub weights: &'a [f32],
+    /// The Gaussians' variances, mm^2 (increasing).
+    pub variances_mm2: &'a [f32],
+    /// Mesh vertices (mm), texture coordinates, triangles.
+    pub positions_mm: &'a [[f32; 3]],
+    /// Texture coordinates per vertex (`((x + 0.5) / w, (y + 0.5) / h)` of a texel).
+    pub uvs: &'a [[f32; 2]],
+    /// Triangles, three indices each.
+    pub indices: &'a [u32],
+}
+
+/// Accuracy knobs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// Most taps of one blur pass (wider kernels are sampled with a larger step).
+    pub max_taps: u32,
+    /// Side of each light's shadow map, texels.
+    pub shadow_map_px: u32,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self { max_taps: 33, shadow_map_px: 2048 }
+    }
+}
+
+#[cfg(test)]
+mod tests;

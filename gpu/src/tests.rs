@@ -1,0 +1,170 @@
+//! The passes on a flat face lit evenly, where the answers are known in closed form.
+//! Needs a Vulkan adapter (lavapipe in CI, installed by `cargo xtask test`); without one
+//! the tests say so and pass, except under `CI`, where they fail.
+
+use crate::*;
+
+fn gpu() -> Option<Gpu> {
+    match Gpu::new() {
+        Ok(g) => Some(g),
+        Err(e) if std::env::var_os("CI").is_none() => {
+            eprintln!("skipped: {e}");
+            None
+        }
+        Err(e) => panic!("{e}"),
+    }
+}
+
+/// A camera 500 mm in front of a plane z = 0, looking down -z; `w x h` texels.
+fn camera(w: u32, h: u32) -> Pinhole {
+    Pinhole {
+        width: w,
+        height: h,
+        focal_px: 1000.0,
+        centre_px: [0.5 * w as f32, 0.5 * h as f32],
+        world_from_view: [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]],
+        position_mm: [0.0, 0.0, 500.0],
+    }
+}
+
+struct Plane {
+    depth: Vec<f32>,
+    normals: Vec<[f32; 3]>,
+    weights: Vec<f32>,
+    positions: Vec<[f32; 3]>,
+    uvs: Vec<[f32; 2]>,
+    indices: Vec<u32>,
+}
+
+/// The plane in texture space with weights `w` per Gaussian and `rd_total` per texel.
+fn plane(cam: &Pinhole, w: &[f32], rd_total: f32) -> Plane {
+    let texels = (cam.width * cam.height) as usize;
+    let mut weights = Vec::new();
+    for _ in 0..texels * 3 {
+        weights.extend_from_slice(w);
+        weights.push(rd_total);
+    }
+    let mut positions = Vec::new();
+    let mut uvs = Vec::new();
+    let (gw, gh) = (cam.width + 1, cam.height + 1);
+    for y in 0..gh {
+        for x in 0..gw {
+            let (px, py) = (x as f32, y as f32);
+            let mm = 500.0 / cam.focal_px;
+            positions.push([(px - cam.centre_px[0]) * mm, -(py - cam.centre_px[1]) * mm, 0.0]);
+            uvs.push([px / cam.width as f32, py / cam.height as f32]);
+        }
+    }
+    let mut indices = Vec::new();
+    for y in 0..cam.height {
+        for x in 0..cam.width {
+            let i = y * gw + x;
+            indices.extend_from_slice(&[i, i + 1, i + gw, i + 1, i + gw + 1, i + gw]);
+        }
+    }
+    Plane {
+        depth: vec![500.0; texels],
+        normals: vec![[0.0, 0.0, 1.0]; texels],
+        weights,
+        positions,
+        uvs,
+        indices,
+    }
+}
+
+fn face<'a>(cam: Pinhole, p: &'a Plane, variances: &'a [f32]) -> Face<'a> {
+    Face {
+        texels: cam,
+        depth_mm: &p.depth,
+        normals: &p.normals,
+        weights: &p.weights,
+        variances_mm2: variances,
+        positions_mm: &p.positions,
+        uvs: &p.uvs,
+        indices: &p.indices,
+    }
+}
+
+fn ambient_only(ambient: f32, subsurface: bool, shadows: bool) -> Lights {
+    Lights {
+        projectors: Vec::new(),
+        spotlights: Vec::new(),
+        ambient: [ambient; 3],
+        shadows,
+        subsurface,
+        colour_matrix: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+    }
+}
+
+#[test]
+fn even_light_on_a_plane_reflects_rd_total_and_blurs_nothing_away() {
+    let Some(gpu) = gpu() else { return };
+    let cam = camera(96, 64);
+    let variances = [0.01, 0.1, 1.0, 4.0];
+    let w = [0.1, 0.2, 0.15, 0.05];
+    let p = plane(&cam, &w, 0.5);
+    let lights = ambient_only(2.0, true, false);
+    let out = gpu.render(&face(cam, &p, &variances), &lights, &Settings::default(), &cam).unwrap();
+    assert_eq!(out.work.blur_passes, 8);
+    assert_eq!((out.work.shadow_passes, out.work.local_passes), (0, 0));
+    // Texel size 0.5 mm: 3 sigma of the widest Gaussian (6 mm) is 12 texels, so the
+    // centre sees only lit texels and gets E sum w = 2 x 0.5.
+    let centre = (32 * 96 + 48) as usize;
+    for c in 0..3 {
+        assert!((out.irradiance[centre][c] - 2.0).abs() < 1e-6);
+        assert!((out.exitance[centre][c] - 1.0).abs() < 1e-4, "{:?}", out.exitance[centre]);
+    }
+    // The view from the same camera shows the texture.
+    let i = out.image[centre];
+    assert!((i[0] - 1.0).abs() < 1e-3 && i[3] == 1.0, "{i:?}");
+    // Near the edge light is lost (nothing beyond the face), never gained.
+    assert!(out.exitance[(32 * 96) as usize][0] < 0.9);
+    assert!(out.exitance.iter().flatten().all(|v| v.is_finite() && *v <= 1.0 + 1e-4));
+}
+
+#[test]
+fn without_subsurface_no_blur_runs_and_reflection_is_local() {
+    let Some(gpu) = gpu() else { return };
+    let cam = camera(32, 32);
+    let p = plane(&cam, &[0.3], 0.4);
+    let out = gpu
+        .render(&face(cam, &p, &[1.0]), &ambient_only(1.0, false, true), &Settings::default(), &cam)
+        .unwrap();
+    assert_eq!((out.work.blur_passes, out.work.local_passes, out.work.shadow_passes), (0, 1, 0));
+    assert!(out.exitance.iter().all(|e| (e[0] - 0.4).abs() < 1e-6));
+}
+
+#[test]
+fn a_spotlight_lights_its_cone_and_casts_no_shadow_on_an_open_plane() {
+    let Some(gpu) = gpu() else { return };
+    let cam = camera(64, 64);
+    let p = plane(&cam, &[0.5], 0.5);
+    let mut lights = ambient_only(0.0, false, true);
+    lights.spotlights.push(Spotlight {
+        position_mm: [0.0, 0.0, 400.0],
+        axis: [0.0, 0.0, -1.0],
+        cone_rad: 0.02,
+        softness_rad: 0.0,
+        colour: [1.0, 0.5, 0.25],
+        intensity: 1.0,
+        reference_distance_mm: 400.0,
+    });
+    let out = gpu.render(&face(cam, &p, &[1.0]), &lights, &Settings::default(), &cam).unwrap();
+    assert_eq!(out.work.shadow_passes, 1);
+    let centre = 32 * 64 + 32;
+    // Facing, at the reference distance, unshadowed: E = colour.
+    let e = out.irradiance[centre];
+    assert!((e[0] - 1.0).abs() < 1e-3 && (e[1] - 0.5).abs() < 1e-3, "{e:?}");
+    // The cone (0.02 rad at 400 mm: radius 8 mm = 16 texels) ends inside the image.
+    assert_eq!(out.irradiance[32 * 64 + 2], [0.0; 3]);
+}
+
+#[test]
+fn bad_input_is_an_error_not_a_panic() {
+    let Some(gpu) = gpu() else { return };
+    let cam = camera(8, 8);
+    let mut p = plane(&cam, &[0.5], 0.5);
+    p.weights.pop();
+    let e = gpu.render(&face(cam, &p, &[1.0]), &ambient_only(1.0, true, false), &Settings::default(), &cam);
+    assert!(matches!(e, Err(GpuError::Input(_))), "{e:?}");
+}

@@ -1,0 +1,270 @@
+//! The renderers against each other and against closed forms, on the built-in face
+//! ([`builtin_face`]) at 160 x 120 texels.
+
+use super::cpu::{self, Effects};
+use super::face::{Face, builtin_face};
+use super::lights::Lights;
+use super::{Job, Mode, gpu, rig};
+use crate::sim::subsurface::Accuracy;
+use dipolar_core::presets::preset;
+use dipolar_core::sog::{GaussianBasis, SogTable};
+use std::path::Path;
+use std::sync::OnceLock;
+
+fn face() -> &'static Face {
+    static FACE: OnceLock<Face> = OnceLock::new();
+    FACE.get_or_init(|| builtin_face(160, 120).unwrap())
+}
+
+fn table() -> &'static SogTable {
+    static T: OnceLock<SogTable> = OnceLock::new();
+    T.get_or_init(|| SogTable::new(&GaussianBasis::skin(), 1.3).unwrap())
+}
+
+fn device() -> Option<dipolar_gpu::Gpu> {
+    match dipolar_gpu::Gpu::new() {
+        Ok(g) => Some(g),
+        Err(e) if std::env::var_os("CI").is_none() => {
+            eprintln!("GPU half skipped: {e}");
+            None
+        }
+        Err(e) => panic!("{e}"),
+    }
+}
+
+/// The demo rig (stripes and two spotlights, shadows), edited by `edit`.
+fn rig_with(edit: &dyn Fn(String) -> String) -> rig::LoadedRig {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/lights/stripes-and-spots.toml");
+    let text = edit(std::fs::read_to_string(&path).unwrap());
+    rig::parse(&text, &path).unwrap()
+}
+
+struct Both {
+    cpu: cpu::Output,
+    gpu: Option<dipolar_gpu::Output>,
+}
+
+fn render_both(loaded: &rig::LoadedRig, mode: Mode, settings: &dipolar_gpu::Settings) -> Both {
+    let face = face();
+    let media = mode.media(face).unwrap();
+    let lights = Lights::new(loaded);
+    let r = &loaded.rig;
+    let effects = Effects { shadows: r.shadows, subsurface: r.subsurface, colour_matrix: r.colour_matrix };
+    let job = Job { face, media: &media, lights: &lights, effects, view: &face.camera };
+    let cpu = cpu::render(&job, Accuracy::default(), &|_| {});
+    let gpu = device().map(|d| gpu::render(&d, &job, table(), settings).unwrap());
+    Both { cpu, gpu }
+}
+
+/// Relative RMSE of `b` against `a` over texels that hold skin, and the worst texel's
+/// error relative to the mean.
+fn rel_rmse(a: &[[f32; 3]], b: &[[f32; 3]], valid: &[bool]) -> (f64, f64) {
+    let (mut num, mut den, mut worst, mut n) = (0.0, 0.0, 0.0f64, 0.0);
+    for ((x, y), v) in a.iter().zip(b).zip(valid) {
+        if *v {
+            for c in 0..3 {
+                let d = f64::from(x[c]) - f64::from(y[c]);
+                num += d * d;
+                den += f64::from(x[c]).powi(2);
+                worst = worst.max(d.abs());
+                n += 1.0;
+            }
+        }
+    }
+    let mean = (den / n).sqrt();
+    ((num / den).sqrt(), worst / mean)
+}
+
+/// Texels holding skin whose cosine to the camera lies in `[lo, hi)`.
+fn facing(valid: &[bool], lo: f64, hi: f64) -> Vec<bool> {
+    let f = face();
+    (0..valid.len())
+        .map(|i| {
+            valid[i] && {
+                let t = f.texel(i).unwrap();
+                let c = t.normal.dot((f.camera.position_mm - t.position_mm).normalize());
+                (lo..hi).contains(&c)
+            }
+        })
+        .collect()
+}
+
+fn without(part: &str, text: String) -> String {
+    // The rig's lights, each from its marker to the next `[[` or `[camera]`.
+    let start = text.find(part).unwrap();
+    let rest = &text[start + part.len()..];
+    let end = rest.find("\n[[").or_else(|| rest.find("\n# A")).or_else(|| rest.find("\n[camera]")).unwrap();
+    format!("{}{}", &text[..start], &rest[end..])
+}
+
+/// GPU against the CPU reference per region: the tolerances are the figures measured
+/// on this face (docs/performance.md, "Renderer") with a margin of about 1.5x.
+#[test]
+fn gpu_agrees_with_the_cpu_reference_on_the_demo_rig() {
+    let both = render_both(&rig_with(&|t| t), Mode::Varying, &Default::default());
+    let Some(gpu) = both.gpu else { return };
+    let valid = &both.cpu.valid;
+    let (all, _) = rel_rmse(&both.cpu.exitance, &gpu.exitance, valid);
+    let (front, _) = rel_rmse(&both.cpu.exitance, &gpu.exitance, &facing(valid, 0.6, 2.0));
+    let (grazing, _) = rel_rmse(&both.cpu.exitance, &gpu.exitance, &facing(valid, 0.0, 0.3));
+    eprintln!("exitance rel RMSE: all {all:.4}, facing {front:.4}, grazing {grazing:.4}");
+    // Shadow edges differ by method (shadow maps against ray casting): 2.4 % measured.
+    assert!(front < 0.035, "facing the camera: {front}");
+    assert!(all < 0.06, "all texels: {all}");
+    assert!(grazing < 0.2, "grazing: {grazing}");
+    assert!(gpu.exitance.iter().chain(&both.cpu.exitance).flatten().all(|v| v.is_finite() && *v >= 0.0));
+    // The views agree where both see the face.
+    let seen: Vec<bool> =
+        gpu.image.iter().zip(&both.cpu.image).map(|(a, b)| a[3] == 1.0 && b[3] == 1.0).collect();
+    let rgb = |v: &[[f32; 4]]| v.iter().map(|p| [p[0], p[1], p[2]]).collect::<Vec<_>>();
+    let (view, _) = rel_rmse(&rgb(&both.cpu.image), &rgb(&gpu.image), &seen);
+    assert!(view < 0.08, "view: {view}");
+}
+
+/// f32 on the GPU against f64 on the CPU: the same irradiance formulas (shadows aside,
+/// which differ by method at their edges).
+#[test]
+fn f32_irradiance_matches_f64() {
+    let loaded = rig_with(&|t| t.replace("shadows = true", "shadows = false"));
+    let both = render_both(&loaded, Mode::Varying, &Default::default());
+    let Some(gpu) = both.gpu else { return };
+    let (e, worst) = rel_rmse(&both.cpu.irradiance, &gpu.irradiance, &both.cpu.valid);
+    eprintln!("irradiance f32 vs f64: rel RMSE {e:.2e}, worst {worst:.2e} of the mean");
+    assert!(e < 1e-3 && worst < 0.02, "{e} {worst}");
+    // Without shadows the diffusion alone differs: 1.1 % measured where the face faces the camera.
+    let (front, _) = rel_rmse(&both.cpu.exitance, &gpu.exitance, &facing(&both.cpu.valid, 0.6, 2.0));
+    eprintln!("exitance without shadows, facing: rel RMSE {front:.4}");
+    assert!(front < 0.016, "{front}");
+}
+
+/// Each light type alone, each mode: both backends agree where the face faces the camera.
+#[test]
+fn every_light_type_and_mode_agrees_across_backends() {
+    let dir = std::env::temp_dir().join(format!("dipolar-render-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // An image pattern: a checkerboard of 64-pixel squares, red and white.
+    let img = image::RgbImage::from_fn(1024, 768, |x, y| {
+        if (x / 64 + y / 64) % 2 == 0 { image::Rgb([255, 255, 255]) } else { image::Rgb([255, 0, 0]) }
+    });
+    img.save(dir.join("checker.png")).unwrap();
+    let spots = |t: String| without("[[projector]]", t);
+    let line = |t: String| {
+        let t = without("# A warm", without("# A cool", t));
+        let p = t.find("pattern = ").unwrap();
+        let e = t[p..].find('\n').unwrap();
+        format!("{}pattern = {{ kind = \"line\", width_px = 6, offset_px = 40 }}{}", &t[..p], &t[p + e..])
+    };
+    let checker = |t: String| {
+        line(t).replace(
+            "{ kind = \"line\", width_px = 6, offset_px = 40 }",
+            "{ kind = \"image\", path = \"checker.png\" }",
+        )
+    };
+    type Edit<'a> = Box<dyn Fn(String) -> String + 'a>;
+    let cases: Vec<(&str, Edit, Mode)> = vec![
+        ("spotlights", Box::new(spots), Mode::Varying),
+        ("line", Box::new(line), Mode::Varying),
+        ("image", Box::new(checker), Mode::Varying),
+        ("average", Box::new(|t| t), Mode::Average),
+        ("constant skin1", Box::new(|t| t), Mode::Constant(preset("skin1").unwrap())),
+    ];
+    let mut varying_lips = None;
+    for (name, edit, mode) in cases {
+        let text = edit(
+            std::fs::read_to_string(
+                Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/lights/stripes-and-spots.toml"),
+            )
+            .unwrap(),
+        );
+        let loaded = rig::parse(&text, &dir.join("rig.toml")).unwrap();
+        let both = render_both(&loaded, mode, &Default::default());
+        let lit = both.cpu.exitance.iter().filter(|e| e[0] > 0.0).count();
+        assert!(lit > 1000, "{name}: {lit} lit texels");
+        if name == "spotlights" {
+            varying_lips = Some(both.cpu.exitance.clone());
+        }
+        if let Some(gpu) = &both.gpu {
+            let (front, _) = rel_rmse(&both.cpu.exitance, &gpu.exitance, &facing(&both.cpu.valid, 0.6, 2.0));
+            eprintln!("{name}: facing rel RMSE {front:.4}");
+            assert!(front < 0.03, "{name}: {front}");
+        }
+    }
+    // The modes differ where the maps do: the lips under the demo rig.
+    let f = face();
+    let lips = (0..f.depth_mm.len()).find(|&i| f.fitted[i] && f.sigma_a[i][0] > 0.3).unwrap();
+    let render = |mode: Mode| render_both(&rig_with(&|t| t), mode, &Default::default()).cpu.exitance[lips];
+    let (v, a) = (render(Mode::Varying), render(Mode::Average));
+    assert!((v[0] - a[0]).abs() > 0.02 * v[0], "varying {v:?} average {a:?}");
+    assert!(varying_lips.is_some());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A rig without shadows or without subsurface does no work for them, on both backends.
+#[test]
+fn undeclared_effects_cost_nothing() {
+    let plain = rig_with(&|t| {
+        t.replace("shadows = true", "shadows = false").replace("subsurface = true", "subsurface = false")
+    });
+    let both = render_both(&plain, Mode::Varying, &Default::default());
+    let w = both.cpu.work;
+    assert_eq!((w.shadow_rays, w.subsurface_nodes, w.subsurface_patches), (0, 0, 0));
+    assert!(w.local_texels > 0);
+    // Local reflection is exactly Rd_total E.
+    let media = Mode::Varying.media(face()).unwrap();
+    for i in (0..media.len()).filter(|&i| both.cpu.valid[i]).step_by(97) {
+        let rd = media[i].unwrap()[1].rd();
+        let expected = rd * f64::from(both.cpu.irradiance[i][1]);
+        assert!((f64::from(both.cpu.exitance[i][1]) - expected).abs() <= 1e-6 * expected.max(1e-6));
+    }
+    if let Some(gpu) = &both.gpu {
+        assert_eq!((gpu.work.shadow_passes, gpu.work.blur_passes, gpu.work.local_passes), (0, 0, 1));
+        let (e, _) = rel_rmse(&both.cpu.exitance, &gpu.exitance, &both.cpu.valid);
+        assert!(e < 1e-3, "local reflection f32 vs f64: {e}");
+    }
+    let full = render_both(&rig_with(&|t| t), Mode::Varying, &Default::default());
+    assert!(full.cpu.work.shadow_rays > 0 && full.cpu.work.subsurface_nodes > 0);
+    if let Some(gpu) = &full.gpu {
+        assert_eq!((gpu.work.shadow_passes, gpu.work.blur_passes, gpu.work.local_passes), (3, 14, 0));
+    }
+}
+
+/// NaN and Inf in the maps, zero light, a saturated light: finite, non-negative output.
+#[test]
+fn hostile_maps_and_lights_never_give_nan() {
+    let mut f = face().clone();
+    let n = f.depth_mm.len();
+    for i in (0..n).step_by(7) {
+        f.depth_mm[i] = [f32::NAN, f32::INFINITY, -1.0, 0.0][i % 4];
+    }
+    for i in (3..n).step_by(11) {
+        f.normal[i] = [[f32::NAN; 3], [0.0; 3], [f32::INFINITY, 0.0, 0.0]][i % 3];
+        f.sigma_a[i] = [[f32::NAN; 3], [0.0; 3], [1e30; 3]][i % 3];
+    }
+    for intensity in ["0.0", "1e6"] {
+        let loaded = rig_with(&|t| t.replace("intensity = 1.0", &format!("intensity = {intensity}")));
+        let media = Mode::Varying.media(&f).unwrap();
+        let lights = Lights::new(&loaded);
+        let r = &loaded.rig;
+        let effects =
+            Effects { shadows: r.shadows, subsurface: r.subsurface, colour_matrix: r.colour_matrix };
+        let job = Job { face: &f, media: &media, lights: &lights, effects, view: &f.camera };
+        let cpu = cpu::render(&job, Accuracy::default(), &|_| {});
+        assert!(
+            cpu.exitance
+                .iter()
+                .flatten()
+                .chain(cpu.image.iter().flatten())
+                .all(|v| v.is_finite() && *v >= 0.0)
+        );
+        if let Some(d) = device() {
+            let g = gpu::render(&d, &job, table(), &Default::default()).unwrap();
+            assert!(
+                g.exitance
+                    .iter()
+                    .flatten()
+                    .chain(g.image.iter().flatten())
+                    .all(|v| v.is_finite() && *v >= 0.0)
+            );
+        }
+    }
+}
