@@ -4,16 +4,24 @@
 //! shader code of the project; the native `dipolar render --backend gpu` and the web
 //! viewer both run them through this crate.
 //!
-//! Inputs are plain f32 data (the native side converts the face bundle and the rig);
-//! [`Gpu::render`] runs only the passes the rig asks for and says which ran ([`Work`]).
+//! Inputs are plain f32 data (the native side converts the face bundle and the rig).
+//! [`Gpu::renderer`] uploads a face once; [`Renderer::relight`] runs only the passes the
+//! rig asks for and says which ran ([`Work`]); [`Renderer::draw`] shades a view into any
+//! target. `Gpu::render` (native) does all three and reads the results back.
 
 mod context;
 mod layout;
 mod pack;
+mod passes;
 mod render;
+mod renderer;
 
 pub use context::{Gpu, GpuError};
 pub use render::{Output, Work};
+pub use renderer::Renderer;
+
+/// Most lights of each kind a rig may hold.
+pub const MAX_LIGHTS: usize = 8;
 
 /// The WGSL of every pass (common definitions first), as the pipelines compile it.
 pub mod shaders {

@@ -160,6 +160,42 @@ fn a_spotlight_lights_its_cone_and_casts_no_shadow_on_an_open_plane() {
 }
 
 #[test]
+fn a_resident_face_relit_again_matches_a_fresh_render() {
+    let Some(gpu) = gpu() else { return };
+    let cam = camera(48, 40);
+    let p = plane(&cam, &[0.2, 0.3], 0.5);
+    let variances = [0.1, 2.0];
+    let f = face(cam, &p, &variances);
+    let mut spot = ambient_only(0.1, true, true);
+    spot.spotlights.push(Spotlight {
+        position_mm: [0.0, 0.0, 400.0],
+        axis: [0.0, 0.0, -1.0],
+        cone_rad: 0.02,
+        softness_rad: 0.005,
+        colour: [1.0, 0.5, 0.25],
+        intensity: 1.0,
+        reference_distance_mm: 400.0,
+    });
+    let mut image = spot.clone();
+    image.spotlights.clear();
+    image.projectors.push(Projector {
+        pinhole: Pinhole { width: 8, height: 8, focal_px: 20.0, centre_px: [4.0, 4.0], ..cam },
+        intensity: 1.0,
+        reference_distance_mm: 500.0,
+        pattern: Pattern::Image((0..64).map(|i| [(i % 3) as f32, 1.0, 0.5]).collect()),
+    });
+    let plain = ambient_only(1.0, false, false);
+    let mut renderer = gpu.renderer(&f, &Settings::default()).unwrap();
+    // Shadows on, off, a pattern buffer that grows, subsurface off: each relight stands alone.
+    for lights in [&spot, &image, &plain, &spot] {
+        let work = renderer.relight(&gpu, lights).unwrap();
+        let fresh = gpu.render(&f, lights, &Settings::default(), &cam).unwrap();
+        assert_eq!(work, fresh.work);
+        assert_eq!(gpu.read_exitance(&renderer).unwrap(), fresh.exitance);
+    }
+}
+
+#[test]
 fn bad_input_is_an_error_not_a_panic() {
     let Some(gpu) = gpu() else { return };
     let cam = camera(8, 8);

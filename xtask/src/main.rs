@@ -126,16 +126,7 @@ fn node_tools() -> Result {
             .env("DEBIAN_FRONTEND", "noninteractive");
         run(apt, "apt-get install nodejs npm (needs root; or install Node 18+ yourself)")?;
     }
-    // Mesa's lavapipe: a Vulkan CPU adapter, so the GPU renderer runs without a GPU.
-    let lavapipe = std::fs::read_dir("/usr/share/vulkan/icd.d")
-        .map(|d| d.flatten().any(|e| e.file_name().to_string_lossy().starts_with("lvp_icd")))
-        .unwrap_or(false);
-    if !lavapipe {
-        let mut apt = Command::new("apt-get");
-        apt.args(["install", "-y", "--no-install-recommends", "mesa-vulkan-drivers", "libvulkan1"])
-            .env("DEBIAN_FRONTEND", "noninteractive");
-        run(apt, "apt-get install mesa-vulkan-drivers libvulkan1 (needs root; or install a Vulkan driver)")?;
-    }
+    ensure_lavapipe()?;
     let tools = root().join("tools");
     if !tools.join("node_modules/gltf-validator/package.json").is_file() {
         let mut npm = Command::new("npm");
@@ -167,10 +158,10 @@ fn test() -> Result {
     ]);
     run(nostd, "no-std build of dipolar-core for wasm32")?;
     let mut web = cargo();
-    web.args(["build", "-p", "dipolar-web", "--target", "wasm32-unknown-unknown"]);
-    run(web, "dipolar-web for wasm32")?;
+    web.args(["build", "-p", "dipolar-web", "-p", "dipolar-gpu", "--target", "wasm32-unknown-unknown"]);
+    run(web, "dipolar-web and dipolar-gpu (WebGPU) for wasm32")?;
     let mut doc = cargo();
-    doc.args(["doc", "--no-deps", "-p", "dipolar-core", "-p", "dipolar"]).env("RUSTDOCFLAGS", "-D warnings");
+    doc.args(["doc", "--no-deps", "-p", "dipolar-core", "-p", "dipolar-gpu", "-p", "dipolar"]).env("RUSTDOCFLAGS", "-D warnings");
     run(doc, "cargo doc -D warnings")?;
     let mut tests = cargo();
     tests.args(["test", "--workspace"]);
@@ -185,7 +176,22 @@ fn test() -> Result {
     Ok(())
 }
 
+/// Mesa's lavapipe: a Vulkan CPU adapter, so the GPU renderer runs without a GPU.
+fn ensure_lavapipe() -> Result {
+    let lavapipe = std::fs::read_dir("/usr/share/vulkan/icd.d")
+        .map(|d| d.flatten().any(|e| e.file_name().to_string_lossy().starts_with("lvp_icd")))
+        .unwrap_or(false);
+    if !lavapipe {
+        let mut apt = Command::new("apt-get");
+        apt.args(["install", "-y", "--no-install-recommends", "mesa-vulkan-drivers", "libvulkan1"])
+            .env("DEBIAN_FRONTEND", "noninteractive");
+        run(apt, "apt-get install mesa-vulkan-drivers libvulkan1 (needs root; or install a Vulkan driver)")?;
+    }
+    Ok(())
+}
+
 fn demo() -> Result {
+    ensure_lavapipe()?;
     let mut build = cargo();
     build.args(["build", "--release", "--quiet", "-p", "dipolar"]);
     run(build, "cargo build --release -p dipolar")?;
@@ -218,6 +224,18 @@ fn demo() -> Result {
     step("Fitting that capture: per-pixel sigma_a, sigma_s', ld and rd (about 5 s)");
     let face = target_dir().join("demo/face").display().to_string();
     run_dipolar(&exe, &["fit", &out, "--out", &face])?;
+    let rig = root().join("examples/lights/stripes-and-spots.toml").display().to_string();
+    for (backend, title) in [
+        (
+            "gpu",
+            "Relighting the face under a stripe projector and two spotlights, on the GPU (lavapipe without one)",
+        ),
+        ("cpu", "The same on the CPU reference renderer (3-D subsurface integral; about 12 s)"),
+    ] {
+        step(title);
+        let image = target_dir().join(format!("demo/relit-{backend}.png")).display().to_string();
+        run_dipolar(&exe, &["render", &face, "--lights", &rig, "--backend", backend, "--out", &image])?;
+    }
     println!("\nMore: {} --help", exe.display());
     Ok(())
 }

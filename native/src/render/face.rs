@@ -219,7 +219,7 @@ pub fn builtin_face(width: u32, height: u32) -> Result<Face> {
     let text = std::fs::read_to_string(dir.join("default.toml"))?;
     let text = text.replace("resolution = [640, 480]", &format!("resolution = [{width}, {height}]"));
     let scene = crate::scene::parse(&text, &dir.join("default.toml"))?;
-    let mut mesh = scene.load_mesh()?;
+    let mesh = scene.load_mesh()?;
     let camera = Pinhole::from_view(&scene.scene.camera.view());
     let raster = crate::scene::raster::Raster::render(&mesh, &camera);
     let preset = |name: &str| dipolar_core::presets::preset(name).context("a built-in preset");
@@ -246,10 +246,17 @@ pub fn builtin_face(width: u32, height: u32) -> Result<Face> {
         face.sigma_s_prime[i] = skin.sigma_s_prime.map(|v| v as f32);
         face.fitted[i] = true;
     }
+    face.mesh = with_camera_uvs(mesh, &camera);
+    Ok(face)
+}
+
+/// `mesh` with texture coordinates addressing `camera`'s pixels, as in `face.glb`
+/// (for meshes of the whole head: only what the camera sees maps correctly).
+pub fn with_camera_uvs(mut mesh: Mesh, camera: &Pinhole) -> Mesh {
+    let (w, h) = (f64::from(camera.width), f64::from(camera.height));
     for (uv, p) in mesh.uvs.iter_mut().zip(&mesh.positions) {
         let px = camera.project(*p).unwrap_or_default();
-        *uv = [px.x / f64::from(width), px.y / f64::from(height)];
+        *uv = [px.x / w, px.y / h];
     }
-    face.mesh = mesh;
-    Ok(face)
+    mesh
 }

@@ -13,7 +13,7 @@ use std::path::Path;
 /// The version this build reads.
 pub const FORMAT: &str = "dipolar-lights/1";
 /// Most lights of each kind (the GPU's uniform arrays are this long).
-pub const MAX_LIGHTS: usize = 8;
+pub const MAX_LIGHTS: usize = dipolar_gpu::MAX_LIGHTS;
 
 /// A parsed, validated light rig.
 #[derive(Debug, Clone, PartialEq, Deserialize)]

@@ -72,8 +72,14 @@ pub fn fit_on_images(r: &mut Report, quick: bool) -> Result<()> {
         ("no HDR (first exposure only)", Compensation { hdr: false, ..Compensation::default() }),
     ];
     let mut points = Vec::new();
+    let mut relit = None;
     for (name, compensation) in variants {
         let face = fit_capture(&capture, 1.3, &compensation, &())?;
+        if relit.is_none() {
+            let dir = std::env::temp_dir().join(format!("dipolar-report-face-{}", std::process::id()));
+            crate::fit::write::write_face(&dir, &face, &capture)?;
+            relit = Some(dir);
+        }
         let seconds = face.timings.iter().find(|(s, _)| s == "per-pixel fit").map_or(f64::NAN, |t| t.1);
         let t = &sim.truth;
         let ld = median_error(&face, &sim, |i| (face.fits[i].ld_mm, t.ld_mm[i]));
@@ -93,7 +99,7 @@ pub fn fit_on_images(r: &mut Report, quick: bool) -> Result<()> {
     }
     let _ = std::fs::remove_dir_all(&capture);
     let series = points.into_iter().map(|(name, s, e)| Series { name, points: vec![(s, e)] }).collect();
-    r.plot(
+    let plotted = r.plot(
         "fit-images",
         &Plot {
             title: "The fit on a simulated capture: ld error against time".into(),
@@ -104,5 +110,12 @@ pub fn fit_on_images(r: &mut Report, quick: bool) -> Result<()> {
             series,
             pareto: true,
         },
-    )
+    );
+    if let Some(dir) = relit {
+        eprintln!("report: 7b/8 relighting the fitted face against ground truth");
+        let result = super::relight::against_truth(r, &s, &mesh, &sim, &dir, quick);
+        let _ = std::fs::remove_dir_all(&dir);
+        result?;
+    }
+    plotted
 }

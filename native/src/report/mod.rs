@@ -7,6 +7,7 @@
 
 mod fit_images;
 mod harness;
+mod relight;
 mod renderer;
 mod simulator;
 mod svg;
