@@ -14,6 +14,7 @@
 //! | [`matching`] | fitting a measured profile against a table: [`fit_profile`] |
 //! | [`sog`] | the sum-of-Gaussians approximation of `Rd(r)` for real-time rendering |
 //! | [`presets`] | named coefficient sets from reference-values.md |
+//! | [`relight`] | parameter modes for relighting and the GPU's per-texel weights |
 //! | [`bessel`], [`quadrature`] | `x K1(x)` and Gauss-Legendre rules the above rest on |
 //! | [`rng`] | a small deterministic generator for synthetic data |
 //!
@@ -36,6 +37,7 @@ pub mod matching;
 pub mod medium;
 pub mod presets;
 pub mod quadrature;
+pub mod relight;
 pub mod rng;
 pub mod sequence;
 pub mod sog;

@@ -161,7 +161,8 @@ fn test() -> Result {
     web.args(["build", "-p", "dipolar-web", "-p", "dipolar-gpu", "--target", "wasm32-unknown-unknown"]);
     run(web, "dipolar-web and dipolar-gpu (WebGPU) for wasm32")?;
     let mut doc = cargo();
-    doc.args(["doc", "--no-deps", "-p", "dipolar-core", "-p", "dipolar-gpu", "-p", "dipolar"]).env("RUSTDOCFLAGS", "-D warnings");
+    doc.args(["doc", "--no-deps", "-p", "dipolar-core", "-p", "dipolar-gpu", "-p", "dipolar"])
+        .env("RUSTDOCFLAGS", "-D warnings");
     run(doc, "cargo doc -D warnings")?;
     let mut tests = cargo();
     tests.args(["test", "--workspace"]);

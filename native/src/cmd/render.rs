@@ -5,7 +5,7 @@ use crate::imageio::exr_bytes;
 use crate::progress::Bars;
 use crate::render::cpu::{self, Effects};
 use crate::render::lights::Lights;
-use crate::render::{Job, Mode, face, gpu, rig};
+use crate::render::{Job, Mode, face, gpu, media, rig};
 use crate::scene::rig::Pinhole;
 use crate::sim::run::Progress;
 use crate::sim::subsurface::Accuracy;
@@ -128,7 +128,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let (w, h) = face.size();
     let (image, texture, summary) = match backend {
         Backend::Cpu => {
-            let media = mode.media(&face)?;
+            let media = media(&face, mode)?;
             let texels = media.iter().filter(|m| m.is_some()).count() as u64;
             bars.stage("subsurface (CPU reference)", texels);
             let accuracy = Accuracy { theta: args.theta, ..Accuracy::default() };
@@ -160,7 +160,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             };
             let table = SogTable::new(&basis, face.eta)?;
             let face = face.downsampled(args.texture_scale);
-            let media = mode.media(&face)?;
+            let media = media(&face, mode)?;
             let device = dipolar_gpu::Gpu::new().context("--backend gpu (or use --backend cpu)")?;
             let settings = dipolar_gpu::Settings { max_taps: args.max_taps, ..Default::default() };
             let job = Job { face: &face, media: &media, lights: &lights, effects, view: &view };

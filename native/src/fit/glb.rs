@@ -8,8 +8,9 @@
 //! - A base-colour texture: the fitted total diffuse reflectance `rd` in sRGB (the
 //!   median where no fit), so an ordinary glTF viewer shows a plausible face.
 //! - The vendor extension `DIPOLAR_subsurface` on the material (in `extensionsUsed`
-//!   only, so other viewers ignore it): version, units, the camera-space map files
-//!   with their checksums, mask codes and per-channel medians.
+//!   only, so other viewers ignore it): version, units, the capture camera, every
+//!   camera-space map embedded (EXR bytes in a buffer view, so the one file is the whole
+//!   bundle a link shares) with its file name and checksum, mask codes and medians.
 
 use super::Face;
 use super::pixels::Reason;
@@ -22,8 +23,17 @@ pub const EXTENSION: &str = "DIPOLAR_subsurface";
 /// Most grid vertices wanted.
 const MAX_VERTICES: usize = 100_000;
 
-/// The GLB bytes of `face`; `maps` is the face directory's map list (name -> {file, sha256}).
-pub fn face_glb(face: &Face, maps: &serde_json::Map<String, Value>, medians: Value) -> Result<Vec<u8>> {
+/// The extension's version this build writes.
+pub const EXTENSION_VERSION: u32 = 2;
+
+/// The GLB bytes of `face`; `maps` is the face directory's map list (name -> {file,
+/// sha256}) and `embedded` each map's EXR bytes, in the same order.
+pub fn face_glb(
+    face: &Face,
+    maps: &serde_json::Map<String, Value>,
+    embedded: &[(String, Vec<u8>)],
+    medians: Value,
+) -> Result<Vec<u8>> {
     let (w, h) = (face.width as usize, face.height as usize);
     let decoded = face.geometry.iter().filter(|g| g.is_some()).count().max(1);
     let step = ((decoded as f64 / MAX_VERTICES as f64).sqrt().ceil() as usize).max(1);
@@ -84,6 +94,13 @@ pub fn face_glb(face: &Face, maps: &serde_json::Map<String, Value>, medians: Val
     let index_bytes: Vec<u8> = indices.iter().flat_map(|i| i.to_le_bytes()).collect();
     let index_view = push(&index_bytes, Some(34963));
     let png_view = push(&png, None);
+    let mut maps = maps.clone();
+    for (name, bytes) in embedded {
+        let view = push(bytes, None);
+        if let Some(entry) = maps.get_mut(name) {
+            entry["bufferView"] = json!(view);
+        }
+    }
     while bin.len() % 4 != 0 {
         bin.push(0);
     }
@@ -109,9 +126,10 @@ pub fn face_glb(face: &Face, maps: &serde_json::Map<String, Value>, medians: Val
             "name": "skin",
             "pbrMetallicRoughness": { "baseColorTexture": { "index": 0 }, "metallicFactor": 0.0, "roughnessFactor": 0.6 },
             "extensions": { EXTENSION: {
-                "version": 1,
+                "version": EXTENSION_VERSION,
                 "space": "camera pixels of the capture; TEXCOORD_0 addresses the maps",
                 "resolution": [face.width, face.height],
+                "camera": face.manifest.camera.pinhole,
                 "units": { "sigma_a": "1/mm", "sigma_s_prime": "1/mm", "ld": "mm", "depth": "mm", "positions": "m" },
                 "eta": face.eta,
                 "maps": maps,

@@ -64,12 +64,14 @@ fn write_into(dir: &Path, face: &Face, capture_dir: &Path) -> Result<serde_json:
         ("normal", geometry(&|g| g.normal.as_vec3().to_array())),
     ];
     let mut files = serde_json::Map::new();
+    let mut embedded = Vec::new();
     for (name, channels) in maps {
         let refs: Vec<(&str, &[f32])> = channels.iter().map(|(c, v)| (*c, v.as_slice())).collect();
         let bytes = exr_bytes(w, h, &refs)?;
         let file = format!("maps/{name}.exr");
         write_atomic(&dir.join(&file), &bytes)?;
         files.insert(name.into(), json!({ "file": file, "sha256": sha256_hex(&bytes) }));
+        embedded.push((name.to_string(), bytes));
     }
     let report = report(face, capture_dir, files.clone());
     let medians: serde_json::Value = ["sigma_a", "sigma_s_prime", "ld", "rd"]
@@ -81,7 +83,7 @@ fn write_into(dir: &Path, face: &Face, capture_dir: &Path) -> Result<serde_json:
         })
         .collect::<serde_json::Map<_, _>>()
         .into();
-    let glb = super::glb::face_glb(face, &files, medians)?;
+    let glb = super::glb::face_glb(face, &files, &embedded, medians)?;
     write_atomic(&dir.join("face.glb"), &glb)?;
     let text = serde_json::to_string_pretty(&report).context("encoding report.json")?;
     write_atomic(&dir.join("report.json"), format!("{text}\n").as_bytes())?;

@@ -70,20 +70,15 @@ impl Face {
 
     /// Whether texel `i` has fitted coefficients a medium can be built from.
     pub fn usable(&self, i: usize) -> bool {
-        let ok = |v: &[f32; 3], min: f32| v.iter().all(|x| x.is_finite() && *x >= min && *x < 1e6);
-        self.fitted[i] && ok(&self.sigma_a[i], 0.0) && ok(&self.sigma_s_prime[i], f32::MIN_POSITIVE)
-    }
-
-    /// Mean fitted coefficients over the face (`average` mode), per channel.
-    pub fn mean_coefficients(&self) -> Result<([f64; 3], [f64; 3])> {
-        let used: Vec<usize> = (0..self.fitted.len()).filter(|&i| self.usable(i)).collect();
-        if used.is_empty() {
-            bail!("the face has no fitted pixel: nothing to average (render with --mode constant:NAME)");
+        let skin = [true];
+        dipolar_core::relight::TexelMaps {
+            eta: self.eta,
+            skin: &skin,
+            fitted: &self.fitted[i..=i],
+            sigma_a: &self.sigma_a[i..=i],
+            sigma_s_prime: &self.sigma_s_prime[i..=i],
         }
-        let mean = |v: &[[f32; 3]]| {
-            [0, 1, 2].map(|c| used.iter().map(|&i| f64::from(v[i][c])).sum::<f64>() / used.len() as f64)
-        };
-        Ok((mean(&self.sigma_a), mean(&self.sigma_s_prime)))
+        .usable(0)
     }
 
     /// The face on a texel grid `factor` times coarser (the GPU's texture resolution

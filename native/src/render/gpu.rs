@@ -8,6 +8,7 @@ use crate::render::cpu::Effects;
 use crate::scene::rig::Pinhole;
 use anyhow::Result;
 use dipolar_core::Medium;
+use dipolar_core::relight::texel_weights_into;
 use dipolar_core::sog::SogTable;
 use dipolar_gpu as gpu;
 use rayon::prelude::*;
@@ -79,22 +80,9 @@ pub fn lights(lights: &Lights, effects: Effects) -> gpu::Lights {
 /// Per texel and channel: the basis weights then `Rd_total` (`dipolar_gpu::Face::weights`).
 pub fn weights(media: &[Option<[Medium; 3]>], table: &SogTable) -> Vec<f32> {
     let n = table.basis().variances_mm2().len();
-    media
-        .par_iter()
-        .flat_map_iter(|m| {
-            let mut out = vec![0f32; 3 * (n + 1)];
-            if let Some(m) = m {
-                let mut w = vec![0.0; n];
-                for c in 0..3 {
-                    table.weights_into(&m[c], &mut w);
-                    let row = &mut out[c * (n + 1)..(c + 1) * (n + 1)];
-                    row[..n].iter_mut().zip(&w).for_each(|(o, v)| *o = *v as f32);
-                    row[n] = m[c].rd() as f32;
-                }
-            }
-            out
-        })
-        .collect()
+    let mut out = vec![0f32; media.len() * 3 * (n + 1)];
+    out.par_chunks_mut(3 * (n + 1)).zip(media).for_each(|(o, m)| texel_weights_into(m.as_ref(), table, o));
+    out
 }
 
 /// Renders a job on the GPU.

@@ -4,7 +4,8 @@
 use super::cpu::{self, Effects};
 use super::face::{Face, builtin_face};
 use super::lights::Lights;
-use super::{Job, Mode, gpu, rig};
+use super::{Job, Mode, gpu, media, rig};
+use crate::scene::rig::Pinhole;
 use crate::sim::subsurface::Accuracy;
 use dipolar_core::presets::preset;
 use dipolar_core::sog::{GaussianBasis, SogTable};
@@ -45,12 +46,21 @@ struct Both {
 }
 
 fn render_both(loaded: &rig::LoadedRig, mode: Mode, settings: &dipolar_gpu::Settings) -> Both {
+    render_both_from(loaded, mode, settings, &face().camera)
+}
+
+fn render_both_from(
+    loaded: &rig::LoadedRig,
+    mode: Mode,
+    settings: &dipolar_gpu::Settings,
+    view: &Pinhole,
+) -> Both {
     let face = face();
-    let media = mode.media(face).unwrap();
+    let media = media(face, mode).unwrap();
     let lights = Lights::new(loaded);
     let r = &loaded.rig;
     let effects = Effects { shadows: r.shadows, subsurface: r.subsurface, colour_matrix: r.colour_matrix };
-    let job = Job { face, media: &media, lights: &lights, effects, view: &face.camera };
+    let job = Job { face, media: &media, lights: &lights, effects, view };
     let cpu = cpu::render(&job, Accuracy::default(), &|_| {});
     let gpu = device().map(|d| gpu::render(&d, &job, table(), settings).unwrap());
     Both { cpu, gpu }
@@ -119,6 +129,32 @@ fn gpu_agrees_with_the_cpu_reference_on_the_demo_rig() {
     let rgb = |v: &[[f32; 4]]| v.iter().map(|p| [p[0], p[1], p[2]]).collect::<Vec<_>>();
     let (view, _) = rel_rmse(&rgb(&both.cpu.image), &rgb(&gpu.image), &seen);
     assert!(view < 0.08, "view: {view}");
+}
+
+/// The rig's own viewpoint (`--camera rig`), with a colour matrix: the views agree
+/// where both see the face, and the matrix mixes channels as written.
+#[test]
+fn a_novel_view_agrees_across_backends() {
+    let loaded = rig_with(&|t| {
+        t.replace(
+            "subsurface = true",
+            "subsurface = true\ncolour_matrix = [[0.5, 0.5, 0], [0, 1, 0], [0, 0, 2]]",
+        )
+    });
+    let camera = loaded.rig.camera.unwrap();
+    let view = Pinhole::from_view(&camera.view());
+    let both = render_both_from(&loaded, Mode::Varying, &Default::default(), &view);
+    let seen = both.cpu.image.iter().filter(|p| p[3] == 1.0).count();
+    assert!(seen > 5000, "the face fills the view: {seen} pixels");
+    let Some(gpu) = both.gpu else { return };
+    let both_see: Vec<bool> =
+        gpu.image.iter().zip(&both.cpu.image).map(|(a, b)| a[3] == 1.0 && b[3] == 1.0).collect();
+    let coverage = both_see.iter().filter(|v| **v).count() as f64 / seen as f64;
+    assert!(coverage > 0.97, "both rasterisers cover the same pixels: {coverage}");
+    let rgb = |v: &[[f32; 4]]| v.iter().map(|p| [p[0], p[1], p[2]]).collect::<Vec<_>>();
+    let (e, _) = rel_rmse(&rgb(&both.cpu.image), &rgb(&gpu.image), &both_see);
+    eprintln!("novel view: rel RMSE {e:.4}, coverage {coverage:.4}");
+    assert!(e < 0.08, "{e}");
 }
 
 /// f32 on the GPU against f64 on the CPU: the same irradiance formulas (shadows aside,
@@ -210,7 +246,7 @@ fn undeclared_effects_cost_nothing() {
     assert_eq!((w.shadow_rays, w.subsurface_nodes, w.subsurface_patches), (0, 0, 0));
     assert!(w.local_texels > 0);
     // Local reflection is exactly Rd_total E.
-    let media = Mode::Varying.media(face()).unwrap();
+    let media = media(face(), Mode::Varying).unwrap();
     for i in (0..media.len()).filter(|&i| both.cpu.valid[i]).step_by(97) {
         let rd = media[i].unwrap()[1].rd();
         let expected = rd * f64::from(both.cpu.irradiance[i][1]);
@@ -242,7 +278,7 @@ fn hostile_maps_and_lights_never_give_nan() {
     }
     for intensity in ["0.0", "1e6"] {
         let loaded = rig_with(&|t| t.replace("intensity = 1.0", &format!("intensity = {intensity}")));
-        let media = Mode::Varying.media(&f).unwrap();
+        let media = media(&f, Mode::Varying).unwrap();
         let lights = Lights::new(&loaded);
         let r = &loaded.rig;
         let effects =

@@ -8,7 +8,7 @@ use super::Report;
 use crate::render::cpu::{self, Effects};
 use crate::render::face::{self, Face, with_camera_uvs};
 use crate::render::lights::Lights;
-use crate::render::{Job, Mode, rig};
+use crate::render::{Job, Mode, media, rig};
 use crate::scene::LoadedScene;
 use crate::scene::head::Mesh;
 use crate::scene::rig::Pinhole;
@@ -68,7 +68,7 @@ pub fn against_truth(
     let accuracy = Accuracy::default();
     let view = truth.camera;
     let render = |face: &Face, mode: Mode, effects: Effects| -> Result<cpu::Output> {
-        let media = mode.media(face)?;
+        let media = media(face, mode)?;
         Ok(cpu::render(
             &Job { face, media: &media, lights: &lights, effects, view: &view },
             accuracy,
@@ -86,7 +86,7 @@ pub fn against_truth(
     let visibility_lights = Lights::new(&visibility);
     let local = Effects { subsurface: false, ..effects };
     let seen = |shadows: bool| -> Result<cpu::Output> {
-        let media = Mode::Varying.media(&truth)?;
+        let media = media(&truth, Mode::Varying)?;
         let job = Job {
             face: &truth,
             media: &media,

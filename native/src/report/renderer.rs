@@ -7,7 +7,7 @@ use super::svg::{Plot, Series};
 use crate::render::cpu::{self, Effects};
 use crate::render::face::{Face, builtin_face};
 use crate::render::lights::Lights;
-use crate::render::{Job, Mode, gpu, rig};
+use crate::render::{Job, Mode, gpu, media, rig};
 use crate::sim::subsurface::Accuracy;
 use anyhow::Result;
 use dipolar_core::sog::{GaussianBasis, SogTable};
@@ -42,8 +42,8 @@ pub fn gpu_against_cpu(r: &mut Report, quick: bool) -> Result<()> {
     let lights = Lights::new(&loaded);
     let rr = &loaded.rig;
     let effects = Effects { shadows: rr.shadows, subsurface: rr.subsurface, colour_matrix: rr.colour_matrix };
-    let media = Mode::Varying.media(&face)?;
-    let job = Job { face: &face, media: &media, lights: &lights, effects, view: &face.camera };
+    let face_media = media(&face, Mode::Varying)?;
+    let job = Job { face: &face, media: &face_media, lights: &lights, effects, view: &face.camera };
     let start = Instant::now();
     let reference = cpu::render(&job, Accuracy { theta: 0.1, tail: 1e-4 }, &|_| {});
     let reference_s = start.elapsed().as_secs_f64();
@@ -99,8 +99,8 @@ pub fn gpu_against_cpu(r: &mut Report, quick: bool) -> Result<()> {
         };
         let table = SogTable::new(&basis, face.eta)?;
         let small = face.downsampled(scale);
-        let media = Mode::Varying.media(&small)?;
-        let job = Job { face: &small, media: &media, lights: &lights, effects, view: &face.camera };
+        let small_media = media(&small, Mode::Varying)?;
+        let job = Job { face: &small, media: &small_media, lights: &lights, effects, view: &face.camera };
         let settings = dipolar_gpu::Settings { max_taps: taps, ..Default::default() };
         gpu::render(&device, &job, &table, &settings)?; // compiles the pipelines
         let start = Instant::now();
