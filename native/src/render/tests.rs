@@ -5,7 +5,7 @@ use super::cpu::{self, Effects};
 use super::face::{Face, builtin_face};
 use super::lights::Lights;
 use super::{Job, Mode, gpu, media, rig};
-use crate::scene::rig::Pinhole;
+use crate::scene::{self, rig::Pinhole};
 use crate::sim::subsurface::Accuracy;
 use dipolar_core::presets::preset;
 use dipolar_core::sog::{GaussianBasis, SogTable};
@@ -303,4 +303,72 @@ fn hostile_maps_and_lights_never_give_nan() {
             );
         }
     }
+}
+
+/// The viewer's path (the one `.glb`, read by `dipolar-web`) and `dipolar render`'s (the
+/// face directory) give the GPU the same face: the same exitance, bit for bit. And the
+/// bundle reader refuses damaged bundles with a reason instead of panicking.
+#[test]
+fn the_bundle_the_viewer_reads_renders_as_the_face_directory_does() {
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
+    let text = std::fs::read_to_string(scenes.join("default.toml")).unwrap();
+    let text =
+        text.split("[effects]").next().unwrap().replace("resolution = [640, 480]", "resolution = [160, 120]");
+    let scene =
+        scene::parse(&format!("{text}\n[effects]\nsubsurface = true\n"), &scenes.join("x.toml")).unwrap();
+    let dir = std::env::temp_dir().join(format!("dipolar-bundle-test-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mesh = scene.load_mesh().unwrap();
+    let mut sim = crate::sim::run::simulate(&scene, &mesh, &Default::default(), &());
+    let capture = dir.join("capture");
+    crate::capture::write::write_simulated(&capture, &dir.join("scene.toml"), &scene, &mut sim, &()).unwrap();
+    let fitted = crate::fit::fit_capture(&capture, 1.3, &Default::default(), &()).unwrap();
+    let face_dir = dir.join("face");
+    crate::fit::write::write_face(&face_dir, &fitted, &capture).unwrap();
+
+    let bytes = std::fs::read(face_dir.join("face.glb")).unwrap();
+    let bundle = dipolar_web::bundle::parse(&bytes).unwrap();
+    let from_dir = super::face::load(&face_dir).unwrap();
+    assert_eq!(bundle.resolution(), from_dir.size());
+    assert_eq!(super::gpu::pinhole(&from_dir.camera), dipolar_web::texels::pinhole(&bundle));
+    let mode = Mode::Constant(preset("skin1").unwrap());
+    let viewer = dipolar_web::texels::gpu_face(&bundle, Mode::Varying, table()).unwrap();
+    let media_dir = media(&from_dir, Mode::Varying).unwrap();
+    assert_eq!(viewer.weights, super::gpu::weights(&media_dir, table()), "the same parameters per texel");
+    assert!(dipolar_web::texels::gpu_face(&bundle, mode, table()).is_ok());
+    if let Some(d) = device() {
+        let loaded = rig_with(&|t| t);
+        let lights = super::gpu::lights(
+            &Lights::new(&loaded),
+            Effects { shadows: true, subsurface: true, colour_matrix: loaded.rig.colour_matrix },
+        );
+        let settings = dipolar_gpu::Settings::default();
+        let a = d.render(&viewer.face(), &lights, &settings, &viewer.texels).unwrap();
+        let job = Job {
+            face: &from_dir,
+            media: &media_dir,
+            lights: &Lights::new(&loaded),
+            effects: Effects { shadows: true, subsurface: true, colour_matrix: loaded.rig.colour_matrix },
+            view: &from_dir.camera,
+        };
+        let b = gpu::render(&d, &job, table(), &settings).unwrap();
+        assert_eq!(a.exitance, b.exitance);
+        assert!(a.exitance.iter().any(|e| e[0] > 0.0));
+    }
+    // Damaged bundles: a reason, never a panic.
+    use dipolar_web::bundle::{BundleError, parse};
+    for cut in [0, 11, 100, bytes.len() / 2, bytes.len() - 1] {
+        let e = parse(&bytes[..cut]).err();
+        assert!(e.is_some(), "truncated at {cut}");
+    }
+    assert!(matches!(parse(b"<html>not a bundle</html>"), Err(BundleError::NotGlb(_))));
+    let find =
+        |pattern: &[u8]| bytes.windows(pattern.len()).position(|w| w == pattern).expect("in the JSON chunk");
+    let mut v1 = bytes.clone();
+    v1[find(b"\"version\":2") + 10] = b'1';
+    assert!(matches!(parse(&v1), Err(BundleError::Version(1))));
+    let mut other = bytes.clone();
+    other[find(b"DIPOLAR_subsurface\":{")] = b'X';
+    assert!(matches!(parse(&other), Err(BundleError::NotAFace)));
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,0 +1,247 @@
+//! A face bundle from bytes: the mesh, the capture camera and the camera-space maps
+//! embedded in `face.glb` (`DIPOLAR_subsurface` version 2). Untrusted input: every size,
+//! index and map is checked, and failures say what is wrong in words a page can show.
+
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::fmt;
+
+/// The extension's name.
+pub const EXTENSION: &str = "DIPOLAR_subsurface";
+/// The extension version this build reads.
+pub const VERSION: u64 = 2;
+/// Largest side of the maps.
+const MAX_SIDE: u32 = 8192;
+/// Maps the viewer needs, and their channels.
+pub const REQUIRED: [(&str, &[&str]); 5] = [
+    ("sigma_a", &["R", "G", "B"]),
+    ("sigma_s_prime", &["R", "G", "B"]),
+    ("depth", &["Y"]),
+    ("normal", &["R", "G", "B"]),
+    ("mask", &["Y"]),
+];
+
+/// Why bytes are not a face bundle this build can show.
+#[derive(Debug, Clone, PartialEq)]
+pub enum BundleError {
+    /// Not a glTF binary at all (or a truncated one).
+    NotGlb(String),
+    /// A glTF, but without the Dipolar extension: not a face bundle.
+    NotAFace,
+    /// A face bundle of another version.
+    Version(u64),
+    /// Something the format requires is missing or malformed.
+    Malformed(String),
+}
+
+impl fmt::Display for BundleError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NotGlb(e) => write!(f, "not a glTF binary (.glb) file, or a truncated one: {e}"),
+            Self::NotAFace => {
+                write!(f, "a glTF file, but not a Dipolar face bundle (no {EXTENSION} extension)")
+            }
+            Self::Version(v) => {
+                write!(
+                    f,
+                    "a face bundle of version {v}; this viewer reads version {VERSION} (fit the capture again)"
+                )
+            }
+            Self::Malformed(e) => write!(f, "a damaged face bundle: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for BundleError {}
+
+/// The capture camera (as `camera.pinhole` in `capture.json`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub struct Camera {
+    /// Image size, pixels.
+    pub resolution: [u32; 2],
+    /// Focal length, pixels.
+    pub focal_px: f64,
+    /// Principal point, pixels.
+    pub centre_px: [f64; 2],
+    /// Columns: right, down, forward in world coordinates.
+    pub world_from_view: [[f64; 3]; 3],
+    /// Position, mm.
+    pub position_mm: [f64; 3],
+}
+
+/// One decoded map: `channels[name]` row-major at the bundle's resolution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Map {
+    /// Samples per channel name.
+    pub channels: BTreeMap<String, Vec<f32>>,
+}
+
+/// A face bundle's content.
+#[derive(Debug, Clone)]
+pub struct Bundle {
+    /// The capture camera: its pixels are the maps' texels.
+    pub camera: Camera,
+    /// Relative index of refraction the fit assumed.
+    pub eta: f64,
+    /// Every embedded map by name (at least [`REQUIRED`]).
+    pub maps: BTreeMap<String, Map>,
+    /// Mesh vertices in mm (the file stores metres), texture coordinates, triangles.
+    pub positions_mm: Vec<[f32; 3]>,
+    /// Texture coordinates per vertex.
+    pub uvs: Vec<[f32; 2]>,
+    /// Triangles, three indices each.
+    pub indices: Vec<u32>,
+}
+
+impl Bundle {
+    /// `(width, height)` of the maps.
+    pub fn resolution(&self) -> (u32, u32) {
+        (self.camera.resolution[0], self.camera.resolution[1])
+    }
+
+    /// Samples of `map`'s `channel` (checked present when parsed, for [`REQUIRED`]).
+    pub fn channel(&self, map: &str, channel: &str) -> Option<&[f32]> {
+        self.maps.get(map)?.channels.get(channel).map(Vec::as_slice)
+    }
+}
+
+fn malformed<T>(what: impl Into<String>) -> Result<T, BundleError> {
+    Err(BundleError::Malformed(what.into()))
+}
+
+/// Reads a bundle from the bytes of a `.glb`.
+pub fn parse(bytes: &[u8]) -> Result<Bundle, BundleError> {
+    let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| BundleError::NotGlb(e.to_string()))?;
+    let blob = gltf.blob.as_deref().ok_or_else(|| BundleError::NotGlb("no binary chunk".into()))?;
+    let ext =
+        gltf.materials().find_map(|m| m.extension_value(EXTENSION).cloned()).ok_or(BundleError::NotAFace)?;
+    let version = ext["version"].as_u64().unwrap_or(0);
+    if version != VERSION {
+        return Err(BundleError::Version(version));
+    }
+    let camera: Camera = serde_json::from_value(ext["camera"].clone())
+        .map_err(|e| BundleError::Malformed(format!("camera: {e}")))?;
+    let [w, h] = camera.resolution;
+    if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
+        return malformed(format!("camera resolution {w}x{h}"));
+    }
+    let numbers = [camera.focal_px, camera.centre_px[0], camera.centre_px[1]]
+        .into_iter()
+        .chain(camera.world_from_view.iter().flatten().copied())
+        .chain(camera.position_mm);
+    if numbers.into_iter().any(|v| !v.is_finite()) || camera.focal_px <= 0.0 {
+        return malformed("camera: non-finite values or focal length <= 0");
+    }
+    let eta = ext["eta"].as_f64().filter(|e| dipolar_core::fresnel::eta_is_valid(*e));
+    let eta = eta.ok_or_else(|| BundleError::Malformed("eta missing or outside [1, 3]".into()))?;
+    let views: Vec<gltf::buffer::View> = gltf.views().collect();
+    // Every view within the binary chunk, every accessor within its view: the glTF
+    // reader slices without checking.
+    for (i, v) in views.iter().enumerate() {
+        if v.offset().checked_add(v.length()).is_none_or(|end| end > blob.len()) {
+            return malformed(format!("buffer view {i} runs past the binary chunk"));
+        }
+    }
+    for a in gltf.accessors() {
+        let Some(view) = a.view() else { return malformed("an accessor without a buffer view") };
+        let stride = view.stride().unwrap_or(a.size());
+        let needed = a
+            .count()
+            .checked_sub(1)
+            .map_or(Some(0), |n| n.checked_mul(stride))
+            .and_then(|x| x.checked_add(a.size()));
+        if a.offset().checked_add(needed.unwrap_or(usize::MAX)).is_none_or(|end| end > view.length()) {
+            return malformed(format!("accessor {} runs past its buffer view", a.index()));
+        }
+    }
+    let slice = |index: usize| -> Result<&[u8], BundleError> {
+        let view = views.get(index).ok_or_else(|| BundleError::Malformed(format!("buffer view {index}")))?;
+        let (start, len) = (view.offset(), view.length());
+        blob.get(start..start.saturating_add(len))
+            .ok_or_else(|| BundleError::Malformed(format!("buffer view {index} runs past the binary chunk")))
+    };
+    let mut maps = BTreeMap::new();
+    let listed = ext["maps"].as_object().ok_or_else(|| BundleError::Malformed("no map list".into()))?;
+    for (name, entry) in listed {
+        let index = entry["bufferView"]
+            .as_u64()
+            .ok_or_else(|| BundleError::Malformed(format!("map {name}: not embedded")))?;
+        let map = decode_exr(slice(index as usize)?, w, h)
+            .map_err(|e| BundleError::Malformed(format!("map {name}: {e}")))?;
+        maps.insert(name.clone(), map);
+    }
+    for (name, channels) in REQUIRED {
+        let map = maps.get(name).ok_or_else(|| BundleError::Malformed(format!("no {name} map")))?;
+        if let Some(c) = channels.iter().find(|c| !map.channels.contains_key(**c)) {
+            return malformed(format!("map {name} has no channel {c}"));
+        }
+    }
+    let (positions_mm, uvs, indices) = mesh(&gltf, blob)?;
+    Ok(Bundle { camera, eta, maps, positions_mm, uvs, indices })
+}
+
+fn decode_exr(bytes: &[u8], w: u32, h: u32) -> Result<Map, String> {
+    use exr::prelude::{FlatSamples, ReadChannels, ReadLayers};
+    let image = exr::prelude::read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .non_parallel()
+        .from_buffered(std::io::Cursor::new(bytes))
+        .map_err(|e| e.to_string())?;
+    let size = image.layer_data.size;
+    if (size.0, size.1) != (w as usize, h as usize) {
+        return Err(format!("{}x{}, but the camera has {w}x{h}", size.0, size.1));
+    }
+    let mut channels = BTreeMap::new();
+    for c in &image.layer_data.channel_data.list {
+        let samples: Vec<f32> = match &c.sample_data {
+            FlatSamples::F32(v) => v.clone(),
+            FlatSamples::F16(v) => v.iter().map(|x| x.to_f32()).collect(),
+            FlatSamples::U32(v) => v.iter().map(|x| *x as f32).collect(),
+        };
+        channels.insert(c.name.to_string(), samples);
+    }
+    Ok(Map { channels })
+}
+
+type MeshData = (Vec<[f32; 3]>, Vec<[f32; 2]>, Vec<u32>);
+
+/// The first triangle primitive: positions (to mm), texture coordinates, indices.
+fn mesh(gltf: &gltf::Gltf, blob: &[u8]) -> Result<MeshData, BundleError> {
+    let primitive = gltf
+        .meshes()
+        .flat_map(|m| m.primitives().collect::<Vec<_>>())
+        .find(|p| p.mode() == gltf::mesh::Mode::Triangles)
+        .ok_or_else(|| BundleError::Malformed("no triangle mesh".into()))?;
+    let reader = primitive.reader(|b| match b.source() {
+        gltf::buffer::Source::Bin => Some(blob),
+        gltf::buffer::Source::Uri(_) => None,
+    });
+    let positions: Vec<[f32; 3]> = reader
+        .read_positions()
+        .ok_or_else(|| BundleError::Malformed("mesh without positions".into()))?
+        .map(|p| p.map(|v| v * 1000.0))
+        .collect();
+    let uvs: Vec<[f32; 2]> = reader
+        .read_tex_coords(0)
+        .ok_or_else(|| BundleError::Malformed("mesh without TEXCOORD_0".into()))?
+        .into_f32()
+        .collect();
+    let indices: Vec<u32> = match reader.read_indices() {
+        Some(i) => i.into_u32().collect(),
+        None => (0..positions.len() as u32).collect(),
+    };
+    if uvs.len() != positions.len() || !indices.len().is_multiple_of(3) {
+        return malformed("mesh: texture coordinates per vertex and whole triangles");
+    }
+    if indices.iter().any(|&i| i as usize >= positions.len()) {
+        return malformed("mesh: an index past the last vertex");
+    }
+    if positions.iter().flatten().chain(uvs.iter().flatten()).any(|v| !v.is_finite()) {
+        return malformed("mesh: non-finite coordinates");
+    }
+    Ok((positions, uvs, indices))
+}
