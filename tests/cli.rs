@@ -588,3 +588,44 @@ fn a_closed_pipe_is_not_a_crash() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success() && !err.contains("panicked"), "{:?} {err}", out.status);
 }
+
+/// The web viewer in headless Chromium (WebGPU on SwiftShader) against `dipolar view`:
+/// `tests/browser/viewer.mjs` loads a fitted face, checks the canvas, moving stripes,
+/// red bleeding further than blue, share links and hostile input. Needs the built
+/// viewer (`cargo xtask web`), Chromium and playwright-core (`cargo xtask test` sets all
+/// up); outside CI it is skipped with a note when they are missing.
+#[test]
+fn viewer_in_headless_chromium() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let needs = [
+        root.join("www/pkg/dipolar_web_bg.wasm"),
+        root.join("tools/node_modules/playwright-core/package.json"),
+        std::path::PathBuf::from("/usr/bin/chromium"),
+    ];
+    if let Some(missing) = needs.iter().find(|p| !p.exists()) {
+        assert!(std::env::var("CI").is_err(), "CI must run the browser test: {} missing", missing.display());
+        eprintln!("skipped: {} missing (cargo xtask test sets it up)", missing.display());
+        return;
+    }
+    let dir = scratch("viewer");
+    let scene = small_scene(&dir, Some("subsurface = true\nshadows = true"));
+    let text =
+        std::fs::read_to_string(&scene).unwrap().replace("resolution = [64, 48]", "resolution = [160, 120]");
+    std::fs::write(&scene, text.replace("resolution = [256, 192]", "resolution = [1024, 768]")).unwrap();
+    let (capture, face) = (dir.join("capture"), dir.join("face"));
+    let o = dipolar(&["simulate", scene.to_str().unwrap(), "--out", capture.to_str().unwrap(), "-q"], "");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = dipolar(&["fit", capture.to_str().unwrap(), "--out", face.to_str().unwrap(), "-q"], "");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = Command::new("node")
+        .arg(root.join("tests/browser/viewer.mjs"))
+        .arg(env!("CARGO_BIN_EXE_dipolar"))
+        .arg(&face)
+        .arg(root.join("www"))
+        .current_dir(&root)
+        .output()
+        .expect("node runs");
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "browser test failed:\n{err}\n{out}");
+    eprintln!("viewer in Chromium: {out}");
+}

@@ -53,6 +53,10 @@ impl Gpu {
             })
             .await
             .map_err(|e| GpuError::NoAdapter(e.to_string()))?;
+        Self::with_adapter(adapter).await
+    }
+
+    async fn with_adapter(adapter: wgpu::Adapter) -> Result<Self, GpuError> {
         let info = adapter.get_info();
         let limits = adapter.limits();
         let required_limits = wgpu::Limits {
@@ -70,6 +74,69 @@ impl Gpu {
             .await
             .map_err(|e| GpuError::Device(e.to_string()))?;
         Ok(Self { device, queue, adapter: format!("{} ({:?})", info.name, info.backend) })
+    }
+
+    /// An adapter and device that can present to `canvas`, the canvas's surface and its
+    /// preferred format (the browser's way; configure it with [`Gpu::configure`]).
+    #[cfg(target_arch = "wasm32")]
+    pub async fn for_canvas(
+        canvas: web_sys::HtmlCanvasElement,
+    ) -> Result<(Self, wgpu::Surface<'static>, wgpu::TextureFormat), GpuError> {
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle());
+        let surface = instance
+            .create_surface(wgpu::SurfaceTarget::Canvas(canvas))
+            .map_err(|e| GpuError::NoAdapter(e.to_string()))?;
+        let adapter = instance
+            .request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                force_fallback_adapter: false,
+                compatible_surface: Some(&surface),
+                ..Default::default()
+            })
+            .await
+            .map_err(|e| GpuError::NoAdapter(e.to_string()))?;
+        let preferred = surface.get_capabilities(&adapter).formats.first().copied();
+        let gpu = Self::with_adapter(adapter).await?;
+        Ok((gpu, surface, preferred.unwrap_or(wgpu::TextureFormat::Bgra8Unorm)))
+    }
+
+    /// Configures `surface` in `format` at `width x height`; returns the sRGB format
+    /// views should use (the shaders write linear light).
+    pub fn configure(
+        &self,
+        surface: &wgpu::Surface<'_>,
+        format: wgpu::TextureFormat,
+        width: u32,
+        height: u32,
+    ) -> wgpu::TextureFormat {
+        let format = format.remove_srgb_suffix();
+        let srgb = format.add_srgb_suffix();
+        surface.configure(
+            &self.device,
+            &wgpu::SurfaceConfiguration {
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                format,
+                width: width.max(1),
+                height: height.max(1),
+                present_mode: wgpu::PresentMode::Fifo,
+                desired_maximum_frame_latency: 1,
+                alpha_mode: wgpu::CompositeAlphaMode::Opaque,
+                color_space: wgpu::SurfaceColorSpace::Auto,
+                view_formats: vec![srgb],
+            },
+        );
+        srgb
+    }
+
+    /// Sets `flag` once the GPU has finished everything submitted so far (for frame
+    /// times that include the GPU's work, not just its submission).
+    pub fn flag_when_done(&self, flag: std::sync::Arc<std::sync::atomic::AtomicBool>) {
+        self.queue.on_submitted_work_done(move || flag.store(true, std::sync::atomic::Ordering::Release));
+    }
+
+    /// Shows a drawn surface texture.
+    pub fn present(&self, texture: wgpu::SurfaceTexture) {
+        self.queue.present(texture);
     }
 
     /// Any adapter, blocking (native).

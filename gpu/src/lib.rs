@@ -19,6 +19,8 @@ mod renderer;
 pub use context::{Gpu, GpuError};
 pub use render::{Output, Work};
 pub use renderer::Renderer;
+/// The wgpu this crate renders with (for surfaces and texture views).
+pub use wgpu;
 
 /// Most lights of each kind a rig may hold.
 pub const MAX_LIGHTS: usize = 8;

@@ -73,6 +73,7 @@ enum Command {
     FitProfiles(cmd::fit_profiles::Args),
     Sog(cmd::sog::Args),
     Render(cmd::render::Args),
+    View(cmd::view::Args),
     Report(report::Args),
 }
 
@@ -89,6 +90,7 @@ fn main() -> ExitCode {
         Command::FitProfiles(a) => cmd::fit_profiles::run(&a),
         Command::Sog(a) => cmd::sog::run(&a),
         Command::Render(a) => cmd::render::run(&a),
+        Command::View(a) => cmd::view::run(&a),
         Command::Report(a) => report::run(&a),
     };
     match result {

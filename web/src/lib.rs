@@ -8,4 +8,7 @@
 //! controls, share links; issue 6) is still to come.
 
 pub mod bundle;
+pub mod state;
 pub mod texels;
+#[cfg(target_arch = "wasm32")]
+pub mod viewer;

@@ -21,13 +21,15 @@ fn main() -> ExitCode {
         Some("test") => test(),
         Some("setup") => setup(),
         Some("report") => report(),
+        Some("web") => web(),
         _ => {
             eprintln!(
                 "usage: cargo xtask <command>\n\n  \
                  demo   build dipolar and run the demo on embedded defaults\n  \
                  test   set up (idempotently) and run every check and test\n  \
                  setup  only the set-up step of `test`\n  \
-                 report measure accuracy against time and write docs/accuracy.md (+ SVG plots)"
+                 report measure accuracy against time and write docs/accuracy.md (+ SVG plots)\n  \
+                 web    build the web viewer (release wasm, wasm-bindgen, wasm-opt) into www/pkg/"
             );
             return ExitCode::from(2);
         }
@@ -127,8 +129,18 @@ fn node_tools() -> Result {
         run(apt, "apt-get install nodejs npm (needs root; or install Node 18+ yourself)")?;
     }
     ensure_lavapipe()?;
+    // Chromium for the browser tests (WebGPU on SwiftShader, headless).
+    if !Path::new("/usr/bin/chromium").is_file() {
+        let mut apt = Command::new("apt-get");
+        apt.args(["install", "-y", "--no-install-recommends", "chromium"])
+            .env("DEBIAN_FRONTEND", "noninteractive");
+        run(apt, "apt-get install chromium (needs root; or install Chromium yourself)")?;
+    }
     let tools = root().join("tools");
-    if !tools.join("node_modules/gltf-validator/package.json").is_file() {
+    let installed = ["gltf-validator", "playwright-core", "binaryen"]
+        .iter()
+        .all(|m| tools.join(format!("node_modules/{m}/package.json")).is_file());
+    if !installed {
         let mut npm = Command::new("npm");
         npm.args(["install", "--no-audit", "--no-fund"]).current_dir(&tools);
         run(npm, "npm install (tools/)")?;
@@ -158,8 +170,21 @@ fn test() -> Result {
     ]);
     run(nostd, "no-std build of dipolar-core for wasm32")?;
     let mut web = cargo();
-    web.args(["build", "-p", "dipolar-web", "-p", "dipolar-gpu", "--target", "wasm32-unknown-unknown"]);
-    run(web, "dipolar-web and dipolar-gpu (WebGPU) for wasm32")?;
+    web.args([
+        "clippy",
+        "-p",
+        "dipolar-web",
+        "-p",
+        "dipolar-gpu",
+        "--target",
+        "wasm32-unknown-unknown",
+        "--",
+        "-D",
+        "warnings",
+    ]);
+    run(web, "dipolar-web and dipolar-gpu (WebGPU) for wasm32, clippy -D warnings")?;
+    // The browser test (tests/cli.rs) loads the release viewer from www/pkg.
+    self::web()?;
     let mut doc = cargo();
     doc.args(["doc", "--no-deps", "-p", "dipolar-core", "-p", "dipolar-gpu", "-p", "dipolar"])
         .env("RUSTDOCFLAGS", "-D warnings");
@@ -237,6 +262,16 @@ fn demo() -> Result {
         let image = target_dir().join(format!("demo/relit-{backend}.png")).display().to_string();
         run_dipolar(&exe, &["render", &face, "--lights", &rig, "--backend", backend, "--out", &image])?;
     }
+    step("The web viewer (wasm; the first build installs wasm-bindgen, a few minutes)");
+    web()?;
+    let view = [exe.display().to_string(), "view".into(), face.clone()];
+    use std::io::IsTerminal as _;
+    if std::io::stdout().is_terminal() {
+        println!("\nServing the viewer; open the link below in Chrome, Edge or Safari (Ctrl-C stops):");
+        run_dipolar(&exe, &["view", &face])?;
+    } else {
+        println!("\nTo relight the face in a browser: {}", view.join(" "));
+    }
     println!("\nMore: {} --help", exe.display());
     Ok(())
 }
@@ -248,6 +283,69 @@ fn report() -> Result {
     let mut report = Command::new(release_binary());
     report.args(["report", "--out"]).arg(root().join("docs"));
     run(report, "dipolar report --out docs")
+}
+
+/// The wasm-bindgen CLI must match the `wasm-bindgen` crate the viewer links exactly.
+const WASM_BINDGEN: &str = "0.2.130";
+
+/// Builds the viewer: release wasm, JS bindings (wasm-bindgen, installed at the matching
+/// version when missing), then wasm-opt (npm `binaryen`, in tools/) when present.
+fn web() -> Result {
+    setup_web()?;
+    let mut build = cargo();
+    build.args(["build", "--release", "-p", "dipolar-web", "--target", "wasm32-unknown-unknown"]);
+    run(build, "dipolar-web (release, wasm32)")?;
+    let wasm = target_dir().join("wasm32-unknown-unknown/release/dipolar_web.wasm");
+    let pkg = root().join("www/pkg");
+    let mut bindgen = Command::new(wasm_bindgen());
+    bindgen.args(["--target", "web", "--no-typescript", "--out-dir"]).arg(&pkg).arg(&wasm);
+    run(bindgen, "wasm-bindgen --target web")?;
+    let out = pkg.join("dipolar_web_bg.wasm");
+    let opt = root().join("tools/node_modules/.bin/wasm-opt");
+    if opt.is_file() {
+        let mut o = Command::new(&opt);
+        o.args([
+            "-O2",
+            "--enable-bulk-memory",
+            "--enable-nontrapping-float-to-int",
+            "--enable-sign-ext",
+            "--enable-mutable-globals",
+            "-o",
+        ])
+        .arg(&out)
+        .arg(&out);
+        run(o, "wasm-opt -O2")?;
+    }
+    let bytes = std::fs::read(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let gz = Command::new("sh")
+        .arg("-c")
+        .arg(format!("gzip -9c '{}' | wc -c", out.display()))
+        .output()
+        .ok()
+        .and_then(|o| String::from_utf8_lossy(&o.stdout).trim().parse::<usize>().ok())
+        .unwrap_or(0);
+    println!("www/pkg: dipolar_web_bg.wasm {} KB ({} KB gzipped)", bytes.len() / 1024, gz / 1024);
+    Ok(())
+}
+
+/// The wasm-bindgen binary cargo installs.
+fn wasm_bindgen() -> PathBuf {
+    let home = std::env::var_os("CARGO_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cargo")))
+        .unwrap_or_else(|| PathBuf::from(".cargo"));
+    home.join("bin/wasm-bindgen")
+}
+
+/// Installs the wasm-bindgen CLI at the viewer's version (about 4 minutes on 2 cores).
+fn setup_web() -> Result {
+    let version = output(Command::new(wasm_bindgen()).arg("--version")).unwrap_or_default();
+    if !version.contains(WASM_BINDGEN) {
+        let mut install = cargo();
+        install.args(["install", "wasm-bindgen-cli", "--version", WASM_BINDGEN]);
+        run(install, "cargo install wasm-bindgen-cli (matching the viewer's wasm-bindgen)")?;
+    }
+    Ok(())
 }
 
 fn run_dipolar(exe: &Path, args: &[&str]) -> Result {

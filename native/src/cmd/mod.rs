@@ -10,3 +10,4 @@ pub mod render;
 pub mod scene;
 pub mod simulate;
 pub mod sog;
+pub mod view;

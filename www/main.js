@@ -1,0 +1,252 @@
+// The Dipolar viewer page: loads a face bundle, drives the wasm Viewer (web/src/viewer.rs)
+// and keeps its state in the URL fragment (docs/share-link.md). Nothing from the URL or
+// a file is ever inserted as HTML: messages go through textContent.
+import init, { Viewer } from './pkg/dipolar_web.js';
+
+const root = document.documentElement;
+const canvas = document.getElementById('view');
+const statusEl = document.getElementById('status');
+const progress = document.getElementById('progress');
+const notice = document.getElementById('notice');
+const drop = document.getElementById('drop');
+const form = document.getElementById('controls');
+let viewer = null;
+let faceUrl = null;
+
+function setStatus(state, text) {
+  root.dataset.viewerState = state;
+  if (state === 'error') root.dataset.viewerError = text; else delete root.dataset.viewerError;
+  statusEl.textContent = text;
+}
+
+function showNotice(text) {
+  notice.textContent = text;
+  notice.hidden = !text;
+}
+
+// Only http(s) URLs and paths on this site: never javascript:, data: or the like.
+function safeUrl(text) {
+  try {
+    const url = new URL(text, location.href);
+    return (url.protocol === 'http:' || url.protocol === 'https:') ? url.href : null;
+  } catch { return null; }
+}
+
+async function fetchBundle(url) {
+  const response = await fetch(url, { mode: 'cors' });
+  if (!response.ok) throw new Error(`could not fetch the face (${response.status} ${response.statusText}): ${url}`);
+  const total = Number(response.headers.get('Content-Length')) || 0;
+  if (!response.body || !total) return new Uint8Array(await response.arrayBuffer());
+  progress.hidden = false;
+  const reader = response.body.getReader();
+  const bytes = new Uint8Array(total);
+  let received = 0;
+  for (;;) {
+    const { done, value } = await reader.read();
+    if (done) break;
+    if (received + value.length > total) throw new Error('the server sent more than it announced');
+    bytes.set(value, received);
+    received += value.length;
+    progress.value = received / total;
+  }
+  progress.hidden = true;
+  return bytes.subarray(0, received);
+}
+
+function fragmentState() {
+  const match = location.hash.match(/^#state=(.*)$/s);
+  if (!match) return null;
+  try { return decodeURIComponent(match[1]); } catch { return ''; }
+}
+
+async function open(bytes) {
+  setStatus('loading', 'Preparing the face…');
+  drop.hidden = true;
+  try {
+    viewer = await Viewer.create(canvas, bytes);
+  } catch (e) {
+    viewer = null;
+    drop.hidden = false;
+    setStatus('error', String(e));
+    return;
+  }
+  const linked = fragmentState();
+  if (linked !== null) {
+    try { viewer.setState(linked); showNotice(''); }
+    catch (e) { showNotice(`The link's view could not be restored (${e}); showing the default view.`); }
+  }
+  syncControls();
+  setStatus('ready', `${viewer.describe()} on ${viewer.adapter()}`);
+  requestAnimationFrame(loop);
+}
+
+function loop() {
+  if (!viewer) return;
+  try {
+    viewer.frame();
+    const ms = viewer.frameTimeMs();
+    if (ms > 0) document.getElementById('frame-time').textContent = `last frame ${ms.toFixed(1)} ms`;
+  } catch (e) {
+    setStatus('error', String(e));
+    return;
+  }
+  requestAnimationFrame(loop);
+}
+
+function state() { return JSON.parse(viewer.getState()); }
+function update(change) {
+  const s = state();
+  change(s);
+  viewer.setState(JSON.stringify(s));
+}
+
+const hex = (c) => '#' + c.map((v) => Math.round(Math.min(1, Math.max(0, v)) * 255).toString(16).padStart(2, '0')).join('');
+const rgb = (h) => [1, 3, 5].map((i) => parseInt(h.slice(i, i + 2), 16) / 255);
+
+function syncControls() {
+  const s = state();
+  const f = form.elements;
+  f.mode.value = s.mode;
+  f.subsurface.checked = s.subsurface;
+  f.shadows.checked = s.shadows;
+  f.exposure.value = Math.log2(s.exposure);
+  const st = s.stripes[0];
+  if (st) {
+    f.stripe_angle.value = st.angle_deg; f.stripe_period.value = st.period_px; f.stripe_width.value = st.width_px;
+    f.stripe_phase.value = st.phase_px; f.stripe_yaw.value = st.at.yaw_deg; f.stripe_colour.value = hex(st.colour);
+  }
+  const sp = s.spots[0];
+  if (sp) {
+    f.spot_yaw.value = sp.at.yaw_deg; f.spot_pitch.value = sp.at.pitch_deg; f.spot_cone.value = sp.cone_deg;
+    f.spot_softness.value = sp.softness_deg; f.spot_intensity.value = sp.intensity; f.spot_colour.value = hex(sp.colour);
+  }
+}
+
+form.addEventListener('input', (event) => {
+  if (!viewer) return;
+  const f = form.elements;
+  const n = (name) => Number(f[name].value);
+  try {
+    update((s) => {
+      s.mode = f.mode.value;
+      s.subsurface = f.subsurface.checked;
+      s.shadows = f.shadows.checked;
+      s.exposure = 2 ** n('exposure');
+      const st = s.stripes[0];
+      if (st) {
+        st.angle_deg = n('stripe_angle'); st.period_px = n('stripe_period');
+        st.width_px = Math.min(n('stripe_width'), st.period_px); st.phase_px = n('stripe_phase');
+        st.at.yaw_deg = n('stripe_yaw'); st.colour = rgb(f.stripe_colour.value);
+      }
+      const sp = s.spots[0];
+      if (sp) {
+        sp.at.yaw_deg = n('spot_yaw'); sp.at.pitch_deg = n('spot_pitch'); sp.cone_deg = n('spot_cone');
+        sp.softness_deg = Math.min(n('spot_softness'), sp.cone_deg); sp.intensity = n('spot_intensity');
+        sp.colour = rgb(f.spot_colour.value);
+      }
+    });
+    showNotice('');
+  } catch (e) { showNotice(String(e)); }
+  void event;
+});
+
+// Orbit: drag; zoom: wheel; keyboard: arrows orbit, +/- zoom.
+let dragging = null;
+canvas.addEventListener('pointerdown', (e) => { dragging = { x: e.clientX, y: e.clientY }; canvas.setPointerCapture(e.pointerId); });
+canvas.addEventListener('pointerup', () => { dragging = null; });
+canvas.addEventListener('pointermove', (e) => {
+  if (!dragging || !viewer) return;
+  const dx = e.clientX - dragging.x, dy = e.clientY - dragging.y;
+  dragging = { x: e.clientX, y: e.clientY };
+  orbit(dx * 0.3, -dy * 0.3, 1);
+});
+canvas.addEventListener('wheel', (e) => { e.preventDefault(); orbit(0, 0, Math.exp(-e.deltaY * 0.001)); }, { passive: false });
+canvas.addEventListener('keydown', (e) => {
+  const keys = { ArrowLeft: [-5, 0, 1], ArrowRight: [5, 0, 1], ArrowUp: [0, 5, 1], ArrowDown: [0, -5, 1], '+': [0, 0, 1.1], '-': [0, 0, 1 / 1.1] };
+  if (keys[e.key]) { e.preventDefault(); orbit(...keys[e.key]); }
+});
+function orbit(yaw, pitch, zoom) {
+  if (!viewer) return;
+  update((s) => {
+    s.camera.yaw_deg = Math.max(-180, Math.min(180, s.camera.yaw_deg + yaw));
+    s.camera.pitch_deg = Math.max(-85, Math.min(85, s.camera.pitch_deg + pitch));
+    s.camera.zoom = Math.max(0.25, Math.min(8, s.camera.zoom * zoom));
+  });
+}
+
+function shareUrl() {
+  const url = new URL(location.href);
+  url.hash = 'state=' + encodeURIComponent(viewer.getState());
+  if (faceUrl) url.searchParams.set('face', faceUrl);
+  return url.href;
+}
+
+document.getElementById('share').addEventListener('click', async () => {
+  const link = shareUrl();
+  history.replaceState(null, '', link);
+  try { await navigator.clipboard.writeText(link); showNotice('Link copied.'); }
+  catch { showNotice(`Copy this link: ${link}`); }
+});
+document.getElementById('screenshot').addEventListener('click', () => {
+  viewer.frame();
+  canvas.toBlob((blob) => {
+    const a = document.createElement('a');
+    a.href = URL.createObjectURL(blob);
+    a.download = 'dipolar.png';
+    a.click();
+  });
+});
+
+async function openFile(file) {
+  if (!file) return;
+  faceUrl = null;
+  await open(new Uint8Array(await file.arrayBuffer()));
+}
+document.getElementById('file').addEventListener('change', (e) => openFile(e.target.files[0]));
+canvas.addEventListener('dragover', (e) => e.preventDefault());
+canvas.addEventListener('drop', (e) => { e.preventDefault(); openFile(e.dataTransfer.files[0]); });
+
+window.dipolarViewer = {
+  getState: () => (viewer ? state() : null),
+  setState: (json) => {
+    if (!viewer) throw new Error('no face loaded');
+    viewer.setState(typeof json === 'string' ? json : JSON.stringify(json));
+    syncControls();
+  },
+  shareUrl: () => (viewer ? shareUrl() : null),
+  frameTimeMs: () => (viewer ? viewer.frameTimeMs() : null),
+  // Resolves once the current state is drawn and the GPU has finished it.
+  settled: () => new Promise((resolve) => {
+    const wait = () => { if (viewer && !viewer.busy() && !viewer.frame()) resolve(); else setTimeout(wait, 1); };
+    wait();
+  }),
+};
+
+async function start() {
+  setStatus('loading', 'Loading…');
+  if (!navigator.gpu) {
+    setStatus('error', 'This browser has no WebGPU. Use a current Chrome, Edge or Safari (or enable WebGPU in its settings), then reload.');
+    return;
+  }
+  await init();
+  const asked = new URLSearchParams(location.search).get('face');
+  if (asked === null) {
+    drop.hidden = false;
+    setStatus('loading', 'No face yet: drop one or choose a file.');
+    return;
+  }
+  faceUrl = safeUrl(asked);
+  if (!faceUrl) {
+    setStatus('error', 'The face= address is not an http(s) URL.');
+    drop.hidden = false;
+    return;
+  }
+  try {
+    await open(await fetchBundle(faceUrl));
+  } catch (e) {
+    drop.hidden = false;
+    setStatus('error', String(e.message || e));
+  }
+}
+
+start().catch((e) => setStatus('error', String(e)));
