@@ -217,7 +217,9 @@ fn ensure_lavapipe() -> Result {
 }
 
 fn demo() -> Result {
-    ensure_lavapipe()?;
+    // The same idempotent set-up as `test` (wasm target, lavapipe, Node tools...): the
+    // demo ends in the web viewer.
+    setup()?;
     let mut build = cargo();
     build.args(["build", "--release", "--quiet", "-p", "dipolar"]);
     run(build, "cargo build --release -p dipolar")?;

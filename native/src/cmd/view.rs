@@ -58,7 +58,8 @@ pub fn run(args: &Args) -> Result<ExitCode> {
 
 /// Answers one request (GET or HEAD of a file under `www`, or `/face.glb`).
 fn serve(stream: TcpStream, www: &Path, bundle: &Path) -> std::io::Result<()> {
-    let mut reader = BufReader::new(stream.try_clone()?);
+    // Requests are a line and headers: 16 KB is plenty, and bounds what a client can make us hold.
+    let mut reader = BufReader::new(std::io::Read::take(stream.try_clone()?, 16 * 1024));
     let mut line = String::new();
     reader.read_line(&mut line)?;
     loop {
