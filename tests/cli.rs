@@ -555,6 +555,31 @@ fn render_relights_the_face(dir: &std::path::Path, face: &std::path::Path) {
         assert!(err.contains(says), "{err}");
     }
     assert_eq!(std::fs::read(&png).unwrap(), before);
+    // A static site of the face (needs the built viewer, `cargo xtask web`).
+    let site = dir.join("site");
+    let o = dipolar(&["site", face_arg, "--out", site.to_str().unwrap()], "");
+    let built =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../www/pkg/dipolar_web_bg.wasm").is_file();
+    if built {
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        for file in ["index.html", "main.js", "pkg/dipolar_web_bg.wasm", "faces/face.glb", "faces.html"] {
+            assert!(site.join(file).is_file(), "{file}");
+        }
+        let index = std::fs::read_to_string(site.join("faces.html")).unwrap();
+        assert!(index.contains("index.html?face=faces/face.glb"), "{index}");
+        // Not a bundle: refused, and the earlier site stays whole.
+        let o = dipolar(&["site", png.to_str().unwrap(), "--out", site.to_str().unwrap()], "");
+        assert_eq!(o.status.code(), Some(1));
+        assert!(
+            String::from_utf8_lossy(&o.stderr).contains("not a glTF"),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(site.join("faces/face.glb").is_file());
+    } else {
+        assert_eq!(o.status.code(), Some(1));
+        assert!(String::from_utf8_lossy(&o.stderr).contains("cargo xtask web"));
+    }
 }
 
 /// Khronos glTF-Validator on a face bundle (installed into tools/ by `cargo xtask test`;

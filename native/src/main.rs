@@ -74,6 +74,7 @@ enum Command {
     Sog(cmd::sog::Args),
     Render(cmd::render::Args),
     View(cmd::view::Args),
+    Site(cmd::site::Args),
     Report(report::Args),
 }
 
@@ -91,6 +92,7 @@ fn main() -> ExitCode {
         Command::Sog(a) => cmd::sog::run(&a),
         Command::Render(a) => cmd::render::run(&a),
         Command::View(a) => cmd::view::run(&a),
+        Command::Site(a) => cmd::site::run(&a),
         Command::Report(a) => report::run(&a),
     };
     match result {

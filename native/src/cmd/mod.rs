@@ -9,5 +9,6 @@ pub mod profiles;
 pub mod render;
 pub mod scene;
 pub mod simulate;
+pub mod site;
 pub mod sog;
 pub mod view;

@@ -41,5 +41,10 @@ pub fn media(face: &Face, mode: Mode) -> Result<Vec<Option<[Medium; 3]>>> {
     maps.media(mode).map_err(|e| anyhow::anyhow!("--mode {}: {e}", mode.name()))
 }
 
+/// Checks that `bytes` are a face bundle the viewer can show (`dipolar-web`'s reader).
+pub fn check_bundle(bytes: &[u8]) -> Result<()> {
+    dipolar_web::bundle::parse(bytes).map(|_| ()).map_err(|e| anyhow::anyhow!("{e}"))
+}
+
 #[cfg(test)]
 mod tests;
