@@ -5,6 +5,7 @@
 //! true geometry and coefficients; the fitted face brings its own geometry and maps.
 
 use super::Report;
+use super::renderer::view_error as error;
 use crate::render::cpu::{self, Effects};
 use crate::render::face::{self, Face, with_camera_uvs};
 use crate::render::lights::Lights;
@@ -33,21 +34,6 @@ fn truth_face(scene: &LoadedScene, mesh: &Mesh, sim: &Simulation) -> Face {
         fitted: t.mask.iter().map(|m| *m == 1.0).collect(),
         mesh: with_camera_uvs(mesh.clone(), &camera),
     }
-}
-
-/// Relative RMSE of `b` against `a` over pixels both show and `keep` selects, and their count.
-fn error(a: &[[f32; 4]], b: &[[f32; 4]], keep: &dyn Fn(usize) -> bool) -> (f64, usize) {
-    let (mut num, mut den, mut n) = (0.0, 0.0, 0);
-    for (i, (x, y)) in a.iter().zip(b).enumerate() {
-        if x[3] == 1.0 && y[3] == 1.0 && keep(i) {
-            n += 1;
-            for c in 0..3 {
-                num += (f64::from(x[c]) - f64::from(y[c])).powi(2);
-                den += f64::from(x[c]).powi(2);
-            }
-        }
-    }
-    ((num / den.max(1e-300)).sqrt(), n)
 }
 
 pub fn against_truth(

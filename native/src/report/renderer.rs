@@ -15,18 +15,20 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
-/// Relative RMSE of `b` against `a` over pixels both see and `keep` selects.
-fn view_error(a: &[[f32; 4]], b: &[[f32; 4]], keep: &dyn Fn(usize) -> bool) -> f64 {
-    let (mut num, mut den) = (0.0, 0.0);
+/// Relative RMSE of image `b` against image `a` over the pixels both show (coverage 1)
+/// and `keep` selects, and how many there are.
+pub(super) fn view_error(a: &[[f32; 4]], b: &[[f32; 4]], keep: &dyn Fn(usize) -> bool) -> (f64, usize) {
+    let (mut num, mut den, mut n) = (0.0, 0.0, 0);
     for (i, (x, y)) in a.iter().zip(b).enumerate() {
         if x[3] == 1.0 && y[3] == 1.0 && keep(i) {
+            n += 1;
             for c in 0..3 {
                 num += (f64::from(x[c]) - f64::from(y[c])).powi(2);
                 den += f64::from(x[c]).powi(2);
             }
         }
     }
-    (num / den.max(1e-300)).sqrt()
+    ((num / den.max(1e-300)).sqrt(), n)
 }
 
 /// Whether pixel `i` of the capture view shows skin facing the camera (cosine > 0.6).
@@ -63,8 +65,8 @@ pub fn gpu_against_cpu(r: &mut Report, quick: bool) -> Result<()> {
     );
     let errors = |image: &[[f32; 4]]| {
         (
-            view_error(&reference.image, image, &|_| true),
-            view_error(&reference.image, image, &|i| facing(&face, i)),
+            view_error(&reference.image, image, &|_| true).0,
+            view_error(&reference.image, image, &|i| facing(&face, i)).0,
         )
     };
     let mut cpu_points = Vec::new();
