@@ -18,6 +18,7 @@ mod cmd;
 mod files;
 mod fit;
 mod imageio;
+mod model;
 mod progress;
 mod render;
 mod report;
@@ -72,6 +73,7 @@ enum Command {
     Fit(cmd::fit::Args),
     FitProfiles(cmd::fit_profiles::Args),
     Sog(cmd::sog::Args),
+    McTable(cmd::mc_table::Args),
     Render(cmd::render::Args),
     View(cmd::view::Args),
     Site(cmd::site::Args),
@@ -90,6 +92,7 @@ fn main() -> ExitCode {
         Command::Fit(a) => cmd::fit::run(&a),
         Command::FitProfiles(a) => cmd::fit_profiles::run(&a),
         Command::Sog(a) => cmd::sog::run(&a),
+        Command::McTable(a) => cmd::mc_table::run(&a),
         Command::Render(a) => cmd::render::run(&a),
         Command::View(a) => cmd::view::run(&a),
         Command::Site(a) => cmd::site::run(&a),

@@ -1,7 +1,7 @@
 //! Building lookup tables, in parallel across rows with `rayon`.
 
 use anyhow::{Context, Result};
-use dipolar_core::{Channel, ScatterTable, StripePattern, TableSpec};
+use dipolar_core::{Channel, Model, ScatterTable, StripePattern, TableSpec};
 use rayon::prelude::*;
 
 /// Builds one table, its rows spread over all cores.
@@ -12,9 +12,10 @@ pub fn build(spec: TableSpec) -> Result<ScatterTable> {
     .context("building the lookup table")
 }
 
-/// The three default channel tables.
-pub fn build_channels(stripes: StripePattern, eta: f64) -> Result<[ScatterTable; 3]> {
-    let [r, g, b] = [Channel::R, Channel::G, Channel::B].map(|c| TableSpec::for_channel(c, stripes, eta));
+/// The three default channel tables for transport model `model`.
+pub fn build_channels(stripes: StripePattern, eta: f64, model: Model) -> Result<[ScatterTable; 3]> {
+    let [r, g, b] =
+        [Channel::R, Channel::G, Channel::B].map(|c| TableSpec::for_channel(c, stripes, eta).in_model(model));
     Ok([build(r)?, build(g)?, build(b)?])
 }
 

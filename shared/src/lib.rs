@@ -6,7 +6,8 @@
 //! |---|---|
 //! | [`fresnel`] | `Fdr(eta)` and `A(eta)` |
 //! | [`medium`] | a per-channel [`Medium`] from (`sigma_a`, `sigma_s_prime`) or (`rd`, `ld`), `Rd_total` and its inverse |
-//! | [`dipole`] | the radial profile `Rd(r)`, the line response `L(x)` and its Fourier transform |
+//! | [`dipole`] | the dipole's radial profile `Rd(r)`, line response `L(x)` and its Fourier transform |
+//! | [`transport`] | the transport [`Model`] behind a medium's profiles: the dipole or a tabulated Monte Carlo walk |
 //! | [`stripes`] | the stripe [`StripePattern`] and its lighting convention |
 //! | [`sequence`] | the projector sequence (black, fully lit, stripes, Gray codes) and Gray decoding |
 //! | [`synth`] | real-space synthesis of a point's stripe profile (the reference) |
@@ -46,6 +47,7 @@ pub mod synth;
 pub mod table;
 #[cfg(test)]
 mod test_support;
+pub mod transport;
 
 pub use matching::{
     Estimate, FitFlags, FitOptions, Indirect, MatchDomain, ProfileFit, ProfileInput, WrongLength, fit_profile,
@@ -53,3 +55,4 @@ pub use matching::{
 pub use medium::{Medium, MediumError};
 pub use stripes::{Orientation, PatternError, StripePattern};
 pub use table::{Channel, ScatterTable, TableError, TableSpec};
+pub use transport::{McTable, Model};

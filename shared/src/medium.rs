@@ -5,6 +5,7 @@
 //! cheap `Copy` value that the dipole formulas read from.
 
 use crate::fresnel;
+use crate::transport::Model;
 use core::fmt;
 
 /// Why a medium could not be built. Every variant names the offending value.
@@ -27,6 +28,27 @@ pub enum MediumError {
     InvalidLd(f64),
     /// `sigma_a + sigma_s_prime` too large to compute with.
     TooLarge(f64),
+    /// The transport model was tabulated for another `eta`.
+    ModelEta {
+        /// The model's `eta`.
+        model: f64,
+        /// The medium's `eta`.
+        eta: f64,
+    },
+    /// The reduced albedo lies below what the transport model tabulates.
+    AlbedoOutsideModel {
+        /// The medium's `alpha'`.
+        alpha_prime: f64,
+        /// Smallest `alpha'` the model covers.
+        min: f64,
+    },
+    /// The total diffuse reflectance lies outside what the transport model reaches.
+    RdOutsideModel {
+        /// The requested `rd`.
+        rd: f64,
+        /// The model's range of `Rd_total`.
+        range: (f64, f64),
+    },
 }
 
 impl fmt::Display for MediumError {
@@ -47,6 +69,17 @@ impl fmt::Display for MediumError {
             }
             Self::InvalidLd(ld) => write!(f, "ld = {ld} mm: translucency must be finite and > 0"),
             Self::TooLarge(t) => write!(f, "sigma_a + sigma_s_prime = {t} 1/mm: too large (at most ~1e307)"),
+            Self::ModelEta { model, eta } => {
+                write!(f, "eta = {eta}: the Monte Carlo table was walked for eta = {model}")
+            }
+            Self::AlbedoOutsideModel { alpha_prime, min } => {
+                write!(f, "alpha' = {alpha_prime}: the Monte Carlo table covers reduced albedos >= {min:.4}")
+            }
+            Self::RdOutsideModel { rd, range } => write!(
+                f,
+                "rd = {rd}: the Monte Carlo model's total diffuse reflectance spans ({:.4}, {:.4}]",
+                range.0, range.1
+            ),
         }
     }
 }
@@ -54,11 +87,13 @@ impl fmt::Display for MediumError {
 #[cfg(feature = "std")]
 impl std::error::Error for MediumError {}
 
-/// One colour channel of a homogeneous, semi-infinite scattering medium.
+/// One colour channel of a homogeneous, semi-infinite scattering medium, with the
+/// transport [`Model`] its profiles come from.
 ///
-/// Construct it with [`Medium::from_coefficients`] or [`Medium::from_rd_ld`].
+/// Construct it with [`Medium::from_coefficients`] or [`Medium::from_rd_ld`] (the
+/// dipole), or their `_in` forms for any model.
 /// `sigma_a = 0` is allowed and gives `ld = inf`, `rd = 1`; `sigma_s_prime = 0`
-/// gives `rd = 0`.
+/// gives `rd = 0` (the dipole; the Monte Carlo model covers `alpha'` down to its table's end).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Medium {
     sigma_a: f64,
@@ -72,12 +107,24 @@ pub struct Medium {
     sigma_tr: f64,
     z_r: f64,
     z_v: f64,
+    model: Model,
 }
 
 impl Medium {
     /// From absorption `sigma_a` and reduced scattering `sigma_s_prime` (1/mm) and the
-    /// relative index of refraction `eta`.
+    /// relative index of refraction `eta`, under the dipole.
     pub fn from_coefficients(sigma_a: f64, sigma_s_prime: f64, eta: f64) -> Result<Self, MediumError> {
+        Self::from_coefficients_in(Model::Dipole, sigma_a, sigma_s_prime, eta)
+    }
+
+    /// [`Medium::from_coefficients`] under transport model `model`.
+    pub fn from_coefficients_in(
+        model: Model,
+        sigma_a: f64,
+        sigma_s_prime: f64,
+        eta: f64,
+    ) -> Result<Self, MediumError> {
+        model.check_eta(eta)?;
         check_coefficient("sigma_a", sigma_a)?;
         check_coefficient("sigma_s_prime", sigma_s_prime)?;
         let a = a_for(eta)?;
@@ -91,27 +138,38 @@ impl Medium {
         let alpha_prime = sigma_s_prime / sigma_t_prime;
         // u^2 = 3 (1 - alpha') = 3 sigma_a / sigma_t': written without the subtraction.
         let u = libm::sqrt(3.0 * sigma_a / sigma_t_prime);
-        Ok(Self::assemble(sigma_a, sigma_s_prime, eta, a, sigma_t_prime, alpha_prime, u))
+        model.check_u(u, alpha_prime)?;
+        Ok(Self::assemble(model, sigma_a, sigma_s_prime, eta, a, sigma_t_prime, alpha_prime, u))
     }
 
-    /// From total diffuse reflectance `rd` in (0, 1) and translucency `ld_mm` > 0.
+    /// From total diffuse reflectance `rd` in (0, 1) and translucency `ld_mm` > 0, under
+    /// the dipole.
     ///
     /// Inverts `Rd_total` (see [`u_from_rd`]), then `sigma_t' = 1 / (ld u)`,
     /// `sigma_s' = alpha' sigma_t'`, `sigma_a = (1 - alpha') sigma_t'` (method.md section 2).
     pub fn from_rd_ld(rd: f64, ld_mm: f64, eta: f64) -> Result<Self, MediumError> {
+        Self::from_rd_ld_in(Model::Dipole, rd, ld_mm, eta)
+    }
+
+    /// [`Medium::from_rd_ld`] under transport model `model`: `Rd_total` is the model's,
+    /// `ld = 1 / sigma_tr` keeps its definition.
+    pub fn from_rd_ld_in(model: Model, rd: f64, ld_mm: f64, eta: f64) -> Result<Self, MediumError> {
+        model.check_eta(eta)?;
         let a = a_for(eta)?;
         if !(ld_mm.is_finite() && ld_mm > 0.0) {
             return Err(MediumError::InvalidLd(ld_mm));
         }
-        let (u, alpha_prime) = invert_rd_total(rd, a).ok_or(MediumError::InvalidRd(rd))?;
+        let (u, alpha_prime) = model.invert_rd_total(rd, a)?;
         let sigma_t_prime = 1.0 / (ld_mm * u);
         // (1 - alpha') sigma_t' = (u^2 / 3) / (ld u) = u / (3 ld).
         let sigma_a = u / (3.0 * ld_mm);
         let sigma_s_prime = alpha_prime * sigma_t_prime;
-        Ok(Self::assemble(sigma_a, sigma_s_prime, eta, a, sigma_t_prime, alpha_prime, u))
+        Ok(Self::assemble(model, sigma_a, sigma_s_prime, eta, a, sigma_t_prime, alpha_prime, u))
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn assemble(
+        model: Model,
         sigma_a: f64,
         sigma_s_prime: f64,
         eta: f64,
@@ -124,13 +182,23 @@ impl Medium {
         let sigma_tr = u * sigma_t_prime;
         let z_r = 1.0 / sigma_t_prime;
         let z_v = z_r * (1.0 + 4.0 * a / 3.0);
-        Self { sigma_a, sigma_s_prime, eta, a, sigma_t_prime, alpha_prime, u, sigma_tr, z_r, z_v }
+        Self { sigma_a, sigma_s_prime, eta, a, sigma_t_prime, alpha_prime, u, sigma_tr, z_r, z_v, model }
     }
 
     /// The same medium with every length scaled by `1 / length_mm`: coefficients
     /// become per `length_mm` (e.g. per projector pixel when `length_mm` is the pitch).
     pub fn in_units_of(&self, length_mm: f64) -> Result<Self, MediumError> {
-        Self::from_coefficients(self.sigma_a * length_mm, self.sigma_s_prime * length_mm, self.eta)
+        Self::from_coefficients_in(
+            self.model,
+            self.sigma_a * length_mm,
+            self.sigma_s_prime * length_mm,
+            self.eta,
+        )
+    }
+
+    /// The transport model the profiles come from.
+    pub fn model(&self) -> Model {
+        self.model
     }
 
     /// Absorption coefficient, 1/mm.
@@ -181,9 +249,10 @@ impl Medium {
     pub fn z_v_mm(&self) -> f64 {
         self.z_v
     }
-    /// Total diffuse reflectance `Rd_total(alpha')` (Jensen and Buhler 2002).
+    /// Total diffuse reflectance `Rd_total`: the dipole's closed form (Jensen and Buhler
+    /// 2002) or the Monte Carlo table's.
     pub fn rd(&self) -> f64 {
-        rd_total_from_u(self.u, self.a)
+        self.model.rd_total(self.u, self.a)
     }
 }
 

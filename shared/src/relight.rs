@@ -85,6 +85,8 @@ impl Mode {
 /// A fitted face's per-texel parameters, row-major over its texels.
 #[derive(Debug, Clone, Copy)]
 pub struct TexelMaps<'a> {
+    /// The transport model the coefficients were fitted with.
+    pub model: crate::Model,
     /// Relative index of refraction.
     pub eta: f64,
     /// Whether the texel holds skin (has a surface).
@@ -121,7 +123,7 @@ impl TexelMaps<'_> {
     /// The media of every skin texel under `mode` (`None` where no skin).
     pub fn media(&self, mode: Mode) -> Result<Vec<Option<[Medium; 3]>>, ModeError> {
         let build = |sa: [f64; 3], ss: [f64; 3]| -> Result<[Medium; 3], MediumError> {
-            let m = |c: usize| Medium::from_coefficients(sa[c], ss[c], self.eta);
+            let m = |c: usize| Medium::from_coefficients_in(self.model, sa[c], ss[c], self.eta);
             Ok([m(0)?, m(1)?, m(2)?])
         };
         let everywhere = match mode {
@@ -179,6 +181,7 @@ mod tests {
         let sigma_a = [[0.1; 3], [9.0; 3], [f32::NAN; 3], [0.2; 3]];
         let sigma_s_prime = [[1.0; 3]; 4];
         let maps = TexelMaps {
+            model: crate::Model::Dipole,
             eta: 1.3,
             skin: &skin,
             fitted: &fitted,
@@ -199,7 +202,7 @@ mod tests {
 
     #[test]
     fn weights_layout_holds_rd_total_last() {
-        let table = SogTable::new(&GaussianBasis::skin(), 1.3).unwrap();
+        let table = SogTable::new(&GaussianBasis::skin(), crate::Model::Dipole, 1.3).unwrap();
         let m = Medium::from_coefficients(0.032, 0.74, 1.3).unwrap();
         let mut out = vec![1.0; 24];
         texel_weights_into(Some(&[m; 3]), &table, &mut out);

@@ -21,9 +21,10 @@
 //! arithmetic on them is `f64`.
 
 use crate::fresnel;
-use crate::medium::invert_rd_total;
+use crate::medium::{Medium, MediumError};
 use crate::stripes::StripePattern;
 use crate::synth::box_harmonic;
+use crate::transport::Model;
 use alloc::vec;
 use alloc::vec::Vec;
 use core::f64::consts::PI;
@@ -54,6 +55,8 @@ pub const DEFAULT_HARMONICS_PER_PERIOD: usize = 4;
 /// Everything a table is built from.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TableSpec {
+    /// The transport model the entries come from.
+    pub model: Model,
     /// Relative index of refraction.
     pub eta: f64,
     /// The stripe sequence the profiles come from.
@@ -100,6 +103,7 @@ impl TableSpec {
     pub fn with_ranges(stripes: StripePattern, eta: f64, rd: (f64, f64), ld_mm: (f64, f64)) -> Self {
         let (pitch_min, pitch_max) = DEFAULT_PITCH_RANGE_MM;
         Self {
+            model: Model::Dipole,
             eta,
             stripes,
             rd_min: rd.0,
@@ -112,11 +116,23 @@ impl TableSpec {
         }
     }
 
+    /// The same table for transport model `model`; for the Monte Carlo model the `rd`
+    /// range is narrowed to what the model reaches.
+    pub fn in_model(mut self, model: Model) -> Self {
+        self.model = model;
+        let (lo, hi) = model.rd_range();
+        self.rd_min = self.rd_min.max(lo * 1.0001);
+        self.rd_max = self.rd_max.min(hi * 0.9999);
+        self
+    }
+
     fn validate(&self) -> Result<(), TableError> {
         if !fresnel::eta_is_valid(self.eta) {
             return Err(TableError::Eta(self.eta));
         }
-        if !(self.rd_min > 0.0 && self.rd_min < self.rd_max && self.rd_max < 1.0) {
+        self.model.check_eta(self.eta).map_err(TableError::Model)?;
+        let (lo, hi) = self.model.rd_range();
+        if !(self.rd_min > lo && self.rd_min < self.rd_max && self.rd_max < hi) {
             return Err(TableError::RdRange(self.rd_min, self.rd_max));
         }
         if !(self.ld_min_px > 0.0 && self.ld_min_px < self.ld_max_px && self.ld_max_px.is_finite()) {
@@ -144,6 +160,8 @@ pub const MAX_VALUES: usize = 1 << 30;
 pub enum TableError {
     /// `eta` outside the boundary model's range.
     Eta(f64),
+    /// The transport model does not serve this table (another `eta`).
+    Model(MediumError),
     /// `rd` range not inside (0, 1) or empty.
     RdRange(f64, f64),
     /// `ld` range not positive, finite and non-empty.
@@ -165,7 +183,13 @@ impl fmt::Display for TableError {
             Self::Eta(eta) => {
                 write!(f, "table eta = {eta} outside [{}, {}]", fresnel::ETA_MIN, fresnel::ETA_MAX)
             }
-            Self::RdRange(a, b) => write!(f, "table rd range [{a}, {b}] must satisfy 0 < min < max < 1"),
+            Self::Model(e) => write!(f, "table: {e}"),
+            Self::RdRange(a, b) => {
+                write!(
+                    f,
+                    "table rd range [{a}, {b}] must satisfy 0 < min < max < 1 (and lie in the model's range)"
+                )
+            }
             Self::LdRange(a, b) => write!(f, "table ld range [{a}, {b}] px must satisfy 0 < min < max < inf"),
             Self::Size { rd_steps, ld_steps, harmonics } => write!(
                 f,
@@ -215,8 +239,8 @@ impl ScatterTable {
         let rows: Vec<(f64, f64)> = (0..spec.rd_steps)
             .map(|i| {
                 let rd = spec.rd_min + (spec.rd_max - spec.rd_min) * i as f64 / (spec.rd_steps - 1) as f64;
-                // rd is inside (0, 1) by validation, so the inverse exists.
-                invert_rd_total(rd, a).unwrap_or((0.0, 1.0))
+                // rd is inside the model's range by validation, so the inverse exists.
+                spec.model.invert_rd_total(rd, a).unwrap_or((0.0, 1.0))
             })
             .collect();
         let (p, w) = (f64::from(spec.stripes.period_px()), f64::from(spec.stripes.width_px()));
@@ -243,21 +267,30 @@ impl ScatterTable {
         Ok(table)
     }
 
-    /// `tau_n = L^(omega_n) / L^(0)` for `n = 1..=entry.len()`, for a medium with
-    /// `u = sqrt(3 (1 - alpha'))` and translucency `ld_px` (method.md section 2:
-    /// `z_r = ld u`, `z_v = z_r (1 + 4A/3)`, `sigma_tr = 1/ld`).
+    /// The medium (in projector-pixel units) of albedo coordinate `u` and translucency
+    /// `ld_px`: `sigma_t' = 1 / (ld u)`, `sigma_a = u / (3 ld)` (method.md section 2).
+    fn medium_px(&self, u: f64, ld_px: f64) -> Option<Medium> {
+        let sigma_t_prime = 1.0 / (ld_px * u);
+        let sigma_a = u / (3.0 * ld_px);
+        Medium::from_coefficients_in(
+            self.spec.model,
+            sigma_a,
+            (sigma_t_prime - sigma_a).max(0.0),
+            self.spec.eta,
+        )
+        .ok()
+    }
+
+    /// `tau_n = L^(omega_n) / L^(0)` for `n = 1..=entry.len()` ([`Medium::transfer_ratio`]),
+    /// for a medium with `u = sqrt(3 (1 - alpha'))` and translucency `ld_px`.
     fn fill_entry(&self, u: f64, ld_px: f64, entry: &mut [f32]) {
-        let sigma_tr = 1.0 / ld_px;
-        let z_r = ld_px * u;
-        let z_v = z_r * (1.0 + 4.0 * self.a / 3.0);
         let d_omega = 2.0 * PI / f64::from(self.spec.stripes.period_px());
-        // Divide by L^(0) inside the exponents: no underflow of numerator and denominator.
-        let norm = 1.0 + libm::exp(-(z_v - z_r) * sigma_tr);
+        let Some(m) = self.medium_px(u, ld_px) else {
+            entry.fill(0.0);
+            return;
+        };
         for (n, v) in entry.iter_mut().enumerate() {
-            let omega = d_omega * (n + 1) as f64;
-            let q = libm::sqrt(sigma_tr * sigma_tr + omega * omega);
-            let tau = (libm::exp(-z_r * (q - sigma_tr)) + libm::exp(-z_v * q + z_r * sigma_tr)) / norm;
-            *v = tau as f32;
+            *v = m.transfer_ratio(d_omega * (n + 1) as f64) as f32;
         }
     }
 
@@ -318,21 +351,33 @@ impl ScatterTable {
 
     /// Upper bound on the largest error, relative to the mean reading, of the
     /// normalised profile of a medium (`u`, `ld_px`) from the dropped harmonics:
-    /// `sum_{n > N} |a_n| tau_n / w * P`, bounded by a geometric series (the ratio of
-    /// successive `tau_n` only falls with `n`).
+    /// `sum_{n > N} |a_n| tau_n / w * P`, bounded by a geometric series in the ratio of
+    /// successive `tau_n` (for the dipole both of its terms fall at least as
+    /// `e^{-z_r q}`; for the Monte Carlo model the ratio of its own `tau_{N+2} / tau_{N+1}`).
     pub fn truncation_bound(&self, u: f64, ld_px: f64) -> f64 {
         let s = &self.spec;
         let n = s.harmonics as f64;
         let p = f64::from(s.stripes.period_px());
         let w = f64::from(s.stripes.width_px());
-        let sigma_tr = 1.0 / ld_px;
-        let z_r = ld_px * u;
         let d_omega = 2.0 * PI / p;
-        let q = |k: f64| libm::sqrt(sigma_tr * sigma_tr + (d_omega * k) * (d_omega * k));
-        // Both the real and the virtual term decay at least as fast as e^{-z_r q}.
-        let tau_next = 2.0 * libm::exp(-z_r * (q(n + 1.0) - sigma_tr))
-            / (1.0 + libm::exp(-(4.0 * self.a / 3.0) * z_r * sigma_tr));
-        let ratio = libm::exp(-z_r * (q(n + 2.0) - q(n + 1.0)));
+        let (tau_next, ratio) = match s.model {
+            Model::Dipole => {
+                let sigma_tr = 1.0 / ld_px;
+                let z_r = ld_px * u;
+                let q = |k: f64| libm::sqrt(sigma_tr * sigma_tr + (d_omega * k) * (d_omega * k));
+                let tau_next = 2.0 * libm::exp(-z_r * (q(n + 1.0) - sigma_tr))
+                    / (1.0 + libm::exp(-(4.0 * self.a / 3.0) * z_r * sigma_tr));
+                (tau_next, libm::exp(-z_r * (q(n + 2.0) - q(n + 1.0))))
+            }
+            Model::MonteCarlo(_) => match self.medium_px(u, ld_px) {
+                Some(m) => {
+                    let (t1, t2) =
+                        (m.transfer_ratio(d_omega * (n + 1.0)), m.transfer_ratio(d_omega * (n + 2.0)));
+                    (t1.abs(), if t1.abs() > 0.0 { (t2 / t1).abs().min(0.999) } else { 0.0 })
+                }
+                None => (1.0, 0.0),
+            },
+        };
         let first = 2.0 / (PI * (n + 1.0)) * tau_next;
         first / (1.0 - ratio).max(1e-300) * p / w
     }

@@ -1,5 +1,5 @@
 //! A face bundle from bytes: the mesh, the capture camera and the camera-space maps
-//! embedded in `face.glb` (`DIPOLAR_subsurface` version 2). Untrusted input: every size,
+//! embedded in `face.glb` (`DIPOLAR_subsurface` versions 2 and 3). Untrusted input: every size,
 //! index and map is checked, and failures say what is wrong in words a page can show.
 
 use serde::Deserialize;
@@ -8,8 +8,10 @@ use std::fmt;
 
 /// The extension's name.
 pub const EXTENSION: &str = "DIPOLAR_subsurface";
-/// The extension version this build reads.
-pub const VERSION: u64 = 2;
+/// The newest extension version this build reads (3 adds `model`).
+pub const VERSION: u64 = 3;
+/// The oldest version this build reads (2: no `model`, so the dipole).
+pub const MIN_VERSION: u64 = 2;
 /// Largest side of the maps.
 const MAX_SIDE: u32 = 8192;
 /// Maps the viewer needs, and their channels.
@@ -44,7 +46,7 @@ impl fmt::Display for BundleError {
             Self::Version(v) => {
                 write!(
                     f,
-                    "a face bundle of version {v}; this viewer reads version {VERSION} (fit the capture again)"
+                    "a face bundle of version {v}; this viewer reads versions {MIN_VERSION} to {VERSION} (fit the capture again)"
                 )
             }
             Self::Malformed(e) => write!(f, "a damaged face bundle: {e}"),
@@ -83,6 +85,8 @@ pub struct Bundle {
     pub camera: Camera,
     /// Relative index of refraction the fit assumed.
     pub eta: f64,
+    /// The transport model the fitted parameters belong to (and the viewer renders with).
+    pub model: dipolar_core::Model,
     /// Every embedded map by name (at least [`REQUIRED`]).
     pub maps: BTreeMap<String, Map>,
     /// Mesh vertices in mm (the file stores metres), texture coordinates, triangles.
@@ -116,7 +120,7 @@ pub fn parse(bytes: &[u8]) -> Result<Bundle, BundleError> {
     let ext =
         gltf.materials().find_map(|m| m.extension_value(EXTENSION).cloned()).ok_or(BundleError::NotAFace)?;
     let version = ext["version"].as_u64().unwrap_or(0);
-    if version != VERSION {
+    if !(MIN_VERSION..=VERSION).contains(&version) {
         return Err(BundleError::Version(version));
     }
     let camera: Camera = serde_json::from_value(ext["camera"].clone())
@@ -134,6 +138,18 @@ pub fn parse(bytes: &[u8]) -> Result<Bundle, BundleError> {
     }
     let eta = ext["eta"].as_f64().filter(|e| dipolar_core::fresnel::eta_is_valid(*e));
     let eta = eta.ok_or_else(|| BundleError::Malformed("eta missing or outside [1, 3]".into()))?;
+    let model = match ext["model"].as_str().unwrap_or("dipole") {
+        "dipole" => dipolar_core::Model::Dipole,
+        "mc" if (eta - dipolar_core::transport::SHIPPED_MC_ETA).abs() <= 1e-9 => {
+            dipolar_core::Model::monte_carlo()
+        }
+        "mc" => {
+            return malformed(format!(
+                "model mc at eta {eta}: this build has the Monte Carlo table for eta 1.3 only"
+            ));
+        }
+        other => return malformed(format!("model {other:?}: expected \"dipole\" or \"mc\"")),
+    };
     let views: Vec<gltf::buffer::View> = gltf.views().collect();
     // Every view within the binary chunk, every accessor within its view: the glTF
     // reader slices without checking.
@@ -177,7 +193,7 @@ pub fn parse(bytes: &[u8]) -> Result<Bundle, BundleError> {
         }
     }
     let (positions_mm, uvs, indices) = mesh(&gltf, blob)?;
-    Ok(Bundle { camera, eta, maps, positions_mm, uvs, indices })
+    Ok(Bundle { camera, eta, model, maps, positions_mm, uvs, indices })
 }
 
 fn decode_exr(bytes: &[u8], w: u32, h: u32) -> Result<Map, String> {

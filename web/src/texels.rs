@@ -68,6 +68,7 @@ pub fn gpu_face(bundle: &Bundle, mode: Mode, table: &SogTable) -> Result<GpuFace
     let fitted: Vec<bool> = mask.iter().map(|m| *m == 0.0).collect();
     let (sigma_a, sigma_s_prime) = (rgb("sigma_a"), rgb("sigma_s_prime"));
     let maps = TexelMaps {
+        model: bundle.model,
         eta: bundle.eta,
         skin: &skin,
         fitted: &fitted,

@@ -51,7 +51,7 @@ impl Viewer {
         let size = (canvas.width().max(1), canvas.height().max(1));
         let (gpu, surface, canvas_format) = Gpu::for_canvas(canvas).await.map_err(js_error)?;
         let format = gpu.configure(&surface, canvas_format, size.0, size.1);
-        let table = SogTable::new(&GaussianBasis::skin(), bundle.eta).map_err(js_error)?;
+        let table = SogTable::new(&GaussianBasis::skin(), bundle.model, bundle.eta).map_err(js_error)?;
         let state = State::default();
         let face = gpu_face(&bundle, state.mode().map_err(js_error)?, &table).map_err(js_error)?;
         let renderer = gpu.renderer(&face.face(), &Settings::default()).map_err(js_error)?;

@@ -2,6 +2,7 @@
 
 use crate::fit::pixels::{Compensation, Reason};
 use crate::fit::{fit_capture, write::write_face};
+use crate::model::ModelKind;
 use crate::progress::Bars;
 use crate::sim::run::Progress;
 use anyhow::{Result, bail};
@@ -33,6 +34,10 @@ pub struct Args {
     /// Relative index of refraction of skin the tables assume.
     #[arg(long, default_value_t = 1.3)]
     eta: f64,
+    /// Transport model of the lookup tables: `dipole` (the paper's) or `mc` (the
+    /// tabulated Monte Carlo walk: unbiased at low albedo; see the README).
+    #[arg(long, value_enum, default_value_t = ModelKind::Dipole)]
+    model: ModelKind,
     /// Do not compensate constant indirect light (fit the profile as it is).
     #[arg(long)]
     no_indirect: bool,
@@ -68,7 +73,8 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         compensation.options.indirect = Indirect::Off;
     }
     let bars = Bars::new(args.quiet);
-    let mut face = fit_capture(&args.capture, args.eta, &compensation, &bars)?;
+    let model = crate::model::resolve(args.model, args.eta, &bars)?;
+    let mut face = fit_capture(&args.capture, args.eta, model, &compensation, &bars)?;
     bars.stage("writing the face", 1);
     let write_start = Instant::now();
     let report = write_face(&args.out, &face, &args.capture)?;

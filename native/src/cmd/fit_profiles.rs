@@ -33,6 +33,9 @@ pub struct Args {
     /// Relative index of refraction.
     #[arg(long, default_value_t = 1.3)]
     eta: f64,
+    /// Transport model: `dipole` or `mc` (the tabulated Monte Carlo walk).
+    #[arg(long, value_enum, default_value_t = crate::model::ModelKind::Dipole)]
+    model: crate::model::ModelKind,
     #[command(flatten)]
     stripes: StripeArgs,
     /// Output: one JSON line per input line, or a readable table.
@@ -90,8 +93,9 @@ struct Truth {
 
 pub fn run(args: &Args) -> Result<ExitCode> {
     let stripes = args.stripes.pattern()?;
-    let channels =
-        tables::build_channels(stripes, args.eta).with_context(|| format!("--eta {}", args.eta))?;
+    let model = crate::model::resolve(args.model, args.eta, &crate::progress::Bars::new(false))?;
+    let channels = tables::build_channels(stripes, args.eta, model)
+        .with_context(|| format!("--eta {} --model {}", args.eta, args.model.name()))?;
     let all: OnceLock<Result<ScatterTable>> = OnceLock::new();
     let indirect = match args.indirect {
         IndirectMode::Harmonics => Indirect::Harmonics,
@@ -148,7 +152,9 @@ pub fn run(args: &Args) -> Result<ExitCode> {
                     continue;
                 }
             },
-            None => match all.get_or_init(|| tables::build(TableSpec::all_channels(stripes, args.eta))) {
+            None => match all
+                .get_or_init(|| tables::build(TableSpec::all_channels(stripes, args.eta).in_model(model)))
+            {
                 Ok(t) => t,
                 Err(e) => anyhow::bail!("{e:#}"),
             },

@@ -53,6 +53,9 @@ pub struct Args {
     /// Relative index of refraction.
     #[arg(long, default_value_t = 1.3)]
     eta: f64,
+    /// Transport model: `dipole` or `mc` (the tabulated Monte Carlo walk).
+    #[arg(long, value_enum, default_value_t = crate::model::ModelKind::Dipole)]
+    model: crate::model::ModelKind,
     #[command(flatten)]
     stripes: StripeArgs,
     /// List the presets and exit.
@@ -86,11 +89,13 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         bail!("--points must be between 1 and 1000000");
     }
     let stripes = args.stripes.pattern()?;
+    let model = crate::model::resolve(args.model, args.eta, &())?;
     let period = f64::from(stripes.period_px());
     let mut rng = XorShift::new(args.seed);
     let mut out = std::io::stdout().lock();
     for (c, (a, s)) in sigma_a.iter().zip(&sigma_s_prime).enumerate() {
-        let medium = Medium::from_coefficients(*a, *s, args.eta).with_context(|| format!("channel {c}"))?;
+        let medium =
+            Medium::from_coefficients_in(model, *a, *s, args.eta).with_context(|| format!("channel {c}"))?;
         for i in 0..args.points {
             let column = (i as f64 + 0.25) * period / args.points as f64;
             let mut profile =

@@ -46,6 +46,10 @@ pub struct Args {
     /// cpu (f64 reference) or gpu (wgpu).
     #[arg(long, default_value = "gpu")]
     backend: String,
+    /// Transport model to render with: by default the one the face was fitted with
+    /// (report.json `model`); another one renders its coefficients under other physics.
+    #[arg(long, value_enum)]
+    model: Option<crate::model::ModelKind>,
     /// capture (the capture camera) or rig (the camera table of the rig).
     #[arg(long, default_value = "capture")]
     camera: String,
@@ -109,7 +113,18 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let start = Instant::now();
     let mode = Mode::parse(&args.mode)?;
     let loaded = rig::load(&args.lights)?;
-    let face = face::load(&args.face)?;
+    let mut face = face::load(&args.face)?;
+    if let Some(kind) = args.model {
+        if kind.name() != face.model.name() {
+            eprintln!(
+                "note: {} was fitted with the {} model; rendering its coefficients with {}",
+                args.face.display(),
+                face.model.name(),
+                kind.name()
+            );
+        }
+        face.model = crate::model::resolve(kind, face.eta, &())?;
+    }
     let view = match args.camera.as_str() {
         "capture" => face.camera,
         "rig" => match &loaded.rig.camera {
@@ -158,7 +173,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             } else {
                 GaussianBasis::geometric(args.gaussians, 0.0064, 30.0).context("--gaussians")?
             };
-            let table = SogTable::new(&basis, face.eta)?;
+            let table = SogTable::new(&basis, face.model, face.eta)?;
             let face = face.downsampled(args.texture_scale);
             let media = media(&face, mode)?;
             let device = dipolar_gpu::Gpu::new().context("--backend gpu (or use --backend cpu)")?;

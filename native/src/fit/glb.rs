@@ -24,7 +24,7 @@ pub const EXTENSION: &str = "DIPOLAR_subsurface";
 const MAX_VERTICES: usize = 100_000;
 
 /// The extension's version this build writes.
-pub const EXTENSION_VERSION: u32 = 2;
+pub const EXTENSION_VERSION: u32 = 3;
 
 /// The GLB bytes of `face`; `maps` is the face directory's map list (name -> {file,
 /// sha256}) and `embedded` each map's EXR bytes, in the same order.
@@ -132,6 +132,7 @@ pub fn face_glb(
                 "camera": face.manifest.camera.pinhole,
                 "units": { "sigma_a": "1/mm", "sigma_s_prime": "1/mm", "ld": "mm", "depth": "mm", "positions": "m" },
                 "eta": face.eta,
+                "model": face.model.name(),
                 "maps": maps,
                 "mask_codes": mask_codes,
                 "medians": medians,

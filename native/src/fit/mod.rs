@@ -33,15 +33,19 @@ pub struct Face {
     pub gain: [f64; 3],
     /// The index of refraction the tables assumed.
     pub eta: f64,
+    /// The transport model of the tables.
+    pub model: dipolar_core::Model,
     /// Seconds per stage, in order.
     pub timings: Vec<(String, f64)>,
 }
 
 /// Runs the whole fit on the capture in `dir`.
-/// `eta` is the skin's relative index of refraction the tables assume.
+/// `eta` is the skin's relative index of refraction the tables assume, `model` the
+/// transport model they are built from.
 pub fn fit_capture(
     dir: &Path,
     eta: f64,
+    model: dipolar_core::Model,
     compensation: &Compensation,
     progress: &dyn Progress,
 ) -> Result<Face> {
@@ -67,7 +71,7 @@ pub fn fit_capture(
     let geometry = geometry::triangulate(&camera, &projector, sequence.stripes.orientation(), &columns);
     lap("geometry", &mut timings);
     progress.stage("lookup tables", 1);
-    let tables = crate::tables::build_channels(sequence.stripes, eta)?;
+    let tables = crate::tables::build_channels(sequence.stripes, eta, model)?;
     lap("lookup tables (3 channels)", &mut timings);
     progress.stage("fitting pixels", geometry.len() as u64);
     let (fits, mask) =
@@ -82,6 +86,7 @@ pub fn fit_capture(
         mask,
         gain: merged.gain,
         eta,
+        model,
         timings,
     })
 }

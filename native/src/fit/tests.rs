@@ -23,13 +23,21 @@ struct Run {
 }
 
 fn simulate_and_fit(name: &str, scene: LoadedScene, compensation: &Compensation) -> Run {
+    let (dir, scene, sim) = simulate_capture(name, scene);
+    let face = fit_capture(&dir, 1.3, dipolar_core::Model::Dipole, compensation, &()).unwrap();
+    Run { scene, sim, face }
+}
+
+fn simulate_capture(
+    name: &str,
+    scene: LoadedScene,
+) -> (std::path::PathBuf, LoadedScene, crate::sim::run::Simulation) {
     let dir = std::env::temp_dir().join(format!("dipolar-fit-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let mesh = scene.load_mesh().unwrap();
     let mut sim = simulate(&scene, &mesh, &Options::default(), &());
     crate::capture::write::write_simulated(&dir, &dir.join("scene.toml"), &scene, &mut sim, &()).unwrap();
-    let face = fit_capture(&dir, 1.3, compensation, &()).unwrap();
-    Run { scene, sim, face }
+    (dir, scene, sim)
 }
 
 /// Median relative error per channel of `fit` against `truth` over fitted skin pixels.
@@ -191,20 +199,67 @@ fn check_order(
 }
 
 /// Where the locally flat model holds (a plane), the Table 2 regions come back within 10 %.
-#[test]
-fn regions_on_a_plane_are_recovered_within_ten_percent() {
+/// The default rig at 320 x 240 looking at the plane through z = 0, with `who`'s Table 2
+/// regions placed on it (the regions' frame at the face's depth, n.z = 0.9), subsurface
+/// scattering only, profiles from transport model `model`.
+fn regions_on_a_plane(who: &str, model: &str) -> LoadedScene {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
     let text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
     let text =
         text.split("[effects]").next().unwrap().replace("resolution = [640, 480]", "resolution = [320, 240]");
-    // The plane through z = 0, placed in the regions' frame at the face's depth (n.z = 0.9).
     let text = text.replace("mesh = \"builtin\"", "mesh = \"builtin:plane\"").replace(
         "preset = \"female\"",
-        "preset = \"female\"\nregion_centre_mm = [0.0, 0.0, -85.5]\nregion_half_axes_mm = [75.0, 110.0, 95.0]",
+        &format!(
+            "preset = \"{who}\"\nmodel = \"{model}\"\nregion_centre_mm = [0.0, 0.0, -85.5]\nregion_half_axes_mm = [75.0, 110.0, 95.0]"
+        ),
     );
-    let scene =
-        scene::parse(&format!("{text}\n[effects]\nsubsurface = true\n"), &dir.join("x.toml")).unwrap();
-    let run = simulate_and_fit("plane-regions", scene, &Compensation::default());
+    scene::parse(&format!("{text}\n[effects]\nsubsurface = true\n"), &dir.join("x.toml")).unwrap()
+}
+
+/// Issue 10: on captures whose profiles come from the Monte Carlo model, its own tables
+/// recover every Table 2 region and channel within 3 % (median), while the dipole's
+/// tables carry the bias of the published estimates: `ld` far too low at the low albedos
+/// of the male regions and of blue light, `sigma_a` too high.
+#[test]
+fn monte_carlo_captures_are_recovered_by_monte_carlo_tables() {
+    let mc = dipolar_core::Model::monte_carlo();
+    for (who, subject, regions) in [
+        ("female", regions::Subject::Female, ["lips", "forehead", "cheek"]),
+        ("male", regions::Subject::Male, ["lips", "forehead", "stubble"]),
+    ] {
+        let (dir, scene, sim) = simulate_capture(&format!("mc-{who}"), regions_on_a_plane(who, "mc"));
+        let face = fit_capture(&dir, 1.3, mc, &Compensation::default(), &()).unwrap();
+        let run = Run { scene, sim, face };
+        for region in regions {
+            check_region(&run, subject, region, who, |_, _| 0.03);
+        }
+        let dipole =
+            fit_capture(&dir, 1.3, dipolar_core::Model::Dipole, &Compensation::default(), &()).unwrap();
+        let run = Run { face: dipole, ..run };
+        for region in regions {
+            let got = region_median(&run, subject, region);
+            let p = preset(&format!("{who}-{region}")).unwrap();
+            let m = dipolar_core::Medium::from_coefficients(p.sigma_a[2], p.sigma_s_prime[2], 1.3).unwrap();
+            let (ld, sa) = (got[0][2] / m.ld_mm() - 1.0, got[1][2] / p.sigma_a[2] - 1.0);
+            eprintln!(
+                "dipole tables, {who} {region} blue: ld {:+.1} %, sigma_a {:+.1} %",
+                100.0 * ld,
+                100.0 * sa
+            );
+            if who == "male" {
+                assert!(
+                    ld < -0.15 && sa > 0.15,
+                    "{who} {region}: the dipole's bias: ld {ld:+.3}, sigma_a {sa:+.3}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn regions_on_a_plane_are_recovered_within_ten_percent() {
+    let run =
+        simulate_and_fit("plane-regions", regions_on_a_plane("female", "dipole"), &Compensation::default());
     for region in ["lips", "forehead", "cheek"] {
         check_region(&run, regions::Subject::Female, region, "female", |_, _| 0.10);
     }
@@ -250,13 +305,19 @@ fn bad_captures_fail_with_the_file_named() {
     let good = std::fs::read(&frame).unwrap();
     // Truncated.
     std::fs::write(&frame, &good[..good.len() / 2]).unwrap();
-    let e = format!("{:#}", fit_capture(&run_dir, 1.3, &Compensation::default(), &()).unwrap_err());
+    let e = format!(
+        "{:#}",
+        fit_capture(&run_dir, 1.3, dipolar_core::Model::Dipole, &Compensation::default(), &()).unwrap_err()
+    );
     assert!(e.contains("stripe-07-e0.exr"), "{e}");
     // Missing.
     std::fs::remove_file(&frame).unwrap();
-    let e = format!("{:#}", fit_capture(&run_dir, 1.3, &Compensation::default(), &()).unwrap_err());
+    let e = format!(
+        "{:#}",
+        fit_capture(&run_dir, 1.3, dipolar_core::Model::Dipole, &Compensation::default(), &()).unwrap_err()
+    );
     assert!(e.contains("stripe-07-e0.exr"), "{e}");
     std::fs::write(&frame, &good).unwrap();
-    assert!(fit_capture(&run_dir, 1.3, &Compensation::default(), &()).is_ok());
+    assert!(fit_capture(&run_dir, 1.3, dipolar_core::Model::Dipole, &Compensation::default(), &()).is_ok());
     let _ = std::fs::remove_dir_all(&run_dir);
 }

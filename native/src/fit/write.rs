@@ -124,6 +124,7 @@ fn report(
         "resolution": [face.width, face.height],
         "camera": face.manifest.camera.pinhole,
         "eta": face.eta,
+        "model": face.model.name(),
         "camera_gain_from_standard": face.gain,
         "units": { "sigma_a": "1/mm", "sigma_s_prime": "1/mm", "ld": "mm", "depth": "mm" },
         "timings_s": face.timings.iter().map(|(s, t)| json!({ "stage": s, "seconds": t })).collect::<Vec<_>>(),

@@ -17,6 +17,8 @@ pub struct Face {
     /// The capture camera: pixel `(u, v)` of the maps is texel `(u, v)`.
     pub camera: Pinhole,
     pub eta: f64,
+    /// The transport model the coefficients were fitted with (`report.json` `model`).
+    pub model: dipolar_core::Model,
     /// Camera-space depth per texel, mm (0: no surface).
     pub depth_mm: Vec<f32>,
     /// World-space unit normal per texel.
@@ -72,6 +74,7 @@ impl Face {
     pub fn usable(&self, i: usize) -> bool {
         let skin = [true];
         dipolar_core::relight::TexelMaps {
+            model: self.model,
             eta: self.eta,
             skin: &skin,
             fitted: &self.fitted[i..=i],
@@ -102,6 +105,7 @@ impl Face {
         let mut out = Face {
             camera,
             eta: self.eta,
+            model: self.model,
             depth_mm: vec![0.0; n],
             normal: vec![[0.0; 3]; n],
             sigma_a: vec![[0.0; 3]; n],
@@ -174,6 +178,13 @@ pub fn load(dir: &Path) -> Result<Face> {
         .as_f64()
         .filter(|e| dipolar_core::fresnel::eta_is_valid(*e))
         .with_context(|| format!("{}: no valid eta (fit the capture again)", report_path.display()))?;
+    let kind = match report["model"].as_str() {
+        None => crate::model::ModelKind::Dipole, // written before models were recorded
+        Some(name) => crate::model::ModelKind::from_name(name).with_context(|| {
+            format!("{}: model {name:?}: expected \"dipole\" or \"mc\"", report_path.display())
+        })?,
+    };
+    let model = crate::model::resolve(kind, eta, &())?;
     let (w, h) = (camera.width, camera.height);
     let map = |name: &str, channels: &[&str]| -> Result<Vec<Vec<f32>>> {
         let path = dir.join("maps").join(format!("{name}.exr"));
@@ -202,7 +213,7 @@ pub fn load(dir: &Path) -> Result<Face> {
     let fitted: Vec<bool> =
         (0..mask.len()).map(|i| mask[i] == 0.0 && valid(&sigma_a[i]) && valid(&sigma_s_prime[i])).collect();
     let mesh = crate::scene::mesh_file::load_gltf(&dir.join("face.glb"), 1000.0)?;
-    Ok(Face { camera, eta, depth_mm, normal: rgb("normal")?, sigma_a, sigma_s_prime, fitted, mesh })
+    Ok(Face { camera, eta, model, depth_mm, normal: rgb("normal")?, sigma_a, sigma_s_prime, fitted, mesh })
 }
 
 /// A face as a perfect fit of the built-in head would give, seen by the default scene's
@@ -223,6 +234,7 @@ pub fn builtin_face(width: u32, height: u32) -> Result<Face> {
     let mut face = Face {
         camera,
         eta: 1.3,
+        model: dipolar_core::Model::Dipole,
         depth_mm: vec![0.0; n],
         normal: vec![[0.0; 3]; n],
         sigma_a: vec![[0.0; 3]; n],

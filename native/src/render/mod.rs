@@ -32,6 +32,7 @@ pub use dipolar_core::relight::Mode;
 pub fn media(face: &Face, mode: Mode) -> Result<Vec<Option<[Medium; 3]>>> {
     let skin: Vec<bool> = face.depth_mm.iter().map(|d| d.is_finite() && *d > 0.0).collect();
     let maps = TexelMaps {
+        model: face.model,
         eta: face.eta,
         skin: &skin,
         fitted: &face.fitted,

@@ -19,7 +19,7 @@ fn face() -> &'static Face {
 
 fn table() -> &'static SogTable {
     static T: OnceLock<SogTable> = OnceLock::new();
-    T.get_or_init(|| SogTable::new(&GaussianBasis::skin(), 1.3).unwrap())
+    T.get_or_init(|| SogTable::new(&GaussianBasis::skin(), dipolar_core::Model::Dipole, 1.3).unwrap())
 }
 
 fn device() -> Option<dipolar_gpu::Gpu> {
@@ -322,7 +322,9 @@ fn the_bundle_the_viewer_reads_renders_as_the_face_directory_does() {
     let mut sim = crate::sim::run::simulate(&scene, &mesh, &Default::default(), &());
     let capture = dir.join("capture");
     crate::capture::write::write_simulated(&capture, &dir.join("scene.toml"), &scene, &mut sim, &()).unwrap();
-    let fitted = crate::fit::fit_capture(&capture, 1.3, &Default::default(), &()).unwrap();
+    let fitted =
+        crate::fit::fit_capture(&capture, 1.3, dipolar_core::Model::Dipole, &Default::default(), &())
+            .unwrap();
     let face_dir = dir.join("face");
     crate::fit::write::write_face(&face_dir, &fitted, &capture).unwrap();
 
@@ -365,8 +367,13 @@ fn the_bundle_the_viewer_reads_renders_as_the_face_directory_does() {
     let find =
         |pattern: &[u8]| bytes.windows(pattern.len()).position(|w| w == pattern).expect("in the JSON chunk");
     let mut v1 = bytes.clone();
-    v1[find(b"\"version\":2") + 10] = b'1';
+    v1[find(b"\"version\":3") + 10] = b'1';
     assert!(matches!(parse(&v1), Err(BundleError::Version(1))));
+    // A model this build cannot evaluate is refused, not rendered with the dipole.
+    let mut model = bytes.clone();
+    let at = find(b"\"model\":\"dipole\"") + 9;
+    model[at..at + 6].copy_from_slice(b"potato");
+    assert!(matches!(parse(&model), Err(BundleError::Malformed(e)) if e.contains("potato")));
     let mut other = bytes.clone();
     other[find(b"DIPOLAR_subsurface\":{")] = b'X';
     assert!(matches!(parse(&other), Err(BundleError::NotAFace)));

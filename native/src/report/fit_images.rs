@@ -74,7 +74,7 @@ pub fn fit_on_images(r: &mut Report, quick: bool) -> Result<()> {
     let mut points = Vec::new();
     let mut relit = None;
     for (name, compensation) in variants {
-        let face = fit_capture(&capture, 1.3, &compensation, &())?;
+        let face = fit_capture(&capture, 1.3, dipolar_core::Model::Dipole, &compensation, &())?;
         if relit.is_none() {
             let dir = std::env::temp_dir().join(format!("dipolar-report-face-{}", std::process::id()));
             crate::fit::write::write_face(&dir, &face, &capture)?;

@@ -7,6 +7,7 @@
 
 mod fit_images;
 mod harness;
+mod models;
 mod relight;
 mod renderer;
 mod simulator;
@@ -70,24 +71,26 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let cases = make_cases(n, stripes, 0.3, args.seed);
     let mut r = Report { out: args.out.clone(), md: String::new() };
     header(&mut r.md, args, n)?;
-    let defaults = tables::build_channels(stripes, 1.3)?;
+    let defaults = tables::build_channels(stripes, 1.3, dipolar_core::Model::Dipole)?;
 
-    eprintln!("report: 1/8 table resolution");
+    eprintln!("report: 1/9 table resolution");
     table_resolution(&mut r, &cases, args, repeats)?;
-    eprintln!("report: 2/8 matching domain");
+    eprintln!("report: 2/9 matching domain");
     matching_domain(&mut r, &defaults, &cases, args.seed, repeats)?;
-    eprintln!("report: 3/8 indirect light");
+    eprintln!("report: 3/9 indirect light");
     indirect_light(&mut r, &defaults, &cases, args.seed, repeats)?;
-    eprintln!("report: 4/8 noise");
+    eprintln!("report: 4/9 noise");
     noise(&mut r, &defaults, &cases, args.seed)?;
-    eprintln!("report: 5/8 stripe width");
+    eprintln!("report: 5/9 stripe width");
     stripe_width(&mut r, args, n)?;
-    eprintln!("report: 6/8 the simulator's subsurface sum");
+    eprintln!("report: 6/9 the simulator's subsurface sum");
     simulator::subsurface_sum(&mut r, args.quick)?;
-    eprintln!("report: 7/8 the whole fit on a simulated capture");
+    eprintln!("report: 7/9 the whole fit on a simulated capture");
     fit_images::fit_on_images(&mut r, args.quick)?;
-    eprintln!("report: 8/8 the renderer, GPU against the CPU reference");
+    eprintln!("report: 8/9 the renderer, GPU against the CPU reference");
     renderer::gpu_against_cpu(&mut r, args.quick)?;
+    eprintln!("report: 9/9 beyond the dipole: the Monte Carlo model");
+    models::beyond_the_dipole(&mut r, args.quick)?;
 
     let _ = writeln!(r.md, "\n---\nGenerated in {:.0} s.", started.elapsed().as_secs_f64());
     let path = args.out.join("accuracy.md");
@@ -122,7 +125,7 @@ fn header(md: &mut String, args: &Args, n: usize) -> Result<()> {
          tables. **Errors** are relative, against that ground truth; **time** is fitting \
          alone on one core, best of several runs, as seconds per megapixel of three \
          channels. The last two sections measure the simulator and the whole fit on a simulated \
-         capture, and the last the renderer against its CPU reference; Monte Carlo mismatch needs issue 10.",
+         capture, then the renderer against its CPU reference, and the last the Monte Carlo transport model against the dipole.",
         args.out.display(),
         if args.quick { " --quick" } else { "" },
         args.seed,
@@ -354,7 +357,7 @@ fn stripe_width(r: &mut Report, args: &Args, n: usize) -> Result<()> {
     for &w in widths {
         let stripes = StripePattern::new(w, 32, Orientation::Vertical)?;
         let cases = make_cases(n, stripes, 0.3, args.seed);
-        let t = tables::build_channels(stripes, 1.3)?;
+        let t = tables::build_channels(stripes, 1.3, dipolar_core::Model::Dipole)?;
         let o = evaluate(&t, &cases, Config { noise_of_full: 0.002, ..Config::default() }, args.seed, 1);
         row(&mut r.md, &format!("{w} px"), &o);
         median.push((f64::from(w), o.median[0]));

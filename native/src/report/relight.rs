@@ -27,6 +27,7 @@ fn truth_face(scene: &LoadedScene, mesh: &Mesh, sim: &Simulation) -> Face {
     Face {
         camera,
         eta: scene.scene.skin.eta,
+        model: dipolar_core::Model::Dipole,
         depth_mm: t.depth_mm.clone(),
         normal: t.normal.clone(),
         sigma_a: t.sigma_a.clone(),

@@ -99,7 +99,7 @@ pub fn gpu_against_cpu(r: &mut Report, quick: bool) -> Result<()> {
         } else {
             GaussianBasis::geometric(gaussians, 0.0064, 30.0)?
         };
-        let table = SogTable::new(&basis, face.eta)?;
+        let table = SogTable::new(&basis, face.model, face.eta)?;
         let small = face.downsampled(scale);
         let small_media = media(&small, Mode::Varying)?;
         let job = Job { face: &small, media: &small_media, lights: &lights, effects, view: &face.camera };

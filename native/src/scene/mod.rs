@@ -62,6 +62,9 @@ pub struct Skin {
     pub sigma_s_prime_map: Option<String>,
     #[serde(default = "default_eta")]
     pub eta: f64,
+    /// Transport model of the skin's profiles: `dipole` (default) or `mc`.
+    #[serde(default)]
+    pub model: crate::model::ModelKind,
     /// Centre of the head frame the regions are placed in, mm (default: the built-in
     /// head's origin, or the mesh's bounding-box centre).
     #[serde(default)]
@@ -312,6 +315,8 @@ pub enum SkinSource {
 #[derive(Debug, Clone)]
 pub struct LoadedScene {
     pub scene: Scene,
+    /// The transport model `skin.model` names, for `skin.eta`.
+    pub model: dipolar_core::Model,
     pub mesh: MeshSource,
     pub skin: SkinSource,
     pub stripes: StripePattern,
@@ -478,7 +483,9 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
         bail!("{}: must be > 0", at("capture.reflectance_standard"));
     }
     fraction(scene.effects.specular_leak, &at("effects.specular_leak"))?;
-    Ok(LoadedScene { scene, mesh, skin, stripes })
+    let model =
+        crate::model::resolve(scene.skin.model, scene.skin.eta, &()).with_context(|| at("skin.model"))?;
+    Ok(LoadedScene { scene, model, mesh, skin, stripes })
 }
 
 pub(crate) fn check_view(name: &str, view: View, at: &dyn Fn(&str) -> String) -> Result<()> {

@@ -226,7 +226,7 @@ pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &
 /// scene's coefficients make no valid medium.
 fn media(scene: &LoadedScene, frame: (DVec3, DVec3), p_mm: DVec3, uv: [f64; 2]) -> Option<[Medium; 3]> {
     let (sa, ss) = skin::coefficients_at(scene, frame, p_mm, uv);
-    match [0, 1, 2].map(|c| Medium::from_coefficients(sa[c], ss[c], scene.scene.skin.eta)) {
+    match [0, 1, 2].map(|c| Medium::from_coefficients_in(scene.model, sa[c], ss[c], scene.scene.skin.eta)) {
         [Ok(r), Ok(g), Ok(b)] => Some([r, g, b]),
         _ => None,
     }

@@ -390,8 +390,9 @@ impl<'t> Matcher<'t> {
             flags |= FitFlags::FLAT_MINIMUM;
             1.0
         };
-        let estimate =
-            Medium::from_rd_ld(input.rd, ld_px * input.pitch_mm, spec.eta).ok().map(|m| Estimate {
+        let estimate = Medium::from_rd_ld_in(spec.model, input.rd, ld_px * input.pitch_mm, spec.eta)
+            .ok()
+            .map(|m| Estimate {
                 sigma_a: m.sigma_a(),
                 sigma_s_prime: m.sigma_s_prime(),
                 ld_mm: m.ld_mm(),

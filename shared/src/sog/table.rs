@@ -16,6 +16,7 @@
 
 use super::{GaussianBasis, fit_sum_of_gaussians};
 use crate::medium::Medium;
+use crate::transport::Model;
 use alloc::vec::Vec;
 
 /// Grid nodes along `ln u` and `ln ld`.
@@ -27,24 +28,27 @@ const U_RANGE: (f64, f64) = (0.005, 1.71);
 /// represent them anyway).
 pub const LD_RANGE_MM: (f64, f64) = (0.02, 100.0);
 
-/// Normalised sum-of-Gaussians weights over `(u, ln ld)` for one basis and `eta`.
+/// Normalised sum-of-Gaussians weights over `(u, ln ld)` for one basis, transport
+/// model and `eta`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SogTable {
     basis: GaussianBasis,
+    model: Model,
     eta: f64,
     /// `weights[((iu * LD_NODES) + il) * n + j]`, `w_j / Rd_total`.
     weights: Vec<f64>,
 }
 
 impl SogTable {
-    /// Fits every grid node (2,240 NNLS fits).
-    pub fn new(basis: &GaussianBasis, eta: f64) -> Result<Self, crate::MediumError> {
+    /// Fits every grid node (2,240 NNLS fits) to `model`'s profiles; nodes beyond the
+    /// model's albedo range take its last albedo.
+    pub fn new(basis: &GaussianBasis, model: Model, eta: f64) -> Result<Self, crate::MediumError> {
         let n = basis.variances_mm2().len();
         let mut weights = Vec::with_capacity(U_NODES * LD_NODES * n);
         for iu in 0..U_NODES {
             for il in 0..LD_NODES {
                 let (u, ld) = (node_u(iu), node_ld(il));
-                let medium = medium_from_u_ld(u, ld, eta)?;
+                let medium = medium_from_u_ld(model, u.min(model.u_max()), ld, eta)?;
                 let fit = fit_sum_of_gaussians(&medium, basis);
                 let total: f64 = fit.weights.iter().sum();
                 if total > 0.0 && total.is_finite() {
@@ -55,12 +59,17 @@ impl SogTable {
                 }
             }
         }
-        Ok(Self { basis: basis.clone(), eta, weights })
+        Ok(Self { basis: basis.clone(), model, eta, weights })
     }
 
     /// The basis the weights are for.
     pub fn basis(&self) -> &GaussianBasis {
         &self.basis
+    }
+
+    /// The transport model the weights were fitted to.
+    pub fn model(&self) -> Model {
+        self.model
     }
 
     /// The relative index of refraction the table was built for.
@@ -71,7 +80,7 @@ impl SogTable {
     /// Weights (one per Gaussian, written to `out`) whose sum approximates `medium`'s
     /// `Rd(r)`; they sum to exactly `Rd_total`. Media outside the table
     /// are clamped to its edge; a non-finite medium gets zero weights. `medium` should
-    /// have the table's `eta` (the profile's shape depends on it).
+    /// have the table's model and `eta` (the profile's shape depends on both).
     pub fn weights_into(&self, medium: &Medium, out: &mut [f64]) {
         let n = self.basis.variances_mm2().len();
         let out = &mut out[..n];
@@ -119,10 +128,10 @@ fn node_ld(i: usize) -> f64 {
 
 /// The medium with `u` and `ld`: `sigma_t' = 1 / (u ld)`, `sigma_a = u / (3 ld)`
 /// (method.md section 2, as in [`Medium::from_rd_ld`]).
-fn medium_from_u_ld(u: f64, ld_mm: f64, eta: f64) -> Result<Medium, crate::MediumError> {
+fn medium_from_u_ld(model: Model, u: f64, ld_mm: f64, eta: f64) -> Result<Medium, crate::MediumError> {
     let sigma_t_prime = 1.0 / (u * ld_mm);
     let sigma_a = u / (3.0 * ld_mm);
-    Medium::from_coefficients(sigma_a, sigma_t_prime - sigma_a, eta)
+    Medium::from_coefficients_in(model, sigma_a, (sigma_t_prime - sigma_a).max(0.0), eta)
 }
 
 #[cfg(test)]
@@ -134,7 +143,7 @@ mod tests {
 
     fn table() -> &'static SogTable {
         static T: OnceLock<SogTable> = OnceLock::new();
-        T.get_or_init(|| SogTable::new(&GaussianBasis::skin(), 1.3).unwrap())
+        T.get_or_init(|| SogTable::new(&GaussianBasis::skin(), Model::Dipole, 1.3).unwrap())
     }
 
     /// Relative L2 error (weight `2 pi r`) of a weight set against the medium's `Rd`.

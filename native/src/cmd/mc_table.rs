@@ -1,0 +1,65 @@
+//! `dipolar mc-table`: walk the Monte Carlo transport table (white Monte Carlo, one eta).
+
+use crate::files::write_atomic;
+use crate::model::{SEED, generate};
+use crate::progress::Bars;
+use anyhow::{Result, ensure};
+use dipolar_core::Medium;
+use dipolar_core::transport::walk::WalkSpec;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// Walk photons through a non-absorbing half-space and tabulate where and after how long
+/// they leave: the Monte Carlo transport model behind `--model mc`.
+///
+/// Photons enter at normal incidence, scatter isotropically (the similarity relation),
+/// meet a refractive boundary with exact Fresnel reflection, and are tallied by exit
+/// radius for 166 albedos at once (absorption as exp(-sigma_a L)). The table for eta 1.3
+/// ships with Dipolar (shared/data/mc-eta1.3.mct, 4 million photons); other eta are
+/// walked on first use and cached. Format: docs/mc-table-format.md.
+#[derive(clap::Args, Debug)]
+#[command(after_help = "Examples:\n  \
+    dipolar mc-table --out shared/data/mc-eta1.3.mct --photons 4000000   (the shipped table)\n  \
+    dipolar mc-table --eta 1.4 --photons 200000 --out /tmp/eta1.4.mct")]
+pub struct Args {
+    /// Output file (written to a temporary name, then renamed).
+    #[arg(long)]
+    out: PathBuf,
+    /// Photons to walk: the standard error of Rd_total falls as 1/sqrt(photons)
+    /// (about 2e-4 at Rd = 0.44 with 4 million).
+    #[arg(long, default_value_t = 4_000_000)]
+    photons: u64,
+    /// Relative index of refraction of the boundary.
+    #[arg(long, default_value_t = 1.3)]
+    eta: f64,
+    /// Seed of the generator (batches of 10 000 photons get independent streams).
+    #[arg(long, default_value_t = SEED)]
+    seed: u64,
+}
+
+pub fn run(args: &Args) -> Result<ExitCode> {
+    let spec = WalkSpec::standard(args.eta);
+    ensure!(spec.is_valid(), "--eta {}: the walk needs 1 <= eta <= 3", args.eta);
+    ensure!(args.photons >= 1000, "--photons {}: walk at least 1000", args.photons);
+    let start = Instant::now();
+    let table = generate(spec, args.photons, args.seed, &Bars::new(false));
+    let seconds = start.elapsed().as_secs_f64();
+    let bytes = table.to_bytes();
+    write_atomic(&args.out, &bytes)?;
+    outln!(
+        "{} photons in {seconds:.1} s ({:.2} us/photon), eta {}: {} ({} bytes)",
+        args.photons,
+        1e6 * seconds / args.photons as f64,
+        args.eta,
+        args.out.display(),
+        bytes.len()
+    );
+    outln!("{:>8} {:>10} {:>14} {:>10}", "alpha'", "Rd_total", "std err", "dipole");
+    for alpha in [0.99f64, 0.95, 0.9, 0.8, 0.65, 0.5, 0.3] {
+        let u = (3.0 * (1.0 - alpha)).sqrt();
+        let dipole = Medium::from_coefficients(1.0 - alpha, alpha, args.eta)?.rd();
+        outln!("{alpha:>8} {:>10.5} {:>14.2e} {dipole:>10.5}", table.rd_total(u), table.rd_total_std_err(u));
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,391 @@
+//! The tabulated Monte Carlo transport model: the tallies of [`super::walk`] on a grid of
+//! albedos, and the profile functions evaluated from them.
+//!
+//! Everything here is dimensionless: lengths in scattering lengths `1 / sigma_s'`, the
+//! albedo as `u = sqrt(3 (1 - alpha'))`. [`crate::Medium`] scales to millimetres:
+//! `Rd(r) = sigma_s'^2 R(u, r sigma_s')`, `L(x) = sigma_s' L(u, x sigma_s')`, and the
+//! transfer `L^(omega) = T(u) tau(u, omega / sigma_s')`.
+//!
+//! Between albedo nodes `ln` of each bin's escaping fraction is interpolated by
+//! Catmull-Rom splines in `u` (in the diffusion regime `ln R` is close to linear in `u`). Within a
+//! node the radial density is log-log linear between bin centres. The transfer is the
+//! Hankel transform of the bins, each an annulus of uniform density:
+//! `int J0(k rho) dA / area = 2 [rho J1(k rho)]_{rho_0}^{rho_1} / (k (rho_1^2 - rho_0^2))`,
+//! tabulated on a logarithmic `k` grid and interpolated by Catmull-Rom splines in `ln k`.
+
+use super::walk::{Tally, WalkSpec};
+use alloc::vec::Vec;
+use core::f64::consts::PI;
+
+/// Smallest non-zero frequency of the transfer grid, per scattering length.
+const K_MIN: f64 = 1e-3;
+/// Largest frequency of the transfer grid; beyond it the transfer falls as `1 / k` (single scattering).
+const K_MAX: f64 = 1e3;
+/// Transfer grid nodes per decade of `k`.
+const K_PER_DECADE: usize = 40;
+
+/// A Monte Carlo table for one `eta`: escaping fractions per albedo node and radial bin.
+#[derive(Debug, Clone)]
+pub struct McTable {
+    spec: WalkSpec,
+    photons: u64,
+    seed: u64,
+    /// `[node][bin]`, `bins + 1` per node (the last: beyond `rho_max` or past `max_path`).
+    mass: Vec<f32>,
+    /// `[node]`: standard error of the total escaping fraction.
+    total_std_err: Vec<f32>,
+    edges: Vec<f64>,
+    /// `[node][bin]`: `ln mass` (`-inf` for an empty bin).
+    ln_mass: Vec<f64>,
+    /// `[node][bin]`: escaping fraction inside the bin's inner edge.
+    cumulative: Vec<f64>,
+    /// `[node]`: total escaping fraction `Rd_total`, and its logarithm.
+    totals: Vec<f64>,
+    ln_totals: Vec<f64>,
+    /// `[node][k]`: transfer over total, on `k = 0, K_MIN .. K_MAX`.
+    tau: Vec<f64>,
+    k_nodes: usize,
+}
+
+impl McTable {
+    /// A table from a finished walk.
+    pub fn from_tally(spec: WalkSpec, seed: u64, tally: &Tally) -> Self {
+        let n = tally.photons.max(1) as f64;
+        let mass = tally.sums.iter().map(|s| (s / n) as f32).collect();
+        let row = spec.bins + 1;
+        let total_std_err = (0..spec.u_nodes)
+            .map(|j| {
+                let mean = tally.sums[j * row..(j + 1) * row].iter().sum::<f64>() / n;
+                let var = (tally.squares[j] / n - mean * mean).max(0.0) / n;
+                libm::sqrt(var) as f32
+            })
+            .collect();
+        Self::assemble(spec, tally.photons, seed, mass, total_std_err)
+    }
+
+    /// A table from its stored parts (see [`McTable::parse`]); derives the lookup data.
+    pub(crate) fn assemble(
+        spec: WalkSpec,
+        photons: u64,
+        seed: u64,
+        mass: Vec<f32>,
+        total_std_err: Vec<f32>,
+    ) -> Self {
+        let row = spec.bins + 1;
+        let edges = spec.edges();
+        let ln_mass = mass.iter().map(|&m| libm::log(f64::from(m))).collect();
+        let mut cumulative = Vec::with_capacity(mass.len());
+        let mut totals = Vec::with_capacity(spec.u_nodes);
+        for node in mass.chunks(row) {
+            let mut c = 0.0;
+            for &m in node {
+                cumulative.push(c);
+                c += f64::from(m);
+            }
+            totals.push(c);
+        }
+        let k_nodes = 2 + K_PER_DECADE * libm::round(libm::log10(K_MAX / K_MIN)) as usize;
+        let ks: Vec<f64> = (0..k_nodes).map(k_of).collect();
+        // Annulus means of J0 (the overflow sits at rho_max).
+        let mut j0_mean = Vec::with_capacity(k_nodes * row);
+        for &k in &ks {
+            for b in 0..row {
+                j0_mean.push(if b < spec.bins {
+                    annulus_j0(k, edges[b], edges[b + 1])
+                } else {
+                    libm::j0(k * spec.rho_max)
+                });
+            }
+        }
+        let mut tau = Vec::with_capacity(spec.u_nodes * k_nodes);
+        for (j, node) in mass.chunks(row).enumerate() {
+            let total = totals[j];
+            for l in 0..k_nodes {
+                let f: f64 =
+                    node.iter().zip(&j0_mean[l * row..(l + 1) * row]).map(|(&m, &j)| f64::from(m) * j).sum();
+                tau.push(if total > 0.0 { f / total } else { 1.0 });
+            }
+        }
+        let ln_totals = totals.iter().map(|&t| libm::log(t)).collect();
+        Self {
+            spec,
+            photons,
+            seed,
+            mass,
+            total_std_err,
+            edges,
+            ln_mass,
+            cumulative,
+            totals,
+            ln_totals,
+            tau,
+            k_nodes,
+        }
+    }
+
+    /// The grid and walk parameters.
+    pub fn spec(&self) -> &WalkSpec {
+        &self.spec
+    }
+    /// Relative index of refraction the table was walked for.
+    pub fn eta(&self) -> f64 {
+        self.spec.eta
+    }
+    /// Photons walked.
+    pub fn photons(&self) -> u64 {
+        self.photons
+    }
+    /// Seed of the walk.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+    /// Stored escaping fractions, `[node][bin]` with the overflow last.
+    pub fn mass(&self) -> &[f32] {
+        &self.mass
+    }
+    /// Stored standard errors of the totals, `[node]`.
+    pub fn total_std_errs(&self) -> &[f32] {
+        &self.total_std_err
+    }
+    /// Largest `u` tabulated: `alpha' >= 1 - u_max^2 / 3`.
+    pub fn u_max(&self) -> f64 {
+        self.spec.u_max
+    }
+
+    /// Node index and weight of `u` (clamped to the grid).
+    fn node(&self, u: f64) -> (usize, f64) {
+        let x =
+            (u / self.spec.u_max * (self.spec.u_nodes - 1) as f64).clamp(0.0, (self.spec.u_nodes - 1) as f64);
+        let j = (x as usize).min(self.spec.u_nodes - 2);
+        (j, x - j as f64)
+    }
+
+    /// Whether every node's total is positive and no larger than the previous one's (a
+    /// walk guarantees it: each photon's weight `exp(-kappa L)` falls with `kappa`).
+    pub(crate) fn totals_fall(&self) -> bool {
+        self.totals.iter().all(|&t| t > 0.0 && t <= 1.0 + 1e-6)
+            && self.totals.windows(2).all(|w| w[1] <= w[0])
+    }
+
+    /// Total escaping fraction `Rd_total(u)`: `ln T` linear in `u` between nodes.
+    pub fn rd_total(&self, u: f64) -> f64 {
+        let (j, t) = self.node(u);
+        self.total_at(j, t)
+    }
+
+    fn total_at(&self, j: usize, t: f64) -> f64 {
+        libm::exp(self.along_u(j, t, |i| self.ln_totals[i]))
+    }
+
+    /// Catmull-Rom in `u` through nodes `j - 1 .. j + 2` of `value(node)`; past an end
+    /// the missing node is extrapolated quadratically (so the end intervals stay exact
+    /// for quadratics; `ln Rd_total` bends fast near `u_max`, where `kappa` runs off).
+    fn along_u(&self, j: usize, t: f64, value: impl Fn(usize) -> f64) -> f64 {
+        let last = self.spec.u_nodes - 1;
+        let before = if j == 0 { 3.0 * value(0) - 3.0 * value(1) + value(2) } else { value(j - 1) };
+        let after = if j + 2 > last {
+            3.0 * value(last) - 3.0 * value(last - 1) + value(last - 2)
+        } else {
+            value(j + 2)
+        };
+        catmull_rom(before, value(j), value(j + 1), after, t)
+    }
+
+    /// Standard error of [`McTable::rd_total`] at `u` (interpolated like the totals).
+    pub fn rd_total_std_err(&self, u: f64) -> f64 {
+        let (j, t) = self.node(u);
+        let (a, b) = (f64::from(self.total_std_err[j]), f64::from(self.total_std_err[j + 1]));
+        a + t * (b - a)
+    }
+
+    /// The `u` with `rd_total(u) = rd`: the exact inverse of the interpolant (totals fall
+    /// strictly with `u`: every photon's weight `exp(-kappa L)` does). `None` outside
+    /// `(rd_total(u_max), rd_total(0)]`.
+    pub fn invert_rd_total(&self, rd: f64) -> Option<f64> {
+        let t = &self.totals;
+        let last = t.len() - 1;
+        if !(rd > t[last] && rd <= t[0]) {
+            return None;
+        }
+        // Largest j with t[j] >= rd.
+        let j = t.partition_point(|&v| v >= rd).saturating_sub(1).min(last - 1);
+        // Bisection on the spline between nodes j and j + 1 (monotone there: the
+        // totals fall steadily), to the last bit of the weight.
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if self.total_at(j, mid) >= rd {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let f = 0.5 * (lo + hi);
+        Some(self.spec.u(j) + f * (self.spec.u(j + 1) - self.spec.u(j)))
+    }
+
+    /// Escaping fraction of bin `b` at node weight (`j`, `t`).
+    /// `ln mass` by Catmull-Rom in `u` where the four nodes hold photons, else linear
+    /// in the mass.
+    fn bin_mass(&self, j: usize, t: f64, b: usize) -> f64 {
+        let row = self.spec.bins + 1;
+        let last = self.spec.u_nodes - 1;
+        let ln = |i: usize| self.ln_mass[i * row + b];
+        let span = j.saturating_sub(1).min(last - 3)..=(j + 2).min(last).max(3);
+        if span.clone().all(|i| ln(i).is_finite()) {
+            libm::exp(self.along_u(j, t, ln))
+        } else {
+            let (a, c) = (f64::from(self.mass[j * row + b]), f64::from(self.mass[(j + 1) * row + b]));
+            a + t * (c - a)
+        }
+    }
+
+    fn bin_area(&self, b: usize) -> f64 {
+        PI * (self.edges[b + 1] * self.edges[b + 1] - self.edges[b] * self.edges[b])
+    }
+
+    /// Centre of bin `b >= 1` (geometric mean of its edges).
+    fn centre(&self, b: usize) -> f64 {
+        libm::sqrt(self.edges[b] * self.edges[b + 1])
+    }
+
+    /// `[R, dR/drho, d^2R/drho^2]`: escaping fraction per unit area at radius `rho`
+    /// (scattering lengths), log-log linear between bin centres.
+    pub fn density_jet(&self, u: f64, rho: f64) -> [f64; 3] {
+        if rho.is_nan() || u.is_nan() {
+            return [f64::NAN; 3];
+        }
+        let rho = rho.abs();
+        let bins = self.spec.bins;
+        if rho >= self.spec.rho_max {
+            return [0.0; 3];
+        }
+        let (j, t) = self.node(u);
+        let density = |b: usize| self.bin_mass(j, t, b) / self.bin_area(b);
+        // Segment [centre(b), centre(b + 1)] holding rho; flat outside the centres.
+        let b = self.spec.bin(rho).max(1);
+        let b = if rho < self.centre(b) { b - 1 } else { b };
+        if b == 0 || b + 1 >= bins {
+            let d = density(b.clamp(1, bins - 1));
+            return [d, 0.0, 0.0];
+        }
+        let (c0, c1) = (self.centre(b), self.centre(b + 1));
+        let (d0, d1) = (density(b), density(b + 1));
+        if d0 > 0.0 && d1 > 0.0 {
+            let s = libm::log(d1 / d0) / libm::log(c1 / c0);
+            let r = d0 * libm::pow(rho / c0, s);
+            [r, s * r / rho, s * (s - 1.0) * r / (rho * rho)]
+        } else {
+            let slope = (d1 - d0) / (c1 - c0);
+            [d0 + slope * (rho - c0), slope, 0.0]
+        }
+    }
+
+    /// Escaping fraction inside radius `a` (scattering lengths); `a = inf` gives the total.
+    pub fn disc(&self, u: f64, a: f64) -> f64 {
+        if a.is_nan() || u.is_nan() {
+            return f64::NAN;
+        }
+        let (j, t) = self.node(u);
+        let total = self.total_at(j, t);
+        if a == f64::INFINITY {
+            return total;
+        }
+        let a = a.abs();
+        let b = self.spec.bin(a).min(self.spec.bins);
+        let (r0, r1) = (self.edges[b.min(self.spec.bins - 1)], self.edges[b.min(self.spec.bins - 1) + 1]);
+        let part =
+            if b == self.spec.bins { 0.0 } else { ((a * a - r0 * r0) / (r1 * r1 - r0 * r0)).clamp(0.0, 1.0) };
+        // Fractions of the total, linear in u: never more than the total.
+        let row = self.spec.bins + 1;
+        let fraction = |i: usize| {
+            let below = self.cumulative[i * row + b];
+            let inside = if part > 0.0 { part * f64::from(self.mass[i * row + b]) } else { 0.0 };
+            (below + inside) / self.totals[i]
+        };
+        total * (fraction(j) + t * (fraction(j + 1) - fraction(j))).min(1.0)
+    }
+
+    /// Line response at distance `xi` (scattering lengths): each bin an annulus of
+    /// uniform density, crossed by a chord `2 (sqrt(rho_1^2 - xi^2) - sqrt(rho_0^2 - xi^2))`.
+    pub fn line(&self, u: f64, xi: f64) -> f64 {
+        if xi.is_nan() || u.is_nan() {
+            return f64::NAN;
+        }
+        let (j, t) = self.node(u);
+        let x2 = xi * xi;
+        let chord = |r: f64| libm::sqrt((r * r - x2).max(0.0));
+        (0..self.spec.bins)
+            .filter(|&b| self.edges[b + 1] > xi.abs())
+            .map(|b| {
+                let d = self.bin_mass(j, t, b) / self.bin_area(b);
+                2.0 * d * (chord(self.edges[b + 1]) - chord(self.edges[b]))
+            })
+            .sum()
+    }
+
+    /// Normalised transfer `tau(u, k)` = Hankel transform over total at frequency `k`
+    /// (radians per scattering length): 1 at `k = 0`.
+    pub fn tau(&self, u: f64, k: f64) -> f64 {
+        if k.is_nan() || u.is_nan() {
+            return f64::NAN;
+        }
+        let k = k.abs();
+        let (j, t) = self.node(u);
+        self.along_u(j, t, |i| self.tau_node(i, k))
+    }
+
+    fn tau_node(&self, j: usize, k: f64) -> f64 {
+        let row = &self.tau[j * self.k_nodes..(j + 1) * self.k_nodes];
+        if k <= K_MIN {
+            // tau = 1 - c k^2 near 0.
+            return 1.0 + (row[1] - 1.0) * (k / K_MIN) * (k / K_MIN);
+        }
+        if k >= K_MAX {
+            return row[self.k_nodes - 1] * K_MAX / k;
+        }
+        let x = libm::log10(k / K_MIN) * K_PER_DECADE as f64 + 1.0;
+        let l = (x as usize).clamp(1, self.k_nodes - 2);
+        let f = x - l as f64;
+        // Catmull-Rom in ln k over nodes l-1 .. l+2 (clamped to the log-spaced part).
+        let p = |i: isize| row[(i.clamp(1, self.k_nodes as isize - 1)) as usize];
+        let i = l as isize;
+        catmull_rom(p(i - 1), p(i), p(i + 1), p(i + 2), f)
+    }
+}
+
+/// `k` of transfer node `l`: 0, then `K_MIN .. K_MAX` geometrically.
+fn k_of(l: usize) -> f64 {
+    if l == 0 { 0.0 } else { K_MIN * libm::pow(10.0, (l - 1) as f64 / K_PER_DECADE as f64) }
+}
+
+/// Mean of `J0(k rho)` over the annulus `r0 < rho < r1` by area.
+fn annulus_j0(k: f64, r0: f64, r1: f64) -> f64 {
+    if k * r1 < 1e-4 {
+        return 1.0 - k * k * (r0 * r0 + r1 * r1) / 8.0;
+    }
+    2.0 * (r1 * libm::j1(k * r1) - r0 * libm::j1(k * r0)) / (k * (r1 * r1 - r0 * r0))
+}
+
+/// Catmull-Rom spline through `p1` (f = 0) and `p2` (f = 1).
+fn catmull_rom(p0: f64, p1: f64, p2: f64, p3: f64, f: f64) -> f64 {
+    let f2 = f * f;
+    0.5 * (2.0 * p1
+        + (p2 - p0) * f
+        + (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3) * f2
+        + (3.0 * p1 - p0 - 3.0 * p2 + p3) * f2 * f)
+}
+
+#[cfg(test)]
+mod spline_tests {
+    use super::catmull_rom;
+
+    #[test]
+    fn catmull_rom_interpolates_and_is_exact_for_quadratics() {
+        let f = |x: f64| 3.0 - 2.0 * x + 0.5 * x * x;
+        for t in [0.0, 0.25, 0.5, 0.9, 1.0] {
+            let got = catmull_rom(f(-1.0), f(0.0), f(1.0), f(2.0), t);
+            assert!((got - f(t)).abs() < 1e-12, "{t}: {got} vs {}", f(t));
+        }
+    }
+}
