@@ -654,3 +654,83 @@ fn viewer_in_headless_chromium() {
     assert!(o.status.success(), "browser test failed:\n{err}\n{out}");
     eprintln!("viewer in Chromium: {out}");
 }
+
+/// Issue 10 through the binary: `mc-table` walks a table, profiles of the Monte Carlo
+/// model fit back with its tables (not with the dipole's), and a capture simulated with
+/// `skin.model = "mc"` and fitted with `--model mc` records the model in its bundle
+/// and renders.
+#[test]
+fn the_monte_carlo_model_end_to_end() {
+    let dir = scratch("mc");
+    let table = dir.join("t.mct");
+    let o = dipolar(&["mc-table", "--out", table.to_str().unwrap(), "--photons", "3000"], "");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout(&o).contains("Rd_total"), "{}", stdout(&o));
+    assert_eq!(&std::fs::read(&table).unwrap()[..8], b"DPLRMCT\0");
+    let o = dipolar(&["mc-table", "--out", table.to_str().unwrap(), "--photons", "10"], "");
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--photons"));
+
+    let p = dipolar(
+        &["profiles", "--model", "mc", "--preset", "male-stubble", "--points", "2", "--pitch-mm", "0.5"],
+        "",
+    );
+    assert!(p.status.success(), "{}", String::from_utf8_lossy(&p.stderr));
+    for (model, within) in [("mc", true), ("dipole", false)] {
+        let fits = dipolar(&["fit-profiles", "--model", model], &stdout(&p));
+        assert!(fits.status.success(), "{}", String::from_utf8_lossy(&fits.stderr));
+        for (i, o) in stdout(&p).lines().zip(json_lines(&fits)) {
+            let truth: serde_json::Value = serde_json::from_str(i).unwrap();
+            let (got, want) = (o["ld"].as_f64().unwrap(), truth["truth"]["ld"].as_f64().unwrap());
+            assert_eq!((got / want - 1.0).abs() < 0.01, within, "{model}: ld {got} vs {want}");
+        }
+    }
+
+    let scene = small_scene(&dir, Some("subsurface = true"));
+    let text =
+        std::fs::read_to_string(&scene).unwrap().replace("resolution = [64, 48]", "resolution = [128, 96]");
+    let text = text.replace("resolution = [256, 192]", "resolution = [1024, 768]");
+    std::fs::write(&scene, text.replace("preset = \"female\"", "preset = \"female\"\nmodel = \"mc\""))
+        .unwrap();
+    let capture = dir.join("capture");
+    let o = dipolar(&["simulate", scene.to_str().unwrap(), "--out", capture.to_str().unwrap(), "-q"], "");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let face = dir.join("face");
+    let o = dipolar(
+        &["fit", capture.to_str().unwrap(), "--out", face.to_str().unwrap(), "--model", "mc", "-q"],
+        "",
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(face.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["model"], "mc");
+    let glb = std::fs::read(face.join("face.glb")).unwrap();
+    assert!(glb.windows(12).any(|w| w == b"\"model\":\"mc\""), "the bundle records the model");
+    let out = dir.join("relit.exr");
+    let lights = concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/lights/stripes-and-spots.toml");
+    let o = dipolar(
+        &[
+            "render",
+            face.to_str().unwrap(),
+            "--lights",
+            lights,
+            "--backend",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.is_file());
+    // A scene naming an unknown model is refused with its key.
+    std::fs::write(
+        &scene,
+        std::fs::read_to_string(&scene).unwrap().replace("model = \"mc\"", "model = \"mcml\""),
+    )
+    .unwrap();
+    let o = dipolar(&["scene", scene.to_str().unwrap()], "");
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("model") && err.contains("mcml"), "{err}");
+}

@@ -59,22 +59,26 @@ pub fn resolve(kind: ModelKind, eta: f64, progress: &dyn Progress) -> Result<Mod
     if (eta - SHIPPED_MC_ETA).abs() <= 1e-9 {
         return Ok(Model::monte_carlo());
     }
+    cached_table(&cache_dir(), eta, CACHE_PHOTONS, progress).map(leak)
+}
+
+/// The table for `eta` from `cache`, or walked with `photons` and stored there.
+fn cached_table(cache: &std::path::Path, eta: f64, photons: u64, progress: &dyn Progress) -> Result<McTable> {
     let spec = WalkSpec::standard(eta);
     anyhow::ensure!(spec.is_valid(), "eta = {eta}: the Monte Carlo walk needs 1 <= eta <= 3");
-    let path = cache_dir().join(format!("mc-eta{eta}-v{}.mct", dipolar_core::transport::format::VERSION));
+    let path = cache.join(format!("mc-eta{eta}-v{}.mct", dipolar_core::transport::format::VERSION));
     if let Ok(bytes) = std::fs::read(&path) {
         match McTable::parse(&bytes) {
-            Ok(t) if t.eta() == eta => return Ok(leak(t)),
+            Ok(t) if t.eta() == eta => return Ok(t),
             Ok(_) => eprintln!("warning: {} is for another eta; walking a new table", path.display()),
             Err(e) => eprintln!("warning: {}: {e}; walking a new table", path.display()),
         }
     }
-    let table = generate(spec, CACHE_PHOTONS, SEED, progress);
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating the cache {}", dir.display()))?;
-    }
+    eprintln!("walking a Monte Carlo table for eta {eta} ({photons} photons; cached in {})", path.display());
+    let table = generate(spec, photons, SEED, progress);
+    std::fs::create_dir_all(cache).with_context(|| format!("creating the cache {}", cache.display()))?;
     write_atomic(&path, &table.to_bytes())?;
-    Ok(leak(table))
+    Ok(table)
 }
 
 fn leak(table: McTable) -> Model {
@@ -111,4 +115,35 @@ pub fn generate(spec: WalkSpec, photons: u64, seed: u64, progress: &dyn Progress
         parts.iter().for_each(|p| tally.merge(p));
     }
     McTable::from_tally(spec, seed, &tally)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tables_for_other_eta_are_walked_once_and_cached() {
+        let cache = std::env::temp_dir().join(format!("dipolar-mc-cache-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&cache);
+        let first = cached_table(&cache, 1.4, 2000, &()).unwrap();
+        let file = cache.join("mc-eta1.4-v1.mct");
+        assert!(file.is_file());
+        let again = cached_table(&cache, 1.4, 2000, &()).unwrap();
+        assert_eq!(first.mass(), again.mass(), "read back, not walked again");
+        // A damaged cache file is walked again, not trusted.
+        let mut bytes = std::fs::read(&file).unwrap();
+        bytes[100] ^= 1;
+        std::fs::write(&file, bytes).unwrap();
+        let fresh = cached_table(&cache, 1.4, 2000, &()).unwrap();
+        assert_eq!(fresh.mass(), first.mass(), "same seed, same table");
+        McTable::parse(&std::fs::read(&file).unwrap()).unwrap();
+        // Higher eta reflects more inside: less light leaves.
+        let shipped = match Model::monte_carlo() {
+            Model::MonteCarlo(t) => t,
+            Model::Dipole => unreachable!(),
+        };
+        assert!(first.rd_total(0.8) < shipped.rd_total(0.8));
+        assert!(cached_table(&cache, 7.0, 2000, &()).is_err());
+        let _ = std::fs::remove_dir_all(&cache);
+    }
 }

@@ -71,65 +71,84 @@ pub fn beyond_the_dipole(r: &mut Report, quick: bool) -> Result<()> {
     captures(r, mc, quick)?;
     table_cost(r, quick)?;
     pipeline_cost(r, mc)?;
+    render_cost(r, mc, quick)?;
     Ok(())
+}
+
+/// Median relative errors `[ld, sigma_a, sigma_s']` over four phases of noise-free
+/// profiles of `truth` at `pitch_mm`, fitted against `table`.
+fn phase_median(truth: &Medium, table: &dipolar_core::ScatterTable, pitch_mm: f64) -> Result<[f64; 3]> {
+    let stripes = table.spec().stripes;
+    let mut per_phase = [Vec::new(), Vec::new(), Vec::new()];
+    for phase in 0..4 {
+        let column = (f64::from(phase) + 0.3) * f64::from(stripes.period_px()) / 4.0;
+        let profile = synthesize_profile(truth, &stripes, column, pitch_mm)?;
+        let input = ProfileInput { rd: truth.rd(), pitch_mm, profile: &profile, column_px: Some(column) };
+        if let Some(e) = fit_profile(table, &input, &FitOptions::default())?.estimate {
+            per_phase[0].push(e.ld_mm / truth.ld_mm() - 1.0);
+            per_phase[1].push(e.sigma_a / truth.sigma_a() - 1.0);
+            per_phase[2].push(e.sigma_s_prime / truth.sigma_s_prime() - 1.0);
+        }
+    }
+    Ok(per_phase.map(|mut v| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    }))
+}
+
+fn signed(errors: [f64; 3]) -> String {
+    errors.iter().map(|e| format!("{:+.1}", 100.0 * e)).collect::<Vec<_>>().join(" / ") + " %"
 }
 
 /// Profiles from the Monte Carlo model (real-space quadrature of its line response, not
 /// the transfer the tables hold), fitted with dipole tables and with Monte Carlo tables.
 fn mismatch(r: &mut Report, mc: Model) -> Result<()> {
     let stripes = StripePattern::default();
-    let pitch_mm = 0.3;
     let dipole_tables = tables::build_channels(stripes, 1.3, Model::Dipole)?;
     let mc_tables = tables::build_channels(stripes, 1.3, mc)?;
     let _ = writeln!(
         r.md,
         "\n### Model mismatch, per region\n\n\
          Noise-free stripe profiles of each medium synthesised from the Monte Carlo model \
-         (pitch {pitch_mm} mm, four phases, real-space quadrature of its line response), then \
-         fitted with the default dipole tables and with Monte Carlo tables. Relative errors of \
-         the median over the phases, R / G / B; `alpha'` of each channel for reference. The \
-         published per-region estimates were made with dipole tables, so they carry the \
-         dipole column's bias.\n\n\
+         (four phases, real-space quadrature of its line response), then fitted with the \
+         default dipole tables and with Monte Carlo tables; median relative error over the \
+         phases, R / G / B, at pitch 0.3 mm (the default rig's). The published per-region \
+         estimates were made with dipole tables, so they carry a bias like the dipole \
+         column's. The bias grows as the pitch shrinks (second table): the Monte Carlo \
+         profile's near-source peak (single and low-order scattering, which the dipole lacks) \
+         is resolved by fine projector pixels and read by a dipole table as a shorter `ld`.\n\n\
          | medium | alpha' R / G / B | dipole tables: ld | sigma_a | sigma_s' | Monte Carlo tables: ld | sigma_a | sigma_s' |\n\
          |---|---|---|---|---|---|---|---|"
     );
+    let mut by_pitch = String::from(
+        "\n| medium | dipole tables, ld at pitch 0.1 mm | 0.3 mm | 1.0 mm | Monte Carlo tables, ld at 0.1 mm | 1.0 mm |\n|---|---|---|---|---|---|\n",
+    );
     for name in MEDIA {
         let p = preset(name).context("preset")?;
-        let mut cells: Vec<String> = Vec::new();
-        let mut albedo = Vec::new();
-        let mut errors = [[[f64::NAN; 3]; 3]; 2];
-        for c in 0..3 {
-            let truth = Medium::from_coefficients_in(mc, p.sigma_a[c], p.sigma_s_prime[c], 1.3)?;
-            albedo.push(format!("{:.2}", truth.alpha_prime()));
-            for (k, tables) in [&dipole_tables, &mc_tables].into_iter().enumerate() {
-                let mut per_phase = [Vec::new(), Vec::new(), Vec::new()];
-                for phase in 0..4 {
-                    let column = (f64::from(phase) + 0.3) * f64::from(stripes.period_px()) / 4.0;
-                    let profile = synthesize_profile(&truth, &stripes, column, pitch_mm)?;
-                    let input =
-                        ProfileInput { rd: truth.rd(), pitch_mm, profile: &profile, column_px: Some(column) };
-                    let fit = fit_profile(&tables[c], &input, &FitOptions::default())?;
-                    if let Some(e) = fit.estimate {
-                        per_phase[0].push(e.ld_mm / truth.ld_mm() - 1.0);
-                        per_phase[1].push(e.sigma_a / truth.sigma_a() - 1.0);
-                        per_phase[2].push(e.sigma_s_prime / truth.sigma_s_prime() - 1.0);
-                    }
-                }
-                for (q, v) in per_phase.iter_mut().enumerate() {
-                    v.sort_by(f64::total_cmp);
-                    errors[k][q][c] = v.get(v.len() / 2).copied().unwrap_or(f64::NAN);
-                }
-            }
-        }
-        for model_errors in errors {
-            for q in model_errors {
-                cells.push(
-                    q.iter().map(|e| format!("{:+.1}", 100.0 * e)).collect::<Vec<_>>().join(" / ") + " %",
-                );
-            }
-        }
+        let media: Vec<Medium> = (0..3)
+            .map(|c| Medium::from_coefficients_in(mc, p.sigma_a[c], p.sigma_s_prime[c], 1.3))
+            .collect::<Result<_, _>>()?;
+        let per_channel = |tables: &[dipolar_core::ScatterTable; 3], pitch: f64| -> Result<[[f64; 3]; 3]> {
+            let e: Vec<[f64; 3]> =
+                (0..3).map(|c| phase_median(&media[c], &tables[c], pitch)).collect::<Result<_>>()?;
+            Ok([0, 1, 2].map(|q| [e[0][q], e[1][q], e[2][q]]))
+        };
+        let (d, m) = (per_channel(&dipole_tables, 0.3)?, per_channel(&mc_tables, 0.3)?);
+        let albedo: Vec<String> = media.iter().map(|m| format!("{:.2}", m.alpha_prime())).collect();
+        let cells: Vec<String> = d.iter().chain(&m).map(|q| signed(*q)).collect();
         let _ = writeln!(r.md, "| {name} | {} | {} |", albedo.join(" / "), cells.join(" | "));
+        let ld = |tables, pitch| per_channel(tables, pitch).map(|e| signed(e[0]));
+        let _ = writeln!(
+            by_pitch,
+            "| {name} | {} | {} | {} | {} | {} |",
+            ld(&dipole_tables, 0.1)?,
+            signed(d[0]),
+            ld(&dipole_tables, 1.0)?,
+            ld(&mc_tables, 0.1)?,
+            ld(&mc_tables, 1.0)?
+        );
     }
+    r.md.push_str(&by_pitch);
     Ok(())
 }
 
@@ -279,8 +298,15 @@ fn pipeline_cost(r: &mut Report, mc: Model) -> Result<()> {
          Building the three default fit tables and the renderer's sum-of-Gaussians weight table \
          ({} threads for the fit tables, one for the weights), and the relative L2 error of \
          seven Gaussians against each model's profile (worst channel over Skin1, Skin2 and the \
-         six Table 2 regions). The per-pixel fit and a GPU frame cost the same for both \
-         models: the tables have the same size and the weights the same shape.\n\n\
+         six Table 2 regions). Fit tables of both models have the same size and weight \
+         tables the same layout, so a GPU frame costs the same (next table); matching costs \
+         about twice as much with Monte Carlo tables (the captures above): their transfer \
+         falls slowly with frequency (the near-source cusp), so the matcher cannot stop \
+         loading harmonics early as it does for the dipole. The seven \
+         Gaussians miss the Monte Carlo profile's near-source peak (a 1/r cusp within about \
+         0.1 mm, narrower than the basis's narrowest Gaussian, sigma 0.08 mm): under a texel \
+         (0.4 mm at 640 x 480) it acts as local reflection, and the weights still sum to \
+         `Rd_total` exactly, so the error shows as a sharper shadow edge, not lost light.\n\n\
          | model | fit tables | weight table | worst 7-Gaussian L2 error |\n|---|---|---|---|",
         rayon::current_num_threads()
     );
@@ -305,6 +331,57 @@ fn pipeline_cost(r: &mut Report, mc: Model) -> Result<()> {
             model.name(),
             100.0 * worst
         );
+    }
+    Ok(())
+}
+
+/// The renderers under each model: the built-in face relit by the demo rig, the CPU
+/// reference (theta 0.3) and the GPU (7 Gaussians fitted to that model's profiles),
+/// time and the GPU's error against the CPU of the same model.
+fn render_cost(r: &mut Report, mc: Model, quick: bool) -> Result<()> {
+    use crate::render::cpu::{self, Effects};
+    use crate::render::{Job, Mode, face::builtin_face, gpu, lights::Lights, media, rig};
+    use crate::sim::subsurface::Accuracy;
+    let (w, h) = if quick { (96, 72) } else { (160, 120) };
+    let rig_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/lights/stripes-and-spots.toml");
+    let loaded = rig::load(&rig_path)?;
+    let lights = Lights::new(&loaded);
+    let rr = &loaded.rig;
+    let effects = Effects { shadows: rr.shadows, subsurface: rr.subsurface, colour_matrix: rr.colour_matrix };
+    let device = dipolar_gpu::Gpu::new().ok();
+    let _ = writeln!(
+        r.md,
+        "\n### Rendering under each model\n\n\
+         The built-in face's coefficients at {w} x {h} texels relit by \
+         `examples/lights/stripes-and-spots.toml` under each model: the CPU reference (theta 0.3, \
+         {} threads) and the GPU renderer (7 Gaussians fitted to that model; {}); the GPU's \
+         relative RMSE against the CPU reference of the same model, over the skin it shows.\n\n\
+         | model | CPU reference | GPU | GPU against CPU |\n|---|---|---|---|",
+        rayon::current_num_threads(),
+        device.as_ref().map_or("no adapter".to_string(), |d| d.adapter.clone())
+    );
+    for model in [Model::Dipole, mc] {
+        let mut face = builtin_face(w, h)?;
+        face.model = model;
+        let face_media = media(&face, Mode::Varying)?;
+        let job = Job { face: &face, media: &face_media, lights: &lights, effects, view: &face.camera };
+        let start = Instant::now();
+        let reference = cpu::render(&job, Accuracy { theta: 0.3, tail: 1e-3 }, &|_| {});
+        let cpu_s = start.elapsed().as_secs_f64();
+        let (gpu_cell, error_cell) = match &device {
+            Some(d) => {
+                let table = SogTable::new(&GaussianBasis::skin(), model, face.eta)?;
+                let settings = dipolar_gpu::Settings::default();
+                gpu::render(d, &job, &table, &settings)?; // compiles the pipelines
+                let start = Instant::now();
+                let out = gpu::render(d, &job, &table, &settings)?;
+                let gpu_s = start.elapsed().as_secs_f64();
+                let (e, _) = super::renderer::view_error(&reference.image, &out.image, &|_| true);
+                (format!("{:.0} ms", 1e3 * gpu_s), super::pct(e))
+            }
+            None => ("-".into(), "-".into()),
+        };
+        let _ = writeln!(r.md, "| {} | {cpu_s:.2} s | {gpu_cell} | {error_cell} |", model.name());
     }
     Ok(())
 }

@@ -48,7 +48,7 @@ impl SogTable {
         for iu in 0..U_NODES {
             for il in 0..LD_NODES {
                 let (u, ld) = (node_u(iu), node_ld(il));
-                let medium = medium_from_u_ld(model, u.min(model.u_max()), ld, eta)?;
+                let medium = medium_from_u_ld(model, u.min(model.u_max() * (1.0 - 1e-9)), ld, eta)?;
                 let fit = fit_sum_of_gaussians(&medium, basis);
                 let total: f64 = fit.weights.iter().sum();
                 if total > 0.0 && total.is_finite() {

@@ -160,11 +160,12 @@ impl McTable {
         (j, x - j as f64)
     }
 
-    /// Whether every node's total is positive and no larger than the previous one's (a
-    /// walk guarantees it: each photon's weight `exp(-kappa L)` falls with `kappa`).
+    /// Whether every node's total is positive and at most the previous one's, to `f32`
+    /// rounding (a walk guarantees it: each escape's weight `exp(-kappa L)` falls with
+    /// `kappa`), and near 1 at most (Russian roulette conserves weight only on average).
     pub(crate) fn totals_fall(&self) -> bool {
-        self.totals.iter().all(|&t| t > 0.0 && t <= 1.0 + 1e-6)
-            && self.totals.windows(2).all(|w| w[1] <= w[0])
+        self.totals.iter().all(|&t| t > 0.0 && t <= 1.1)
+            && self.totals.windows(2).all(|w| w[1] <= w[0] * (1.0 + 1e-6))
     }
 
     /// Total escaping fraction `Rd_total(u)`: `ln T` linear in `u` between nodes.
@@ -209,18 +210,32 @@ impl McTable {
         }
         // Largest j with t[j] >= rd.
         let j = t.partition_point(|&v| v >= rd).saturating_sub(1).min(last - 1);
-        // Bisection on the spline between nodes j and j + 1 (monotone there: the
-        // totals fall steadily), to the last bit of the weight.
-        let (mut lo, mut hi) = (0.0f64, 1.0f64);
-        for _ in 0..60 {
-            let mid = 0.5 * (lo + hi);
-            if self.total_at(j, mid) >= rd {
-                lo = mid;
+        // The root of ln total - ln rd on the spline between nodes j and j + 1 (monotone
+        // there: the totals fall steadily) by the Illinois variant of regula falsi:
+        // superlinear, bracketed, a handful of evaluations to 1e-13 of the interval.
+        let target = libm::log(rd);
+        let g = |t: f64| self.along_u(j, t, |i| self.ln_totals[i]) - target;
+        let (mut a, mut b) = (0.0f64, 1.0f64);
+        let (mut ga, mut gb) = (g(a), g(b));
+        let mut f = 0.0;
+        for _ in 0..40 {
+            f = if ga != gb { (a * gb - b * ga) / (gb - ga) } else { 0.5 * (a + b) };
+            let gf = g(f);
+            if gf == 0.0 || (b - a).abs() < 1e-13 {
+                break;
+            }
+            if (gf > 0.0) == (ga > 0.0) {
+                (a, ga) = (f, gf);
+                gb *= 0.5; // Illinois: halve the stale end's value
             } else {
-                hi = mid;
+                (b, gb) = (f, gf);
+                ga *= 0.5;
+            }
+            if (b - a).abs() < 1e-13 {
+                break;
             }
         }
-        let f = 0.5 * (lo + hi);
+        let f = f.clamp(0.0, 1.0);
         Some(self.spec.u(j) + f * (self.spec.u(j + 1) - self.spec.u(j)))
     }
 
@@ -325,33 +340,53 @@ impl McTable {
     }
 
     /// Normalised transfer `tau(u, k)` = Hankel transform over total at frequency `k`
-    /// (radians per scattering length): 1 at `k = 0`.
+    /// (radians per scattering length): 1 at `k = 0`. The position on the `k` grid is
+    /// found once and shared by the four albedo nodes.
     pub fn tau(&self, u: f64, k: f64) -> f64 {
         if k.is_nan() || u.is_nan() {
             return f64::NAN;
         }
         let k = k.abs();
         let (j, t) = self.node(u);
-        self.along_u(j, t, |i| self.tau_node(i, k))
+        let at = self.k_position(k);
+        self.along_u(j, t, |i| self.tau_node(i, at))
     }
 
-    fn tau_node(&self, j: usize, k: f64) -> f64 {
-        let row = &self.tau[j * self.k_nodes..(j + 1) * self.k_nodes];
+    /// Where `k` falls on the transfer grid.
+    fn k_position(&self, k: f64) -> KAt {
         if k <= K_MIN {
-            // tau = 1 - c k^2 near 0.
-            return 1.0 + (row[1] - 1.0) * (k / K_MIN) * (k / K_MIN);
+            return KAt::Low((k / K_MIN) * (k / K_MIN));
         }
         if k >= K_MAX {
-            return row[self.k_nodes - 1] * K_MAX / k;
+            return KAt::High(K_MAX / k);
         }
         let x = libm::log10(k / K_MIN) * K_PER_DECADE as f64 + 1.0;
         let l = (x as usize).clamp(1, self.k_nodes - 2);
-        let f = x - l as f64;
-        // Catmull-Rom in ln k over nodes l-1 .. l+2 (clamped to the log-spaced part).
-        let p = |i: isize| row[(i.clamp(1, self.k_nodes as isize - 1)) as usize];
-        let i = l as isize;
-        catmull_rom(p(i - 1), p(i), p(i + 1), p(i + 2), f)
+        KAt::Grid(l, x - l as f64)
     }
+
+    fn tau_node(&self, j: usize, at: KAt) -> f64 {
+        let row = &self.tau[j * self.k_nodes..(j + 1) * self.k_nodes];
+        match at {
+            // tau = 1 - c k^2 near 0.
+            KAt::Low(k2) => 1.0 + (row[1] - 1.0) * k2,
+            KAt::High(ratio) => row[self.k_nodes - 1] * ratio,
+            KAt::Grid(l, f) => {
+                // Catmull-Rom in ln k over nodes l-1 .. l+2 (clamped to the log-spaced part).
+                let p = |i: usize| row[i.clamp(1, self.k_nodes - 1)];
+                catmull_rom(p(l - 1), p(l), p(l + 1), p(l + 2), f)
+            }
+        }
+    }
+}
+
+/// A frequency's place on the transfer grid: below its first node (`(k / K_MIN)^2`),
+/// between nodes (`l`, weight), or beyond its last (`K_MAX / k`).
+#[derive(Clone, Copy)]
+enum KAt {
+    Low(f64),
+    Grid(usize, f64),
+    High(f64),
 }
 
 /// `k` of transfer node `l`: 0, then `K_MIN .. K_MAX` geometrically.
