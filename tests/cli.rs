@@ -705,6 +705,10 @@ fn the_monte_carlo_model_end_to_end() {
     assert_eq!(report["model"], "mc");
     let glb = std::fs::read(face.join("face.glb")).unwrap();
     assert!(glb.windows(12).any(|w| w == b"\"model\":\"mc\""), "the bundle records the model");
+    // The viewer's reader renders it with the Monte Carlo model, not the dipole.
+    let bundle = dipolar_web::bundle::parse(&glb).unwrap();
+    assert_eq!(bundle.model.name(), "mc");
+    assert!(matches!(bundle.model, dipolar_core::Model::MonteCarlo(_)));
     let out = dir.join("relit.exr");
     let lights = concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/lights/stripes-and-spots.toml");
     let o = dipolar(

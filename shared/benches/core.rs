@@ -1,5 +1,6 @@
 //! Criterion benchmarks of the core's hot paths: table building and profile matching,
-//! next to the cost of merely streaming the same input from memory.
+//! next to the cost of merely streaming the same input from memory; and the Monte Carlo
+//! model's walk, lookups and table build against the dipole's.
 //!
 //! Run: `cargo bench -p dipolar-core` (figures land in the issue notes and docs).
 
@@ -109,5 +110,60 @@ fn matching(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, tables, matching);
+/// The Monte Carlo transport model: photons walked, profile lookups against the
+/// dipole's closed forms, one fit table built from each model.
+fn transport(c: &mut Criterion) {
+    use dipolar_core::Model;
+    use dipolar_core::transport::walk::{Tally, WalkSpec, batch_rng, walk};
+    let mut g = c.benchmark_group("transport");
+    g.sample_size(10);
+    let spec = WalkSpec::standard(1.3);
+    g.throughput(Throughput::Elements(1000));
+    g.bench_function("walk_1000_photons", |b| {
+        b.iter(|| {
+            let mut t = Tally::new(&spec);
+            walk(&spec, &mut batch_rng(1, 0), 1000, &mut t);
+            black_box(t.steps)
+        })
+    });
+    let media: Vec<(Medium, Medium)> = (0..1000)
+        .map(|i| {
+            let (sa, ss) = (0.02 + 0.6 * f64::from(i) / 1000.0, 0.7 + 0.9 * f64::from(i % 7) / 7.0);
+            let mc = Medium::from_coefficients_in(Model::monte_carlo(), sa, ss, 1.3).unwrap();
+            (Medium::from_coefficients(sa, ss, 1.3).unwrap(), mc)
+        })
+        .collect();
+    for (name, pick) in [("dipole", 0usize), ("mc", 1)] {
+        g.bench_function(format!("rd_radial_1000_{name}"), |b| {
+            b.iter(|| {
+                media
+                    .iter()
+                    .map(|m| if pick == 0 { &m.0 } else { &m.1 })
+                    .map(|m| m.rd_radial(0.7))
+                    .sum::<f64>()
+            })
+        });
+        g.bench_function(format!("transfer_ratio_1000_{name}"), |b| {
+            b.iter(|| {
+                media
+                    .iter()
+                    .map(|m| if pick == 0 { &m.0 } else { &m.1 })
+                    .map(|m| m.transfer_ratio(3.0))
+                    .sum::<f64>()
+            })
+        });
+    }
+    g.finish();
+    let mut g = c.benchmark_group("transport_tables");
+    g.sample_size(10);
+    for model in [Model::Dipole, Model::monte_carlo()] {
+        let spec = TableSpec::for_channel(Channel::R, StripePattern::default(), 1.3).in_model(model);
+        g.bench_function(format!("red_table_{}", model.name()), |b| {
+            b.iter(|| ScatterTable::build(black_box(spec)).unwrap())
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, tables, matching, transport);
 criterion_main!(benches);

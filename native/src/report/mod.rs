@@ -5,8 +5,10 @@
 //! plots (error against time, log axes, Pareto front). Image-level experiments (the fit
 //! pipeline, Monte Carlo model mismatch, rendering, simulation) join as those parts land.
 
+mod effects;
 mod fit_images;
 mod harness;
+mod least_squares;
 mod models;
 mod relight;
 mod renderer;
@@ -77,16 +79,21 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     table_resolution(&mut r, &cases, args, repeats)?;
     eprintln!("report: 2/9 matching domain");
     matching_domain(&mut r, &defaults, &cases, args.seed, repeats)?;
+    eprintln!("report: 2b/9 the table against Levenberg-Marquardt");
+    least_squares::against_table(&mut r, &defaults, &cases, args.seed, args.quick)?;
     eprintln!("report: 3/9 indirect light");
     indirect_light(&mut r, &defaults, &cases, args.seed, repeats)?;
     eprintln!("report: 4/9 noise");
     noise(&mut r, &defaults, &cases, args.seed)?;
-    eprintln!("report: 5/9 stripe width");
+    eprintln!("report: 5/9 stripe width and phases");
     stripe_width(&mut r, args, n)?;
+    stripe_phases(&mut r, args, n)?;
     eprintln!("report: 6/9 the simulator's subsurface sum");
     simulator::subsurface_sum(&mut r, args.quick)?;
     eprintln!("report: 7/9 the whole fit on a simulated capture");
     fit_images::fit_on_images(&mut r, args.quick)?;
+    eprintln!("report: 7c/9 the simulator's effects, each left out");
+    effects::leaving_effects_out(&mut r, args.quick)?;
     eprintln!("report: 8/9 the renderer, GPU against the CPU reference");
     renderer::gpu_against_cpu(&mut r, args.quick)?;
     eprintln!("report: 9/9 beyond the dipole: the Monte Carlo model");
@@ -371,6 +378,44 @@ fn stripe_width(r: &mut Report, args: &Args, n: usize) -> Result<()> {
             median,
             p95,
         ),
+    )
+}
+
+/// Sequences of 40, 20 and 10 stripe phases (images): the same 1:4 duty cycle with
+/// the period shortened, at the same camera noise. Fewer images capture faster; the
+/// profile of a translucent point then spans more than one period and its shape fades.
+fn stripe_phases(r: &mut Report, args: &Args, n: usize) -> Result<()> {
+    let _ = writeln!(
+        r.md,
+        "\n## 5b. Number of stripe phases\n\n\
+         The stripe sequence with 40, 20 and 10 phases (one image each): stripes of 8, 4 and 2 \
+         pixels with 32, 16 and 8 dark pixels between them, the same 1:4 duty cycle, noise of \
+         0.2 % of the fully lit reading in every image as above. Halving the phases halves the \
+         stripe images of a capture (and the time a subject must keep still) and the numbers \
+         matched per pixel; a translucent point's profile then spreads over more than one \
+         period and its shape fades into the offset.\n\n| phases {ROW_HEAD}\n|---{ROW_RULE}"
+    );
+    let mut points = Vec::new();
+    let phases: &[(u32, u32)] = if args.quick { &[(8, 32), (2, 8)] } else { &[(8, 32), (4, 16), (2, 8)] };
+    for &(w, gap) in phases {
+        let stripes = StripePattern::new(w, gap, Orientation::Vertical)?;
+        let cases = make_cases(n, stripes, 0.3, args.seed);
+        let t = tables::build_channels(stripes, 1.3, dipolar_core::Model::Dipole)?;
+        let o = evaluate(&t, &cases, Config { noise_of_full: 0.002, ..Config::default() }, args.seed, 3);
+        row(&mut r.md, &format!("{} ({w}/{gap})", w + gap), &o);
+        points.push((o.seconds_per_megapixel(), o.median[0]));
+    }
+    r.plot(
+        "stripe-phases",
+        &Plot {
+            title: "Median ld error against fitting time: 40, 20, 10 stripe phases".into(),
+            x_label: "fitting time, s per megapixel (3 channels, 1 core)".into(),
+            y_label: "median relative error of ld".into(),
+            log_x: true,
+            log_y: true,
+            series: vec![Series { name: "phases 40 / 20 / 10".into(), points }],
+            pareto: true,
+        },
     )
 }
 

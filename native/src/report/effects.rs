@@ -1,0 +1,105 @@
+//! Report section: the simulator's effects, what each costs in simulation time and what
+//! leaving it out of a scene does to the fit error (which effects a scene must call for
+//! to test which part of the fit).
+
+use super::Report;
+use crate::fit::fit_capture;
+use crate::fit::pixels::{Compensation, Reason};
+use crate::scene;
+use crate::sim::run::{Options, simulate};
+use anyhow::{Context, Result};
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+/// The effects of the default scene, each switched off in turn (and two it leaves off,
+/// switched on).
+const VARIANTS: [(&str, &str, &str); 8] = [
+    ("every effect of default.toml", "", ""),
+    ("without indirect light", "indirect = true", "indirect = false"),
+    ("without shadows", "shadows = true", "shadows = false"),
+    ("without noise", "noise = true", "noise = false"),
+    ("without saturation", "saturation = true", "saturation = false"),
+    ("without projector black level", "projector_black = true", "projector_black = false"),
+    ("with specular leak (5 %)", "specular_leak = 0.0", "specular_leak = 0.05"),
+    ("with defocus", "defocus = false", "defocus = true"),
+];
+
+pub fn leaving_effects_out(r: &mut Report, quick: bool) -> Result<()> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
+    let text = std::fs::read_to_string(dir.join("default.toml")).context("reading default.toml")?;
+    let size = if quick { "[160, 120]" } else { "[320, 240]" };
+    let text = text.replace("resolution = [640, 480]", &format!("resolution = {size}"));
+    let _ = writeln!(
+        r.md,
+        "\n## The simulator's effects: their cost, and what leaving each out hides\n\n\
+         `examples/scenes/default.toml` at {size} (subsurface, indirect light, shadows, \
+         noise, saturation, projector black level), then with one effect switched off, or \
+         one it leaves off switched on; each capture fitted by `dipolar fit` with every \
+         compensation on. **Time**: the whole simulation, and the stages the effect adds \
+         (as `dipolar simulate` reports them), on {} threads. **Error**: median relative \
+         error over fitted skin pixels against the simulator's ground truth, R / G / B. An \
+         effect whose absence lowers the error is one the fit has to cope with: a scene \
+         testing that part of the fit must call for it; one that changes nothing can be \
+         left out of tests of the rest. (Defocus is not compensated by the fit, and the \
+         camera's blur is in camera pixels: 0.7 px is {} mm on the face at this size.)\n\n\
+         | scene | simulation | its stages | median ld | median sigma_a | fitted pixels |\n\
+         |---|---|---|---|---|---|",
+        rayon::current_num_threads(),
+        if quick { "1.2" } else { "0.6" }
+    );
+    let mut baseline: Vec<(String, f64)> = Vec::new();
+    for (name, from, to) in VARIANTS {
+        if !text.contains(from) {
+            anyhow::bail!("default.toml no longer says {from:?}: update report/effects.rs");
+        }
+        let scene_text = if from.is_empty() { text.clone() } else { text.replace(from, to) };
+        let s = scene::parse(&scene_text, &dir.join("default.toml"))?;
+        let mesh = s.load_mesh()?;
+        let start = Instant::now();
+        let mut sim = simulate(&s, &mesh, &Options::default(), &());
+        let seconds = start.elapsed().as_secs_f64();
+        let stage = |timings: &[(String, f64)], key: &str| -> f64 {
+            timings.iter().filter(|(n, _)| n.contains(key)).map(|(_, t)| t).sum()
+        };
+        if from.is_empty() {
+            baseline = sim.timings.clone();
+        }
+        // The stage an effect adds, from the run that has it on.
+        let stages = match name {
+            n if n.contains("indirect") => format!("indirect {:.2} s", stage(&baseline, "indirect")),
+            n if n.contains("shadows") => "visibility is traced either way; off peels depth layers".into(),
+            n if n.contains("specular") => format!("specular leak {:.2} s", stage(&sim.timings, "specular")),
+            n if n.contains("defocus") => format!("defocus {:.2} s", stage(&sim.timings, "defocus")),
+            n if n.contains("every") => format!("subsurface {:.2} s", stage(&sim.timings, "subsurface")),
+            _ => "inside camera formation and frames".into(),
+        };
+        let capture = std::env::temp_dir().join(format!("dipolar-report-effects-{}", std::process::id()));
+        crate::capture::write::write_simulated(&capture, &dir.join("default.toml"), &s, &mut sim, &())?;
+        let face = fit_capture(&capture, 1.3, dipolar_core::Model::Dipole, &Compensation::default(), &());
+        let _ = std::fs::remove_dir_all(&capture);
+        let face = face?;
+        let t = &sim.truth;
+        let error = |pick: &dyn Fn(usize) -> ([f32; 3], [f32; 3])| -> String {
+            let e: Vec<String> = (0..3)
+                .map(|c| {
+                    let mut v: Vec<f64> = (0..face.mask.len())
+                        .filter(|&i| face.mask[i] == Reason::Fitted && t.mask[i] == 1.0)
+                        .map(|i| {
+                            let (got, want) = pick(i);
+                            (f64::from(got[c]) / f64::from(want[c]) - 1.0).abs()
+                        })
+                        .collect();
+                    v.sort_by(f64::total_cmp);
+                    v.get(v.len() / 2).map_or("-".into(), |m| format!("{:.2}", 100.0 * m))
+                })
+                .collect();
+            e.join(" / ") + " %"
+        };
+        let ld = error(&|i| (face.fits[i].ld_mm, t.ld_mm[i]));
+        let sa = error(&|i| (face.fits[i].sigma_a, t.sigma_a[i]));
+        let fitted = face.mask.iter().filter(|m| **m == Reason::Fitted).count();
+        let _ = writeln!(r.md, "| {name} | {seconds:.1} s | {stages} | {ld} | {sa} | {fitted} |");
+    }
+    Ok(())
+}
