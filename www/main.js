@@ -12,6 +12,11 @@ const drop = document.getElementById('drop');
 const form = document.getElementById('controls');
 let viewer = null;
 let faceUrl = null;
+// Largest bundle the page reads (1 GiB; a 2700 x 1700 face is about 600 MB): larger ones
+// are refused before their bytes are read, from Content-Length or the file's size.
+let maxBundleBytes = 1 << 30;
+const megabytes = (n) => `${Math.ceil(n / 1048576)} MB`;
+const tooLarge = (n) => new Error(`the face is ${megabytes(n)}: this viewer opens bundles up to ${megabytes(maxBundleBytes)}`);
 
 function setStatus(state, text) {
   root.dataset.viewerState = state;
@@ -36,7 +41,25 @@ async function fetchBundle(url) {
   const response = await fetch(url, { mode: 'cors' });
   if (!response.ok) throw new Error(`could not fetch the face (${response.status} ${response.statusText}): ${url}`);
   const total = Number(response.headers.get('Content-Length')) || 0;
-  if (!response.body || !total) return new Uint8Array(await response.arrayBuffer());
+  if (total > maxBundleBytes) { response.body?.cancel(); throw tooLarge(total); }
+  if (!response.body) return new Uint8Array(await response.arrayBuffer());
+  if (!total) {
+    // No announced size: count while reading, stop at the limit.
+    const chunks = [];
+    let received = 0;
+    const reader = response.body.getReader();
+    for (;;) {
+      const { done, value } = await reader.read();
+      if (done) break;
+      received += value.length;
+      if (received > maxBundleBytes) { reader.cancel(); throw tooLarge(received); }
+      chunks.push(value);
+    }
+    const bytes = new Uint8Array(received);
+    let at = 0;
+    for (const c of chunks) { bytes.set(c, at); at += c.length; }
+    return bytes;
+  }
   progress.hidden = false;
   const reader = response.body.getReader();
   const bytes = new Uint8Array(total);
@@ -200,6 +223,7 @@ document.getElementById('screenshot').addEventListener('click', () => {
 async function openFile(file) {
   if (!file) return;
   faceUrl = null;
+  if (file.size > maxBundleBytes) { drop.hidden = false; setStatus('error', tooLarge(file.size).message); return; }
   await open(new Uint8Array(await file.arrayBuffer()));
 }
 document.getElementById('file').addEventListener('change', (e) => openFile(e.target.files[0]));
@@ -215,6 +239,15 @@ window.dipolarViewer = {
   },
   shareUrl: () => (viewer ? shareUrl() : null),
   frameTimeMs: () => (viewer ? viewer.frameTimeMs() : null),
+  // Lower the size limit (tests; pages that embed the viewer on small devices).
+  setMaxBundleBytes: (n) => { if (Number.isFinite(n) && n > 0) maxBundleBytes = Math.min(n, 1 << 30); },
+  // Open a face by URL, as ?face= does.
+  openUrl: async (url) => {
+    const safe = safeUrl(url);
+    if (!safe) { setStatus('error', 'The face address is not an http(s) URL.'); return; }
+    faceUrl = safe;
+    try { await open(await fetchBundle(safe)); } catch (e) { drop.hidden = false; setStatus('error', String(e.message || e)); }
+  },
   // Resolves once the current state is drawn and the GPU has finished it.
   settled: () => new Promise((resolve) => {
     const wait = () => { if (viewer && !viewer.busy() && !viewer.frame()) resolve(); else setTimeout(wait, 1); };

@@ -152,6 +152,16 @@ try {
     check(r.state === 'error' && r.error.includes(says), `face=${face}: an error saying "${says}" (${r.state}: ${r.error})`);
     await p.close();
   }
+  step('oversized bundle');
+  // A bundle over the size limit is refused before it is read (the limit lowered to
+  // 1000 bytes for the test; the real one is 1 GiB).
+  const p4 = await browser.newPage();
+  await p4.goto(base);
+  await p4.waitForFunction(() => /^No face yet/.test(document.getElementById('status').textContent));
+  await p4.evaluate(async () => { window.dipolarViewer.setMaxBundleBytes(1000); await window.dipolarViewer.openUrl('/face.glb'); });
+  const big = await settle(p4);
+  check(big.state === 'error' && /up to 1 MB/.test(big.error), `an oversized bundle is refused with its size (${big.state}: ${big.error})`);
+  await p4.close();
   check(errors.length === 0, `no uncaught page errors (${errors.join('; ')})`);
   console.log(JSON.stringify(results));
 } finally {

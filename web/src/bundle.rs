@@ -14,6 +14,9 @@ pub const VERSION: u64 = 3;
 pub const MIN_VERSION: u64 = 2;
 /// Largest side of the maps.
 const MAX_SIDE: u32 = 8192;
+/// Largest bundle read, bytes (1 GiB; a 2700 x 1700 face is about 600 MB). The page
+/// refuses larger ones before reading them (`www/main.js`); this guards other callers.
+pub const MAX_BUNDLE_BYTES: usize = 1 << 30;
 /// Maps the viewer needs, and their channels.
 pub const REQUIRED: [(&str, &[&str]); 5] = [
     ("sigma_a", &["R", "G", "B"]),
@@ -32,6 +35,8 @@ pub enum BundleError {
     NotAFace,
     /// A face bundle of another version.
     Version(u64),
+    /// More bytes than [`MAX_BUNDLE_BYTES`].
+    TooLarge(usize),
     /// Something the format requires is missing or malformed.
     Malformed(String),
 }
@@ -50,6 +55,12 @@ impl fmt::Display for BundleError {
                 )
             }
             Self::Malformed(e) => write!(f, "a damaged face bundle: {e}"),
+            Self::TooLarge(n) => write!(
+                f,
+                "the face is {} MB: this viewer opens bundles up to {} MB",
+                n.div_ceil(1 << 20),
+                MAX_BUNDLE_BYTES >> 20
+            ),
         }
     }
 }
@@ -115,6 +126,14 @@ fn malformed<T>(what: impl Into<String>) -> Result<T, BundleError> {
 
 /// Reads a bundle from the bytes of a `.glb`.
 pub fn parse(bytes: &[u8]) -> Result<Bundle, BundleError> {
+    parse_within(bytes, MAX_BUNDLE_BYTES)
+}
+
+/// [`parse`] with a size limit of `max_bytes`.
+pub fn parse_within(bytes: &[u8], max_bytes: usize) -> Result<Bundle, BundleError> {
+    if bytes.len() > max_bytes {
+        return Err(BundleError::TooLarge(bytes.len()));
+    }
     let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| BundleError::NotGlb(e.to_string()))?;
     let blob = gltf.blob.as_deref().ok_or_else(|| BundleError::NotGlb("no binary chunk".into()))?;
     let ext =

@@ -364,6 +364,12 @@ fn the_bundle_the_viewer_reads_renders_as_the_face_directory_does() {
         assert!(e.is_some(), "truncated at {cut}");
     }
     assert!(matches!(parse(b"<html>not a bundle</html>"), Err(BundleError::NotGlb(_))));
+    // Over the size limit: refused by its length, before any parsing.
+    let e = dipolar_web::bundle::parse_within(&bytes, 1000).unwrap_err();
+    assert!(
+        matches!(e, BundleError::TooLarge(n) if n == bytes.len()) && e.to_string().contains("up to"),
+        "{e}"
+    );
     let find =
         |pattern: &[u8]| bytes.windows(pattern.len()).position(|w| w == pattern).expect("in the JSON chunk");
     let mut v1 = bytes.clone();
