@@ -239,6 +239,8 @@ window.dipolarViewer = {
   },
   shareUrl: () => (viewer ? shareUrl() : null),
   frameTimeMs: () => (viewer ? viewer.frameTimeMs() : null),
+  // Destroy the GPU device as a driver reset would (tests of the lost-device report).
+  loseDevice: () => viewer?.loseDevice(),
   // Lower the size limit (tests; pages that embed the viewer on small devices).
   setMaxBundleBytes: (n) => { if (Number.isFinite(n) && n > 0) maxBundleBytes = Math.min(n, 1 << 30); },
   // Open a face by URL, as ?face= does.

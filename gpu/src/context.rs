@@ -38,6 +38,8 @@ pub struct Gpu {
     pub(crate) queue: wgpu::Queue,
     /// The adapter's name and backend, for reports.
     pub adapter: String,
+    /// Set (with wgpu's reason and message) once the device is lost.
+    lost: std::sync::Arc<std::sync::Mutex<Option<String>>>,
 }
 
 impl Gpu {
@@ -54,6 +56,19 @@ impl Gpu {
             .await
             .map_err(|e| GpuError::NoAdapter(e.to_string()))?;
         Self::with_adapter(adapter).await
+    }
+
+    /// Why the device was lost (driver reset, the browser reclaiming it, `lose`), once
+    /// it has been: nothing drawn after that reaches the screen, so callers report it.
+    pub fn lost(&self) -> Option<String> {
+        self.lost.lock().ok().and_then(|l| l.clone())
+    }
+
+    /// Destroys the device, as a driver reset would (for tests of the lost path).
+    pub fn lose(&self) {
+        self.device.destroy();
+        // Native backends report the loss on the next poll.
+        let _ = self.device.poll(wgpu::PollType::Poll);
     }
 
     async fn with_adapter(adapter: wgpu::Adapter) -> Result<Self, GpuError> {
@@ -73,7 +88,14 @@ impl Gpu {
             })
             .await
             .map_err(|e| GpuError::Device(e.to_string()))?;
-        Ok(Self { device, queue, adapter: format!("{} ({:?})", info.name, info.backend) })
+        let lost = std::sync::Arc::new(std::sync::Mutex::new(None));
+        let flag = lost.clone();
+        device.set_device_lost_callback(move |reason, message| {
+            if let Ok(mut l) = flag.lock() {
+                *l = Some(format!("{reason:?}: {message}"));
+            }
+        });
+        Ok(Self { device, queue, adapter: format!("{} ({:?})", info.name, info.backend), lost })
     }
 
     /// An adapter and device that can present to `canvas`, the canvas's surface and its

@@ -204,3 +204,12 @@ fn bad_input_is_an_error_not_a_panic() {
     let e = gpu.render(&face(cam, &p, &[1.0]), &ambient_only(1.0, true, false), &Settings::default(), &cam);
     assert!(matches!(e, Err(GpuError::Input(_))), "{e:?}");
 }
+
+#[test]
+fn a_lost_device_is_reported() {
+    let Some(gpu) = gpu() else { return };
+    assert_eq!(gpu.lost(), None);
+    gpu.lose();
+    let why = gpu.lost().expect("destroying the device reports it lost");
+    assert!(why.contains("Destroyed"), "{why}");
+}

@@ -162,6 +162,17 @@ try {
   const big = await settle(p4);
   check(big.state === 'error' && /up to 1 MB/.test(big.error), `an oversized bundle is refused with its size (${big.state}: ${big.error})`);
   await p4.close();
+  step('lost device');
+  // A lost GPU device is reported, not a frozen canvas.
+  const p5 = await browser.newPage();
+  await p5.goto(link);
+  check((await settle(p5)).state === 'ready', 'a fresh page loads the face');
+  await p5.evaluate(() => window.dipolarViewer.loseDevice());
+  await p5.evaluate(() => window.dipolarViewer.setState(window.dipolarViewer.getState())); // ask for a frame
+  await p5.waitForFunction(() => document.documentElement.dataset.viewerState === 'error', null, { timeout: 60000 });
+  const lost = await settle(p5);
+  check(lost.state === 'error' && /device was lost/.test(lost.error), `a lost device is reported (${lost.state}: ${lost.error})`);
+  await p5.close();
   check(errors.length === 0, `no uncaught page errors (${errors.join('; ')})`);
   console.log(JSON.stringify(results));
 } finally {

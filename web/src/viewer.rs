@@ -99,6 +99,13 @@ impl Viewer {
         Ok(())
     }
 
+    /// Destroys the GPU device, as a driver reset would: the next [`Viewer::frame`]
+    /// reports the loss (for tests of that path).
+    #[wasm_bindgen(js_name = loseDevice)]
+    pub fn lose_device(&self) {
+        self.gpu.lose();
+    }
+
     /// Resizes the drawing surface (canvas pixels).
     pub fn resize(&mut self, width: u32, height: u32) {
         self.size = (width.max(1), height.max(1));
@@ -109,6 +116,9 @@ impl Viewer {
     /// Draws if anything changed (and the previous frame is done); returns whether it
     /// drew. [`Viewer::frame_time_ms`] then reports the frame's time once the GPU is done.
     pub fn frame(&mut self) -> Result<bool, JsValue> {
+        if let Some(why) = self.gpu.lost() {
+            return Err(js_error(format!("the GPU device was lost ({why}): reload the page to continue")));
+        }
         self.poll();
         if !(self.redraw || self.relight || self.rebuild) || self.started_ms.is_some() {
             return Ok(false);
