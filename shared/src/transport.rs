@@ -190,6 +190,22 @@ impl Medium {
         }
     }
 
+    /// What leaves beyond radius `a_mm`, `Rd_total - rd_disc(a)`, without the
+    /// cancellation of that difference for the dipole: `alpha'/2 sum_z z e^{-sigma_tr d}/d`,
+    /// `d = sqrt(a^2 + z^2)` (the closed form behind [`dipole::rd_disc`]).
+    pub fn rd_outside(&self, a_mm: f64) -> f64 {
+        match self.model() {
+            Model::Dipole => {
+                let t = |z: f64| {
+                    let d = libm::hypot(a_mm, z);
+                    z * libm::exp(-self.sigma_tr() * d) / d
+                };
+                0.5 * self.alpha_prime() * (t(self.z_r_mm()) + t(self.z_v_mm()))
+            }
+            Model::MonteCarlo(_) => (self.rd() - self.rd_disc(a_mm)).max(0.0),
+        }
+    }
+
     /// Line-source response `L(x)` in 1/mm: the radiant exitance at distance `x_mm` from
     /// an infinite line of unit irradiance, `int Rd(sqrt(x^2 + y^2)) dy`
     /// ([`dipole::line_response`]).

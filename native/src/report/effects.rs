@@ -3,6 +3,7 @@
 //! to test which part of the fit).
 
 use super::Report;
+use super::fit_images::median_error;
 use crate::fit::fit_capture;
 use crate::fit::pixels::{Compensation, Reason};
 use crate::scene;
@@ -80,24 +81,9 @@ pub fn leaving_effects_out(r: &mut Report, quick: bool) -> Result<()> {
         let _ = std::fs::remove_dir_all(&capture);
         let face = face?;
         let t = &sim.truth;
-        let error = |pick: &dyn Fn(usize) -> ([f32; 3], [f32; 3])| -> String {
-            let e: Vec<String> = (0..3)
-                .map(|c| {
-                    let mut v: Vec<f64> = (0..face.mask.len())
-                        .filter(|&i| face.mask[i] == Reason::Fitted && t.mask[i] == 1.0)
-                        .map(|i| {
-                            let (got, want) = pick(i);
-                            (f64::from(got[c]) / f64::from(want[c]) - 1.0).abs()
-                        })
-                        .collect();
-                    v.sort_by(f64::total_cmp);
-                    v.get(v.len() / 2).map_or("-".into(), |m| format!("{:.2}", 100.0 * m))
-                })
-                .collect();
-            e.join(" / ") + " %"
-        };
-        let ld = error(&|i| (face.fits[i].ld_mm, t.ld_mm[i]));
-        let sa = error(&|i| (face.fits[i].sigma_a, t.sigma_a[i]));
+        let cell = |e: [f64; 3]| e.map(|v| format!("{:.2}", 100.0 * v)).join(" / ") + " %";
+        let ld = cell(median_error(&face, &sim, |i| (face.fits[i].ld_mm, t.ld_mm[i])));
+        let sa = cell(median_error(&face, &sim, |i| (face.fits[i].sigma_a, t.sigma_a[i])));
         let fitted = face.mask.iter().filter(|m| **m == Reason::Fitted).count();
         let _ = writeln!(r.md, "| {name} | {seconds:.1} s | {stages} | {ld} | {sa} | {fitted} |");
     }

@@ -13,7 +13,11 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// Median relative error per channel of a fitted quantity over fitted skin pixels.
-fn median_error(face: &Face, sim: &Simulation, pick: impl Fn(usize) -> ([f32; 3], [f32; 3])) -> [f64; 3] {
+pub(super) fn median_error(
+    face: &Face,
+    sim: &Simulation,
+    pick: impl Fn(usize) -> ([f32; 3], [f32; 3]),
+) -> [f64; 3] {
     [0, 1, 2].map(|c| {
         let mut e: Vec<f64> = (0..face.mask.len())
             .filter(|&i| face.mask[i] == Reason::Fitted && sim.truth.mask[i] == 1.0)

@@ -135,15 +135,28 @@ pub fn evaluate(
             .collect();
         best = best.min(start.elapsed().as_secs_f64());
     }
+    let results = cases
+        .iter()
+        .zip(&fits)
+        .map(|(case, fit)| (&case.truth, fit.estimate.map(|e| [e.ld_mm, e.sigma_a, e.sigma_s_prime])));
+    summarise(results, best / cases.len().max(1) as f64)
+}
+
+/// Median and 95th percentile of the relative errors of estimated `[ld, sigma_a,
+/// sigma_s']` against each truth (`None`: no estimate, counted as a failure).
+pub fn summarise<'a>(
+    results: impl IntoIterator<Item = (&'a Medium, Option<[f64; 3]>)>,
+    seconds_per_profile: f64,
+) -> Outcome {
     let mut errors = [Vec::new(), Vec::new(), Vec::new()];
     let mut failures = 0;
-    for (case, fit) in cases.iter().zip(&fits) {
-        let rel = |a: f64, b: f64| (a - b).abs() / b;
-        match fit.estimate {
+    for (truth, estimate) in results {
+        match estimate {
             Some(e) => {
-                errors[0].push(rel(e.ld_mm, case.truth.ld_mm()));
-                errors[1].push(rel(e.sigma_a, case.truth.sigma_a()));
-                errors[2].push(rel(e.sigma_s_prime, case.truth.sigma_s_prime()));
+                let want = [truth.ld_mm(), truth.sigma_a(), truth.sigma_s_prime()];
+                for q in 0..3 {
+                    errors[q].push((e[q] - want[q]).abs() / want[q]);
+                }
             }
             None => failures += 1,
         }
@@ -161,5 +174,5 @@ pub fn evaluate(
         median[i] = quantile(&mut errors[i], 0.5);
         p95[i] = quantile(&mut errors[i], 0.95);
     }
-    Outcome { median, p95, seconds_per_profile: best / cases.len().max(1) as f64, failures }
+    Outcome { median, p95, seconds_per_profile, failures }
 }

@@ -8,7 +8,7 @@
 //! The scale and offset enter linearly (analytic Jacobian columns); `ln ld` by a central
 //! difference. Start: the middle of the channel's table range, `s = 1`, `b = 0`.
 
-use super::harness::{Case, Config, Outcome, evaluate};
+use super::harness::{Case, Config, Outcome, evaluate, summarise};
 use super::{Report, pct};
 use dipolar_core::rng::XorShift;
 use dipolar_core::synth::profile_from_transfer;
@@ -90,42 +90,35 @@ fn fit_all(cases: &[Case], tables: &[ScatterTable; 3], noise_of_peak: f64, seed:
         })
         .collect();
     let start = Instant::now();
-    let mut errors = [Vec::new(), Vec::new(), Vec::new()];
-    let (mut failures, mut iterations) = (0, 0usize);
-    for (case, readings) in cases.iter().zip(&inputs) {
-        let spec = tables[case.channel as usize].spec();
-        let mid_px = (spec.ld_min_px * spec.ld_max_px).sqrt();
-        let problem = Profile {
-            readings,
-            rd: case.truth.rd(),
-            column: case.column,
-            pitch_mm,
-            stripes: spec.stripes,
-            harmonics: spec.harmonics,
-            x: Vector3::new((mid_px * pitch_mm).ln(), 1.0, 0.0),
-        };
-        let (solved, report) = LevenbergMarquardt::new().minimize(problem);
-        iterations += report.number_of_evaluations;
-        let ld = solved.x[0].exp();
-        match Medium::from_rd_ld(case.truth.rd(), ld, 1.3) {
-            Ok(m) if report.termination.was_successful() && ld.is_finite() => {
-                let rel = |a: f64, b: f64| (a - b).abs() / b;
-                errors[0].push(rel(m.ld_mm(), case.truth.ld_mm()));
-                errors[1].push(rel(m.sigma_a(), case.truth.sigma_a()));
-                errors[2].push(rel(m.sigma_s_prime(), case.truth.sigma_s_prime()));
+    let mut iterations = 0usize;
+    let estimates: Vec<Option<[f64; 3]>> = cases
+        .iter()
+        .zip(&inputs)
+        .map(|(case, readings)| {
+            let spec = tables[case.channel as usize].spec();
+            let mid_px = (spec.ld_min_px * spec.ld_max_px).sqrt();
+            let problem = Profile {
+                readings,
+                rd: case.truth.rd(),
+                column: case.column,
+                pitch_mm,
+                stripes: spec.stripes,
+                harmonics: spec.harmonics,
+                x: Vector3::new((mid_px * pitch_mm).ln(), 1.0, 0.0),
+            };
+            let (solved, report) = LevenbergMarquardt::new().minimize(problem);
+            iterations += report.number_of_evaluations;
+            let ld = solved.x[0].exp();
+            match Medium::from_rd_ld(case.truth.rd(), ld, 1.3) {
+                Ok(m) if report.termination.was_successful() && ld.is_finite() => {
+                    Some([m.ld_mm(), m.sigma_a(), m.sigma_s_prime()])
+                }
+                _ => None,
             }
-            _ => failures += 1,
-        }
-    }
-    let seconds = start.elapsed().as_secs_f64();
-    let quantile = |v: &mut Vec<f64>, q: f64| {
-        v.sort_by(f64::total_cmp);
-        v.get(((v.len().max(1) - 1) as f64 * q).round() as usize).copied().unwrap_or(f64::NAN)
-    };
-    let [mut a, mut b, mut c] = errors;
-    let median = [quantile(&mut a, 0.5), quantile(&mut b, 0.5), quantile(&mut c, 0.5)];
-    let p95 = [quantile(&mut a, 0.95), quantile(&mut b, 0.95), quantile(&mut c, 0.95)];
-    let outcome = Outcome { median, p95, seconds_per_profile: seconds / cases.len().max(1) as f64, failures };
+        })
+        .collect();
+    let seconds_per_profile = start.elapsed().as_secs_f64() / cases.len().max(1) as f64;
+    let outcome = summarise(cases.iter().map(|c| &c.truth).zip(estimates), seconds_per_profile);
     (outcome, iterations as f64 / cases.len().max(1) as f64)
 }
 

@@ -108,27 +108,15 @@ pub fn exitance(
     out
 }
 
-/// Radius beyond which `Rd` holds less than `tail` of `Rd_total`: the tail is
-/// `Rd_total - rd_disc(R)` (for the dipole `alpha'/2 sum_z z e^{-sigma_tr d}/d`, closed
-/// form; for any model from its disc integral), grown geometrically from `z_v`; capped
-/// at 500 mm (no absorption: a power-law tail).
+/// Radius beyond which `Rd` holds less than `tail` of `Rd_total` ([`Medium::rd_outside`]),
+/// grown geometrically from `z_v`; capped at 500 mm (no absorption: a power-law tail).
 pub fn cutoff_radius(m: &Medium, tail: f64) -> f64 {
     let total = m.rd();
     if total <= 0.0 {
         return 0.0;
     }
-    let beyond = |r: f64| match m.model() {
-        dipolar_core::Model::Dipole => {
-            let t = |z: f64| {
-                let d = r.hypot(z);
-                z * (-m.sigma_tr() * d).exp() / d
-            };
-            0.5 * m.alpha_prime() * (t(m.z_r_mm()) + t(m.z_v_mm()))
-        }
-        dipolar_core::Model::MonteCarlo(_) => total - m.rd_disc(r),
-    };
     let mut r = m.z_v_mm().max(1e-3);
-    while beyond(r) > tail * total && r < 500.0 {
+    while m.rd_outside(r) > tail * total && r < 500.0 {
         r *= 1.2;
     }
     r.min(500.0)

@@ -71,6 +71,11 @@ fn profile_functions_are_consistent() {
         let m = mc_medium(sa, ss);
         assert!(rel(m.line_transfer(0.0), m.rd()) < 1e-12);
         assert!(rel(m.rd_disc(f64::INFINITY), m.rd()) < 1e-12);
+        for a in [0.5, 2.0, 10.0] {
+            let d = Medium::from_coefficients(sa, ss, 1.3).unwrap();
+            assert!((d.rd_outside(a) - (d.rd() - d.rd_disc(a))).abs() < 1e-12, "dipole outside {a}");
+            assert!((m.rd_outside(a) - (m.rd() - m.rd_disc(a))).abs() < 1e-12, "mc outside {a}");
+        }
         let far = 900.0 / ss; // inside rho_max = 1000 scattering lengths
         let tabulated = m.rd_disc(far);
         assert!(tabulated <= m.rd() && tabulated > 0.99 * m.rd(), "{tabulated} of {}", m.rd());
