@@ -74,6 +74,10 @@ enum Command {
     Scene(cmd::scene::Args),
     Simulate(cmd::simulate::Args),
     Check(cmd::check::Args),
+    #[cfg(feature = "camera")]
+    Cameras(cmd::cameras::Args),
+    #[cfg(feature = "camera")]
+    Capture(cmd::capture::Args),
     Fit(cmd::fit::Args),
     FitProfiles(cmd::fit_profiles::Args),
     Sog(cmd::sog::Args),
@@ -95,6 +99,10 @@ pub fn run() -> ExitCode {
         Command::Scene(a) => cmd::scene::run(&a),
         Command::Simulate(a) => cmd::simulate::run(&a),
         Command::Check(a) => cmd::check::run(&a),
+        #[cfg(feature = "camera")]
+        Command::Cameras(a) => cmd::cameras::run(&a),
+        #[cfg(feature = "camera")]
+        Command::Capture(a) => cmd::capture::run(&a),
         Command::Fit(a) => cmd::fit::run(&a),
         Command::FitProfiles(a) => cmd::fit_profiles::run(&a),
         Command::Sog(a) => cmd::sog::run(&a),

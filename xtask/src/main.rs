@@ -109,7 +109,46 @@ fn setup() -> Result {
             run(rustup(&["component", "add", component]), &format!("rustup component add {component}"))?;
         }
     }
+    ensure_aravis()?;
     node_tools()
+}
+
+/// Installs Debian `packages` (needs root); when the package lists are stale (a fresh
+/// image), refreshes them once and retries.
+fn apt_install(packages: &[&str], otherwise: &str) -> Result {
+    let what = format!("apt-get install {} (needs root; {otherwise})", packages.join(" "));
+    let install = || {
+        let mut apt = Command::new("apt-get");
+        apt.args(["install", "-y", "--no-install-recommends"])
+            .args(packages)
+            .env("DEBIAN_FRONTEND", "noninteractive");
+        apt
+    };
+    if run(install(), &what).is_ok() {
+        return Ok(());
+    }
+    let mut update = Command::new("apt-get");
+    update.arg("update").env("DEBIAN_FRONTEND", "noninteractive");
+    run(update, "apt-get update")?;
+    run(install(), &what)
+}
+
+/// aravis for `dipolar capture` (the `camera` feature, on by default): its headers and
+/// pkg-config files to build against, libusb's (Debian's libaravis-dev forgets them),
+/// and `aravis-tools` for the GigE Vision fake camera the tests run as a process.
+fn ensure_aravis() -> Result {
+    let has = |probe: &mut Command| {
+        probe.stdout(Stdio::null()).stderr(Stdio::null()).status().is_ok_and(|s| s.success())
+    };
+    let libs = has(Command::new("pkg-config").args(["--exists", "aravis-0.8", "libusb-1.0"]));
+    let tools = has(Command::new("arv-fake-gv-camera-0.8").arg("--help"));
+    if !(libs && tools) {
+        apt_install(
+            &["pkg-config", "libaravis-dev", "libusb-1.0-0-dev", "aravis-tools"],
+            "or build dipolar with --no-default-features, without camera capture",
+        )?;
+    }
+    Ok(())
 }
 
 /// Node and the npm tools the tests drive (Khronos glTF-Validator), from `tools/package.json`.
@@ -123,18 +162,12 @@ fn node_tools() -> Result {
             .is_ok_and(|s| s.success())
     };
     if !(has("node") && has("npm")) {
-        let mut apt = Command::new("apt-get");
-        apt.args(["install", "-y", "--no-install-recommends", "nodejs", "npm"])
-            .env("DEBIAN_FRONTEND", "noninteractive");
-        run(apt, "apt-get install nodejs npm (needs root; or install Node 18+ yourself)")?;
+        apt_install(&["nodejs", "npm"], "or install Node 18+ yourself")?;
     }
     ensure_lavapipe()?;
     // Chromium for the browser tests (WebGPU on SwiftShader, headless).
     if !Path::new("/usr/bin/chromium").is_file() {
-        let mut apt = Command::new("apt-get");
-        apt.args(["install", "-y", "--no-install-recommends", "chromium"])
-            .env("DEBIAN_FRONTEND", "noninteractive");
-        run(apt, "apt-get install chromium (needs root; or install Chromium yourself)")?;
+        apt_install(&["chromium"], "or install Chromium yourself")?;
     }
     let tools = root().join("tools");
     let installed = ["gltf-validator", "playwright-core", "binaryen"]
@@ -208,10 +241,7 @@ fn ensure_lavapipe() -> Result {
         .map(|d| d.flatten().any(|e| e.file_name().to_string_lossy().starts_with("lvp_icd")))
         .unwrap_or(false);
     if !lavapipe {
-        let mut apt = Command::new("apt-get");
-        apt.args(["install", "-y", "--no-install-recommends", "mesa-vulkan-drivers", "libvulkan1"])
-            .env("DEBIAN_FRONTEND", "noninteractive");
-        run(apt, "apt-get install mesa-vulkan-drivers libvulkan1 (needs root; or install a Vulkan driver)")?;
+        apt_install(&["mesa-vulkan-drivers", "libvulkan1"], "or install a Vulkan driver")?;
     }
     Ok(())
 }

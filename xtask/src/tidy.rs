@@ -7,7 +7,9 @@ use std::path::Path;
 
 pub fn check(root: &Path) -> Result<(), String> {
     let mut problems = Vec::new();
-    for dir in ["shared/src", "gpu/src", "native/src", "web/src", "xtask/src", "tests"] {
+    for dir in
+        ["shared/src", "gpu/src", "camera/src", "camera/tests", "native/src", "web/src", "xtask/src", "tests"]
+    {
         visit(&root.join(dir), &mut |path| {
             let text = std::fs::read_to_string(path).unwrap_or_default();
             let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("");

@@ -7,6 +7,10 @@
 //! The manifest is written last, so a directory with a manifest is complete;
 //! [`validate`] checks one against this format.
 
+pub mod journal;
+pub mod projector;
+pub mod rig;
+pub mod session;
 pub mod write;
 
 use crate::files::sha256_hex;
@@ -275,7 +279,7 @@ pub fn validate(dir: &Path) -> Result<Manifest> {
     Ok(m)
 }
 
-fn check_file(dir: &Path, file: &str, sha256: &str) -> Result<()> {
+pub(crate) fn check_file(dir: &Path, file: &str, sha256: &str) -> Result<()> {
     let rel = Path::new(file);
     if rel.is_absolute() || rel.components().any(|c| matches!(c, std::path::Component::ParentDir)) {
         bail!("{file}: file names must stay inside the capture directory");

@@ -2,10 +2,7 @@
 //! (exposure, black level, and noise and saturation as declared), the frames, the
 //! ground truth, and the manifest last.
 
-use super::{
-    CameraCalibration, FORMAT, FileRef, Frame, FrameEncoding, MANIFEST, Manifest, Patterns, Pinhole, Plane,
-    ProjectorCalibration, Source, Timing,
-};
+use super::{FORMAT, FileRef, Frame, FrameEncoding, MANIFEST, Manifest, Patterns, Source, Timing};
 use crate::files::{sha256_hex, write_atomic};
 use crate::imageio::{Channels, exr_bytes, png16_rgb_bytes, rgb_channels};
 use crate::scene::LoadedScene;
@@ -124,17 +121,7 @@ pub fn write_simulated(
     }
     sim.timings.push(("ground truth files".into(), start.elapsed().as_secs_f64()));
 
-    let pinhole = |view: &crate::scene::View| {
-        let p = crate::scene::rig::Pinhole::from_view(view);
-        let r = p.world_from_view_rotation;
-        Pinhole {
-            resolution: view.resolution,
-            focal_px: p.focal_px,
-            centre_px: p.centre_px.to_array(),
-            world_from_view: [r.x_axis.to_array(), r.y_axis.to_array(), r.z_axis.to_array()],
-            position_mm: p.position_mm.to_array(),
-        }
-    };
+    let rig = super::rig::Rig::of_scene(scene);
     let scene_bytes = std::fs::read(scene_path).ok();
     let manifest = Manifest {
         format: FORMAT.into(),
@@ -145,16 +132,8 @@ pub fn write_simulated(
             scene_sha256: scene_bytes.as_deref().map(sha256_hex),
             effects: s.effects.list().iter().filter(|(_, on)| *on).map(|(e, _)| e.to_string()).collect(),
         },
-        camera: CameraCalibration {
-            pinhole: pinhole(&s.camera.view()),
-            bit_depth: s.camera.bit_depth,
-            black_level: s.camera.black_level,
-            channels: vec!["R".into(), "G".into(), "B".into()],
-        },
-        projector: ProjectorCalibration {
-            pinhole: pinhole(&s.projector.view()),
-            black_level: if s.effects.projector_black { s.projector.black_level } else { 0.0 },
-        },
+        camera: rig.camera,
+        projector: rig.projector,
         patterns: Patterns {
             stripe_width: s.patterns.stripe_width,
             stripe_gap: s.patterns.stripe_gap,
@@ -163,12 +142,8 @@ pub fn write_simulated(
             gray_rows: s.patterns.gray_rows,
         },
         exposures: exposures.clone(),
-        reflectance_standard: s.capture.reflectance_standard,
-        reflectance_standard_plane: {
-            let look_at = glam::DVec3::from(s.projector.look_at_mm);
-            let normal = (glam::DVec3::from(s.projector.position_mm) - look_at).normalize();
-            Plane { point_mm: look_at.to_array(), normal: normal.to_array() }
-        },
+        reflectance_standard: rig.reflectance_standard,
+        reflectance_standard_plane: rig.reflectance_standard_plane,
         frame_encoding: encoding,
         frames,
         standard_frames,

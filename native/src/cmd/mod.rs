@@ -1,5 +1,9 @@
 //! One module per subcommand.
 
+#[cfg(feature = "camera")]
+pub mod cameras;
+#[cfg(feature = "camera")]
+pub mod capture;
 pub mod check;
 pub mod fit;
 pub mod fit_profiles;

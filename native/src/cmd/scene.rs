@@ -11,7 +11,7 @@ use std::process::ExitCode;
 /// effects it declares: what `dipolar simulate` will compute.
 #[derive(clap::Args, Debug)]
 #[command(
-    after_help = "Examples:\n  dipolar scene examples/scenes/default.toml\n  dipolar scene examples/scenes/flat-slab.toml --json"
+    after_help = "Examples:\n  dipolar scene examples/scenes/default.toml\n  dipolar scene examples/scenes/flat-slab.toml --json\n  dipolar scene examples/scenes/default.toml --rig rig.json"
 )]
 pub struct Args {
     /// The scene file (TOML, see docs/scene-format.md).
@@ -30,6 +30,10 @@ pub struct Args {
     /// preview of the rig.
     #[arg(long, value_name = "FILE")]
     camera_png: Option<PathBuf>,
+    /// Also write the scene's rig as a rig file (dipolar-rig/1 JSON: camera and
+    /// projector calibration, reflectance standard), for `dipolar capture --rig`.
+    #[arg(long, value_name = "FILE")]
+    rig: Option<PathBuf>,
 }
 
 pub fn run(args: &Args) -> Result<ExitCode> {
@@ -38,6 +42,11 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let mesh = loaded.load_mesh()?;
     if let Some(path) = &args.mesh_obj {
         crate::files::write_atomic(path, obj_text(&mesh).as_bytes())?;
+    }
+    if let Some(path) = &args.rig {
+        let rig = crate::capture::rig::Rig::of_scene(&loaded);
+        let json = serde_json::to_string_pretty(&rig)?;
+        crate::files::write_atomic(path, format!("{json}\n").as_bytes())?;
     }
     if let Some(path) = &args.camera_png {
         crate::files::write_atomic(path, &camera_preview_png(&loaded, &mesh)?)?;

@@ -1,0 +1,71 @@
+//! aravis' GigE Vision fake camera, in-process on 127.0.0.1, with frames from a
+//! callback: the test rig for capture (a simulated scene seen through the real GigE
+//! Vision stack) and a camera for demonstrations without hardware.
+
+use crate::CameraError;
+use crate::ffi;
+use crate::pixels::Format;
+
+/// One frame the fake camera is about to send.
+pub struct FillRequest<'a> {
+    /// The frame's bytes (fill `width * height * bytes_per_pixel`).
+    pub data: &'a mut [u8],
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// The exposure the camera is set to, µs.
+    pub exposure_us: u32,
+    /// The gain the camera is set to (raw register value).
+    pub gain: u32,
+    /// The pixel format the camera is set to (`None`: one Dipolar does not read).
+    pub format: Option<Format>,
+}
+
+/// What renders each frame.
+pub type FillFn = Box<dyn Fn(FillRequest<'_>) + Send + Sync>;
+
+/// A fake GigE Vision camera listening on 127.0.0.1 (port 3956, so one at a time per
+/// machine). Open it with [`crate::Camera::open`]`(Some("127.0.0.1"))`.
+pub struct FakeGvCamera {
+    // Field order matters: the camera (and its threads) goes before the callback.
+    camera: Option<aravis::GvFakeCamera>,
+    fill: Box<FillFn>,
+}
+
+impl FakeGvCamera {
+    /// Starts a fake camera with serial number `serial` whose frames `fill` renders.
+    pub fn start(
+        serial: &str,
+        fill: impl Fn(FillRequest<'_>) + Send + Sync + 'static,
+    ) -> Result<Self, CameraError> {
+        let camera = aravis::GvFakeCamera::new(Some("127.0.0.1"), Some(serial));
+        if !camera.is_running() {
+            return Err(CameraError::Aravis {
+                doing: "starting the GigE Vision fake camera on 127.0.0.1".into(),
+                message: "it is not listening (is port 3956 taken by another fake camera?)".into(),
+            });
+        }
+        let fill: Box<FillFn> = Box::new(Box::new(fill));
+        ffi::set_fill_pattern(&camera, &fill);
+        Ok(Self { camera: Some(camera), fill })
+    }
+
+    /// The address to open it by.
+    pub fn address(&self) -> &'static str {
+        "127.0.0.1"
+    }
+
+    /// Stops the camera now (as if unplugged): later grabs time out.
+    pub fn stop(&mut self) {
+        self.camera = None;
+    }
+}
+
+impl Drop for FakeGvCamera {
+    fn drop(&mut self) {
+        // The camera's threads call `fill`: stop them first.
+        self.camera = None;
+        let _ = &self.fill;
+    }
+}

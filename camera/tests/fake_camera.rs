@@ -1,0 +1,55 @@
+//! The camera layer through the real GigE Vision stack: aravis' fake camera on
+//! 127.0.0.1, its frames rendered by the test. One test function: port 3956 is shared.
+
+use dipolar_camera::pixels::Format;
+use dipolar_camera::{Camera, CameraError, FakeGvCamera, Settings, Trigger};
+use std::time::Duration;
+
+#[test]
+fn frames_rendered_by_the_fake_camera_arrive_exposure_scaled_and_intact() {
+    // Each frame: pixel i reads (i mod 100) / 100 of full scale per ms of exposure.
+    let mut fake = FakeGvCamera::start("DIPOLAR1", |r| {
+        let Some(format) = r.format else { return };
+        let n = (r.width * r.height * format.channels()) as usize;
+        let ms = r.exposure_us as f32 / 1000.0;
+        let readings: Vec<f32> = (0..n).map(|i| (i % 100) as f32 / 100.0 * ms).collect();
+        format.encode(&readings, r.data);
+    })
+    .unwrap();
+    let mut camera = Camera::open(Some(fake.address())).unwrap();
+    let features = camera.features();
+    assert!(features.iter().any(|(n, v)| n == "PixelFormat" && v.contains("Mono16")), "{features:?}");
+    let settings = Settings {
+        region: Some([0, 0, 64, 48]),
+        frame_timeout: Duration::from_millis(1500),
+        ..Settings::default()
+    };
+    let configured = camera.configure(&settings).unwrap();
+    assert_eq!(configured.format, Format::Mono16, "16-bit preferred");
+    assert_eq!(configured.region, [0, 0, 64, 48]);
+    for exposure_us in [1000.0, 500.0] {
+        let frame = camera.grab(exposure_us).unwrap();
+        assert_eq!((frame.width, frame.height, frame.channels, frame.bits), (64, 48, 1, 16));
+        let ms = (exposure_us / 1000.0) as f32;
+        for (i, v) in frame.data.iter().enumerate() {
+            let want = (i % 100) as f32 / 100.0 * ms;
+            assert!((v - want).abs() <= 1.0 / 65535.0, "pixel {i}: {v} vs {want}");
+        }
+    }
+    // What the camera cannot do is an error, not a panic.
+    let bad = Settings { pixel_format: Some("BayerRG16".into()), ..settings.clone() };
+    assert!(matches!(camera.configure(&bad), Err(CameraError::UnsupportedPixelFormat { .. })));
+    let line = Settings { trigger: Trigger::Line("Line7".into()), ..settings.clone() };
+    let err = camera.configure(&line).err();
+    assert!(err.is_some(), "no Line7 on the fake camera");
+    camera.configure(&settings).unwrap();
+    let out_of_range = camera.grab(1e12).unwrap_err();
+    assert!(out_of_range.to_string().contains("outside the camera's range"), "{out_of_range}");
+    assert!(camera.grab(f64::NAN).is_err());
+    // Unplugged: the next grab times out with a message, never hangs.
+    fake.stop();
+    let gone = camera.grab(1000.0).unwrap_err();
+    assert!(matches!(gone, CameraError::Timeout { .. } | CameraError::Lost { .. }), "{gone}");
+    assert!(gone.to_string().contains("camera"), "{gone}");
+    assert!(Camera::open(Some("no-such-camera-9")).is_err());
+}

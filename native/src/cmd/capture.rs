@@ -1,0 +1,265 @@
+//! `dipolar capture`: record a capture directory with a GenICam camera and a
+//! projector (the reflectance standard, then the whole sequence), resumable.
+
+use crate::args::StripeArgs;
+use crate::capture::Patterns;
+use crate::capture::journal::Journal;
+use crate::capture::projector::{Headless, Projector};
+use crate::capture::rig::Rig;
+use crate::capture::session::{self, Operator, Plan, RawFrame};
+use crate::progress::Bars;
+use anyhow::{Context, Result, bail};
+use dipolar_camera::{Settings, Trigger};
+use std::io::BufRead;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+/// The published capture time of the whole sequence (Tariq et al. 2006, section 5).
+const PUBLISHED_S: f64 = 18.0;
+
+/// Record a capture: the reflectance standard, then every pattern of the sequence at
+/// every exposure, through a GenICam camera (aravis).
+///
+/// Frames land in the capture directory format (docs/capture-format.md), each written
+/// under a temporary name and renamed; the journal `capture.partial.json` lists what
+/// has landed, so a crash or an unplugged camera loses at most the pattern in flight
+/// and `--resume DIR` records the rest. `capture.json` appears when the capture is
+/// complete. A camera without colour records each pattern under the projector's red,
+/// green and blue primaries in turn.
+#[derive(clap::Args, Debug)]
+#[command(after_help = "Examples:\n  \
+    dipolar cameras\n  \
+    dipolar patterns --projector 1024x768 --out patterns\n  \
+    dipolar capture --camera 127.0.0.1 --rig rig.json --projector headless --patterns patterns --out capture\n  \
+    dipolar capture --resume capture --camera 127.0.0.1 --projector headless --patterns patterns\n\n\
+    The rig file (dipolar-rig/1) is the calibration; `dipolar scene SCENE --rig rig.json` writes a\n\
+    simulated rig's. With --projector headless, each pattern is announced on stdout as\n\
+    `show FILE [red|green|blue]` for the software that drives the projector.")]
+pub struct Args {
+    /// Camera id or address (`dipolar cameras` lists them); the first one found if left out.
+    #[arg(long)]
+    camera: Option<String>,
+    /// The projector: `headless` (patterns shown by other software, cued on stdout).
+    #[arg(long, default_value = "headless")]
+    projector: String,
+    /// Pattern images from `dipolar patterns` (headless projector).
+    #[arg(long, value_name = "DIR")]
+    patterns: Option<PathBuf>,
+    /// Headless projector: time the other software needs to show a cued pattern, ms.
+    #[arg(long, default_value_t = 150)]
+    settle_ms: u64,
+    /// New capture directory.
+    #[arg(long, value_name = "DIR", required_unless_present = "resume", conflicts_with = "resume")]
+    out: Option<PathBuf>,
+    /// Finish an interrupted capture (its settings come from its journal).
+    #[arg(long, value_name = "DIR")]
+    resume: Option<PathBuf>,
+    /// The rig's calibration (dipolar-rig/1 JSON), for a new capture.
+    #[arg(long, value_name = "FILE", required_unless_present = "resume")]
+    rig: Option<PathBuf>,
+    #[command(flatten)]
+    stripes: StripeArgs,
+    /// Leave out the Gray codes of the rows.
+    #[arg(long)]
+    no_gray_rows: bool,
+    /// Exposure time of the shortest exposure, µs.
+    #[arg(long, default_value_t = 10000.0)]
+    exposure_us: f64,
+    /// Exposures per pattern (HDR bracketing).
+    #[arg(long, default_value_t = 2)]
+    brackets: u32,
+    /// Ratio between successive exposures.
+    #[arg(long, default_value_t = 4.0)]
+    bracket_ratio: f64,
+    /// GenICam pixel format (default: the first of Mono16, Mono12, Mono10, RGB8, Mono8 offered).
+    #[arg(long)]
+    pixel_format: Option<String>,
+    /// Sensor region X,Y,WIDTH,HEIGHT, pixels (must match the rig's camera resolution).
+    #[arg(long, value_parser = parse_region)]
+    region: Option<[u32; 4]>,
+    /// Gain, in the camera's unit.
+    #[arg(long)]
+    gain: Option<f64>,
+    /// `software`, or a hardware trigger line such as `Line0`.
+    #[arg(long, default_value = "software")]
+    trigger: String,
+    /// How long to wait for a frame beyond its exposure, ms.
+    #[arg(long, default_value_t = 2000)]
+    frame_timeout_ms: u64,
+    /// Projector latency, ms (skips the black-to-white measurement).
+    #[arg(long)]
+    latency_ms: Option<u64>,
+    /// Do not wait for Enter before the standard and before the sequence.
+    #[arg(long)]
+    no_prompt: bool,
+    /// No progress bars.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn parse_region(s: &str) -> Result<[u32; 4], String> {
+    let v: Vec<u32> = s
+        .split(',')
+        .map(|p| p.trim().parse())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{s}': expected X,Y,WIDTH,HEIGHT in pixels, e.g. 0,0,1280,960"))?;
+    <[u32; 4]>::try_from(v).map_err(|_| format!("'{s}': expected four numbers X,Y,WIDTH,HEIGHT"))
+}
+
+/// Prompts on the terminal (Enter to go on).
+struct Terminal {
+    prompt: bool,
+}
+
+impl Operator for Terminal {
+    fn ready(&mut self, message: &str) -> Result<()> {
+        eprintln!("{message}");
+        if self.prompt {
+            eprint!("Press Enter when ready (Ctrl-C aborts; --resume continues later) ");
+            let mut line = String::new();
+            let read = std::io::stdin().lock().read_line(&mut line).context("reading the answer")?;
+            if read == 0 {
+                bail!("no answer on standard input (give --no-prompt to capture without asking)");
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A dipolar-camera camera as the capture loop sees it.
+pub struct AravisCamera {
+    camera: dipolar_camera::Camera,
+    channels: u32,
+}
+
+impl AravisCamera {
+    /// Opens and configures a camera.
+    pub fn open(id: Option<&str>, settings: &Settings) -> Result<Self> {
+        let mut camera = dipolar_camera::Camera::open(id)?;
+        let configured =
+            camera.configure(settings).with_context(|| format!("configuring camera {}", camera.info().id))?;
+        eprintln!(
+            "camera {} {} ({}): {} {}x{}, exposure {:.0}..{:.0} µs",
+            camera.info().vendor,
+            camera.info().model,
+            camera.info().address,
+            configured.format.name(),
+            configured.region[2],
+            configured.region[3],
+            configured.exposure_bounds_us.0,
+            configured.exposure_bounds_us.1
+        );
+        Ok(Self { camera, channels: configured.format.channels() })
+    }
+}
+
+impl session::Camera for AravisCamera {
+    fn channels(&self) -> u32 {
+        self.channels
+    }
+    fn grab(&mut self, exposure_us: f64) -> Result<RawFrame> {
+        let f = self.camera.grab(exposure_us)?;
+        Ok(RawFrame { width: f.width, height: f.height, channels: f.channels, bits: f.bits, data: f.data })
+    }
+}
+
+pub fn run(args: &Args) -> Result<ExitCode> {
+    let (dir, journal) = match (&args.resume, &args.out) {
+        (Some(dir), _) => (dir.clone(), Journal::load(dir)?),
+        (None, Some(dir)) => {
+            let rig_path = args.rig.as_ref().context("--rig FILE is needed for a new capture")?;
+            let rig = Rig::load(rig_path)?;
+            if dir.join(crate::capture::journal::JOURNAL).is_file() {
+                bail!(
+                    "{}: holds an interrupted capture; finish it with --resume {0} or choose another --out",
+                    dir.display()
+                );
+            }
+            if !(args.brackets >= 1 && args.brackets <= 8) {
+                bail!("--brackets {}: 1 to 8 exposures", args.brackets);
+            }
+            if !(args.bracket_ratio.is_finite() && args.bracket_ratio > 1.0) {
+                bail!("--bracket-ratio {}: must be > 1", args.bracket_ratio);
+            }
+            let stripes = args.stripes.pattern()?;
+            let plan = Plan {
+                rig,
+                patterns: Patterns {
+                    stripe_width: stripes.width_px(),
+                    stripe_gap: stripes.gap_px(),
+                    orientation: "vertical".into(),
+                    gray_columns: true,
+                    gray_rows: !args.no_gray_rows,
+                },
+                exposures: (0..args.brackets).map(|i| args.bracket_ratio.powi(i as i32)).collect(),
+                base_exposure_us: args.exposure_us,
+            };
+            (dir.clone(), plan.journal()?)
+        }
+        (None, None) => bail!("give --out DIR (or --resume DIR)"),
+    };
+    let sequence = journal.manifest.sequence()?;
+    let mut projector: Box<dyn Projector> = match args.projector.as_str() {
+        "headless" => {
+            let patterns = args.patterns.as_ref().context(
+                "--projector headless needs --patterns DIR (write it with `dipolar patterns --projector WxH --out DIR`)",
+            )?;
+            Box::new(Headless::new(
+                patterns,
+                &sequence,
+                Duration::from_millis(args.settle_ms),
+                Box::new(std::io::stdout()),
+            )?)
+        }
+        other => bail!(
+            "--projector {other}: this build drives projectors headless only (--projector headless --patterns DIR, \
+             with the patterns shown by your projector software)"
+        ),
+    };
+    let trigger = match args.trigger.as_str() {
+        "software" => Trigger::Software,
+        line => Trigger::Line(line.to_string()),
+    };
+    let settings = Settings {
+        pixel_format: args.pixel_format.clone(),
+        region: args.region,
+        gain: args.gain,
+        trigger,
+        frame_timeout: Duration::from_millis(args.frame_timeout_ms),
+    };
+    let mut camera = AravisCamera::open(args.camera.as_deref(), &settings)?;
+    let start = Instant::now();
+    let bars = Bars::new(args.quiet);
+    let summary = session::capture(
+        &dir,
+        journal,
+        &mut camera,
+        projector.as_mut(),
+        &mut Terminal { prompt: !args.no_prompt },
+        args.latency_ms.map(Duration::from_millis),
+        &bars,
+    )?;
+    crate::sim::run::Progress::stage(&bars, "", 0);
+    let m = &summary.manifest;
+    eprintln!(
+        "captured {} frames ({} patterns x {} exposures + standard; {} recorded now) in {:.1} s",
+        m.frames.len() + m.standard_frames.len(),
+        sequence.images().len(),
+        m.exposures.len(),
+        summary.frames_recorded,
+        start.elapsed().as_secs_f64()
+    );
+    if summary.shows > 0 {
+        eprintln!(
+            "sequence: {} patterns shown in {:.1} s, {:.1} patterns/s (published: the whole sequence in {PUBLISHED_S:.0} s); projector latency {} ms ({})",
+            summary.shows,
+            summary.sequence_s,
+            summary.shows as f64 / summary.sequence_s.max(1e-9),
+            summary.latency.as_millis(),
+            if summary.latency_measured { "measured" } else { "given" }
+        );
+    }
+    outln!("{}", dir.join(crate::capture::MANIFEST).display());
+    Ok(ExitCode::SUCCESS)
+}
