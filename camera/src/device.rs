@@ -34,6 +34,9 @@ pub struct Settings {
     pub gain: Option<f64>,
     /// Trigger source.
     pub trigger: Trigger,
+    /// Frame rate cap, Hz (`AcquisitionFrameRate`), for cameras that limit triggered
+    /// frames by it.
+    pub frame_rate_hz: Option<f64>,
     /// How long to wait for a frame after the trigger, beyond the exposure.
     pub frame_timeout: Duration,
 }
@@ -235,6 +238,19 @@ impl Camera {
             }
             None => self.has_gain().then(|| c.gain().ok()).flatten(),
         };
+        if let Some(rate) = settings.frame_rate_hz {
+            self.require("AcquisitionFrameRate", "--frame-rate")?;
+            let (lo, hi) = c.frame_rate_bounds().map_err(CameraError::aravis("reading frame-rate bounds"))?;
+            if !(lo..=hi).contains(&rate) {
+                return Err(CameraError::OutOfRange {
+                    setting: "frame rate (Hz)".into(),
+                    value: rate,
+                    min: lo,
+                    max: hi,
+                });
+            }
+            c.set_frame_rate(rate).map_err(CameraError::aravis("setting the frame rate"))?;
+        }
         self.require("ExposureTime", "exposure bracketing")
             .or_else(|_| self.require("ExposureTimeAbs", "exposure bracketing"))?;
         let exposure_bounds_us =

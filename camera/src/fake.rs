@@ -48,6 +48,19 @@ impl FakeGvCamera {
         }
         let fill: Box<FillFn> = Box::new(Box::new(fill));
         ffi::set_fill_pattern(&camera, &fill);
+        // Two fake cameras can both bind 127.0.0.1:3956, and then either answers: make
+        // sure the one that answers is this one.
+        let here: Vec<String> =
+            crate::devices().into_iter().filter(|d| d.address == "127.0.0.1").map(|d| d.id).collect();
+        if here.len() != 1 || !here[0].ends_with(serial) {
+            return Err(CameraError::Aravis {
+                doing: format!("starting the GigE Vision fake camera {serial} on 127.0.0.1"),
+                message: format!(
+                    "other cameras answer there ({}): stop them (an `arv-fake-gv-camera-0.8` process?)",
+                    here.join(", ")
+                ),
+            });
+        }
         Ok(Self { camera: Some(camera), fill })
     }
 

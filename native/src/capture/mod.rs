@@ -7,11 +7,18 @@
 //! The manifest is written last, so a directory with a manifest is complete;
 //! [`validate`] checks one against this format.
 
+// The capture loop runs with the `camera` feature (and in tests).
+#[cfg_attr(not(feature = "camera"), allow(dead_code))]
 pub mod journal;
+#[cfg_attr(not(feature = "camera"), allow(dead_code))]
 pub mod projector;
 pub mod rig;
+#[cfg_attr(not(feature = "camera"), allow(dead_code))]
 pub mod session;
 pub mod write;
+
+#[cfg(all(test, feature = "camera"))]
+mod tests;
 
 use crate::files::sha256_hex;
 use anyhow::{Context, Result, bail};

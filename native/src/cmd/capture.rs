@@ -81,6 +81,9 @@ pub struct Args {
     /// Gain, in the camera's unit.
     #[arg(long)]
     gain: Option<f64>,
+    /// Frame rate cap, Hz (cameras that pace triggered frames by `AcquisitionFrameRate`).
+    #[arg(long)]
+    frame_rate: Option<f64>,
     /// `software`, or a hardware trigger line such as `Line0`.
     #[arg(long, default_value = "software")]
     trigger: String,
@@ -226,6 +229,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         region: args.region,
         gain: args.gain,
         trigger,
+        frame_rate_hz: args.frame_rate,
         frame_timeout: Duration::from_millis(args.frame_timeout_ms),
     };
     let mut camera = AravisCamera::open(args.camera.as_deref(), &settings)?;

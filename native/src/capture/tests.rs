@@ -1,0 +1,215 @@
+//! Capture through the real GigE Vision stack: aravis' fake camera on 127.0.0.1 renders,
+//! for whatever the capture loop has on the projector, the simulator's image at the
+//! requested exposure (camera noise and clipping included). The camera is unplugged
+//! mid-capture, the capture resumed, and the result fitted against the simulator's
+//! ground truth beside a directly simulated capture of the same scene.
+
+use super::journal::{JOURNAL, Journal};
+use super::projector::{Cue, Projector};
+use super::rig::Rig;
+use super::session::{self, Operator, Plan};
+use super::{MANIFEST, Patterns};
+use crate::cmd::capture::AravisCamera;
+use crate::fit::fit_capture;
+use crate::fit::pixels::{Compensation, Reason};
+use crate::scene::{self, LoadedScene};
+use crate::sim::camera::{Counters, expose};
+use crate::sim::run::{Options, Simulation, simulate};
+use anyhow::Result;
+use dipolar_camera::{FakeGvCamera, Settings};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// Port 3956 is shared: one fake camera at a time in this test binary.
+static PORT: Mutex<()> = Mutex::new(());
+
+/// What the projector shows now: the image's index in the sequence (`None`: the
+/// reflectance standard under the fully lit image) and the primary's channel.
+type Shown = Arc<Mutex<(Option<usize>, usize)>>;
+
+const BASE_US: f64 = 2000.0;
+
+fn scene() -> LoadedScene {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
+    let text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
+    let text =
+        text.split("[effects]").next().unwrap().replace("resolution = [640, 480]", "resolution = [320, 240]");
+    let effects = "subsurface = true\nnoise = true\nsaturation = true\n";
+    scene::parse(&format!("{text}\n[effects]\n{effects}"), &dir.join("x.toml")).unwrap()
+}
+
+/// A fake camera that renders `sim` for what `shown` says.
+fn camera(sim: Arc<Simulation>, scene: Arc<LoadedScene>, shown: Shown) -> FakeGvCamera {
+    let frames = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    FakeGvCamera::start("DIPOLARSIM", move |r| {
+        let Some(format) = r.format else { return };
+        let (image, channel) = *shown.lock().unwrap();
+        let n = (r.width * r.height) as usize;
+        if n != sim.standard.len() {
+            return; // not configured to the rig's size yet
+        }
+        let radiance: Vec<f64> = match image {
+            Some(k) => (0..n).map(|i| f64::from(sim.radiance.get(i, channel, k))).collect(),
+            None => sim.standard.iter().map(|&v| f64::from(v)).collect(),
+        };
+        let s = &scene.scene;
+        let seed = frames.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let relative = f64::from(r.exposure_us) / BASE_US;
+        let readings =
+            expose(&radiance, relative, &s.camera, &s.effects, 0x5eed + seed, &Counters::default());
+        format.encode(&readings, r.data);
+    })
+    .unwrap()
+}
+
+/// The simulated projector: it tells the fake camera what it shows, and pulls the
+/// camera's plug at show number `unplug_at`.
+struct SimProjector {
+    sim: Arc<Simulation>,
+    shown: Shown,
+    shows: usize,
+    unplug_at: Option<usize>,
+    fake: Arc<Mutex<Option<FakeGvCamera>>>,
+}
+
+impl Projector for SimProjector {
+    fn show(&mut self, cue: &Cue<'_>) -> Result<()> {
+        self.shows += 1;
+        if Some(self.shows) == self.unplug_at {
+            self.fake.lock().unwrap().take();
+        }
+        let index =
+            if cue.name == "standard" { None } else { self.sim.images.iter().position(|i| *i == cue.image) };
+        *self.shown.lock().unwrap() = (index, cue.primary.map_or(0, |p| p.channel()));
+        Ok(())
+    }
+}
+
+struct Ready;
+impl Operator for Ready {
+    fn ready(&mut self, _: &str) -> Result<()> {
+        Ok(())
+    }
+}
+
+fn settings() -> Settings {
+    Settings {
+        region: Some([0, 0, 320, 240]),
+        frame_rate_hz: Some(200.0),
+        frame_timeout: Duration::from_millis(1500),
+        ..Settings::default()
+    }
+}
+
+fn median_ld_error(dir: &Path, sim: &Simulation) -> [f64; 3] {
+    let face = fit_capture(dir, 1.3, dipolar_core::Model::Dipole, &Compensation::default(), &()).unwrap();
+    let pixels: Vec<usize> = (0..face.mask.len())
+        .filter(|&i| face.mask[i] == Reason::Fitted && sim.truth.mask[i] == 1.0)
+        .collect();
+    assert!(pixels.len() > 5000, "{} fitted pixels", pixels.len());
+    [0, 1, 2].map(|c| {
+        let mut e: Vec<f64> = pixels
+            .iter()
+            .map(|&i| (f64::from(face.fits[i].ld_mm[c]) / f64::from(sim.truth.ld_mm[i][c]) - 1.0).abs())
+            .collect();
+        e.sort_by(f64::total_cmp);
+        e[e.len() / 2]
+    })
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("dipolar-capture-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn a_capture_through_gige_vision_survives_an_unplugged_camera_and_fits_like_a_simulated_one() {
+    let _port = PORT.lock().unwrap_or_else(|p| p.into_inner());
+    let loaded = scene();
+    let mesh = loaded.load_mesh().unwrap();
+    let mut direct = simulate(&loaded, &mesh, &Options::default(), &());
+    let direct_dir = temp("direct");
+    super::write::write_simulated(&direct_dir, &direct_dir.join("scene.toml"), &loaded, &mut direct, &())
+        .unwrap();
+    let sim = Arc::new(direct);
+    let loaded = Arc::new(loaded);
+    let s = &loaded.scene;
+    let plan = Plan {
+        rig: Rig::of_scene(&loaded),
+        patterns: Patterns {
+            stripe_width: s.patterns.stripe_width,
+            stripe_gap: s.patterns.stripe_gap,
+            orientation: s.patterns.orientation.clone(),
+            gray_columns: s.patterns.gray_columns,
+            gray_rows: s.patterns.gray_rows,
+        },
+        exposures: s.capture.exposures.clone(),
+        base_exposure_us: BASE_US,
+    };
+    let shown: Shown = Arc::new(Mutex::new((None, 0)));
+    let fake = Arc::new(Mutex::new(Some(camera(sim.clone(), loaded.clone(), shown.clone()))));
+    let dir = temp("gige");
+    let mut projector = SimProjector {
+        sim: sim.clone(),
+        shown: shown.clone(),
+        shows: 0,
+        unplug_at: Some(120),
+        fake: fake.clone(),
+    };
+
+    // First session: the camera is unplugged at the 120th pattern shown.
+    let mut cam = AravisCamera::open(Some("127.0.0.1"), &settings()).unwrap();
+    let err =
+        session::capture(&dir, plan.journal().unwrap(), &mut cam, &mut projector, &mut Ready, None, &())
+            .unwrap_err();
+    let message = format!("{err:#}");
+    eprintln!("first session: {message}");
+    assert!(message.contains("--resume") && message.contains("camera"), "{message}");
+    assert!(!dir.join(MANIFEST).exists(), "an interrupted capture has no manifest");
+    let journal = Journal::load(&dir).unwrap();
+    let kept = journal.manifest.frames.len() + journal.manifest.standard_frames.len();
+    assert!(kept > 40, "frames before the unplug are kept: {kept}");
+    let before: Vec<(String, Vec<u8>)> = journal
+        .manifest
+        .frames
+        .iter()
+        .map(|f| (f.file.clone(), std::fs::read(dir.join(&f.file)).unwrap()))
+        .collect();
+    drop(cam);
+
+    // Plugged in again: --resume records the rest and leaves what landed untouched.
+    *fake.lock().unwrap() = Some(camera(sim.clone(), loaded.clone(), shown.clone()));
+    projector.unplug_at = None;
+    let mut cam = AravisCamera::open(Some("127.0.0.1"), &settings()).unwrap();
+    let summary =
+        session::capture(&dir, Journal::load(&dir).unwrap(), &mut cam, &mut projector, &mut Ready, None, &())
+            .unwrap();
+    assert_eq!(summary.frames_recorded + kept, (sim.images.len() + 1) * plan.exposures.len());
+    assert!(!dir.join(JOURNAL).exists());
+    for (file, bytes) in &before {
+        assert_eq!(&std::fs::read(dir.join(file)).unwrap(), bytes, "{file} changed on resume");
+    }
+    super::validate(&dir).unwrap();
+    eprintln!(
+        "resumed: {} frames, {} shows in {:.1} s, latency {:?} (measured)",
+        summary.frames_recorded, summary.shows, summary.sequence_s, summary.latency
+    );
+    drop(cam);
+    fake.lock().unwrap().take();
+
+    let through_gige = median_ld_error(&dir, &sim);
+    let simulated = median_ld_error(&direct_dir, &sim);
+    eprintln!("median ld error: GigE Vision capture {through_gige:.4?}, simulated capture {simulated:.4?}");
+    for c in 0..3 {
+        assert!(
+            through_gige[c] <= 1.25 * simulated[c] + 0.005,
+            "channel {c}: {:.4} through GigE Vision vs {:.4} simulated",
+            through_gige[c],
+            simulated[c]
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&direct_dir);
+}
