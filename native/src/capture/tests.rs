@@ -213,3 +213,100 @@ fn a_capture_through_gige_vision_survives_an_unplugged_camera_and_fits_like_a_si
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&direct_dir);
 }
+
+/// Mounts a tmpfs of `kib` KiB at `dir` (needs root), or says why not.
+fn tmpfs(dir: &Path, kib: u32) -> std::result::Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
+    let o = std::process::Command::new("mount")
+        .args(["-t", "tmpfs", "-o", &format!("size={kib}k"), "tmpfs"])
+        .arg(dir)
+        .output()
+        .map_err(|e| e.to_string())?;
+    if o.status.success() { Ok(()) } else { Err(String::from_utf8_lossy(&o.stderr).into_owned()) }
+}
+
+#[test]
+fn a_full_disk_stops_the_capture_and_loses_nothing_already_written() {
+    let _port = PORT.lock().unwrap_or_else(|p| p.into_inner());
+    let root = temp("full-disk");
+    let dir = root.join("capture");
+    if let Err(e) = tmpfs(&root, 384) {
+        // Without root (or in a container without mount rights) there is no small disk
+        // to fill; docs/robustness.md says where this runs.
+        eprintln!("SKIPPED: cannot mount a tmpfs at {}: {e}", root.display());
+        return;
+    }
+    struct Unmount(PathBuf);
+    impl Drop for Unmount {
+        fn drop(&mut self) {
+            let _ = std::process::Command::new("umount").arg(&self.0).status();
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+    let _unmount = Unmount(root.clone());
+    // Frames of noise (incompressible): 64 x 48 x 6 bytes, about 18 kB each as PNG.
+    let counter = Arc::new(std::sync::atomic::AtomicU64::new(1));
+    let fake = FakeGvCamera::start("DIPOLARFULL", move |r| {
+        let Some(format) = r.format else { return };
+        let mut rng =
+            dipolar_core::rng::XorShift::new(counter.fetch_add(1, std::sync::atomic::Ordering::Relaxed));
+        let n = (r.width * r.height * format.channels()) as usize;
+        let readings: Vec<f32> = (0..n).map(|_| rng.uniform() as f32).collect();
+        format.encode(&readings, r.data);
+    })
+    .unwrap();
+    let loaded = scene();
+    let mut rig = Rig::of_scene(&loaded);
+    rig.camera.pinhole.resolution = [64, 48];
+    let plan = Plan {
+        rig,
+        patterns: Patterns {
+            stripe_width: 4,
+            stripe_gap: 4,
+            orientation: "vertical".into(),
+            gray_columns: true,
+            gray_rows: false,
+        },
+        exposures: vec![1.0],
+        base_exposure_us: BASE_US,
+    };
+    struct Nothing;
+    impl Projector for Nothing {
+        fn show(&mut self, _: &Cue<'_>) -> Result<()> {
+            Ok(())
+        }
+    }
+    let settings = Settings { region: Some([0, 0, 64, 48]), ..settings() };
+    let mut cam = AravisCamera::open(Some(fake.address()), &settings).unwrap();
+    let zero = Some(Duration::ZERO);
+    let err = session::capture(&dir, plan.journal().unwrap(), &mut cam, &mut Nothing, &mut Ready, zero, &())
+        .unwrap_err();
+    let message = format!("{err:#}");
+    eprintln!("full disk: {message}");
+    assert!(message.contains("--resume"), "{message}");
+    let journal = Journal::load(&dir).unwrap();
+    let kept = journal.manifest.frames.len() + journal.manifest.standard_frames.len();
+    let total = plan.journal().unwrap().manifest.sequence().unwrap().images().len() + 1;
+    assert!(kept > 3 && kept < total, "{kept} of {total} frames landed before the disk filled");
+    // No temporary files are left to eat the space.
+    let leftovers: Vec<_> = std::fs::read_dir(dir.join("frames"))
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    // More room: the capture resumes and completes, the early frames untouched.
+    let early: Vec<(String, String)> =
+        journal.manifest.frames.iter().map(|f| (f.file.clone(), f.sha256.clone())).collect();
+    let grown =
+        std::process::Command::new("mount").args(["-o", "remount,size=4096k"]).arg(&root).status().unwrap();
+    assert!(grown.success());
+    let summary =
+        session::capture(&dir, Journal::load(&dir).unwrap(), &mut cam, &mut Nothing, &mut Ready, zero, &())
+            .unwrap();
+    for (file, sha) in early {
+        let f = summary.manifest.frames.iter().find(|f| f.file == file).unwrap();
+        assert_eq!(f.sha256, sha, "{file}");
+    }
+    super::validate(&dir).unwrap();
+}
