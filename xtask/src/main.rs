@@ -219,8 +219,19 @@ fn test() -> Result {
     // The browser test (tests/cli.rs) loads the release viewer from www/pkg.
     self::web()?;
     let mut doc = cargo();
-    doc.args(["doc", "--no-deps", "-p", "dipolar-core", "-p", "dipolar-gpu", "-p", "dipolar-camera", "-p", "dipolar"])
-        .env("RUSTDOCFLAGS", "-D warnings");
+    doc.args([
+        "doc",
+        "--no-deps",
+        "-p",
+        "dipolar-core",
+        "-p",
+        "dipolar-gpu",
+        "-p",
+        "dipolar-camera",
+        "-p",
+        "dipolar",
+    ])
+    .env("RUSTDOCFLAGS", "-D warnings");
     run(doc, "cargo doc -D warnings")?;
     let mut tests = cargo();
     tests.args(["test", "--workspace"]);
