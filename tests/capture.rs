@@ -166,3 +166,142 @@ fn cameras_and_capture_work_over_gige_vision_with_a_separate_fake_camera() {
     assert_eq!(o.status.code(), Some(1), "no camera any more");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A screenshot of the X root window (`xwd -root`), as RGB bytes.
+fn screenshot(display: &str) -> (u32, u32, Vec<[u8; 3]>) {
+    let o = Command::new("xwd")
+        .args(["-root", "-silent", "-display", display])
+        .output()
+        .expect("xwd runs (x11-apps)");
+    assert!(o.status.success(), "xwd: {}", text(&o.stderr));
+    let b = &o.stdout;
+    let field = |i: usize| u32::from_be_bytes([b[4 * i], b[4 * i + 1], b[4 * i + 2], b[4 * i + 3]]);
+    let (header, width, height) = (field(0) as usize, field(4), field(5));
+    let (byte_order, bits_per_pixel, bytes_per_line) = (field(7), field(11), field(12) as usize);
+    let (red, green, blue, colours) = (field(14), field(15), field(16), field(19) as usize);
+    assert_eq!(bits_per_pixel, 32, "a 24-bit Xvfb screen");
+    let data = &b[header + 12 * colours..];
+    let channel = |v: u32, mask: u32| ((v & mask) >> mask.trailing_zeros()) as u8;
+    let mut rgb = Vec::with_capacity((width * height) as usize);
+    for row in 0..height as usize {
+        for column in 0..width as usize {
+            let p = &data[row * bytes_per_line + 4 * column..][..4];
+            let v = if byte_order == 0 {
+                u32::from_le_bytes([p[0], p[1], p[2], p[3]])
+            } else {
+                u32::from_be_bytes([p[0], p[1], p[2], p[3]])
+            };
+            rgb.push([channel(v, red), channel(v, green), channel(v, blue)]);
+        }
+    }
+    (width, height, rgb)
+}
+
+/// Xvfb on a display of its own, stopped when dropped.
+struct Xvfb(Child, String);
+
+impl Xvfb {
+    fn start(number: u32, size: &str) -> Xvfb {
+        let display = format!(":{number}");
+        let child = Command::new("Xvfb")
+            .args([&display, "-screen", "0", &format!("{size}x24"), "-nolisten", "tcp"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("Xvfb runs (Debian's xvfb; `cargo xtask test` installs it)");
+        let socket = PathBuf::from(format!("/tmp/.X11-unix/X{number}"));
+        let start = Instant::now();
+        while !socket.exists() && start.elapsed() < Duration::from_secs(10) {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        Xvfb(child, display)
+    }
+}
+
+impl Drop for Xvfb {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[test]
+fn the_projector_window_shows_each_pattern_pixel_for_pixel_under_xvfb() {
+    use std::io::{BufRead, BufReader, Write};
+    let x = Xvfb::start(97, "1024x768");
+    let o = Command::new(env!("CARGO_BIN_EXE_dipolar"))
+        .args(["capture", "--projector-list"])
+        .env("DISPLAY", &x.1)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stdout).starts_with("0  ") && text(&o.stdout).contains("1024x768"),
+        "{}",
+        text(&o.stdout)
+    );
+    let mut child = Command::new(env!("CARGO_BIN_EXE_dipolar"))
+        .args(["project", "--projector", "0", "--stripe-width", "8", "--stripe-gap", "32"])
+        .env("DISPLAY", &x.1)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut input = child.stdin.take().unwrap();
+    let mut output = BufReader::new(child.stdout.take().unwrap());
+    // What each pattern lights (docs/pattern-sequence.md), checked against the screen.
+    let gray = |v: u32| v ^ (v >> 1);
+    type Lit<'a> = &'a dyn Fn(u32, u32) -> bool;
+    let cases: [(&str, Option<usize>, Lit); 5] = [
+        ("stripe-03", None, &|c, _| (c + 40 - 3) % 40 < 8),
+        ("gray-col-02", Some(1), &|c, _| (gray(c) >> (9 - 2)) & 1 == 1),
+        ("gray-col-09-inv", Some(0), &|c, _| (gray(c) & 1) == 0),
+        ("full", Some(2), &|_, _| true),
+        ("black", None, &|_, _| false),
+    ];
+    for (name, primary, lit) in cases {
+        let line = match primary {
+            None => name.to_string(),
+            Some(p) => format!("{name} {}", ["red", "green", "blue"][p]),
+        };
+        writeln!(input, "{line}").unwrap();
+        input.flush().unwrap();
+        let mut answer = String::new();
+        output.read_line(&mut answer).unwrap();
+        assert_eq!(answer.trim(), format!("shown {line}"), "{line}");
+        let (w, h, screen) = screenshot(&x.1);
+        assert_eq!((w, h), (1024, 768));
+        let mut wrong = 0;
+        for row in 0..h {
+            for column in 0..w {
+                let want: [u8; 3] = if lit(column, row) {
+                    match primary {
+                        None => [255; 3],
+                        Some(p) => {
+                            let mut c = [0; 3];
+                            c[p] = 255;
+                            c
+                        }
+                    }
+                } else {
+                    [0; 3]
+                };
+                if screen[(row * w + column) as usize] != want {
+                    wrong += 1;
+                }
+            }
+        }
+        assert_eq!(wrong, 0, "{line}: {wrong} screen pixels differ from the pattern");
+    }
+    drop(input);
+    let status = child.wait().unwrap();
+    assert!(status.success());
+    // A pattern name that does not exist is refused with a message.
+    let o = Command::new("sh")
+        .args(["-c", &format!("echo stripe-99 | DISPLAY={} {} project", x.1, env!("CARGO_BIN_EXE_dipolar"))])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(text(&o.stderr).contains("not a pattern"), "{}", text(&o.stderr));
+}

@@ -71,7 +71,7 @@ impl Gpu {
         let _ = self.device.poll(wgpu::PollType::Poll);
     }
 
-    async fn with_adapter(adapter: wgpu::Adapter) -> Result<Self, GpuError> {
+    pub(crate) async fn with_adapter(adapter: wgpu::Adapter) -> Result<Self, GpuError> {
         let info = adapter.get_info();
         let limits = adapter.limits();
         let required_limits = wgpu::Limits {

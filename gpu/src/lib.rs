@@ -13,10 +13,14 @@ mod context;
 mod layout;
 mod pack;
 mod passes;
+#[cfg(not(target_arch = "wasm32"))]
+mod pattern;
 mod render;
 mod renderer;
 
 pub use context::{Gpu, GpuError};
+#[cfg(not(target_arch = "wasm32"))]
+pub use pattern::PatternScreen;
 pub use render::{Output, Work};
 pub use renderer::Renderer;
 /// The wgpu this crate renders with (for surfaces and texture views).
@@ -37,6 +41,8 @@ pub mod shaders {
     /// Shadow maps.
     pub const SHADOW: &str =
         concat!(include_str!("../shaders/common.wgsl"), include_str!("../shaders/shadow.wgsl"));
+    /// The projector window's pattern (`dipolar capture`).
+    pub const PATTERN: &str = include_str!("../shaders/pattern.wgsl");
     /// Final shading from the view.
     pub const VIEW: &str =
         concat!(include_str!("../shaders/common.wgsl"), include_str!("../shaders/view.wgsl"));

@@ -78,6 +78,8 @@ enum Command {
     Cameras(cmd::cameras::Args),
     #[cfg(feature = "camera")]
     Capture(cmd::capture::Args),
+    #[cfg(feature = "camera")]
+    Project(cmd::project::Args),
     Fit(cmd::fit::Args),
     FitProfiles(cmd::fit_profiles::Args),
     Sog(cmd::sog::Args),
@@ -103,6 +105,8 @@ pub fn run() -> ExitCode {
         Command::Cameras(a) => cmd::cameras::run(&a),
         #[cfg(feature = "camera")]
         Command::Capture(a) => cmd::capture::run(&a),
+        #[cfg(feature = "camera")]
+        Command::Project(a) => cmd::project::run(&a),
         Command::Fit(a) => cmd::fit::run(&a),
         Command::FitProfiles(a) => cmd::fit_profiles::run(&a),
         Command::Sog(a) => cmd::sog::run(&a),

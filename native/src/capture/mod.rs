@@ -15,6 +15,8 @@ pub mod projector;
 pub mod rig;
 #[cfg_attr(not(feature = "camera"), allow(dead_code))]
 pub mod session;
+#[cfg(feature = "camera")]
+pub mod window;
 pub mod write;
 
 #[cfg(all(test, feature = "camera"))]

@@ -32,7 +32,9 @@ const PUBLISHED_S: f64 = 18.0;
     dipolar cameras\n  \
     dipolar patterns --projector 1024x768 --out patterns\n  \
     dipolar capture --camera 127.0.0.1 --rig rig.json --projector headless --patterns patterns --out capture\n  \
-    dipolar capture --resume capture --camera 127.0.0.1 --projector headless --patterns patterns\n\n\
+    dipolar capture --resume capture --camera 127.0.0.1 --projector headless --patterns patterns\n  \
+    dipolar capture --projector-list\n  \
+    dipolar capture --camera 127.0.0.1 --rig rig.json --projector HDMI-1 --out capture\n\n\
     The rig file (dipolar-rig/1) is the calibration; `dipolar scene SCENE --rig rig.json` writes a\n\
     simulated rig's. With --projector headless, each pattern is announced on stdout as\n\
     `show FILE [red|green|blue]` for the software that drives the projector.")]
@@ -40,9 +42,14 @@ pub struct Args {
     /// Camera id or address (`dipolar cameras` lists them); the first one found if left out.
     #[arg(long)]
     camera: Option<String>,
-    /// The projector: `headless` (patterns shown by other software, cued on stdout).
-    #[arg(long, default_value = "headless")]
+    /// The projector: a monitor by name or index (`--projector-list`), on which a
+    /// borderless fullscreen window shows the patterns vsync-locked; or `headless`
+    /// (patterns shown by other software, cued on stdout).
+    #[arg(long, default_value = "0")]
     projector: String,
+    /// List the monitors (name, index, size, refresh rate) and exit.
+    #[arg(long)]
+    projector_list: bool,
     /// Pattern images from `dipolar patterns` (headless projector).
     #[arg(long, value_name = "DIR")]
     patterns: Option<PathBuf>,
@@ -50,13 +57,13 @@ pub struct Args {
     #[arg(long, default_value_t = 150)]
     settle_ms: u64,
     /// New capture directory.
-    #[arg(long, value_name = "DIR", required_unless_present = "resume", conflicts_with = "resume")]
+    #[arg(long, value_name = "DIR", required_unless_present_any = ["resume", "projector_list"], conflicts_with = "resume")]
     out: Option<PathBuf>,
     /// Finish an interrupted capture (its settings come from its journal).
     #[arg(long, value_name = "DIR")]
     resume: Option<PathBuf>,
     /// The rig's calibration (dipolar-rig/1 JSON), for a new capture.
-    #[arg(long, value_name = "FILE", required_unless_present = "resume")]
+    #[arg(long, value_name = "FILE", required_unless_present_any = ["resume", "projector_list"])]
     rig: Option<PathBuf>,
     #[command(flatten)]
     stripes: StripeArgs,
@@ -168,6 +175,21 @@ impl session::Camera for AravisCamera {
 }
 
 pub fn run(args: &Args) -> Result<ExitCode> {
+    if args.projector_list {
+        for m in crate::capture::window::monitors()? {
+            let hz = m.refresh_hz.map(|r| format!(" {r:.2} Hz")).unwrap_or_default();
+            outln!(
+                "{}  {}  {}x{} at ({}, {}){hz}",
+                m.index,
+                m.name,
+                m.size[0],
+                m.size[1],
+                m.position[0],
+                m.position[1]
+            );
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     let (dir, journal) = match (&args.resume, &args.out) {
         (Some(dir), _) => (dir.clone(), Journal::load(dir)?),
         (None, Some(dir)) => {
@@ -215,10 +237,22 @@ pub fn run(args: &Args) -> Result<ExitCode> {
                 Box::new(std::io::stdout()),
             )?)
         }
-        other => bail!(
-            "--projector {other}: this build drives projectors headless only (--projector headless --patterns DIR, \
-             with the patterns shown by your projector software)"
-        ),
+        monitor => {
+            let window = crate::capture::window::Window::open(monitor, |size| {
+                if size != [sequence.width_px, sequence.height_px] {
+                    bail!(
+                        "the monitor is {}x{}, the rig's projector {}x{}: set the projector to its native resolution",
+                        size[0],
+                        size[1],
+                        sequence.width_px,
+                        sequence.height_px
+                    );
+                }
+                Ok(sequence)
+            })?;
+            eprintln!("projector window on monitor {monitor}, drawn by {}", window.adapter());
+            Box::new(window)
+        }
     };
     let trigger = match args.trigger.as_str() {
         "software" => Trigger::Software,

@@ -11,6 +11,8 @@ pub mod mc_table;
 pub mod optics;
 pub mod patterns;
 pub mod profiles;
+#[cfg(feature = "camera")]
+pub mod project;
 pub mod render;
 pub mod scene;
 pub mod simulate;
