@@ -154,9 +154,15 @@ fn cameras_and_capture_work_over_gige_vision_with_a_separate_fake_camera() {
     let o = capture(&dir.join("c4"), &["--region", "0,0,4000,240"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(text(&o.stderr).contains("outside"), "{}", text(&o.stderr));
-    let o = capture(&dir.join("c5"), &["--projector", "hdmi-1"]);
+    let o = Command::new(env!("CARGO_BIN_EXE_dipolar"))
+        .args(["capture", "--camera", "127.0.0.1", "--rig", s(&rig), "--projector", "HDMI-1", "--out"])
+        .arg(dir.join("c5"))
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(1));
-    assert!(text(&o.stderr).contains("headless"), "{}", text(&o.stderr));
+    assert!(text(&o.stderr).contains("projector window"), "{}", text(&o.stderr));
     // The rig's camera is 320 x 240: another region is refused before frames land.
     let o = capture(&dir.join("c6"), &["--region", "0,0,256,256"]);
     assert_eq!(o.status.code(), Some(1));
@@ -197,30 +203,30 @@ fn screenshot(display: &str) -> (u32, u32, Vec<[u8; 3]>) {
     (width, height, rgb)
 }
 
-/// Xvfb on a display of its own, stopped when dropped.
+/// Xvfb on a free display of its own (it picks one and says which), stopped when
+/// dropped.
 struct Xvfb(Child, String);
 
 impl Xvfb {
-    fn start(number: u32, size: &str) -> Xvfb {
-        let display = format!(":{number}");
-        let child = Command::new("Xvfb")
-            .args([&display, "-screen", "0", &format!("{size}x24"), "-nolisten", "tcp"])
-            .stdout(Stdio::null())
+    fn start(size: &str) -> Xvfb {
+        use std::io::BufRead;
+        let mut child = Command::new("Xvfb")
+            .args(["-displayfd", "1", "-screen", "0", &format!("{size}x24"), "-nolisten", "tcp"])
+            .stdout(Stdio::piped())
             .stderr(Stdio::null())
             .spawn()
             .expect("Xvfb runs (Debian's xvfb; `cargo xtask test` installs it)");
-        let socket = PathBuf::from(format!("/tmp/.X11-unix/X{number}"));
-        let start = Instant::now();
-        while !socket.exists() && start.elapsed() < Duration::from_secs(10) {
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        Xvfb(child, display)
+        let mut line = String::new();
+        std::io::BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+        let number: u32 = line.trim().parse().expect("Xvfb names its display");
+        Xvfb(child, format!(":{number}"))
     }
 }
 
 impl Drop for Xvfb {
     fn drop(&mut self) {
-        let _ = self.0.kill();
+        // SIGTERM, so that Xvfb removes its lock and socket.
+        let _ = Command::new("kill").arg(self.0.id().to_string()).status();
         let _ = self.0.wait();
     }
 }
@@ -228,7 +234,7 @@ impl Drop for Xvfb {
 #[test]
 fn the_projector_window_shows_each_pattern_pixel_for_pixel_under_xvfb() {
     use std::io::{BufRead, BufReader, Write};
-    let x = Xvfb::start(97, "1024x768");
+    let x = Xvfb::start("1024x768");
     let o = Command::new(env!("CARGO_BIN_EXE_dipolar"))
         .args(["capture", "--projector-list"])
         .env("DISPLAY", &x.1)
@@ -297,7 +303,15 @@ fn the_projector_window_shows_each_pattern_pixel_for_pixel_under_xvfb() {
     drop(input);
     let status = child.wait().unwrap();
     assert!(status.success());
-    // A pattern name that does not exist is refused with a message.
+    // A monitor that does not exist, and a pattern name that does not: messages.
+    let o = Command::new(env!("CARGO_BIN_EXE_dipolar"))
+        .args(["project", "--projector", "HDMI-7"])
+        .env("DISPLAY", &x.1)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(text(&o.stderr).contains("no monitor `HDMI-7`"), "{}", text(&o.stderr));
     let o = Command::new("sh")
         .args(["-c", &format!("echo stripe-99 | DISPLAY={} {} project", x.1, env!("CARGO_BIN_EXE_dipolar"))])
         .output()
