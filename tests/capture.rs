@@ -167,6 +167,52 @@ fn cameras_and_capture_work_over_gige_vision_with_a_separate_fake_camera() {
     let o = capture(&dir.join("c6"), &["--region", "0,0,256,256"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(text(&o.stderr).contains("calibration is for 320x240"), "{}", text(&o.stderr));
+    // `dipolar scan` chains capture and fit: the fake camera does not see the rig, so
+    // the fit refuses its frames, and the capture stays.
+    let scan_dir = dir.join("scan");
+    let mut args: Vec<String> = vec!["scan".into()];
+    let _ = std::fs::remove_dir_all(&scan_dir);
+    for (k, v) in [
+        ("--camera", "127.0.0.1"),
+        ("--projector", "headless"),
+        ("--rig", s(&rig)),
+        ("--patterns", s(&patterns)),
+    ] {
+        args.extend([k.to_string(), v.to_string()]);
+    }
+    args.extend(
+        [
+            "--settle-ms",
+            "0",
+            "--latency-ms",
+            "0",
+            "--region",
+            "0,0,320,240",
+            "--exposure-us",
+            "1000",
+            "--brackets",
+            "1",
+            "--frame-rate",
+            "100",
+            "--stripe-width",
+            "4",
+            "--stripe-gap",
+            "4",
+            "--no-gray-rows",
+            "--no-prompt",
+            "--quiet",
+            "--no-view",
+            "--out",
+        ]
+        .map(String::from),
+    );
+    args.push(s(&scan_dir).to_string());
+    args.extend(["--face".to_string(), s(&dir.join("face")).to_string()]);
+    let o = dipolar(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
+    assert!(text(&o.stderr).contains("reflectance standard"), "{}", text(&o.stderr));
+    assert!(scan_dir.join("capture.json").is_file(), "the capture is kept");
+    assert!(!dir.join("face").exists());
     drop(fake);
     let o = capture(&dir.join("c7"), &[]);
     assert_eq!(o.status.code(), Some(1), "no camera any more");

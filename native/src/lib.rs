@@ -80,6 +80,8 @@ enum Command {
     Capture(cmd::capture::Args),
     #[cfg(feature = "camera")]
     Project(cmd::project::Args),
+    #[cfg(feature = "camera")]
+    Scan(cmd::scan::Args),
     Fit(cmd::fit::Args),
     FitProfiles(cmd::fit_profiles::Args),
     Sog(cmd::sog::Args),
@@ -107,6 +109,8 @@ pub fn run() -> ExitCode {
         Command::Capture(a) => cmd::capture::run(&a),
         #[cfg(feature = "camera")]
         Command::Project(a) => cmd::project::run(&a),
+        #[cfg(feature = "camera")]
+        Command::Scan(a) => cmd::scan::run(&a),
         Command::Fit(a) => cmd::fit::run(&a),
         Command::FitProfiles(a) => cmd::fit_profiles::run(&a),
         Command::Sog(a) => cmd::sog::run(&a),

@@ -174,6 +174,18 @@ impl session::Camera for AravisCamera {
     }
 }
 
+impl Args {
+    /// The capture directory this run writes (new or resumed).
+    pub fn directory(&self) -> Option<&std::path::Path> {
+        self.resume.as_deref().or(self.out.as_deref())
+    }
+
+    /// Whether to suppress progress bars.
+    pub fn quiet(&self) -> bool {
+        self.quiet
+    }
+}
+
 pub fn run(args: &Args) -> Result<ExitCode> {
     if args.projector_list {
         for m in crate::capture::window::monitors()? {

@@ -55,6 +55,24 @@ pub struct Args {
     quiet: bool,
 }
 
+impl Args {
+    /// The defaults of the command line: fit `capture` into `out` (dipole, eta 1.3,
+    /// every compensation).
+    pub fn defaults(capture: PathBuf, out: PathBuf, quiet: bool) -> Args {
+        Args {
+            capture,
+            out,
+            eta: 1.3,
+            model: ModelKind::Dipole,
+            no_indirect: false,
+            no_cosine: false,
+            no_angle_aware_pitch: false,
+            no_hdr: false,
+            quiet,
+        }
+    }
+}
+
 pub fn run(args: &Args) -> Result<ExitCode> {
     if !dipolar_core::fresnel::eta_is_valid(args.eta) {
         bail!("--eta {}: outside [1, 3]", args.eta);

@@ -14,6 +14,8 @@ pub mod profiles;
 #[cfg(feature = "camera")]
 pub mod project;
 pub mod render;
+#[cfg(feature = "camera")]
+pub mod scan;
 pub mod scene;
 pub mod simulate;
 pub mod site;

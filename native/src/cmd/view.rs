@@ -26,6 +26,13 @@ pub struct Args {
     www: Option<PathBuf>,
 }
 
+impl Args {
+    /// Serve `face` with the built-in viewer on the default port.
+    pub fn new(face: PathBuf) -> Args {
+        Args { face, port: 8017, www: None }
+    }
+}
+
 pub fn run(args: &Args) -> Result<ExitCode> {
     let bundle = if args.face.is_dir() { args.face.join("face.glb") } else { args.face.clone() };
     if !bundle.is_file() {
