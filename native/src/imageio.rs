@@ -50,6 +50,13 @@ pub fn exr_bytes(width: u32, height: u32, channels: &[(&str, &[f32])]) -> Result
 
 /// Reads an EXR's first layer as 32-bit floats.
 pub fn read_exr(path: &Path) -> Result<FloatImage> {
+    // The header first: a file may declare any size, and decoding would allocate it.
+    let meta = exr::meta::MetaData::read_from_file(path, false)
+        .with_context(|| format!("reading EXR {}", path.display()))?;
+    for header in &meta.headers {
+        let size = header.layer_size;
+        check_size(path, size.0 as u64, size.1 as u64)?;
+    }
     let image = exr::prelude::read()
         .no_deep_data()
         .largest_resolution_level()
@@ -76,6 +83,21 @@ pub fn read_exr(path: &Path) -> Result<FloatImage> {
     Ok(FloatImage { width: size.0 as u32, height: size.1 as u32, channels })
 }
 
+/// Most pixels an image file may declare: 64 Mpixel (the published camera is 4.6).
+pub const MAX_PIXELS: u64 = 64 << 20;
+
+/// Refuses a header that declares more than [`MAX_PIXELS`] before anything is allocated.
+fn check_size(path: &Path, width: u64, height: u64) -> Result<()> {
+    if width.saturating_mul(height) > MAX_PIXELS {
+        bail!(
+            "{}: the header declares {width} x {height} pixels, more than the {} Mpixel any camera or map here has",
+            path.display(),
+            MAX_PIXELS >> 20
+        );
+    }
+    Ok(())
+}
+
 /// 16-bit RGB PNG bytes of `rgb` (fractions of full scale, clamped to [0, 1]).
 pub fn png16_rgb_bytes(width: u32, height: u32, rgb: &[[f32; 3]]) -> Result<Vec<u8>> {
     if rgb.len() != (width * height) as usize {
@@ -97,6 +119,11 @@ pub fn png16_rgb_bytes(width: u32, height: u32, rgb: &[[f32; 3]]) -> Result<Vec<
 
 /// Reads a 16-bit RGB PNG as fractions of full scale.
 pub fn read_png16_rgb(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>)> {
+    let reader = image::ImageReader::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let reader = reader.with_guessed_format().with_context(|| format!("reading {}", path.display()))?;
+    let (w, h) =
+        reader.into_dimensions().with_context(|| format!("reading the PNG header of {}", path.display()))?;
+    check_size(path, u64::from(w), u64::from(h))?;
     let img = image::ImageReader::open(path)
         .with_context(|| format!("opening {}", path.display()))?
         .decode()

@@ -215,20 +215,18 @@ pub fn validate(dir: &Path) -> Result<Manifest> {
     let m: Manifest = serde_json::from_value(version)
         .with_context(|| format!("{}: not a valid manifest", path.display()))?;
     let at = |what: &str| format!("{}: {what}", path.display());
+    // The calibration is a rig file's: one set of checks for both.
+    let rig = rig::Rig {
+        format: rig::RIG_FORMAT.into(),
+        camera: m.camera.clone(),
+        projector: m.projector.clone(),
+        reflectance_standard: m.reflectance_standard,
+        reflectance_standard_plane: m.reflectance_standard_plane,
+    };
+    rig.check().with_context(|| at("calibration"))?;
     let [w, h] = m.camera.pinhole.resolution;
-    if w == 0 || h == 0 || w > 16384 || h > 16384 {
-        bail!("{}", at(&format!("camera.resolution {w} x {h}")));
-    }
     if m.exposures.is_empty() || m.exposures.iter().any(|e| !(e.is_finite() && *e > 0.0)) {
         bail!("{}", at("exposures: at least one, each finite and > 0"));
-    }
-    let plane = m.reflectance_standard_plane;
-    let n = glam::DVec3::from(plane.normal);
-    if plane.point_mm.iter().chain(&plane.normal).any(|v| !v.is_finite()) || (n.length() - 1.0).abs() > 1e-6 {
-        bail!("{}", at("reflectance_standard_plane: finite point, unit normal"));
-    }
-    if !(m.reflectance_standard > 0.0 && m.reflectance_standard <= 1.0) {
-        bail!("{}", at("reflectance_standard: in (0, 1]"));
     }
     if m.camera.channels != ["R", "G", "B"] {
         bail!("{}", at("camera.channels: this version records R, G, B"));

@@ -101,6 +101,16 @@ impl Rig {
         if !(self.reflectance_standard > 0.0 && self.reflectance_standard <= 1.0) {
             bail!("reflectance_standard {}: in (0, 1]", self.reflectance_standard);
         }
+        let plane = self.reflectance_standard_plane;
+        let n = glam::DVec3::from(plane.normal);
+        if plane.point_mm.iter().chain(&plane.normal).any(|v| !v.is_finite())
+            || (n.length() - 1.0).abs() > 1e-6
+        {
+            bail!("reflectance_standard_plane: a finite point and a unit normal");
+        }
+        if !(1..=32).contains(&self.camera.bit_depth) {
+            bail!("camera.bit_depth {}: 1 to 32", self.camera.bit_depth);
+        }
         let black = [self.camera.black_level, self.projector.black_level];
         if !black.iter().all(|b| (0.0..1.0).contains(b)) {
             bail!("black levels must be in [0, 1)");
