@@ -274,7 +274,8 @@ fn a_corpus_of_broken_captures_ends_cleanly_and_keeps_earlier_faces() {
             (false, false),
         );
     }
-    let edits: [(&str, &dyn Fn(&mut serde_json::Value), &str); 9] = [
+    type Edit<'a> = &'a dyn Fn(&mut serde_json::Value);
+    let edits: [(&str, Edit, &str); 9] = [
         ("exposures of the wrong type", &|m| m["exposures"] = "one".into(), "capture.json"),
         ("unknown field", &|m| m["colour"] = "blue".into(), "capture.json"),
         (
