@@ -24,12 +24,20 @@ pub struct Args {
     /// The viewer's site (default: this checkout's www/).
     #[arg(long)]
     www: Option<PathBuf>,
+    /// Address to listen on. The default, 127.0.0.1, serves this machine only; another
+    /// (0.0.0.0: every interface) serves the network, deliberately.
+    #[arg(long, default_value = "127.0.0.1")]
+    host: std::net::IpAddr,
+    /// Let viewers on other sites load the bundle (`Access-Control-Allow-Origin: *` on
+    /// `/face.glb` only), to share it by a link to another viewer.
+    #[arg(long)]
+    share: bool,
 }
 
 impl Args {
     /// Serve `face` with the built-in viewer on the default port.
     pub fn new(face: PathBuf) -> Args {
-        Args { face, port: 8017, www: None }
+        Args { face, port: 8017, www: None, host: std::net::Ipv4Addr::LOCALHOST.into(), share: false }
     }
 }
 
@@ -48,23 +56,29 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     if !www.join("pkg/dipolar_web_bg.wasm").is_file() {
         bail!("{}: the viewer is not built; run `cargo xtask web`", www.join("pkg").display());
     }
-    let listener = TcpListener::bind(("127.0.0.1", args.port)).with_context(|| {
-        format!("127.0.0.1:{}: cannot listen (another server there? try --port 0)", args.port)
+    let listener = TcpListener::bind((args.host, args.port)).with_context(|| {
+        format!("{}:{}: cannot listen (another server there? try --port 0)", args.host, args.port)
     })?;
+    if !args.host.is_loopback() {
+        eprintln!("serving {} to the network on {} (not only this machine)", bundle.display(), args.host);
+    }
     let port = listener.local_addr()?.port();
-    outln!("http://127.0.0.1:{port}/?face=/face.glb");
+    let shown = if args.host.is_unspecified() { "127.0.0.1".to_string() } else { args.host.to_string() };
+    outln!("http://{shown}:{port}/?face=/face.glb");
     std::io::stdout().flush()?;
+    let share = args.share;
     for stream in listener.incoming().flatten() {
         let (www, bundle) = (www.clone(), bundle.clone());
         std::thread::spawn(move || {
-            let _ = serve(stream, &www, &bundle);
+            let _ = serve(stream, &www, &bundle, share);
         });
     }
     Ok(ExitCode::SUCCESS)
 }
 
-/// Answers one request (GET or HEAD of a file under `www`, or `/face.glb`).
-fn serve(stream: TcpStream, www: &Path, bundle: &Path) -> std::io::Result<()> {
+/// Answers one request (GET or HEAD of a file under `www`, or `/face.glb`, which other
+/// origins may read when `share`).
+fn serve(stream: TcpStream, www: &Path, bundle: &Path, share: bool) -> std::io::Result<()> {
     // Requests are a line and headers: 16 KB is plenty, and bounds what a client can make us hold.
     let mut reader = BufReader::new(std::io::Read::take(stream.try_clone()?, 16 * 1024));
     let mut line = String::new();
@@ -80,15 +94,18 @@ fn serve(stream: TcpStream, www: &Path, bundle: &Path) -> std::io::Result<()> {
     let path = target.split(['?', '#']).next().unwrap_or("/");
     let mut out = stream;
     if method != "GET" && method != "HEAD" {
-        return respond(&mut out, "405 Method Not Allowed", "text/plain", b"GET or HEAD only\n", true);
+        return respond(&mut out, "405 Method Not Allowed", "text/plain", b"GET or HEAD only\n", true, false);
     }
     let file = match resolve(path, www, bundle) {
         Some(f) => f,
-        None => return respond(&mut out, "404 Not Found", "text/plain", b"not found\n", method == "GET"),
+        None => {
+            return respond(&mut out, "404 Not Found", "text/plain", b"not found\n", method == "GET", false);
+        }
     };
+    let cors = share && path == "/face.glb";
     match std::fs::read(&file) {
-        Ok(bytes) => respond(&mut out, "200 OK", content_type(&file), &bytes, method == "GET"),
-        Err(_) => respond(&mut out, "404 Not Found", "text/plain", b"not found\n", method == "GET"),
+        Ok(bytes) => respond(&mut out, "200 OK", content_type(&file), &bytes, method == "GET", cors),
+        Err(_) => respond(&mut out, "404 Not Found", "text/plain", b"not found\n", method == "GET", false),
     }
 }
 
@@ -126,11 +143,13 @@ fn respond(
     kind: &str,
     body: &[u8],
     with_body: bool,
+    cors: bool,
 ) -> std::io::Result<()> {
+    let cors = if cors { "Access-Control-Allow-Origin: *\r\n" } else { "" };
     write!(
         out,
         "HTTP/1.1 {status}\r\nContent-Type: {kind}\r\nContent-Length: {}\r\nCache-Control: no-store\r\n\
-         X-Content-Type-Options: nosniff\r\nConnection: close\r\n\r\n",
+         X-Content-Type-Options: nosniff\r\n{cors}Connection: close\r\n\r\n",
         body.len()
     )?;
     if with_body {
@@ -161,5 +180,38 @@ mod tests {
         ] {
             assert_eq!(resolve(hostile, &www, bundle), None, "{hostile}");
         }
+    }
+
+    /// The response headers to `GET path` from a server with `share`.
+    fn headers(path: &str, share: bool) -> String {
+        use std::io::Read;
+        let www = Path::new(env!("CARGO_MANIFEST_DIR")).join("../www");
+        let bundle = std::env::temp_dir().join(format!("dipolar-view-{}.glb", std::process::id()));
+        std::fs::write(&bundle, b"glTF").unwrap();
+        let listener = TcpListener::bind(("127.0.0.1", 0)).unwrap();
+        let address = listener.local_addr().unwrap();
+        let server = std::thread::spawn(move || {
+            let (stream, _) = listener.accept().unwrap();
+            serve(stream, &www, &bundle, share).unwrap();
+        });
+        let mut client = TcpStream::connect(address).unwrap();
+        write!(client, "GET {path} HTTP/1.1\r\nHost: x\r\n\r\n").unwrap();
+        let mut response = String::new();
+        client.read_to_string(&mut response).unwrap();
+        server.join().unwrap();
+        response.split("\r\n\r\n").next().unwrap().to_string()
+    }
+
+    #[test]
+    fn content_types_and_cors_only_when_sharing_the_bundle() {
+        let plain = headers("/face.glb", false);
+        assert!(plain.contains("Content-Type: model/gltf-binary"), "{plain}");
+        assert!(!plain.contains("Access-Control"), "{plain}");
+        let shared = headers("/face.glb", true);
+        assert!(shared.contains("Access-Control-Allow-Origin: *"), "{shared}");
+        let page = headers("/index.html", true);
+        assert!(page.contains("text/html") && !page.contains("Access-Control"), "{page}");
+        assert!(headers("/main.js", false).contains("text/javascript"));
+        assert!(headers("/../Cargo.toml", true).starts_with("HTTP/1.1 404"));
     }
 }

@@ -16,6 +16,11 @@ pub const MIN_CONTRAST: f64 = 0.1;
 /// Pixels whose fully lit reading is below this fraction of the image's 99th percentile
 /// are not lit skin (background noise would otherwise decode to random columns).
 pub const MIN_LIT: f64 = 0.02;
+/// Largest calibrated reading (reflectance times irradiance relative to the standard's)
+/// taken as a real surface when choosing that percentile: no surface in the working
+/// volume reads 100 times the white standard, so larger readings (a broken frame, a
+/// hot pixel) cannot raise the floor and unlight the whole face.
+pub const MAX_PLAUSIBLE: f64 = 100.0;
 
 /// Per pixel: the continuous projector column across the stripes (`None`: undecodable).
 pub fn columns(merged: &Merged, sequence: &SequenceSpec) -> Vec<Option<f64>> {
@@ -52,7 +57,8 @@ pub fn columns(merged: &Merged, sequence: &SequenceSpec) -> Vec<Option<f64>> {
         return vec![None; (merged.width * merged.height) as usize];
     };
     let floor = {
-        let mut b: Vec<f64> = full.iter().map(brightness).filter(|v| v.is_finite()).collect();
+        let mut b: Vec<f64> =
+            full.iter().map(brightness).filter(|v| v.is_finite() && *v <= MAX_PLAUSIBLE).collect();
         b.sort_by(f64::total_cmp);
         MIN_LIT * b.get(b.len() * 99 / 100).copied().unwrap_or(0.0)
     };

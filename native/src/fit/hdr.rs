@@ -161,15 +161,16 @@ pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool) -> Result<Merged> {
     Ok(Merged { width: w, height: h, images, data, saturated, gain })
 }
 
-/// The camera's gain per channel: mean over the standard's pixels of its reading over
+/// The camera's gain per channel: median over the standard's pixels of its reading over
 /// `rho E_std(x)`, with `E = cos(theta) / d^2` (unit distance; the fit uses the same).
+/// The median, not the mean: a few broken or hot pixels must not rescale every reading.
 fn standard_gain(m: &Manifest, standard: &[[f32; 3]], saturated: &[bool]) -> Result<[f64; 3]> {
     let cam = crate::capture::pinhole_model(&m.camera.pinhole);
     let projector = DVec3::from(m.projector.pinhole.position_mm);
     let plane = m.reflectance_standard_plane;
     let (p0, normal) = (DVec3::from(plane.point_mm), DVec3::from(plane.normal));
     let proj = crate::capture::pinhole_model(&m.projector.pinhole);
-    let mut sums = [0.0f64; 3];
+    let mut ratios: [Vec<f64>; 3] = Default::default();
     let mut count = 0usize;
     for (i, reading) in standard.iter().enumerate() {
         if saturated[i] {
@@ -186,11 +187,11 @@ fn standard_gain(m: &Manifest, standard: &[[f32; 3]], saturated: &[bool]) -> Res
         let to_projector = projector - p;
         let d2 = to_projector.length_squared();
         let e = normal.dot(to_projector / d2.sqrt()).max(0.0) / d2;
-        if e <= 0.0 || reading.iter().any(|v| *v <= 0.0) {
+        if e <= 0.0 || reading.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
             continue;
         }
         for c in 0..3 {
-            sums[c] += f64::from(reading[c]) / (m.reflectance_standard * e);
+            ratios[c].push(f64::from(reading[c]) / (m.reflectance_standard * e));
         }
         count += 1;
     }
@@ -199,5 +200,8 @@ fn standard_gain(m: &Manifest, standard: &[[f32; 3]], saturated: &[bool]) -> Res
             "the reflectance standard lights only {count} pixels: check reflectance_standard_plane and the standard frames"
         );
     }
-    Ok(sums.map(|s| s / count as f64))
+    Ok(ratios.map(|mut r| {
+        r.sort_by(f64::total_cmp);
+        r[r.len() / 2]
+    }))
 }

@@ -188,6 +188,16 @@ pub fn load(dir: &Path) -> Result<Face> {
     let (w, h) = (camera.width, camera.height);
     let map = |name: &str, channels: &[&str]| -> Result<Vec<Vec<f32>>> {
         let path = dir.join("maps").join(format!("{name}.exr"));
+        // The report vouches for each map: a file changed since the fit is refused.
+        if let Some(want) = report["maps"][name]["sha256"].as_str() {
+            let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+            if crate::files::sha256_hex(&bytes) != want {
+                bail!(
+                    "{}: changed since the fit (checksum differs from report.json); fit again",
+                    path.display()
+                );
+            }
+        }
         let img: FloatImage = read_exr(&path)?;
         if (img.width, img.height) != (w, h) {
             bail!("{}: {}x{}, but the camera has {w}x{h}", path.display(), img.width, img.height);
