@@ -9,7 +9,7 @@ use crate::capture::rig::Rig;
 use crate::capture::session::{self, Operator, Plan, RawFrame};
 use crate::progress::Bars;
 use anyhow::{Context, Result, bail};
-use dipolar_camera::{Settings, Trigger};
+use dipolar_camera::{CameraError, Settings, Trigger};
 use std::io::BufRead;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -168,8 +168,20 @@ impl session::Camera for AravisCamera {
     fn channels(&self) -> u32 {
         self.channels
     }
+    /// A damaged frame (packets lost on a busy network) or a late one is asked for
+    /// again, twice at most; a camera that stopped answering is not.
     fn grab(&mut self, exposure_us: f64) -> Result<RawFrame> {
-        let f = self.camera.grab(exposure_us)?;
+        let mut attempt = 0;
+        let f = loop {
+            attempt += 1;
+            match self.camera.grab(exposure_us) {
+                Ok(f) => break f,
+                Err(e @ (CameraError::BadFrame { .. } | CameraError::Timeout { .. })) if attempt < 3 => {
+                    eprintln!("camera: {e}; trying again");
+                }
+                Err(e) => return Err(e.into()),
+            }
+        };
         Ok(RawFrame { width: f.width, height: f.height, channels: f.channels, bits: f.bits, data: f.data })
     }
 }
