@@ -15,6 +15,8 @@ macro_rules! outln {
 }
 
 mod args;
+#[allow(dead_code)] // the solver lands before `dipolar calibrate` (corner finding, views)
+mod calibrate;
 mod capture;
 mod cmd;
 mod files;
