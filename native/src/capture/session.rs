@@ -150,7 +150,9 @@ pub fn capture(
         base,
         width: w,
         height: h,
-        bits: None,
+        // Frames already landed fix the bit depth for the rest (a resumed capture must
+        // use the same camera and pixel format).
+        bits: (landed(&journal) > 0).then_some(m.camera.bit_depth),
         latency: Duration::ZERO,
         shows: 0,
     };
@@ -178,8 +180,8 @@ pub fn capture(
         let frames = shooter
             .shoot(&Cue { name: "standard", image: PatternImage::FullyLit, primary: None }, &exposures)
             .map_err(|e| fail(e, &journal))?;
-        recorded +=
-            land(dir, &mut journal, "standard", &frames, &standard_left).map_err(|e| fail(e, &journal))?;
+        recorded += land(dir, &mut journal, "standard", &frames, &standard_left, shooter.bits)
+            .map_err(|e| fail(e, &journal))?;
         progress.advance(1);
     }
     let todo: Vec<PatternImage> =
@@ -196,7 +198,8 @@ pub fn capture(
             let frames = shooter
                 .shoot(&Cue { name: &name, image, primary: None }, &exposures)
                 .map_err(|e| fail(e, &journal))?;
-            recorded += land(dir, &mut journal, &name, &frames, &left).map_err(|e| fail(e, &journal))?;
+            recorded += land(dir, &mut journal, &name, &frames, &left, shooter.bits)
+                .map_err(|e| fail(e, &journal))?;
             progress.advance(1);
         }
     }
@@ -234,7 +237,11 @@ fn land(
     name: &str,
     frames: &[Vec<[f32; 3]>],
     which: &[usize],
+    bits: Option<u32>,
 ) -> Result<usize> {
+    if let Some(bits) = bits {
+        journal.manifest.camera.bit_depth = bits;
+    }
     let [w, h] = journal.manifest.camera.pinhole.resolution;
     for &e in which {
         let file = format!("frames/{name}-e{e}.png");
@@ -282,7 +289,10 @@ impl Shooter<'_> {
         match self.bits {
             None => self.bits = Some(frame.bits),
             Some(b) if b != frame.bits => {
-                bail!("the camera changed from {b}-bit to {}-bit frames", frame.bits)
+                bail!(
+                    "the camera delivers {}-bit frames, the capture's are {b}-bit: use the same camera and pixel format",
+                    frame.bits
+                )
             }
             _ => {}
         }

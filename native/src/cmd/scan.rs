@@ -8,6 +8,7 @@ use std::process::ExitCode;
 /// `face.glb` bundle (as `dipolar fit`, default settings), then serve it with the viewer
 /// and print the link (as `dipolar view`; `--no-view` stops after the bundle).
 #[derive(clap::Args, Debug)]
+#[group(id = "scan_options")] // not "Args", which the flattened capture options use
 #[command(after_help = "Examples:\n  \
     dipolar scan --camera 127.0.0.1 --rig rig.json --projector HDMI-1 --out capture --face face\n  \
     dipolar scan --resume capture --camera 127.0.0.1 --projector HDMI-1 --face face --no-view")]
