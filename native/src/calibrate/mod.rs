@@ -13,9 +13,10 @@
 //! Linear algebra is nalgebra's (SVD, inverses, rotations); the nonlinear refinement is
 //! the `levenberg-marquardt` crate (MINPACK's algorithm).
 //!
-//! Not here yet: finding the corners in images and capturing the views (`dipolar
-//! calibrate`); this module takes corner positions and decoded projector coordinates.
+//! `corners.rs` finds a checkerboard's corners in a camera image. Not here yet:
+//! capturing the views and the command (`dipolar calibrate`).
 
+pub mod corners;
 mod homography;
 mod refine;
 mod zhang;

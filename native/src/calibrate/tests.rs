@@ -202,3 +202,88 @@ fn homographies_are_exact_on_exact_points_and_refuse_degenerate_ones() {
     assert!(homography(&line).is_none_or(|h| h.iter().all(|v| v.is_finite())));
     assert!(homography(&pairs[..3]).is_none());
 }
+
+/// A `cols x rows` (inner corners) board of `square` mm squares, first square dark, on a
+/// mid-grey background, seen by the undistorted pinhole `k` at `pose`: 4 x 4 samples per
+/// pixel, then noise of `noise` (readings 0.1 dark, 0.9 light).
+fn render_board(
+    k: &Intrinsics,
+    pose: &Pose,
+    (w, h): (usize, usize),
+    cols: usize,
+    rows: usize,
+    square: f64,
+    noise: f64,
+) -> Vec<f32> {
+    let n = pose.rotation * Vector3::z();
+    let mut rng = XorShift::new(5);
+    let mut out = vec![0f32; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let mut sum = 0.0;
+            for sy in 0..4 {
+                for sx in 0..4 {
+                    let (u, v) = (x as f64 + (sx as f64 + 0.5) / 4.0, y as f64 + (sy as f64 + 0.5) / 4.0);
+                    let d = Vector3::new((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
+                    let s = n.dot(&pose.translation) / n.dot(&d);
+                    let b = pose.rotation.inverse() * (s * d - pose.translation);
+                    let (a, c) = ((b.x / square).floor() as i64 + 1, (b.y / square).floor() as i64 + 1);
+                    let inside = (0..=cols as i64).contains(&a) && (0..=rows as i64).contains(&c);
+                    sum += if !inside {
+                        0.5
+                    } else if (a + c) % 2 == 0 {
+                        0.1
+                    } else {
+                        0.9
+                    };
+                }
+            }
+            out[y * w + x] = (sum / 16.0 + noise * rng.gaussian()) as f32;
+        }
+    }
+    out
+}
+
+#[test]
+fn checkerboard_corners_are_found_to_a_tenth_of_a_pixel_in_board_order() {
+    let k = Intrinsics { fx: 900.0, fy: 900.0, cx: 320.0, cy: 240.0, distortion: [0.0; 5] };
+    let (cols, rows, square) = (9usize, 6usize, 20.0);
+    let board: Vec<[f64; 2]> =
+        (0..rows).flat_map(|j| (0..cols).map(move |i| [i as f64 * square, j as f64 * square])).collect();
+    for (name, rotation) in [
+        ("tilted", Rotation3::from_euler_angles(0.25, -0.3, 0.1)),
+        ("upside down", Rotation3::from_euler_angles(-0.2, 0.2, std::f64::consts::PI + 0.1)),
+        ("quarter turn", Rotation3::from_euler_angles(0.1, 0.15, std::f64::consts::FRAC_PI_2)),
+    ] {
+        // The board's centre on the optical axis, 700 mm away.
+        let centre = rotation * Vector3::new(80.0, 50.0, 0.0);
+        let pose = Pose { rotation, translation: Vector3::new(0.0, 0.0, 700.0) - centre };
+        let image = render_board(&k, &pose, (640, 480), cols, rows, square, 0.01);
+        let grey = corners::Grey { width: 640, height: 480, data: &image };
+        let found = corners::find(&grey, cols, rows).unwrap_or_else(|| panic!("{name}: board not found"));
+        let mut errors: Vec<f64> = found
+            .iter()
+            .zip(&board)
+            .map(|(f, b)| {
+                let t = pose.project(&k, *b).unwrap();
+                (f[0] - t[0]).hypot(f[1] - t[1])
+            })
+            .collect();
+        errors.sort_by(f64::total_cmp);
+        eprintln!(
+            "{name}: median {:.3} px, max {:.3} px",
+            errors[errors.len() / 2],
+            errors[errors.len() - 1]
+        );
+        assert!(errors[errors.len() / 2] < 0.1 && errors[errors.len() - 1] < 0.3, "{name}: {errors:?}");
+    }
+    // Half the board out of the image: not found (never a partial, misnumbered lattice).
+    let pose = Pose { rotation: Rotation3::identity(), translation: Vector3::new(150.0, -50.0, 400.0) };
+    let image = render_board(&k, &pose, (640, 480), cols, rows, square, 0.01);
+    assert!(corners::find(&corners::Grey { width: 640, height: 480, data: &image }, cols, rows).is_none());
+    // No board at all, or NaN readings: not found.
+    let flat = vec![0.5f32; 640 * 480];
+    assert!(corners::find(&corners::Grey { width: 640, height: 480, data: &flat }, cols, rows).is_none());
+    let nan = vec![f32::NAN; 640 * 480];
+    assert!(corners::find(&corners::Grey { width: 640, height: 480, data: &nan }, cols, rows).is_none());
+}
