@@ -19,6 +19,10 @@
 pub mod corners;
 mod homography;
 mod refine;
+#[cfg(feature = "camera")]
+pub mod session;
+#[cfg(feature = "camera")]
+pub mod views;
 mod zhang;
 
 #[cfg(test)]

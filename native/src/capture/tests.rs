@@ -310,3 +310,115 @@ fn a_full_disk_stops_the_capture_and_loses_nothing_already_written() {
     }
     super::validate(&dir).unwrap();
 }
+
+#[test]
+fn calibration_views_through_gige_vision_recover_the_rig() {
+    use crate::calibrate::session::{self as calibration, Board};
+    use crate::calibrate::{Intrinsics, Pose};
+    use dipolar_core::sequence::{PatternImage, SequenceSpec};
+    use nalgebra::{Rotation3, Vector3};
+    let _port = PORT.lock().unwrap_or_else(|p| p.into_inner());
+    let camera_k = Intrinsics { fx: 700.0, fy: 700.0, cx: 322.0, cy: 238.0, distortion: [0.0; 5] };
+    let projector_k = Intrinsics { fx: 1500.0, fy: 1500.0, cx: 512.0, cy: 400.0, distortion: [0.0; 5] };
+    // Projector from camera: 100 mm to the right, turned to the board 600 mm ahead.
+    let between = Pose { rotation: Rotation3::from_euler_angles(0.0, 0.167, 0.0), translation: Vector3::new(-100.0, 0.0, 10.0) };
+    let board = Board { cols: 9, rows: 6, square_mm: 25.0 };
+    let poses: Vec<Pose> = [(0.3, 0.1, 0.0), (-0.3, 0.2, 0.1), (0.1, -0.35, -0.1), (-0.2, -0.25, 0.05), (0.25, 0.3, 3.2), (0.0, 0.1, 0.2)]
+        .iter()
+        .map(|&(ax, ay, az)| {
+            let rotation = Rotation3::from_euler_angles(ax, ay, az);
+            let centre = rotation * Vector3::new(100.0, 62.5, 0.0);
+            Pose { rotation, translation: Vector3::new(0.0, 0.0, 600.0) - centre }
+        })
+        .collect();
+    let sequence = SequenceSpec {
+        width_px: 1024,
+        height_px: 768,
+        stripes: dipolar_core::StripePattern::new(8, 32, dipolar_core::Orientation::Vertical).unwrap(),
+        gray_columns: true,
+        gray_rows: true,
+    };
+    // (view, image on the projector)
+    let state: Arc<Mutex<(usize, PatternImage)>> = Arc::new(Mutex::new((0, PatternImage::Black)));
+    let fill_state = state.clone();
+    let fill_poses = poses.clone();
+    let fake = FakeGvCamera::start("DIPOLARCAL", move |r| {
+        let Some(format) = r.format else { return };
+        let (view, image) = *fill_state.lock().unwrap();
+        let pose = fill_poses[view.min(fill_poses.len() - 1)];
+        let n = pose.rotation * Vector3::z();
+        let (w, h) = (r.width as usize, r.height as usize);
+        let mut readings = vec![0f32; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let mut sum = 0.0;
+                for s in 0..4 {
+                    let (u, v) = (x as f64 + 0.25 + 0.5 * f64::from(s % 2), y as f64 + 0.25 + 0.5 * f64::from(s / 2));
+                    let d = Vector3::new((u - camera_k.cx) / camera_k.fx, (v - camera_k.cy) / camera_k.fy, 1.0);
+                    let t = n.dot(&pose.translation) / n.dot(&d);
+                    let world = t * d;
+                    let b = pose.rotation.inverse() * (world - pose.translation);
+                    let (a, c) = ((b.x / 25.0).floor() as i64 + 1, (b.y / 25.0).floor() as i64 + 1);
+                    let albedo = if !((0..=9).contains(&a) && (0..=6).contains(&c)) {
+                        0.5
+                    } else if (a + c) % 2 == 0 {
+                        0.1
+                    } else {
+                        0.9
+                    };
+                    let q = between.rotation * world + between.translation;
+                    let p = projector_k.pixel(q.x / q.z, q.y / q.z);
+                    let inside = p[0] >= 0.0 && p[1] >= 0.0 && p[0] < 1024.0 && p[1] < 768.0;
+                    let lit = inside && sequence.is_lit(image, p[0] as u32, p[1] as u32);
+                    sum += albedo * if lit { 0.8 } else { 0.02 } + 0.01;
+                }
+                readings[y * w + x] = sum as f32 / 4.0;
+            }
+        }
+        format.encode(&readings, r.data);
+    })
+    .unwrap();
+    struct Shows(Arc<Mutex<(usize, PatternImage)>>);
+    impl Projector for Shows {
+        fn show(&mut self, cue: &Cue<'_>) -> Result<()> {
+            self.0.lock().unwrap().1 = cue.image;
+            Ok(())
+        }
+    }
+    struct Views(Arc<Mutex<(usize, PatternImage)>>, usize);
+    impl Operator for Views {
+        fn ready(&mut self, _: &str) -> Result<()> {
+            self.0.lock().unwrap().0 = self.1;
+            self.1 += 1;
+            Ok(())
+        }
+    }
+    let settings = Settings { region: Some([0, 0, 640, 480]), ..settings() };
+    let mut cam = AravisCamera::open(Some(fake.address()), &settings).unwrap();
+    let solved = calibration::run(
+        &mut cam,
+        &mut Shows(state.clone()),
+        &mut Views(state.clone(), 0),
+        &sequence,
+        &board,
+        poses.len(),
+        BASE_US,
+        Duration::ZERO,
+        0.99,
+    )
+    .unwrap();
+    let (c, p) = (&solved.camera, &solved.projector);
+    eprintln!(
+        "camera {:?} rms {:.3} px; projector {:?} rms {:.3} px; pose {:?}; distortion {:?} px",
+        c.intrinsics, c.rms_px, p.intrinsics, p.rms_px, solved.pose, solved.distortion_px
+    );
+    assert!((c.intrinsics.fx / camera_k.fx - 1.0).abs() < 0.01, "{:?}", c.intrinsics);
+    assert!((p.intrinsics.fx / projector_k.fx - 1.0).abs() < 0.02, "{:?}", p.intrinsics);
+    assert!(c.rms_px < 0.3 && p.rms_px < 1.0, "{} {}", c.rms_px, p.rms_px);
+    assert!((solved.pose.translation - between.translation).norm() < 5.0, "{:?}", solved.pose);
+    assert!(solved.pose.rotation.angle_to(&between.rotation) < 0.01, "{:?}", solved.pose);
+    // The rig file is one a capture can use.
+    solved.rig.check().unwrap();
+    assert_eq!(solved.rig.camera.pinhole.resolution, [640, 480]);
+    assert_eq!(solved.rig.camera.bit_depth, 16);
+}
