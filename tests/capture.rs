@@ -167,6 +167,38 @@ fn cameras_and_capture_work_over_gige_vision_with_a_separate_fake_camera() {
     let o = capture(&dir.join("c6"), &["--region", "0,0,256,256"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(text(&o.stderr).contains("calibration is for 320x240"), "{}", text(&o.stderr));
+    // `dipolar calibrate` needs the board in view: the fake camera shows none.
+    let rows_patterns = dir.join("patterns-rows");
+    let o = dipolar(&["patterns", "--projector", "1024x768", "--out", s(&rows_patterns)]);
+    assert!(o.status.success());
+    let o = dipolar(&[
+        "calibrate",
+        "--camera",
+        "127.0.0.1",
+        "--projector",
+        "headless",
+        "--patterns",
+        s(&rows_patterns),
+        "--settle-ms",
+        "0",
+        "--latency-ms",
+        "0",
+        "--region",
+        "0,0,320,240",
+        "--exposure-us",
+        "1000",
+        "--views",
+        "3",
+        "--no-prompt",
+        "--out",
+        s(&dir.join("rig-out.json")),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
+    assert!(text(&o.stderr).contains("corners of the board are not all visible"), "{}", text(&o.stderr));
+    assert!(!dir.join("rig-out.json").exists());
+    let o = dipolar(&["calibrate", "--projector", "headless", "--patterns", s(&patterns), "--out", "x.json"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(text(&o.stderr).contains("Gray codes of the rows"), "{}", text(&o.stderr));
     // `dipolar scan` chains capture and fit: the fake camera does not see the rig, so
     // the fit refuses its frames, and the capture stays.
     let scan_dir = dir.join("scan");

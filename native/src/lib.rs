@@ -15,7 +15,7 @@ macro_rules! outln {
 }
 
 mod args;
-#[allow(dead_code)] // the solver lands before `dipolar calibrate` (corner finding, views)
+#[cfg_attr(not(feature = "camera"), allow(dead_code))]
 mod calibrate;
 mod capture;
 mod cmd;
@@ -77,6 +77,8 @@ enum Command {
     Simulate(cmd::simulate::Args),
     Check(cmd::check::Args),
     #[cfg(feature = "camera")]
+    Calibrate(cmd::calibrate::Args),
+    #[cfg(feature = "camera")]
     Cameras(cmd::cameras::Args),
     #[cfg(feature = "camera")]
     Capture(cmd::capture::Args),
@@ -105,6 +107,8 @@ pub fn run() -> ExitCode {
         Command::Scene(a) => cmd::scene::run(&a),
         Command::Simulate(a) => cmd::simulate::run(&a),
         Command::Check(a) => cmd::check::run(&a),
+        #[cfg(feature = "camera")]
+        Command::Calibrate(a) => cmd::calibrate::run(&a),
         #[cfg(feature = "camera")]
         Command::Cameras(a) => cmd::cameras::run(&a),
         #[cfg(feature = "camera")]

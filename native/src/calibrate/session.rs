@@ -53,7 +53,12 @@ fn distortion_px(k: &Intrinsics, (w, h): (u32, u32)) -> f64 {
     let mut worst: f64 = 0.0;
     for t in 0..=20 {
         let f = f64::from(t) / 20.0;
-        for (u, v) in [(f * f64::from(w), 0.0), (f * f64::from(w), f64::from(h)), (0.0, f * f64::from(h)), (f64::from(w), f * f64::from(h))] {
+        for (u, v) in [
+            (f * f64::from(w), 0.0),
+            (f * f64::from(w), f64::from(h)),
+            (0.0, f * f64::from(h)),
+            (f64::from(w), f * f64::from(h)),
+        ] {
             let (x, y) = ((u - k.cx) / k.fx, (v - k.cy) / k.fy);
             let p = k.pixel(x, y);
             worst = worst.max((p[0] - u).hypot(p[1] - v));
@@ -81,9 +86,17 @@ pub fn run(
     }
     let mut recorded: Vec<View> = Vec::new();
     for v in 0..count {
-        let last = if v + 1 == count { " (last: where the reflectance standard will stand, facing the projector)" } else { "" };
-        operator.ready(&format!("View {} of {count}: hold the board still, tilted differently from before{last}.", v + 1))?;
-        let view = views::record(camera, projector, sequence, (board.cols, board.rows), exposure_us, latency, v)?;
+        let last = if v + 1 == count {
+            " (last: where the reflectance standard will stand, facing the projector)"
+        } else {
+            ""
+        };
+        operator.ready(&format!(
+            "View {} of {count}: hold the board still, tilted differently from before{last}.",
+            v + 1
+        ))?;
+        let view =
+            views::record(camera, projector, sequence, (board.cols, board.rows), exposure_us, latency, v)?;
         let decoded = view.projector.iter().filter(|p| p.is_some()).count();
         eprintln!("view {}: {} corners, {decoded} seen by the projector", v + 1, view.corners.len());
         recorded.push(view);
@@ -112,7 +125,10 @@ pub fn solve(
     let projector = calibrate(&points, &projector_views)
         .context("calibrating the projector (too few corners decoded: is the board lit by the projector?)")?;
     let pose = relative_pose(&camera.poses, &projector.poses);
-    let pinhole = |k: &Intrinsics, (w, h): (u32, u32), world_from_view: [[f64; 3]; 3], position: Vector3<f64>| Pinhole {
+    let pinhole = |k: &Intrinsics,
+                   (w, h): (u32, u32),
+                   world_from_view: [[f64; 3]; 3],
+                   position: Vector3<f64>| Pinhole {
         resolution: [w, h],
         focal_px: (k.fx * k.fy).sqrt(),
         centre_px: [k.cx, k.cy],
@@ -133,7 +149,12 @@ pub fn solve(
     let rig = Rig {
         format: RIG_FORMAT.into(),
         camera: CameraCalibration {
-            pinhole: pinhole(&camera.intrinsics, camera_size, [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], Vector3::zeros()),
+            pinhole: pinhole(
+                &camera.intrinsics,
+                camera_size,
+                [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                Vector3::zeros(),
+            ),
             bit_depth,
             black_level: 0.0,
             channels: vec!["R".into(), "G".into(), "B".into()],
@@ -149,6 +170,9 @@ pub fn solve(
         },
     };
     rig.check().context("the calibration")?;
-    let distortion = (distortion_px(&camera.intrinsics, camera_size), distortion_px(&projector.intrinsics, projector_size));
+    let distortion = (
+        distortion_px(&camera.intrinsics, camera_size),
+        distortion_px(&projector.intrinsics, projector_size),
+    );
     Ok(Solved { rig, camera, projector, pose, distortion_px: distortion })
 }

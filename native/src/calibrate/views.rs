@@ -63,7 +63,8 @@ pub fn record(
     index: usize,
 ) -> Result<View> {
     let (w, h, full, bits) = shot(camera, projector, PatternImage::FullyLit, exposure_us, latency)?;
-    let Some(found) = corners::find(&Grey { width: w as usize, height: h as usize, data: &full }, cols, rows) else {
+    let Some(found) = corners::find(&Grey { width: w as usize, height: h as usize, data: &full }, cols, rows)
+    else {
         bail!(
             "view {index}: the {cols} x {rows} corners of the board are not all visible (the whole board in view, lit, in focus?)"
         );
@@ -72,14 +73,29 @@ pub fn record(
     for (axis, size) in [(Axis::Column, sequence.width_px), (Axis::Row, sequence.height_px)] {
         let mut bits = Vec::new();
         for bit in 0..gray_bits(size) {
-            let normal = shot(camera, projector, PatternImage::Gray { axis, bit, inverted: false }, exposure_us, latency)?.2;
-            let inverse = shot(camera, projector, PatternImage::Gray { axis, bit, inverted: true }, exposure_us, latency)?.2;
+            let normal = shot(
+                camera,
+                projector,
+                PatternImage::Gray { axis, bit, inverted: false },
+                exposure_us,
+                latency,
+            )?
+            .2;
+            let inverse = shot(
+                camera,
+                projector,
+                PatternImage::Gray { axis, bit, inverted: true },
+                exposure_us,
+                latency,
+            )?
+            .2;
             bits.push((normal, inverse));
         }
         codes.push(bits);
     }
     let decode = |axis: usize, i: usize| -> Option<f64> {
-        let readings: Vec<(f64, f64)> = codes[axis].iter().map(|(a, b)| (f64::from(a[i]), f64::from(b[i]))).collect();
+        let readings: Vec<(f64, f64)> =
+            codes[axis].iter().map(|(a, b)| (f64::from(a[i]), f64::from(b[i]))).collect();
         let g = decode_gray(&readings, MIN_CONTRAST * f64::from(full[i]));
         let interval = g.resolution(readings.len() as u32);
         (interval <= MAX_INTERVAL_PX).then(|| f64::from(g.value) + interval as f64 / 2.0)

@@ -321,16 +321,26 @@ fn calibration_views_through_gige_vision_recover_the_rig() {
     let camera_k = Intrinsics { fx: 700.0, fy: 700.0, cx: 322.0, cy: 238.0, distortion: [0.0; 5] };
     let projector_k = Intrinsics { fx: 1500.0, fy: 1500.0, cx: 512.0, cy: 400.0, distortion: [0.0; 5] };
     // Projector from camera: 100 mm to the right, turned to the board 600 mm ahead.
-    let between = Pose { rotation: Rotation3::from_euler_angles(0.0, 0.167, 0.0), translation: Vector3::new(-100.0, 0.0, 10.0) };
+    let between = Pose {
+        rotation: Rotation3::from_euler_angles(0.0, 0.167, 0.0),
+        translation: Vector3::new(-100.0, 0.0, 10.0),
+    };
     let board = Board { cols: 9, rows: 6, square_mm: 25.0 };
-    let poses: Vec<Pose> = [(0.3, 0.1, 0.0), (-0.3, 0.2, 0.1), (0.1, -0.35, -0.1), (-0.2, -0.25, 0.05), (0.25, 0.3, 3.2), (0.0, 0.1, 0.2)]
-        .iter()
-        .map(|&(ax, ay, az)| {
-            let rotation = Rotation3::from_euler_angles(ax, ay, az);
-            let centre = rotation * Vector3::new(100.0, 62.5, 0.0);
-            Pose { rotation, translation: Vector3::new(0.0, 0.0, 600.0) - centre }
-        })
-        .collect();
+    let poses: Vec<Pose> = [
+        (0.3, 0.1, 0.0),
+        (-0.3, 0.2, 0.1),
+        (0.1, -0.35, -0.1),
+        (-0.2, -0.25, 0.05),
+        (0.25, 0.3, 3.2),
+        (0.0, 0.1, 0.2),
+    ]
+    .iter()
+    .map(|&(ax, ay, az)| {
+        let rotation = Rotation3::from_euler_angles(ax, ay, az);
+        let centre = rotation * Vector3::new(100.0, 62.5, 0.0);
+        Pose { rotation, translation: Vector3::new(0.0, 0.0, 600.0) - centre }
+    })
+    .collect();
     let sequence = SequenceSpec {
         width_px: 1024,
         height_px: 768,
@@ -353,8 +363,10 @@ fn calibration_views_through_gige_vision_recover_the_rig() {
             for x in 0..w {
                 let mut sum = 0.0;
                 for s in 0..4 {
-                    let (u, v) = (x as f64 + 0.25 + 0.5 * f64::from(s % 2), y as f64 + 0.25 + 0.5 * f64::from(s / 2));
-                    let d = Vector3::new((u - camera_k.cx) / camera_k.fx, (v - camera_k.cy) / camera_k.fy, 1.0);
+                    let (u, v) =
+                        (x as f64 + 0.25 + 0.5 * f64::from(s % 2), y as f64 + 0.25 + 0.5 * f64::from(s / 2));
+                    let d =
+                        Vector3::new((u - camera_k.cx) / camera_k.fx, (v - camera_k.cy) / camera_k.fy, 1.0);
                     let t = n.dot(&pose.translation) / n.dot(&d);
                     let world = t * d;
                     let b = pose.rotation.inverse() * (world - pose.translation);

@@ -118,8 +118,8 @@ fn parse_region(s: &str) -> Result<[u32; 4], String> {
 }
 
 /// Prompts on the terminal (Enter to go on).
-struct Terminal {
-    prompt: bool,
+pub(crate) struct Terminal {
+    pub(crate) prompt: bool,
 }
 
 impl Operator for Terminal {

@@ -1,6 +1,8 @@
 //! One module per subcommand.
 
 #[cfg(feature = "camera")]
+pub mod calibrate;
+#[cfg(feature = "camera")]
 pub mod cameras;
 #[cfg(feature = "camera")]
 pub mod capture;
