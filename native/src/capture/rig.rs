@@ -63,6 +63,7 @@ impl Rig {
     }
 
     /// Reads and checks a rig file.
+    #[cfg_attr(not(feature = "camera"), allow(dead_code))]
     pub fn load(path: &Path) -> Result<Rig> {
         let meta = std::fs::metadata(path).with_context(|| format!("reading rig file {}", path.display()))?;
         if meta.len() > 1 << 20 {

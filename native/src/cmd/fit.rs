@@ -58,6 +58,7 @@ pub struct Args {
 impl Args {
     /// The defaults of the command line: fit `capture` into `out` (dipole, eta 1.3,
     /// every compensation).
+    #[cfg_attr(not(feature = "camera"), allow(dead_code))]
     pub fn defaults(capture: PathBuf, out: PathBuf, quiet: bool) -> Args {
         Args {
             capture,
