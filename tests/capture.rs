@@ -87,7 +87,7 @@ fn cameras_and_capture_work_over_gige_vision_with_a_separate_fake_camera() {
     );
     assert!(o.status.success(), "{}", text(&o.stderr));
     // `extra` may replace any of the options given here (clap refuses one twice).
-    let capture = |out: &Path, extra: &[&str]| {
+    let run = |command: &str, out: &Path, extra: &[&str]| {
         let (rig, patterns) = (s(&rig), s(&patterns));
         let options = [
             ("--camera", "127.0.0.1"),
@@ -104,13 +104,14 @@ fn cameras_and_capture_work_over_gige_vision_with_a_separate_fake_camera() {
             ("--stripe-gap", "4"),
             ("--out", s(out)),
         ];
-        let mut args = vec!["capture", "--no-gray-rows", "--no-prompt", "--quiet"];
+        let mut args = vec![command, "--no-gray-rows", "--no-prompt", "--quiet"];
         for (k, v) in options.iter().filter(|(k, _)| !extra.contains(k)) {
             args.extend([*k, *v]);
         }
         args.extend(extra);
         dipolar(&args)
     };
+    let capture = |out: &Path, extra: &[&str]| run("capture", out, extra);
     let o = capture(&out, &[]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     // Headless cues: each pattern in each primary (the camera is mono), then the manifest.
@@ -202,45 +203,8 @@ fn cameras_and_capture_work_over_gige_vision_with_a_separate_fake_camera() {
     // `dipolar scan` chains capture and fit: the fake camera does not see the rig, so
     // the fit refuses its frames, and the capture stays.
     let scan_dir = dir.join("scan");
-    let mut args: Vec<String> = vec!["scan".into()];
     let _ = std::fs::remove_dir_all(&scan_dir);
-    for (k, v) in [
-        ("--camera", "127.0.0.1"),
-        ("--projector", "headless"),
-        ("--rig", s(&rig)),
-        ("--patterns", s(&patterns)),
-    ] {
-        args.extend([k.to_string(), v.to_string()]);
-    }
-    args.extend(
-        [
-            "--settle-ms",
-            "0",
-            "--latency-ms",
-            "0",
-            "--region",
-            "0,0,320,240",
-            "--exposure-us",
-            "1000",
-            "--brackets",
-            "1",
-            "--frame-rate",
-            "100",
-            "--stripe-width",
-            "4",
-            "--stripe-gap",
-            "4",
-            "--no-gray-rows",
-            "--no-prompt",
-            "--quiet",
-            "--no-view",
-            "--out",
-        ]
-        .map(String::from),
-    );
-    args.push(s(&scan_dir).to_string());
-    args.extend(["--face".to_string(), s(&dir.join("face")).to_string()]);
-    let o = dipolar(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let o = run("scan", &scan_dir, &["--no-view", "--face", s(&dir.join("face"))]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
     assert!(text(&o.stderr).contains("reflectance standard"), "{}", text(&o.stderr));
     assert!(scan_dir.join("capture.json").is_file(), "the capture is kept");

@@ -30,7 +30,8 @@ pub type FillFn = Box<dyn Fn(FillRequest<'_>) + Send + Sync>;
 pub struct FakeGvCamera {
     // Field order matters: the camera (and its threads) goes before the callback.
     camera: Option<aravis::GvFakeCamera>,
-    fill: Box<FillFn>,
+    /// Read only by aravis' threads, through the pointer `ffi::set_fill_pattern` gave them.
+    _fill: Box<FillFn>,
 }
 
 impl FakeGvCamera {
@@ -61,7 +62,7 @@ impl FakeGvCamera {
                 ),
             });
         }
-        Ok(Self { camera: Some(camera), fill })
+        Ok(Self { camera: Some(camera), _fill: fill })
     }
 
     /// The address to open it by.
@@ -77,8 +78,7 @@ impl FakeGvCamera {
 
 impl Drop for FakeGvCamera {
     fn drop(&mut self) {
-        // The camera's threads call `fill`: stop them first.
+        // The camera's threads call the fill function: stop them before it is dropped.
         self.camera = None;
-        let _ = &self.fill;
     }
 }

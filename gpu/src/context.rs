@@ -133,10 +133,25 @@ impl Gpu {
     ) -> wgpu::TextureFormat {
         let format = format.remove_srgb_suffix();
         let srgb = format.add_srgb_suffix();
+        let usage = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC;
+        self.configure_vsync(surface, format, (width, height), usage, vec![srgb]);
+        srgb
+    }
+
+    /// Configures `surface` for vsync-locked presentation (`Fifo`, at most one frame
+    /// queued), opaque: the one configuration every surface of the project uses.
+    pub(crate) fn configure_vsync(
+        &self,
+        surface: &wgpu::Surface<'_>,
+        format: wgpu::TextureFormat,
+        (width, height): (u32, u32),
+        usage: wgpu::TextureUsages,
+        view_formats: Vec<wgpu::TextureFormat>,
+    ) {
         surface.configure(
             &self.device,
             &wgpu::SurfaceConfiguration {
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                usage,
                 format,
                 width: width.max(1),
                 height: height.max(1),
@@ -144,10 +159,9 @@ impl Gpu {
                 desired_maximum_frame_latency: 1,
                 alpha_mode: wgpu::CompositeAlphaMode::Opaque,
                 color_space: wgpu::SurfaceColorSpace::Auto,
-                view_formats: vec![srgb],
+                view_formats,
             },
         );
-        srgb
     }
 
     /// Sets `flag` once the GPU has finished everything submitted so far (for frame

@@ -44,19 +44,12 @@ impl PatternScreen {
         height: u32,
     ) -> Result<Self, GpuError> {
         let format = wgpu::TextureFormat::Bgra8Unorm;
-        surface.configure(
-            &gpu.device,
-            &wgpu::SurfaceConfiguration {
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-                format,
-                width: width.max(1),
-                height: height.max(1),
-                present_mode: wgpu::PresentMode::Fifo,
-                desired_maximum_frame_latency: 1,
-                alpha_mode: wgpu::CompositeAlphaMode::Opaque,
-                color_space: wgpu::SurfaceColorSpace::Auto,
-                view_formats: vec![],
-            },
+        gpu.configure_vsync(
+            &surface,
+            format,
+            (width, height),
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+            vec![],
         );
         let module = gpu.device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("pattern"),

@@ -38,6 +38,16 @@ impl StripeArgs {
     }
 }
 
+/// A sensor region `X,Y,WIDTH,HEIGHT` in pixels (`--region` of `capture` and `calibrate`).
+pub fn parse_region(s: &str) -> Result<[u32; 4], String> {
+    let v: Vec<u32> = s
+        .split(',')
+        .map(|p| p.trim().parse())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{s}': expected X,Y,WIDTH,HEIGHT in pixels, e.g. 0,0,1280,960"))?;
+    <[u32; 4]>::try_from(v).map_err(|_| format!("'{s}': expected four numbers X,Y,WIDTH,HEIGHT"))
+}
+
 /// Checks that the per-channel lists have one length.
 pub fn same_length(a: (&str, &[f64]), b: (&str, &[f64])) -> Result<()> {
     if a.1.len() != b.1.len() {

@@ -109,7 +109,7 @@ fn setup() -> Result {
             run(rustup(&["component", "add", component]), &format!("rustup component add {component}"))?;
         }
     }
-    ensure_aravis()?;
+    ensure_capture_tools()?;
     node_tools()
 }
 
@@ -136,7 +136,7 @@ fn apt_install(packages: &[&str], otherwise: &str) -> Result {
 /// aravis for `dipolar capture` (the `camera` feature, on by default): its headers and
 /// pkg-config files to build against, libusb's (Debian's libaravis-dev forgets them),
 /// and `aravis-tools` for the GigE Vision fake camera the tests run as a process.
-fn ensure_aravis() -> Result {
+fn ensure_capture_tools() -> Result {
     let has = |probe: &mut Command| {
         probe.stdout(Stdio::null()).stderr(Stdio::null()).status().is_ok_and(|s| s.success())
     };

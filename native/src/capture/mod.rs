@@ -164,6 +164,19 @@ pub struct Timing {
     pub seconds: f64,
 }
 
+impl Patterns {
+    /// The pattern settings a scene declares.
+    pub fn of_scene(p: &crate::scene::Patterns) -> Patterns {
+        Patterns {
+            stripe_width: p.stripe_width,
+            stripe_gap: p.stripe_gap,
+            orientation: p.orientation.clone(),
+            gray_columns: p.gray_columns,
+            gray_rows: p.gray_rows,
+        }
+    }
+}
+
 impl Manifest {
     /// The pattern sequence this capture records.
     pub fn sequence(&self) -> Result<dipolar_core::sequence::SequenceSpec> {

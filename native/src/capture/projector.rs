@@ -74,19 +74,7 @@ impl Headless {
     /// Reads `dir/patterns.json` (from `dipolar patterns`) and checks it holds every
     /// image of `sequence`.
     pub fn new(dir: &Path, sequence: &SequenceSpec, settle: Duration, out: Box<dyn Write>) -> Result<Self> {
-        let path = dir.join("patterns.json");
-        let text = std::fs::read_to_string(&path).with_context(|| {
-            format!(
-                "--patterns {}: reading {} (write it with `dipolar patterns`)",
-                dir.display(),
-                path.display()
-            )
-        })?;
-        let json: serde_json::Value =
-            serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
-        if json["format"] != "dipolar-patterns/1" {
-            bail!("{}: not a dipolar-patterns/1 manifest", path.display());
-        }
+        let (path, json) = read_pattern_manifest(dir)?;
         let size = (json["projector"]["width"].as_u64(), json["projector"]["height"].as_u64());
         let want = (Some(u64::from(sequence.width_px)), Some(u64::from(sequence.height_px)));
         if size != want {
@@ -120,6 +108,48 @@ impl Headless {
         }
         Ok(Self { dir: dir.to_path_buf(), files, settle, out })
     }
+}
+
+/// `dir/patterns.json`, checked to be a `dipolar-patterns/1` manifest.
+fn read_pattern_manifest(dir: &Path) -> Result<(PathBuf, serde_json::Value)> {
+    let path = dir.join("patterns.json");
+    let text = std::fs::read_to_string(&path).with_context(|| {
+        format!("--patterns {}: reading {} (write it with `dipolar patterns`)", dir.display(), path.display())
+    })?;
+    let json: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    if json["format"] != "dipolar-patterns/1" {
+        bail!("{}: not a dipolar-patterns/1 manifest", path.display());
+    }
+    Ok((path, json))
+}
+
+/// The sequence a `dipolar patterns` directory was written for (projector size,
+/// stripes, which Gray codes), for commands that take the projector from it.
+pub fn pattern_directory_sequence(dir: &Path) -> Result<SequenceSpec> {
+    let (path, json) = read_pattern_manifest(dir)?;
+    let number = |v: &serde_json::Value, what: &str| {
+        v.as_u64()
+            .and_then(|n| u32::try_from(n).ok())
+            .with_context(|| format!("{}: no {what}", path.display()))
+    };
+    let orientation = match json["stripes"]["orientation"].as_str() {
+        Some("horizontal") => dipolar_core::Orientation::Horizontal,
+        _ => dipolar_core::Orientation::Vertical,
+    };
+    let stripes = dipolar_core::StripePattern::new(
+        number(&json["stripes"]["width"], "stripes.width")?,
+        number(&json["stripes"]["gap"], "stripes.gap")?,
+        orientation,
+    )
+    .with_context(|| format!("{}: stripes", path.display()))?;
+    Ok(SequenceSpec {
+        width_px: number(&json["projector"]["width"], "projector.width")?,
+        height_px: number(&json["projector"]["height"], "projector.height")?,
+        stripes,
+        gray_columns: json["gray"]["columns"] != false,
+        gray_rows: json["gray"]["rows"] == true,
+    })
 }
 
 impl Projector for Headless {

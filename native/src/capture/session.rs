@@ -100,7 +100,7 @@ pub struct Summary {
     pub manifest: Manifest,
     /// Frames recorded in this session (resumed ones excluded).
     pub frames_recorded: usize,
-    /// Patterns shown (each primary counts), and the time the sequence took.
+    /// Patterns shown in this session (each primary counts once).
     pub shows: usize,
     /// Seconds of the sequence (standard excluded) in this session.
     pub sequence_s: f64,
@@ -108,12 +108,6 @@ pub struct Summary {
     pub latency: Duration,
     /// Whether it was measured (rather than given).
     pub latency_measured: bool,
-}
-
-/// Where the session is, for error messages.
-struct Place {
-    landed: usize,
-    total: usize,
 }
 
 /// Runs (or resumes) a capture into `dir`. `latency`: the projector's latency if known;
@@ -156,13 +150,10 @@ pub fn capture(
         latency: Duration::ZERO,
         shows: 0,
     };
-    let place = Place { landed: landed(&journal), total };
     let fail = |e: anyhow::Error, j: &Journal| {
-        let left = Place { landed: landed(j), ..place };
         e.context(format!(
-            "capture stopped: {} of {} frames are saved in {} ({JOURNAL}); `dipolar capture --resume {}` records the rest",
-            left.landed,
-            left.total,
+            "capture stopped: {} of {total} frames are saved in {} ({JOURNAL}); `dipolar capture --resume {}` records the rest",
+            landed(j),
             dir.display(),
             dir.display()
         ))

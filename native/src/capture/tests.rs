@@ -138,13 +138,7 @@ fn a_capture_through_gige_vision_survives_an_unplugged_camera_and_fits_like_a_si
     let s = &loaded.scene;
     let plan = Plan {
         rig: Rig::of_scene(&loaded),
-        patterns: Patterns {
-            stripe_width: s.patterns.stripe_width,
-            stripe_gap: s.patterns.stripe_gap,
-            orientation: s.patterns.orientation.clone(),
-            gray_columns: s.patterns.gray_columns,
-            gray_rows: s.patterns.gray_rows,
-        },
+        patterns: Patterns::of_scene(&s.patterns),
         exposures: s.capture.exposures.clone(),
         base_exposure_us: BASE_US,
     };

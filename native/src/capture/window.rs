@@ -36,6 +36,13 @@ pub struct Monitor {
     pub refresh_hz: Option<f64>,
 }
 
+impl Monitor {
+    /// Whether `--projector choice` names this monitor (by name or index).
+    pub fn is(&self, choice: &str) -> bool {
+        self.name == choice || choice.parse::<usize>().ok() == Some(self.index)
+    }
+}
+
 fn event_loop() -> Result<EventLoop<()>> {
     EventLoop::builder()
         .with_any_thread(true)
@@ -74,10 +81,7 @@ impl ApplicationHandler for App {
         if self.window.is_some() {
             return;
         }
-        let found = self
-            .monitors
-            .iter()
-            .position(|m| m.name == choice || choice.parse::<usize>().ok() == Some(m.index));
+        let found = self.monitors.iter().position(|m| m.is(&choice));
         let Some(i) = found else {
             self.error = Some(format!(
                 "no monitor `{choice}` (monitors: {})",
@@ -153,7 +157,7 @@ impl Window {
         let monitor = app
             .monitors
             .iter()
-            .find(|m| m.name == choice || choice.parse::<usize>().ok() == Some(m.index))
+            .find(|m| m.is(choice))
             .cloned()
             .with_context(|| format!("--projector {choice}: no window after 5 s"))?;
         let sequence =

@@ -54,7 +54,7 @@ pub struct Args {
     #[arg(long, default_value_t = 10000.0)]
     exposure_us: f64,
     /// Sensor region X,Y,WIDTH,HEIGHT, pixels (the one captures will use).
-    #[arg(long, value_parser = parse_region)]
+    #[arg(long, value_parser = crate::args::parse_region)]
     region: Option<[u32; 4]>,
     /// GenICam pixel format.
     #[arg(long)]
@@ -83,15 +83,6 @@ fn parse_board(s: &str) -> Result<(usize, usize), String> {
     Ok((c, r))
 }
 
-fn parse_region(s: &str) -> Result<[u32; 4], String> {
-    let v: Vec<u32> = s
-        .split(',')
-        .map(|p| p.trim().parse())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("'{s}': expected X,Y,WIDTH,HEIGHT in pixels"))?;
-    <[u32; 4]>::try_from(v).map_err(|_| format!("'{s}': expected four numbers"))
-}
-
 pub fn run(args: &Args) -> Result<ExitCode> {
     if !(args.square_mm.is_finite() && args.square_mm > 0.0) {
         bail!("--square-mm {}: must be > 0", args.square_mm);
@@ -110,27 +101,13 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let (mut projector, sequence): (Box<dyn Projector>, SequenceSpec) = match args.projector.as_str() {
         "headless" => {
             let dir = args.patterns.as_ref().context("--projector headless needs --patterns DIR")?;
-            let path = dir.join("patterns.json");
-            let json: serde_json::Value = serde_json::from_str(
-                &std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?,
-            )
-            .with_context(|| format!("{}: not JSON", path.display()))?;
-            let size = [json["projector"]["width"].as_u64(), json["projector"]["height"].as_u64()];
-            let [Some(w), Some(h)] = size else { bail!("{}: no projector size", path.display()) };
-            if json["gray"]["rows"] != true {
+            let sequence = crate::capture::projector::pattern_directory_sequence(dir)?;
+            if !(sequence.gray_columns && sequence.gray_rows) {
                 bail!(
-                    "{}: calibration needs the Gray codes of the rows (write the patterns without --no-gray-rows)",
-                    path.display()
+                    "{}: calibration needs the Gray codes of the columns and the rows (write the patterns without --no-gray-rows)",
+                    dir.display()
                 );
             }
-            let (sw, sg) = (
-                json["stripes"]["width"].as_u64().unwrap_or(8),
-                json["stripes"]["gap"].as_u64().unwrap_or(32),
-            );
-            let stripes =
-                dipolar_core::StripePattern::new(sw as u32, sg as u32, dipolar_core::Orientation::Vertical)
-                    .with_context(|| format!("{}: stripes", path.display()))?;
-            let sequence = SequenceSpec { stripes, ..spec([w as u32, h as u32]) };
             let headless = Headless::new(
                 dir,
                 &sequence,

@@ -83,7 +83,7 @@ pub struct Args {
     #[arg(long)]
     pixel_format: Option<String>,
     /// Sensor region X,Y,WIDTH,HEIGHT, pixels (must match the rig's camera resolution).
-    #[arg(long, value_parser = parse_region)]
+    #[arg(long, value_parser = crate::args::parse_region)]
     region: Option<[u32; 4]>,
     /// Gain, in the camera's unit.
     #[arg(long)]
@@ -106,15 +106,6 @@ pub struct Args {
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
-}
-
-fn parse_region(s: &str) -> Result<[u32; 4], String> {
-    let v: Vec<u32> = s
-        .split(',')
-        .map(|p| p.trim().parse())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("'{s}': expected X,Y,WIDTH,HEIGHT in pixels, e.g. 0,0,1280,960"))?;
-    <[u32; 4]>::try_from(v).map_err(|_| format!("'{s}': expected four numbers X,Y,WIDTH,HEIGHT"))
 }
 
 /// Prompts on the terminal (Enter to go on).
