@@ -104,7 +104,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             let sequence = crate::capture::projector::pattern_directory_sequence(dir)?;
             if !(sequence.gray_columns && sequence.gray_rows) {
                 bail!(
-                    "{}: calibration needs the Gray codes of the columns and the rows (write the patterns without --no-gray-rows)",
+                    "{}: calibration needs the Gray codes of the rows and of the columns (write the patterns without --no-gray-rows)",
                     dir.display()
                 );
             }
