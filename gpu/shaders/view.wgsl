@@ -1,16 +1,18 @@
 // Final shading: the face mesh seen from the view, each fragment the texture-space
 // exitance at its texture coordinates (bilinear over texels that hold skin), times
-// the rig's colour matrix.
+// the rig's colour matrix; with an overlay (texture.z = 1), each fragment's nearest
+// texel's overlay colour over it by the overlay's opacity.
 
 struct View {
     pinhole: Pinhole,
     colour_rows: array<vec4<f32>, 3>,
-    texture: vec4<f32>,    // width, height of the texel grid
+    texture: vec4<f32>,    // width, height of the texel grid, overlay on (1) or off (0)
 }
 
 @group(0) @binding(0) var<uniform> view: View;
 @group(0) @binding(1) var<storage, read> exitance: array<vec4<f32>>;
 @group(0) @binding(2) var<storage, read> stretch: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read> overlay: array<vec4<f32>>;
 
 struct ViewOut {
     @builtin(position) clip: vec4<f32>,
@@ -57,6 +59,12 @@ fn fs(in: ViewOut) -> @location(0) vec4<f32> {
         norm += c.z * s.w;
     }
     let rgb = select(vec3<f32>(0.0), acc / norm, norm > 1e-6);
-    let out = vec3<f32>(dot(view.colour_rows[0].xyz, rgb), dot(view.colour_rows[1].xyz, rgb), dot(view.colour_rows[2].xyz, rgb));
+    var out = vec3<f32>(dot(view.colour_rows[0].xyz, rgb), dot(view.colour_rows[1].xyz, rgb), dot(view.colour_rows[2].xyz, rgb));
+    if (view.texture.z > 0.5) {
+        let size = vec2<i32>(view.texture.xy);
+        let nearest = clamp(vec2<i32>(floor(in.uv * view.texture.xy)), vec2<i32>(0), size - vec2<i32>(1));
+        let o = overlay[u32(nearest.y * size.x + nearest.x)];
+        out = mix(out, o.rgb, o.a);
+    }
     return vec4<f32>(out, 1.0);
 }

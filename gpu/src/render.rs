@@ -48,6 +48,28 @@ mod native {
             check_view(view)?;
             let mut renderer = self.renderer(face, settings)?;
             let work = renderer.relight(self, lights)?;
+            let image = self.draw_image(view, lights.colour_matrix, &mut [(&mut renderer, None)])?;
+            let texels = (face.texels.width * face.texels.height) as usize;
+            let mut encoder = self.device.create_command_encoder(&Default::default());
+            let irradiance_rb = self.readback_buffer(&mut encoder, &renderer.irradiance, texels * 16);
+            let exitance_rb = self.readback_buffer(&mut encoder, &renderer.exitance, texels * 16);
+            self.queue.submit([encoder.finish()]);
+            let rgb = |v: Vec<[f32; 4]>| v.into_iter().map(|p| [p[0], p[1], p[2]]).collect::<Vec<_>>();
+            let irradiance = rgb(self.map(&irradiance_rb)?);
+            let exitance = rgb(self.map(&exitance_rb)?);
+            Ok(Output { irradiance, exitance, image, work })
+        }
+
+        /// Draws resident faces from `view` into one offscreen image, in order, each into
+        /// its columns (`None`: the whole image, cleared first), and reads it back: RGB
+        /// after `colour_matrix`, and coverage. What a split view shows, natively.
+        pub fn draw_image(
+            &self,
+            view: &Pinhole,
+            colour_matrix: [[f32; 3]; 3],
+            parts: &mut [(&mut crate::Renderer, Option<(u32, u32)>)],
+        ) -> Result<Vec<[f32; 4]>, GpuError> {
+            check_view(view)?;
             let image = self.device.create_texture(&wgpu::TextureDescriptor {
                 label: Some("view"),
                 size: wgpu::Extent3d { width: view.width, height: view.height, depth_or_array_layers: 1 },
@@ -58,17 +80,11 @@ mod native {
                 usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
                 view_formats: &[],
             });
-            renderer.draw(
-                self,
-                view,
-                lights.colour_matrix,
-                &image.create_view(&Default::default()),
-                IMAGE_FORMAT,
-            )?;
-            let texels = (face.texels.width * face.texels.height) as usize;
+            let target = image.create_view(&Default::default());
+            for (renderer, columns) in parts.iter_mut() {
+                renderer.draw_part(self, view, colour_matrix, &target, IMAGE_FORMAT, *columns)?;
+            }
             let mut encoder = self.device.create_command_encoder(&Default::default());
-            let irradiance_rb = self.readback_buffer(&mut encoder, &renderer.irradiance, texels * 16);
-            let exitance_rb = self.readback_buffer(&mut encoder, &renderer.exitance, texels * 16);
             let row_bytes = (view.width * 16).next_multiple_of(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT);
             let image_rb = self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("image readback"),
@@ -89,15 +105,11 @@ mod native {
                 wgpu::Extent3d { width: view.width, height: view.height, depth_or_array_layers: 1 },
             );
             self.queue.submit([encoder.finish()]);
-            let rgb = |v: Vec<[f32; 4]>| v.into_iter().map(|p| [p[0], p[1], p[2]]).collect::<Vec<_>>();
-            let irradiance = rgb(self.map(&irradiance_rb)?);
-            let exitance = rgb(self.map(&exitance_rb)?);
             let padded: Vec<[f32; 4]> = self.map(&image_rb)?;
             let stride = (row_bytes / 16) as usize;
-            let image = (0..view.height as usize)
+            Ok((0..view.height as usize)
                 .flat_map(|y| padded[y * stride..y * stride + view.width as usize].iter().copied())
-                .collect();
-            Ok(Output { irradiance, exitance, image, work })
+                .collect())
         }
 
         /// The texture-space exitance a renderer holds now (RGB per texel).

@@ -50,6 +50,9 @@ pub struct Renderer {
     view_bind: wgpu::BindGroupLayout,
     view_uniform: wgpu::Buffer,
     view_group: wgpu::BindGroup,
+    /// Per texel: a colour (linear RGB) and its opacity over the shaded face.
+    overlay: wgpu::Buffer,
+    overlay_on: bool,
     view_pipelines: Vec<(wgpu::TextureFormat, wgpu::RenderPipeline)>,
     view_depth: Option<((u32, u32), wgpu::TextureView)>,
 }
@@ -129,14 +132,11 @@ impl Gpu {
             .collect();
         let local_group = diffusion_group(blur(0, 0, 0.0, false), &irradiance, &a);
         let shadow_bind = layout(device, "shadow", wgpu::ShaderStages::VERTEX, &[Uniform]);
-        let view_bind = layout(device, "view", wgpu::ShaderStages::VERTEX_FRAGMENT, &[Uniform, Read, Read]);
+        let view_bind =
+            layout(device, "view", wgpu::ShaderStages::VERTEX_FRAGMENT, &[Uniform, Read, Read, Read]);
         let view_uniform = uniform(device, "view", &GpuView::zeroed());
-        let view_group = group(
-            device,
-            "view",
-            &view_bind,
-            &[view_uniform.as_entire_binding(), exitance.as_entire_binding(), stretch.as_entire_binding()],
-        );
+        let overlay = zeros("overlay", 16);
+        let view_group = view_group(device, &view_bind, &view_uniform, &exitance, &stretch, &overlay);
         let mut encoder = device.create_command_encoder(&Default::default());
         let maps = shadow_maps(device, &mut encoder, 0, 1);
         self.queue.submit([encoder.finish()]);
@@ -196,6 +196,8 @@ impl Gpu {
             view_bind,
             view_uniform,
             view_group,
+            overlay,
+            overlay_on: false,
             view_pipelines: Vec::new(),
             view_depth: None,
         })
@@ -341,8 +343,44 @@ impl Renderer {
         Ok(work)
     }
 
+    /// Sets (or with `None` removes) the overlay drawn over the face: per texel a linear
+    /// RGB colour and its opacity (0 leaves the shaded face, 1 replaces it), nearest
+    /// texel. A camera move keeps it; nothing is relit.
+    pub fn set_overlay(&mut self, gpu: &Gpu, texels: Option<&[[f32; 4]]>) -> Result<(), GpuError> {
+        let n = (self.texels.width * self.texels.height) as usize;
+        match texels {
+            None => self.overlay_on = false,
+            Some(t) if t.len() != n => {
+                return Err(GpuError::Input(format!("an overlay of {} texels for a face of {n}", t.len())));
+            }
+            Some(t) => {
+                let bytes = (n * 16).max(16) as u64;
+                if self.overlay.size() != bytes {
+                    self.overlay = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                        label: Some("overlay"),
+                        size: bytes,
+                        usage: STORAGE,
+                        mapped_at_creation: false,
+                    });
+                    self.view_group = view_group(
+                        &gpu.device,
+                        &self.view_bind,
+                        &self.view_uniform,
+                        &self.exitance,
+                        &self.stretch,
+                        &self.overlay,
+                    );
+                }
+                gpu.queue.write_buffer(&self.overlay, 0, bytemuck::cast_slice(t));
+                self.overlay_on = true;
+            }
+        }
+        Ok(())
+    }
+
     /// Shades the mesh seen from `view` into `target` (format `format`, `view`'s size):
-    /// the texture-space exitance times `colour_matrix` (rows; fold an exposure into it).
+    /// the texture-space exitance times `colour_matrix` (rows; fold an exposure into it),
+    /// under the overlay if one is set.
     pub fn draw(
         &mut self,
         gpu: &Gpu,
@@ -351,12 +389,32 @@ impl Renderer {
         target: &wgpu::TextureView,
         format: wgpu::TextureFormat,
     ) -> Result<(), GpuError> {
+        self.draw_part(gpu, view, colour_matrix, target, format, None)
+    }
+
+    /// [`Renderer::draw`] into the target's columns `columns.0..columns.1` only, keeping
+    /// the rest of it (a split view: one face drawn over another); `None` draws and
+    /// clears the whole target.
+    pub fn draw_part(
+        &mut self,
+        gpu: &Gpu,
+        view: &Pinhole,
+        colour_matrix: [[f32; 3]; 3],
+        target: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+        columns: Option<(u32, u32)>,
+    ) -> Result<(), GpuError> {
         crate::render::check_view(view)?;
         let device = &gpu.device;
         let uniform_value = GpuView {
             pinhole: GpuPinhole::new(view, NEAR_FAR_MM.0, NEAR_FAR_MM.1),
             colour_rows: colour_matrix.map(|r| [r[0], r[1], r[2], 0.0]),
-            texture: [self.texels.width as f32, self.texels.height as f32, 0.0, 0.0],
+            texture: [
+                self.texels.width as f32,
+                self.texels.height as f32,
+                if self.overlay_on { 1.0 } else { 0.0 },
+                0.0,
+            ],
         };
         gpu.queue.write_buffer(&self.view_uniform, 0, bytemuck::bytes_of(&uniform_value));
         if !self.view_pipelines.iter().any(|(f, _)| *f == format) {
@@ -378,7 +436,15 @@ impl Renderer {
         let depth = &self.view_depth.as_ref().expect("just built").1;
         let mut encoder = device.create_command_encoder(&Default::default());
         {
-            let mut pass = begin(&mut encoder, target, Some(depth), 0.0);
+            let mut pass = match columns {
+                None => begin(&mut encoder, target, Some(depth), 0.0),
+                Some((x0, x1)) => {
+                    let mut pass = crate::passes::begin_over(&mut encoder, target, depth);
+                    let (x0, x1) = (x0.min(view.width), x1.min(view.width));
+                    pass.set_scissor_rect(x0, 0, x1.saturating_sub(x0), view.height);
+                    pass
+                }
+            };
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &self.view_group, &[]);
             pass.set_vertex_buffer(0, self.positions.slice(..));
@@ -389,6 +455,28 @@ impl Renderer {
         gpu.queue.submit([encoder.finish()]);
         Ok(())
     }
+}
+
+/// The view pass's bindings: uniform, exitance, stretch (holds skin), overlay.
+fn view_group(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    uniform: &wgpu::Buffer,
+    exitance: &wgpu::Buffer,
+    stretch: &wgpu::Buffer,
+    overlay: &wgpu::Buffer,
+) -> wgpu::BindGroup {
+    group(
+        device,
+        "view",
+        layout,
+        &[
+            uniform.as_entire_binding(),
+            exitance.as_entire_binding(),
+            stretch.as_entire_binding(),
+            overlay.as_entire_binding(),
+        ],
+    )
 }
 
 use bytemuck::Zeroable as _;

@@ -213,3 +213,51 @@ fn a_lost_device_is_reported() {
     let why = gpu.lost().expect("destroying the device reports it lost");
     assert!(why.contains("Destroyed"), "{why}");
 }
+
+#[test]
+fn an_overlay_covers_the_face_by_its_opacity_and_a_part_draws_only_its_columns() {
+    let Some(gpu) = gpu() else { return };
+    let cam = camera(32, 24);
+    let p = plane(&cam, &[0.5], 0.5);
+    let f = face(cam, &p, &[1.0]);
+    let lights = ambient_only(1.0, true, false);
+    let mut plain = gpu.renderer(&f, &Settings::default()).unwrap();
+    plain.relight(&gpu, &lights).unwrap();
+    let mut covered = gpu.renderer(&f, &Settings::default()).unwrap();
+    covered.relight(&gpu, &lights).unwrap();
+    let texels = (cam.width * cam.height) as usize;
+    // Left half of the texels opaque green, right half half-transparent blue.
+    let overlay: Vec<[f32; 4]> =
+        (0..texels)
+            .map(|i| {
+                if (i as u32 % cam.width) < cam.width / 2 {
+                    [0.0, 1.0, 0.0, 1.0]
+                } else {
+                    [0.0, 0.0, 1.0, 0.5]
+                }
+            })
+            .collect();
+    covered.set_overlay(&gpu, Some(&overlay)).unwrap();
+    let m = lights.colour_matrix;
+    let shaded = gpu.draw_image(&cam, m, &mut [(&mut plain, None)]).unwrap();
+    let over = gpu.draw_image(&cam, m, &mut [(&mut covered, None)]).unwrap();
+    let at = |img: &[[f32; 4]], x: u32, y: u32| img[(y * cam.width + x) as usize];
+    let s = at(&shaded, 24, 12);
+    assert!(s[0] > 0.1 && s[3] == 1.0, "{s:?}");
+    assert!((at(&over, 4, 12)[1] - 1.0).abs() < 1e-4 && at(&over, 4, 12)[0] < 1e-4, "opaque: the overlay");
+    let half = at(&over, 24, 12);
+    assert!(
+        (half[0] - 0.5 * s[0]).abs() < 1e-3 && (half[2] - (0.5 * s[2] + 0.5)).abs() < 1e-3,
+        "{half:?} {s:?}"
+    );
+    // A split: the plain face everywhere, then the covered one right of column 16.
+    let split = gpu.draw_image(&cam, m, &mut [(&mut plain, None), (&mut covered, Some((16, 32)))]).unwrap();
+    for y in [3, 12, 20] {
+        assert_eq!(at(&split, 4, y), at(&shaded, 4, y), "left of the divider: untouched");
+        assert_eq!(at(&split, 24, y), at(&over, 24, y), "right of it: the second face");
+    }
+    // Removing the overlay restores the shading; a wrong size is an error.
+    covered.set_overlay(&gpu, None).unwrap();
+    assert_eq!(gpu.draw_image(&cam, m, &mut [(&mut covered, None)]).unwrap(), shaded);
+    assert!(matches!(covered.set_overlay(&gpu, Some(&overlay[1..])), Err(GpuError::Input(_))));
+}

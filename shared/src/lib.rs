@@ -16,6 +16,7 @@
 //! | [`sog`] | the sum-of-Gaussians approximation of `Rd(r)` for real-time rendering |
 //! | [`presets`] | named coefficient sets from reference-values.md |
 //! | [`relight`] | parameter modes for relighting and the GPU's per-texel weights |
+//! | [`bvh`] | a bounding-volume hierarchy over triangles: visibility and the nearest hit of a ray |
 //! | [`bessel`], [`quadrature`] | `x K1(x)` and Gauss-Legendre rules the above rest on |
 //! | [`rng`] | a small deterministic generator for synthetic data |
 //!
@@ -32,6 +33,7 @@
 extern crate alloc;
 
 pub mod bessel;
+pub mod bvh;
 pub mod dipole;
 pub mod fresnel;
 pub mod matching;

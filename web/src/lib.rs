@@ -1,13 +1,22 @@
-//! `dipolar-web`: the browser viewer's crate (wasm32).
+//! `dipolar-web`: the browser viewer's crate (wasm32), driven by `www/main.js`.
 //!
-//! Today: [`bundle`] reads a self-contained face bundle (`face.glb` with its maps and
-//! camera embedded, `docs/face-format.md`) from bytes, as the browser fetches it, and
-//! [`texels`] turns it into the GPU renderer's input under a parameter mode. Both build
-//! for `wasm32-unknown-unknown` (checked by `cargo xtask test`) and run natively, where
-//! `tests/cli.rs` reads the bundle `dipolar fit` writes. The page itself (canvas,
-//! controls, share links; issue 6) is still to come.
+//! | module | what |
+//! |---|---|
+//! | [`bundle`] | reads a self-contained face bundle (`face.glb`, `docs/face-format.md`) from untrusted bytes |
+//! | [`texels`] | the bundle as the GPU renderer's input under a parameter mode |
+//! | [`state`] | the share link's state (`dipolar-view/2`, `docs/share-link.md`): parsing and validation |
+//! | [`frame`] | the state as the renderer's camera and lights, and canvas pixels as rays |
+//! | [`probe`] | what lies under a canvas pixel: the face point, its texel and the maps' values there |
+//! | [`overlay`] | parameter maps and the mask in false colour, and their colour scales |
+//! | `viewer` | (wasm32 only) the page's `Viewer`: the face resident on WebGPU, redrawn on change |
+//!
+//! All but `viewer` build and run natively too, where `tests/cli.rs` reads the bundle
+//! `dipolar fit` writes and `dipolar render --view` renders a share link's state.
 
 pub mod bundle;
+pub mod frame;
+pub mod overlay;
+pub mod probe;
 pub mod state;
 pub mod texels;
 #[cfg(target_arch = "wasm32")]

@@ -1,5 +1,6 @@
-//! The viewer's state: what a share link carries (`dipolar-view/1`,
-//! `docs/share-link.md`), and how it becomes the renderer's lights and view.
+//! The viewer's state: what a share link carries (`dipolar-view/2`, reading
+//! `dipolar-view/1` too; `docs/share-link.md`), and how it becomes the renderer's
+//! lights and view.
 //!
 //! Lights and the camera sit on spheres around the face's centre, placed by yaw and
 //! pitch from the capture camera's direction (yaw about the camera's up, positive to
@@ -7,15 +8,25 @@
 //! strict about types and ranges: a malformed or hostile state is refused whole with a
 //! reason, and the page falls back to the defaults.
 
-use crate::bundle::Bundle;
 use dipolar_core::relight::Mode;
 use dipolar_gpu as gpu;
 use serde::{Deserialize, Serialize};
 
 /// The version written into every state.
-pub const FORMAT: &str = "dipolar-view/1";
-/// Distance of lights from the face's centre, mm.
-const LIGHT_DISTANCE_MM: f64 = 600.0;
+pub const FORMAT: &str = "dipolar-view/2";
+/// The first version, still read: no pan, aims, split view or overlay.
+pub const FORMAT_V1: &str = "dipolar-view/1";
+/// Maps an overlay can show, and their channels (`docs/face-format.md`).
+pub const OVERLAY_MAPS: [(&str, &[&str]); 8] = [
+    ("sigma_a", &["R", "G", "B"]),
+    ("sigma_s_prime", &["R", "G", "B"]),
+    ("ld", &["R", "G", "B"]),
+    ("rd", &["R", "G", "B"]),
+    ("residual", &["R", "G", "B"]),
+    ("indirect", &["R", "G", "B"]),
+    ("confidence", &["R", "G", "B"]),
+    ("mask", &["Y"]),
+];
 
 /// Everything a share link restores.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -34,11 +45,54 @@ pub struct State {
     /// Irradiance everywhere (grey).
     pub ambient: f64,
     /// The viewing camera.
-    pub camera: Orbit,
+    pub camera: View,
     /// Stripe projectors.
     pub stripes: Vec<Stripes>,
     /// Spotlights.
     pub spots: Vec<Spot>,
+    /// A second parameter mode right of a divider, or none.
+    #[serde(default)]
+    pub split: Option<Split>,
+    /// A parameter map drawn over the face (left of the divider), or none.
+    #[serde(default)]
+    pub overlay: Option<Overlay>,
+}
+
+/// The viewing camera: an orbit about the face's centre, its distance and a pan.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct View {
+    /// About the capture camera's up, degrees (positive: to the viewer's right).
+    pub yaw_deg: f64,
+    /// Up from the capture camera's direction, degrees.
+    pub pitch_deg: f64,
+    /// 1 is the capture camera's distance; larger is closer.
+    pub zoom: f64,
+    /// Shift of the view across the screen (right, up), mm at the face's centre.
+    #[serde(default)]
+    pub pan_mm: [f64; 2],
+}
+
+/// The split view: `mode` drawn right of the divider.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Split {
+    /// `varying`, `average` or `constant:NAME`, as [`State::mode`].
+    pub mode: String,
+    /// The divider, as a fraction of the canvas width from its left edge.
+    pub at: f64,
+}
+
+/// A parameter map shown in false colour over the face.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Overlay {
+    /// One of [`OVERLAY_MAPS`].
+    pub map: String,
+    /// One of its channels.
+    pub channel: String,
+    /// 0 (only the relit face) to 1 (only the map).
+    pub opacity: f64,
 }
 
 /// A place on the sphere about the face's centre, as seen from the capture camera.
@@ -49,8 +103,8 @@ pub struct Orbit {
     pub yaw_deg: f64,
     /// Up from the capture camera's direction, degrees.
     pub pitch_deg: f64,
-    /// Camera only: 1 is the capture camera's distance; larger is closer.
-    #[serde(default = "one")]
+    /// Ignored (read for `dipolar-view/1` states, whose lights carried it).
+    #[serde(default = "one", skip_serializing)]
     pub zoom: f64,
 }
 
@@ -58,12 +112,19 @@ fn one() -> f64 {
     1.0
 }
 
+/// Where a light points: offset from the face's centre along the capture camera's
+/// right, up and back (towards the camera), mm.
+pub type Aim = [f64; 3];
+
 /// A stripe projector aimed at the face's centre (1024 x 768 pixels, 30 degrees).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Stripes {
     /// Where the projector is (600 mm from the centre).
     pub at: Orbit,
+    /// What it points at.
+    #[serde(default)]
+    pub aim_mm: Aim,
     /// Stripe period, projector pixels.
     pub period_px: f64,
     /// Lit width per period, projector pixels.
@@ -84,6 +145,9 @@ pub struct Stripes {
 pub struct Spot {
     /// Where the light is (600 mm from the centre).
     pub at: Orbit,
+    /// What it points at.
+    #[serde(default)]
+    pub aim_mm: Aim,
     /// Half angle of the cone, degrees.
     pub cone_deg: f64,
     /// Soft edge inside the cone, degrees.
@@ -104,9 +168,10 @@ impl Default for State {
             subsurface: true,
             shadows: true,
             ambient: 0.01,
-            camera: Orbit { yaw_deg: 0.0, pitch_deg: 0.0, zoom: 1.0 },
+            camera: View { yaw_deg: 0.0, pitch_deg: 0.0, zoom: 1.0, pan_mm: [0.0; 2] },
             stripes: vec![Stripes {
                 at: Orbit { yaw_deg: -25.0, pitch_deg: 5.0, zoom: 1.0 },
+                aim_mm: [0.0; 3],
                 period_px: 48.0,
                 width_px: 12.0,
                 angle_deg: 20.0,
@@ -116,24 +181,44 @@ impl Default for State {
             }],
             spots: vec![Spot {
                 at: Orbit { yaw_deg: 30.0, pitch_deg: 25.0, zoom: 1.0 },
+                aim_mm: [0.0; 3],
                 cone_deg: 9.0,
                 softness_deg: 3.0,
                 colour: [1.0, 0.85, 0.7],
                 intensity: 0.8,
             }],
+            split: None,
+            overlay: None,
         }
     }
 }
 
 impl State {
     /// Parses and validates a state (the share link's JSON); the reason on refusal.
+    /// A `dipolar-view/1` state is read as the same view in `dipolar-view/2`.
     pub fn parse(json: &str) -> Result<Self, String> {
         if json.len() > 64 * 1024 {
             return Err("state longer than 64 KB".into());
         }
-        let s: State = serde_json::from_str(json).map_err(|e| format!("not a viewer state: {e}"))?;
+        let mut s: State = serde_json::from_str(json).map_err(|e| format!("not a viewer state: {e}"))?;
+        if s.format == FORMAT_V1 {
+            let mut aimed = s.stripes.iter().map(|l| l.aim_mm).chain(s.spots.iter().map(|l| l.aim_mm));
+            if s.split.is_some()
+                || s.overlay.is_some()
+                || s.camera.pan_mm != [0.0; 2]
+                || aimed.any(|a| a != [0.0; 3])
+            {
+                return Err(format!("{FORMAT_V1} has no split, overlay, pan_mm or aim_mm: use {FORMAT}"));
+            }
+            s.format = FORMAT.into();
+        }
         s.validate()?;
         Ok(s)
+    }
+
+    /// The split view's mode, if any.
+    pub fn split_mode(&self) -> Result<Option<Mode>, String> {
+        self.split.as_ref().map(|s| Mode::parse(&s.mode).map_err(|e| format!("split.mode: {e}"))).transpose()
     }
 
     /// The state as the JSON a share link carries.
@@ -148,7 +233,10 @@ impl State {
 
     fn validate(&self) -> Result<(), String> {
         if self.format != FORMAT {
-            return Err(format!("format \"{}\": this viewer reads {FORMAT}", self.format.escape_default()));
+            return Err(format!(
+                "format \"{}\": this viewer reads {FORMAT} and {FORMAT_V1}",
+                self.format.escape_default()
+            ));
         }
         self.mode()?;
         let range = |name: &str, v: f64, lo: f64, hi: f64| {
@@ -165,7 +253,34 @@ impl State {
             range(&format!("{name}.pitch_deg"), o.pitch_deg, -85.0, 85.0)?;
             range(&format!("{name}.zoom"), o.zoom, 0.25, 8.0)
         };
-        orbit("camera", &self.camera)?;
+        let c = &self.camera;
+        orbit("camera", &Orbit { yaw_deg: c.yaw_deg, pitch_deg: c.pitch_deg, zoom: c.zoom })?;
+        range("camera.pan_mm", c.pan_mm[0], -1e3, 1e3)?;
+        range("camera.pan_mm", c.pan_mm[1], -1e3, 1e3)?;
+        let aim = |name: &str, a: &Aim| a.iter().try_for_each(|v| range(name, *v, -1e3, 1e3));
+        if let Some(split) = &self.split {
+            self.split_mode()?;
+            range("split.at", split.at, 0.0, 1.0)?;
+        }
+        if let Some(o) = &self.overlay {
+            let Some((_, channels)) = OVERLAY_MAPS.iter().find(|(m, _)| *m == o.map) else {
+                let names: Vec<&str> = OVERLAY_MAPS.iter().map(|(m, _)| *m).collect();
+                return Err(format!(
+                    "overlay.map \"{}\": one of {}",
+                    o.map.escape_default(),
+                    names.join(", ")
+                ));
+            };
+            if !channels.contains(&o.channel.as_str()) {
+                return Err(format!(
+                    "overlay.channel \"{}\": {} has {}",
+                    o.channel.escape_default(),
+                    o.map,
+                    channels.join(", ")
+                ));
+            }
+            range("overlay.opacity", o.opacity, 0.0, 1.0)?;
+        }
         if self.stripes.len() > gpu::MAX_LIGHTS || self.spots.len() > gpu::MAX_LIGHTS {
             return Err(format!(
                 "at most {} stripe projectors and {} spotlights",
@@ -177,6 +292,7 @@ impl State {
         for (i, s) in self.stripes.iter().enumerate() {
             let n = format!("stripes[{i}]");
             orbit(&n, &s.at)?;
+            aim(&format!("{n}.aim_mm"), &s.aim_mm)?;
             range(&format!("{n}.period_px"), s.period_px, 2.0, 1024.0)?;
             range(&format!("{n}.width_px"), s.width_px, 0.0, s.period_px)?;
             range(&format!("{n}.angle_deg"), s.angle_deg, -360.0, 360.0)?;
@@ -187,151 +303,13 @@ impl State {
         for (i, s) in self.spots.iter().enumerate() {
             let n = format!("spots[{i}]");
             orbit(&n, &s.at)?;
+            aim(&format!("{n}.aim_mm"), &s.aim_mm)?;
             range(&format!("{n}.cone_deg"), s.cone_deg, 0.5, 60.0)?;
             range(&format!("{n}.softness_deg"), s.softness_deg, 0.0, s.cone_deg)?;
             range(&format!("{n}.intensity"), s.intensity, 0.0, 100.0)?;
             colour(&format!("{n}.colour"), &s.colour)?;
         }
         Ok(())
-    }
-}
-
-/// The face's frame: its centre and the capture camera's axes and distance.
-#[derive(Debug, Clone, Copy)]
-pub struct Frame {
-    /// The mesh's centroid, mm.
-    pub centre_mm: [f64; 3],
-    /// Unit vector from the centre towards the capture camera.
-    pub back: [f64; 3],
-    /// The capture camera's up, unit.
-    pub up: [f64; 3],
-    /// The capture camera's distance from the centre, mm.
-    pub distance_mm: f64,
-    /// The capture camera.
-    pub camera: gpu::Pinhole,
-}
-
-type V = [f64; 3];
-fn add(a: V, b: V) -> V {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-fn sub(a: V, b: V) -> V {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn scale(a: V, s: f64) -> V {
-    a.map(|x| x * s)
-}
-fn dot(a: V, b: V) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn cross(a: V, b: V) -> V {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-fn unit(a: V) -> V {
-    let l = dot(a, a).sqrt();
-    if l > 0.0 { scale(a, 1.0 / l) } else { [0.0, 0.0, 1.0] }
-}
-fn f32s(a: V) -> [f32; 3] {
-    a.map(|x| x as f32)
-}
-
-impl Frame {
-    /// The frame of a bundle: the mesh's centroid and the capture camera.
-    pub fn of(bundle: &Bundle, camera: gpu::Pinhole) -> Self {
-        let n = bundle.positions_mm.len().max(1) as f64;
-        let centre = bundle
-            .positions_mm
-            .iter()
-            .fold([0.0; 3], |acc, p| add(acc, [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]))
-            .map(|v| v / n);
-        let c = &bundle.camera;
-        let to_camera = sub(c.position_mm, centre);
-        Self {
-            centre_mm: centre,
-            back: unit(to_camera),
-            up: scale(c.world_from_view[1], -1.0),
-            distance_mm: dot(to_camera, to_camera).sqrt().max(1.0),
-            camera,
-        }
-    }
-
-    /// The point at `distance` from the centre in the direction of `o`.
-    fn place(&self, o: &Orbit, distance: f64) -> V {
-        let right = unit(cross(self.up, self.back));
-        let (yaw, pitch) = (o.yaw_deg.to_radians(), o.pitch_deg.to_radians());
-        let horizontal = add(scale(self.back, yaw.cos()), scale(right, yaw.sin()));
-        let dir = unit(add(scale(horizontal, pitch.cos()), scale(self.up, pitch.sin())));
-        add(self.centre_mm, scale(dir, distance))
-    }
-
-    /// A pinhole at `position` looking at the centre, `width x height`, horizontal field `fov_deg`.
-    fn look(&self, position: V, width: u32, height: u32, fov_deg: f64) -> gpu::Pinhole {
-        let forward = unit(sub(self.centre_mm, position));
-        // As `Pinhole::from_view` natively: right = forward x up, down = forward x right.
-        let right = unit(cross(forward, self.up));
-        let down = cross(forward, right);
-        gpu::Pinhole {
-            width,
-            height,
-            focal_px: (0.5 * f64::from(width) / (0.5 * fov_deg.to_radians()).tan()) as f32,
-            centre_px: [0.5 * width as f32, 0.5 * height as f32],
-            world_from_view: [f32s(right), f32s(down), f32s(forward)],
-            position_mm: f32s(position),
-        }
-    }
-
-    /// The viewing camera of `state` for a canvas of `width x height`: the capture
-    /// camera's field of view, orbiting the centre.
-    pub fn view(&self, o: &Orbit, width: u32, height: u32) -> gpu::Pinhole {
-        let fov =
-            2.0 * (0.5 * f64::from(self.camera.width) / f64::from(self.camera.focal_px)).atan().to_degrees();
-        self.look(self.place(o, self.distance_mm / o.zoom.max(0.25)), width.max(1), height.max(1), fov)
-    }
-
-    /// The renderer's lights for `state`.
-    pub fn lights(&self, state: &State) -> gpu::Lights {
-        let f = |c: [f64; 3]| c.map(|v| v as f32);
-        gpu::Lights {
-            projectors: state
-                .stripes
-                .iter()
-                .map(|s| gpu::Projector {
-                    pinhole: self.look(self.place(&s.at, LIGHT_DISTANCE_MM), 1024, 768, 30.0),
-                    intensity: s.intensity as f32,
-                    reference_distance_mm: LIGHT_DISTANCE_MM as f32,
-                    pattern: gpu::Pattern::Stripes {
-                        period_px: s.period_px as f32,
-                        width_px: s.width_px as f32,
-                        angle_rad: s.angle_deg.to_radians() as f32,
-                        phase_px: s.phase_px as f32,
-                        colour: f(s.colour),
-                    },
-                })
-                .collect(),
-            spotlights: state
-                .spots
-                .iter()
-                .map(|s| {
-                    let position = self.place(&s.at, LIGHT_DISTANCE_MM);
-                    gpu::Spotlight {
-                        position_mm: f32s(position),
-                        axis: f32s(unit(sub(self.centre_mm, position))),
-                        cone_rad: s.cone_deg.to_radians() as f32,
-                        softness_rad: s.softness_deg.to_radians() as f32,
-                        colour: f(s.colour),
-                        intensity: s.intensity as f32,
-                        reference_distance_mm: LIGHT_DISTANCE_MM as f32,
-                    }
-                })
-                .collect(),
-            ambient: [state.ambient as f32; 3],
-            shadows: state.shadows,
-            subsurface: state.subsurface,
-            colour_matrix: {
-                let e = state.exposure as f32;
-                [[e, 0.0, 0.0], [0.0, e, 0.0], [0.0, 0.0, e]]
-            },
-        }
     }
 }
 
@@ -352,7 +330,35 @@ mod tests {
             (String::from("javascript:alert(1)"), "not a viewer state"),
             (String::from("<img src=x onerror=alert(1)>"), "not a viewer state"),
             (good.replace("\"varying\"", "\"<script>\""), "expected varying"),
-            (good.replace("dipolar-view/1", "dipolar-view/9"), "this viewer reads"),
+            (good.replace("dipolar-view/2", "dipolar-view/9"), "this viewer reads"),
+            (
+                good.replace(
+                    "\"overlay\":null",
+                    "\"overlay\":{\"map\":\"<b>\",\"channel\":\"R\",\"opacity\":1}",
+                ),
+                "overlay.map",
+            ),
+            (
+                good.replace(
+                    "\"overlay\":null",
+                    "\"overlay\":{\"map\":\"mask\",\"channel\":\"R\",\"opacity\":1}",
+                ),
+                "mask has Y",
+            ),
+            (
+                good.replace(
+                    "\"overlay\":null",
+                    "\"overlay\":{\"map\":\"ld\",\"channel\":\"G\",\"opacity\":2}",
+                ),
+                "opacity",
+            ),
+            (good.replace("\"split\":null", "\"split\":{\"mode\":\"average\",\"at\":1.5}"), "split.at"),
+            (
+                good.replace("\"split\":null", "\"split\":{\"mode\":\"constant:nobody\",\"at\":0.5}"),
+                "split.mode",
+            ),
+            (good.replace("\"pan_mm\":[0.0,0.0]", "\"pan_mm\":[1e9,0.0]"), "pan_mm"),
+            (good.replacen("\"aim_mm\":[0.0,0.0,0.0]", "\"aim_mm\":[0.0,null,0.0]", 1), "not a viewer state"),
             (good.replace("\"exposure\":1.0", "\"exposure\":1e308"), "exposure"),
             (good.replace("\"cone_deg\":9.0", "\"cone_deg\":-1"), "cone_deg"),
             (good.replace("\"shadows\":true", "\"shadows\":true,\"extra\":1"), "unknown field"),
@@ -360,6 +366,38 @@ mod tests {
         ] {
             let e = State::parse(&bad).unwrap_err();
             assert!(e.contains(says), "{bad:.80}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_version_1_state_reads_as_the_same_view_and_may_not_use_version_2_keys() {
+        // As dipolar-view/1 wrote it: lights' orbits with zoom, no pan, aims, split or overlay.
+        let v1 = r#"{"format":"dipolar-view/1","mode":"average","exposure":2.0,"subsurface":true,
+            "shadows":false,"ambient":0.0,"camera":{"yaw_deg":10.0,"pitch_deg":-5.0,"zoom":1.5},
+            "stripes":[{"at":{"yaw_deg":-25.0,"pitch_deg":5.0,"zoom":1.0},"period_px":48.0,"width_px":12.0,
+            "angle_deg":20.0,"phase_px":3.0,"colour":[1.0,1.0,1.0],"intensity":1.0}],"spots":[]}"#;
+        let s = State::parse(v1).unwrap();
+        assert_eq!(s.format, FORMAT);
+        assert_eq!(s.camera, View { yaw_deg: 10.0, pitch_deg: -5.0, zoom: 1.5, pan_mm: [0.0; 2] });
+        assert_eq!(s.stripes[0].aim_mm, [0.0; 3]);
+        assert_eq!(State::parse(&s.to_json()).unwrap(), s, "written back as version 2");
+        let e =
+            State::parse(&v1.replace(r#""spots":[]"#, r#""spots":[],"split":{"mode":"varying","at":0.5}"#))
+                .unwrap_err();
+        assert!(e.contains("use dipolar-view/2"), "{e}");
+    }
+
+    #[test]
+    fn every_overlay_map_and_channel_validates() {
+        for (map, channels) in OVERLAY_MAPS {
+            for c in channels {
+                let s = State {
+                    overlay: Some(Overlay { map: map.into(), channel: (*c).into(), opacity: 0.5 }),
+                    split: Some(Split { mode: "constant:skin1".into(), at: 0.25 }),
+                    ..State::default()
+                };
+                assert_eq!(State::parse(&s.to_json()).unwrap(), s);
+            }
         }
     }
 }

@@ -3,8 +3,12 @@
 //! input, share links) and reads back nothing but JSON and numbers.
 
 use crate::bundle;
-use crate::state::{Frame, State};
+use crate::frame::Frame;
+use crate::overlay::{self, Legend};
+use crate::probe::Picker;
+use crate::state::State;
 use crate::texels::{gpu_face, pinhole};
+use dipolar_core::relight::Mode;
 use dipolar_core::sog::{GaussianBasis, SogTable};
 use dipolar_gpu::{Gpu, Renderer, Settings, wgpu};
 use std::sync::Arc;
@@ -24,15 +28,36 @@ pub struct Viewer {
     table: SogTable,
     frame: Frame,
     renderer: Renderer,
+    /// The split view's face (its mode, its renderer), right of the divider.
+    split: Option<(Mode, Renderer)>,
     state: State,
-    /// What the last state change calls for: new media (mode), relighting, a redraw.
+    /// The overlay's texel colours waiting for upload, and its legend.
+    overlay: Option<Vec<[f32; 4]>>,
+    legend: Option<Legend>,
+    /// Built on the first pick (a 640 x 480 face: ~0.6 M triangles).
+    picker: Option<Picker>,
+    /// A light being dragged: which, and for stripes the coordinate and phase at the grab.
+    drag: Option<Drag>,
+    /// What the last state change calls for: new media (mode, split mode), relighting,
+    /// a new overlay, a redraw.
     rebuild: bool,
+    rebuild_split: bool,
     relight: bool,
+    reoverlay: bool,
     redraw: bool,
     /// The frame in flight: when its work began, and whether the GPU has finished it.
     started_ms: Option<f64>,
     done: Arc<AtomicBool>,
     last_ms: f64,
+}
+
+/// A light under the pointer.
+#[derive(Debug, Clone, Copy)]
+enum Drag {
+    /// Stripes `index`: its stripe coordinate and phase where it was grabbed.
+    Stripes { index: usize, grabbed: f64, phase_px: f64 },
+    /// Spotlight `index`: aimed at the face under the pointer.
+    Spot { index: usize },
 }
 
 fn js_error(e: impl std::fmt::Display) -> JsValue {
@@ -66,9 +91,16 @@ impl Viewer {
             table,
             frame,
             renderer,
+            split: None,
             state,
+            overlay: None,
+            legend: None,
+            picker: None,
+            drag: None,
             rebuild: false,
+            rebuild_split: false,
             relight: true,
+            reoverlay: false,
             redraw: true,
             started_ms: None,
             done: Arc::new(AtomicBool::new(false)),
@@ -82,18 +114,110 @@ impl Viewer {
         self.state.to_json()
     }
 
-    /// Replaces the state; a malformed one is refused whole (the error says why) and
-    /// the current state stays.
+    /// Replaces the state; a malformed one (or an overlay of a map this face lacks) is
+    /// refused whole (the error says why) and the current state stays.
     #[wasm_bindgen(js_name = setState)]
     pub fn set_state(&mut self, json: &str) -> Result<(), JsValue> {
         let next = State::parse(json).map_err(js_error)?;
+        self.apply(next).map_err(js_error)
+    }
+
+    /// The overlay's colour scale as JSON (`null` without an overlay): a `scale` with
+    /// `title`, `unit`, `min`, `max` and CSS `stops`, or the mask's `categories`.
+    pub fn legend(&self) -> String {
+        serde_json::to_string(&self.legend).unwrap_or_else(|_| "null".into())
+    }
+
+    /// What lies under canvas pixel `(x, y)` as JSON (`null` off the face): the world
+    /// point, the texel, every map's values there and the mask's reason.
+    pub fn probe(&mut self, x: f64, y: f64) -> String {
+        let view = self.frame.view(&self.state.camera, self.size.0, self.size.1);
+        let picker = self.picker.get_or_insert_with(|| Picker::new(&self.bundle));
+        serde_json::to_string(&picker.probe(&self.bundle, &view, x, y)).unwrap_or_else(|_| "null".into())
+    }
+
+    /// Grabs light `index` of `kind` (`stripes` or `spot`) at canvas pixel `(x, y)`:
+    /// a spotlight turns to aim there, stripes will follow the pointer across the face.
+    /// False when the pixel is off the face (nothing is grabbed).
+    #[wasm_bindgen(js_name = beginDrag)]
+    pub fn begin_drag(&mut self, kind: &str, index: usize, x: f64, y: f64) -> Result<bool, JsValue> {
+        self.drag = None;
+        let Some(point) = self.pick(x, y) else { return Ok(false) };
+        self.drag = match kind {
+            "stripes" => {
+                let s =
+                    self.state.stripes.get(index).ok_or_else(|| js_error(format!("no stripes {index}")))?;
+                self.frame.stripe_coordinate(s, point).map(|grabbed| Drag::Stripes {
+                    index,
+                    grabbed,
+                    phase_px: s.phase_px,
+                })
+            }
+            "spot" if index < self.state.spots.len() => Some(Drag::Spot { index }),
+            _ => return Err(js_error(format!("no {} light {index}", kind.escape_default()))),
+        };
+        self.drag_to(x, y)?;
+        Ok(self.drag.is_some())
+    }
+
+    /// Moves the grabbed light with the pointer (nothing off the face or without a grab).
+    #[wasm_bindgen(js_name = dragTo)]
+    pub fn drag_to(&mut self, x: f64, y: f64) -> Result<(), JsValue> {
+        let (Some(drag), Some(point)) = (self.drag, self.pick(x, y)) else { return Ok(()) };
+        let mut next = self.state.clone();
+        match drag {
+            Drag::Stripes { index, grabbed, phase_px } => {
+                let s = &mut next.stripes[index];
+                let Some(at) = self.frame.stripe_coordinate(s, point) else { return Ok(()) };
+                // The pattern is lit where (coordinate - phase) mod period < width: moving
+                // the phase with the coordinate keeps the grabbed stripe under the pointer.
+                s.phase_px = (phase_px + at - grabbed).clamp(-1e4, 1e4);
+            }
+            Drag::Spot { index } => {
+                next.spots[index].aim_mm = self.frame.aim_of(point).map(|v| v.clamp(-1e3, 1e3));
+            }
+        }
+        self.apply(next).map_err(js_error)
+    }
+
+    /// Lets go of the grabbed light.
+    #[wasm_bindgen(js_name = endDrag)]
+    pub fn end_drag(&mut self) {
+        self.drag = None;
+    }
+
+    /// The face point under canvas pixel `(x, y)`.
+    fn pick(&mut self, x: f64, y: f64) -> Option<glam::DVec3> {
+        let view = self.frame.view(&self.state.camera, self.size.0, self.size.1);
+        let picker = self.picker.get_or_insert_with(|| Picker::new(&self.bundle));
+        picker.pick(&view, x, y).map(|(p, _)| p)
+    }
+
+    /// Takes `next` as the state, marking what it calls for.
+    fn apply(&mut self, next: State) -> Result<(), String> {
+        if next.overlay != self.state.overlay {
+            match &next.overlay {
+                Some(o) => {
+                    let (colours, legend) = overlay::render(&self.bundle, o)?;
+                    self.overlay = Some(colours);
+                    self.legend = Some(legend);
+                }
+                None => {
+                    self.overlay = None;
+                    self.legend = None;
+                }
+            }
+            self.reoverlay = true;
+        }
         let lights_changed = next.stripes != self.state.stripes
             || next.spots != self.state.spots
             || next.shadows != self.state.shadows
             || next.subsurface != self.state.subsurface
             || next.ambient != self.state.ambient;
         self.rebuild |= next.mode != self.state.mode;
-        self.relight |= lights_changed || self.rebuild;
+        let split_mode = next.split_mode()?;
+        self.rebuild_split |= split_mode != self.split.as_ref().map(|(m, _)| *m);
+        self.relight |= lights_changed || self.rebuild || self.rebuild_split;
         self.redraw = true;
         self.state = next;
         Ok(())
@@ -129,10 +253,28 @@ impl Viewer {
             let face = gpu_face(&self.bundle, mode, &self.table).map_err(js_error)?;
             self.renderer = self.gpu.renderer(&face.face(), &Settings::default()).map_err(js_error)?;
             self.rebuild = false;
+            self.reoverlay = true;
+        }
+        if self.rebuild_split {
+            self.split = match self.state.split_mode().map_err(js_error)? {
+                None => None,
+                Some(mode) => {
+                    let face = gpu_face(&self.bundle, mode, &self.table).map_err(js_error)?;
+                    Some((mode, self.gpu.renderer(&face.face(), &Settings::default()).map_err(js_error)?))
+                }
+            };
+            self.rebuild_split = false;
+        }
+        if self.reoverlay {
+            self.renderer.set_overlay(&self.gpu, self.overlay.as_deref()).map_err(js_error)?;
+            self.reoverlay = false;
         }
         let lights = self.frame.lights(&self.state);
         if self.relight {
             self.renderer.relight(&self.gpu, &lights).map_err(js_error)?;
+            if let Some((_, r)) = &mut self.split {
+                r.relight(&self.gpu, &lights).map_err(js_error)?;
+            }
             self.relight = false;
         }
         let texture = self.surface.get_current_texture();
@@ -145,6 +287,13 @@ impl Viewer {
             .create_view(&wgpu::TextureViewDescriptor { format: Some(self.format), ..Default::default() });
         let camera = self.frame.view(&self.state.camera, self.size.0, self.size.1);
         self.renderer.draw(&self.gpu, &camera, lights.colour_matrix, &view, self.format).map_err(js_error)?;
+        if let (Some((_, right)), Some(split)) = (&mut self.split, &self.state.split) {
+            let divider = (split.at * f64::from(self.size.0)).round() as u32;
+            let columns = Some((divider, self.size.0));
+            right
+                .draw_part(&self.gpu, &camera, lights.colour_matrix, &view, self.format, columns)
+                .map_err(js_error)?;
+        }
         self.gpu.present(texture);
         self.redraw = false;
         self.done.store(false, Ordering::Release);

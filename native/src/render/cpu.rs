@@ -11,12 +11,12 @@
 
 use super::Job;
 use super::face::{Face, Texel};
-use crate::scene::bvh::Bvh;
 use crate::scene::raster::Raster;
 use crate::scene::rig::Pinhole;
 use crate::sim::light::{LightSamples, Node, Sheet};
 use crate::sim::subsurface::{self, Accuracy, Exit};
 use dipolar_core::Medium;
+use dipolar_core::bvh::Bvh;
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -63,7 +63,7 @@ pub fn render(job: &Job, accuracy: Accuracy, progress: &(dyn Fn(u64) + Sync)) ->
     let texels: Vec<Option<Texel>> =
         (0..(w * h) as usize).into_par_iter().map(|i| media[i].and_then(|_| face.texel(i))).collect();
     let valid: Vec<bool> = texels.iter().map(Option::is_some).collect();
-    let bvh = effects.shadows.then(|| Bvh::new(&face.mesh));
+    let bvh = effects.shadows.then(|| Bvh::new(&face.mesh.positions, &face.mesh.triangles));
     let positions = lights.positions();
     let rays = AtomicU64::new(0);
     let irradiance: Vec<[f64; 3]> = texels

@@ -2,7 +2,6 @@
 //! simulator renders. Parsing rejects unknown keys (a typo is an error, not a silent
 //! default) and validates every value with its key in the message.
 
-pub mod bvh;
 pub mod head;
 pub mod mesh_file;
 pub mod raster;

@@ -11,9 +11,9 @@
 //! grid neighbours on the same surface) and its subsurface response is taken as local,
 //! `M_ind = Rd_total(x) E_ind` (error of order `ld^2 grad^2 E / E`).
 
-use crate::scene::bvh::Bvh;
 use crate::sim::light::LightSamples;
 use crate::sim::subsurface::{Exit, Exitance};
+use dipolar_core::bvh::Bvh;
 use glam::DVec3;
 use rayon::prelude::*;
 use std::f64::consts::PI;

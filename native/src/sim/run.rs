@@ -10,7 +10,6 @@
 //! black level, noise, saturation) happens per frame when the capture is written.
 
 use crate::scene::LoadedScene;
-use crate::scene::bvh::Bvh;
 use crate::scene::head::Mesh;
 use crate::scene::raster::Raster;
 use crate::scene::rig::Pinhole;
@@ -20,6 +19,7 @@ use crate::sim::light::LightSamples;
 use crate::sim::subsurface::{self, Accuracy, Exit, Exitance};
 use crate::sim::{indirect, skin, specular};
 use dipolar_core::Medium;
+use dipolar_core::bvh::Bvh;
 use dipolar_core::sequence::PatternImage;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -162,7 +162,7 @@ pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &
 
     if let (true, Some(light)) = (effects.indirect, &light) {
         progress.stage("indirect light (one bounce)", 1);
-        let bvh = Bvh::new(mesh);
+        let bvh = Bvh::new(&mesh.positions, &mesh.triangles);
         let counters = indirect::Counters::default();
         let stripes: Vec<bool> = images.iter().map(|i| matches!(i, PatternImage::Stripe { .. })).collect();
         let rd_at = |p: DVec3, uv: [f64; 2]| media_at(p, uv).map_or([0.0; 3], |m| m.map(|m| m.rd()));
