@@ -1,7 +1,10 @@
 // The Dipolar viewer page: loads a face bundle, drives the wasm Viewer (web/src/viewer.rs)
-// and keeps its state in the URL fragment (docs/share-link.md). Nothing from the URL or
-// a file is ever inserted as HTML: messages go through textContent.
+// and keeps its state in the URL fragment (docs/share-link.md); the panel is panel.js,
+// pointer and keyboard input pointer.js. Nothing from the URL or a file is ever inserted
+// as HTML: messages go through textContent.
 import init, { Viewer } from './pkg/dipolar_web.js';
+import { bindPanel } from './panel.js';
+import { bindDivider, bindPointer } from './pointer.js';
 
 const root = document.documentElement;
 const canvas = document.getElementById('view');
@@ -9,7 +12,6 @@ const statusEl = document.getElementById('status');
 const progress = document.getElementById('progress');
 const notice = document.getElementById('notice');
 const drop = document.getElementById('drop');
-const form = document.getElementById('controls');
 let viewer = null;
 let faceUrl = null;
 // Largest bundle the page reads (1 GiB; a 2700 x 1700 face is about 600 MB): larger ones
@@ -123,77 +125,44 @@ function update(change) {
   viewer.setState(JSON.stringify(s));
 }
 
-const hex = (c) => '#' + c.map((v) => Math.round(Math.min(1, Math.max(0, v)) * 255).toString(16).padStart(2, '0')).join('');
-const rgb = (h) => [1, 3, 5].map((i) => parseInt(h.slice(i, i + 2), 16) / 255);
-
-function syncControls() {
-  const s = state();
-  const f = form.elements;
-  f.mode.value = s.mode;
-  f.subsurface.checked = s.subsurface;
-  f.shadows.checked = s.shadows;
-  f.exposure.value = Math.log2(s.exposure);
-  const st = s.stripes[0];
-  if (st) {
-    f.stripe_angle.value = st.angle_deg; f.stripe_period.value = st.period_px; f.stripe_width.value = st.width_px;
-    f.stripe_phase.value = st.phase_px; f.stripe_yaw.value = st.at.yaw_deg; f.stripe_colour.value = hex(st.colour);
-  }
-  const sp = s.spots[0];
-  if (sp) {
-    f.spot_yaw.value = sp.at.yaw_deg; f.spot_pitch.value = sp.at.pitch_deg; f.spot_cone.value = sp.cone_deg;
-    f.spot_softness.value = sp.softness_deg; f.spot_intensity.value = sp.intensity; f.spot_colour.value = hex(sp.colour);
-  }
-}
-
-form.addEventListener('input', (event) => {
+// What the panel and the pointer share.
+const ctx = {
+  canvas,
+  get viewer() { return viewer; },
+  state,
+  update,
+  showNotice,
+  orbit,
+  pan,
+  selection: () => panel.selection(),
+  dragMovesLight: () => panel.dragMovesLight(),
+  changed: () => panel.sync(),
+  showProbe: (p) => panel.showProbe(p),
+};
+const panel = bindPanel(ctx);
+const syncControls = () => panel.sync();
+bindPointer(ctx);
+bindDivider(document.getElementById('divider'), canvas, (at, step) => {
   if (!viewer) return;
-  const f = form.elements;
-  const n = (name) => Number(f[name].value);
-  try {
-    update((s) => {
-      s.mode = f.mode.value;
-      s.subsurface = f.subsurface.checked;
-      s.shadows = f.shadows.checked;
-      s.exposure = 2 ** n('exposure');
-      const st = s.stripes[0];
-      if (st) {
-        st.angle_deg = n('stripe_angle'); st.period_px = n('stripe_period');
-        st.width_px = Math.min(n('stripe_width'), st.period_px); st.phase_px = n('stripe_phase');
-        st.at.yaw_deg = n('stripe_yaw'); st.colour = rgb(f.stripe_colour.value);
-      }
-      const sp = s.spots[0];
-      if (sp) {
-        sp.at.yaw_deg = n('spot_yaw'); sp.at.pitch_deg = n('spot_pitch'); sp.cone_deg = n('spot_cone');
-        sp.softness_deg = Math.min(n('spot_softness'), sp.cone_deg); sp.intensity = n('spot_intensity');
-        sp.colour = rgb(f.spot_colour.value);
-      }
-    });
-    showNotice('');
-  } catch (e) { showNotice(String(e)); }
-  void event;
+  update((s) => { if (s.split) s.split.at = Math.min(1, Math.max(0, at ?? s.split.at + step)); });
+  syncControls();
 });
 
-// Orbit: drag; zoom: wheel; keyboard: arrows orbit, +/- zoom.
-let dragging = null;
-canvas.addEventListener('pointerdown', (e) => { dragging = { x: e.clientX, y: e.clientY }; canvas.setPointerCapture(e.pointerId); });
-canvas.addEventListener('pointerup', () => { dragging = null; });
-canvas.addEventListener('pointermove', (e) => {
-  if (!dragging || !viewer) return;
-  const dx = e.clientX - dragging.x, dy = e.clientY - dragging.y;
-  dragging = { x: e.clientX, y: e.clientY };
-  orbit(dx * 0.3, -dy * 0.3, 1);
-});
-canvas.addEventListener('wheel', (e) => { e.preventDefault(); orbit(0, 0, Math.exp(-e.deltaY * 0.001)); }, { passive: false });
-canvas.addEventListener('keydown', (e) => {
-  const keys = { ArrowLeft: [-5, 0, 1], ArrowRight: [5, 0, 1], ArrowUp: [0, 5, 1], ArrowDown: [0, -5, 1], '+': [0, 0, 1.1], '-': [0, 0, 1 / 1.1] };
-  if (keys[e.key]) { e.preventDefault(); orbit(...keys[e.key]); }
-});
 function orbit(yaw, pitch, zoom) {
   if (!viewer) return;
   update((s) => {
     s.camera.yaw_deg = Math.max(-180, Math.min(180, s.camera.yaw_deg + yaw));
     s.camera.pitch_deg = Math.max(-85, Math.min(85, s.camera.pitch_deg + pitch));
     s.camera.zoom = Math.max(0.25, Math.min(8, s.camera.zoom * zoom));
+  });
+}
+
+// Pan by a pointer's move in CSS pixels: about 0.3 mm per pixel at zoom 1.
+function pan(dx, dy) {
+  if (!viewer) return;
+  update((s) => {
+    const k = 0.3 / s.camera.zoom;
+    s.camera.pan_mm = [s.camera.pan_mm[0] - dx * k, s.camera.pan_mm[1] + dy * k].map((v) => Math.max(-1000, Math.min(1000, v)));
   });
 }
 
@@ -238,6 +207,10 @@ window.dipolarViewer = {
     syncControls();
   },
   shareUrl: () => (viewer ? shareUrl() : null),
+  // The face under canvas pixel (x, y): point, texel, the maps' values, the mask's reason.
+  probe: (x, y) => (viewer ? JSON.parse(viewer.probe(x, y)) : null),
+  // The overlay's colour scale (null without an overlay).
+  legend: () => (viewer ? JSON.parse(viewer.legend()) : null),
   frameTimeMs: () => (viewer ? viewer.frameTimeMs() : null),
   // Destroy the GPU device as a driver reset would (tests of the lost-device report).
   loseDevice: () => viewer?.loseDevice(),

@@ -51,8 +51,15 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let result = (|| -> Result<Vec<String>> {
         std::fs::create_dir_all(staging.join("pkg")).context("creating the site folder")?;
         std::fs::create_dir_all(staging.join("faces"))?;
-        for file in ["index.html", "main.js", "style.css"] {
-            copy(&www.join(file), &staging.join(file))?;
+        // The page: every HTML, script and style sheet at the top of www/ (the viewer's
+        // modules import each other by relative path).
+        for entry in std::fs::read_dir(&www).with_context(|| format!("reading {}", www.display()))? {
+            let entry = entry?;
+            let name = entry.file_name();
+            let page = Path::new(&name).extension().is_some_and(|e| e == "html" || e == "js" || e == "css");
+            if entry.file_type()?.is_file() && page {
+                copy(&entry.path(), &staging.join(&name))?;
+            }
         }
         for entry in std::fs::read_dir(www.join("pkg"))? {
             let entry = entry?;
