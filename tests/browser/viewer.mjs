@@ -1,10 +1,16 @@
 // Browser test of the web viewer: headless Chromium (WebGPU on SwiftShader) driven by
-// playwright-core, against `dipolar view` serving a fitted face.
+// playwright-core, against `dipolar view` serving a fitted face: loading, stripes and
+// their bleeding, frame times, the canvas against `dipolar render --view` of the same
+// state, dragging lights with the mouse, the lights list, the split view and its
+// divider, overlays and the readout, pinch zoom by touch, share links, hostile input,
+// size limits and a lost device.
 //
 //   node tests/browser/viewer.mjs DIPOLAR_BINARY FACE_DIR WWW_DIR
 //
 // Prints one JSON line of measurements; exits 1 with the failed check on stderr.
-import { spawn } from 'node:child_process';
+import { spawn, spawnSync } from 'node:child_process';
+import { mkdtempSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
+import os from 'node:os';
 import { createRequire } from 'node:module';
 import { inflateSync } from 'node:zlib';
 import path from 'node:path';
@@ -128,6 +134,167 @@ try {
   results.frame_ms_subsurface = await timing(structuredClone(moved));
   const plain = structuredClone(moved); plain.subsurface = false; plain.shadows = false;
   results.frame_ms_local = await timing(plain);
+  step('the viewer against dipolar render --view');
+  // The same state rendered by the browser (SwiftShader) and natively (`dipolar render
+  // --view`, the viewer's code on the machine's Vulkan): per-channel 8-bit differences.
+  const tmp = mkdtempSync(path.join(os.tmpdir(), 'dipolar-viewer-'));
+  const compare = async (s, name) => {
+    await page.evaluate((x) => window.dipolarViewer.setState(x), s); await drawn(page);
+    // The canvas's own pixels: the legend and the divider (page elements over it) hidden.
+    const hide = (v) => page.evaluate((v) => { for (const id of ['legend', 'divider']) document.getElementById(id).style.visibility = v; }, v);
+    await hide('hidden');
+    const b = await page.locator('#view').boundingBox();
+    const size = await page.evaluate(() => [document.getElementById('view').width, document.getElementById('view').height]);
+    check(Math.abs(b.width - size[0]) < 1 && Math.abs(b.height - size[1]) < 1, `the canvas is shown at its own size (${b.width}x${b.height})`);
+    const webPng = await page.screenshot({ clip: { x: Math.round(b.x), y: Math.round(b.y), width: size[0], height: size[1] } });
+    await hide('');
+    const web = decodePng(webPng);
+    const file = path.join(tmp, `${name}.json`), out = path.join(tmp, `${name}.png`);
+    writeFileSync(path.join(tmp, `${name}-browser.png`), webPng);
+    writeFileSync(file, JSON.stringify(s));
+    const r = spawnSync(binary, ['render', face, '--view', file, '--width', String(web.width), '--height', String(web.height), '--out', out]);
+    check(r.status === 0, `dipolar render --view runs (${String(r.stderr)})`);
+    const native = decodePng(readFileSync(out));
+    check(native.width === web.width && native.height === web.height, `same size (${native.width}x${native.height} vs ${web.width}x${web.height})`);
+    let sum = 0, over = 0, n = 0;
+    for (let i = 0; i < web.rgba.length; i += 4) {
+      for (let k = 0; k < 3; k++) {
+        const d = Math.abs(web.rgba[i + k] - native.rgba[i + k]);
+        sum += d; n++;
+        if (d > 8) over++;
+      }
+    }
+    return { mean: sum / n, over8: over / n };
+  };
+  const plainState = structuredClone(state);
+  results.vs_native = await compare(plainState, 'default');
+  const fancy = structuredClone(state);
+  fancy.camera = { yaw_deg: 15, pitch_deg: 5, zoom: 1.3, pan_mm: [4, -3] };
+  fancy.split = { mode: 'constant:skin2', at: 0.6 };
+  fancy.overlay = { map: 'ld', channel: 'R', opacity: 0.5 };
+  fancy.spots[0].aim_mm = [10, 5, 0];
+  results.vs_native_split_overlay = await compare(fancy, 'split-overlay');
+  for (const [k, v] of [['default', results.vs_native], ['split + overlay', results.vs_native_split_overlay]]) {
+    check(v.mean < 0.25 && v.over8 < 0.002, `${k}: the viewer and dipolar render --view agree (mean ${v.mean.toFixed(3)} levels, ${(100 * v.over8).toFixed(2)} % over 8)`);
+  }
+
+  step('dragging lights on the face');
+  const box = await page.locator('#view').boundingBox();
+  const onPage = (x, y) => [box.x + x * box.width / a.width, box.y + y * box.height / a.height];
+  const drag = async (from, to) => {
+    await page.mouse.move(...onPage(...from));
+    await page.mouse.down();
+    for (let k = 1; k <= 5; k++) await page.mouse.move(...onPage(from[0] + (to[0] - from[0]) * k / 5, from[1] + (to[1] - from[1]) * k / 5));
+    await page.mouse.up();
+    await drawn(page);
+  };
+  // A point of the face near the canvas centre, and one up and right of it.
+  const centre = [a.width / 2, a.height / 2];
+  const target = [a.width / 2 + 50, a.height / 2 - 40];
+  check(await page.evaluate(([x, y]) => window.dipolarViewer.probe(x, y) !== null, target), 'the drag target is on the face');
+  const spotOnly = structuredClone(state);
+  spotOnly.stripes = []; spotOnly.ambient = 0; spotOnly.spots[0].cone_deg = 3; spotOnly.spots[0].softness_deg = 1;
+  await page.evaluate((s) => window.dipolarViewer.setState(s), spotOnly); await drawn(page);
+  const centroid = (img) => {
+    let sx = 0, sy = 0, sw = 0;
+    for (let y = 0; y < img.height; y++) for (let x = 0; x < img.width; x++) {
+      const i = (y * img.width + x) * 4, w = img.rgba[i] + img.rgba[i + 1] + img.rgba[i + 2];
+      if (w > 90) { sx += x * w; sy += y * w; sw += w; }
+    }
+    return [sx / sw, sy / sw];
+  };
+  await page.selectOption('select[name=light]', 'spot:0');
+  await page.selectOption('select[name=drag]', 'light');
+  await drag(centre, target);
+  const aimed = await page.evaluate(() => window.dipolarViewer.getState());
+  const spotAt = centroid(await shot(page));
+  results.spot_drag_miss_px = Math.hypot(spotAt[0] - target[0], spotAt[1] - target[1]);
+  check(aimed.spots[0].aim_mm.some((v) => v !== 0), `dragging aims the spotlight (${aimed.spots[0].aim_mm})`);
+  check(results.spot_drag_miss_px < 25, `the spot lands where it was dragged (${spotAt} vs ${target})`);
+  // Stripes follow the pointer: the phase moves by the stripe coordinate dragged over.
+  await page.evaluate((s) => window.dipolarViewer.setState(s), noSpot); await drawn(page);
+  await page.selectOption('select[name=light]', 'stripes:0');
+  const phase0 = (await page.evaluate(() => window.dipolarViewer.getState())).stripes[0].phase_px;
+  const striped = await shot(page);
+  await drag(centre, [centre[0] + 30, centre[1]]);
+  const phase1 = (await page.evaluate(() => window.dipolarViewer.getState())).stripes[0].phase_px;
+  const dragged = await shot(page);
+  let shifted = 0;
+  for (let i = 0; i < striped.rgba.length; i += 4) if (Math.abs(striped.rgba[i] - dragged.rgba[i]) > 30) shifted++;
+  results.stripe_drag_phase_px = phase1 - phase0;
+  check(Math.abs(phase1 - phase0) > 2 && shifted > 0.01 * striped.width * striped.height, `dragging moves the stripes (phase ${phase0} -> ${phase1}, ${shifted} px changed)`);
+  await page.selectOption('select[name=drag]', 'view');
+
+  step('the lights list');
+  await page.evaluate((s) => window.dipolarViewer.setState(s), state); await drawn(page);
+  await page.click('#add-spot');
+  await page.click('#add-stripes');
+  let listed = await page.evaluate(() => window.dipolarViewer.getState());
+  check(listed.spots.length === 2 && listed.stripes.length === 2, `lights are added (${listed.stripes.length} stripes, ${listed.spots.length} spots)`);
+  check((await page.locator('select[name=light] option').count()) === 4, 'the list shows every light');
+  await page.click('#remove-light');
+  listed = await page.evaluate(() => window.dipolarViewer.getState());
+  check(listed.stripes.length === 1, 'the selected light is removed');
+
+  step('split view');
+  await page.evaluate((s) => window.dipolarViewer.setState(s), state); await drawn(page);
+  const whole = await shot(page);
+  const split = structuredClone(state); split.split = { mode: 'constant:skin2', at: 0.5 };
+  await page.evaluate((s) => window.dipolarViewer.setState(s), split); await drawn(page);
+  const halves = await shot(page);
+  let leftDiff = 0, rightDiff = 0;
+  for (let y = 0; y < whole.height; y++) for (let x = 0; x < whole.width; x++) {
+    const i = (y * whole.width + x) * 4, d = Math.abs(whole.rgba[i] - halves.rgba[i]) + Math.abs(whole.rgba[i + 2] - halves.rgba[i + 2]);
+    if (x < whole.width / 2 - 4 && d > 2) leftDiff++;
+    if (x > whole.width / 2 + 4 && d > 10) rightDiff++;
+  }
+  check(leftDiff === 0 && rightDiff > 100, `split: left of the divider unchanged (${leftDiff} px), right of it the other skin (${rightDiff} px)`);
+  const handle = await page.locator('#divider').boundingBox();
+  await page.mouse.move(handle.x + handle.width / 2, handle.y + 50);
+  await page.mouse.down();
+  await page.mouse.move(box.x + box.width * 0.25, handle.y + 50, { steps: 4 });
+  await page.mouse.up();
+  const at = (await page.evaluate(() => window.dipolarViewer.getState())).split.at;
+  check(Math.abs(at - 0.25) < 0.02, `dragging the divider moves it (${at})`);
+
+  step('overlays and the readout');
+  const over = structuredClone(state); over.overlay = { map: 'ld', channel: 'R', opacity: 1 };
+  await page.evaluate((s) => window.dipolarViewer.setState(s), over); await drawn(page);
+  const legend = await page.locator('#legend').textContent();
+  check(await page.locator('#legend').isVisible() && /ld \(R\), mm/.test(legend), `the ld overlay has its scale and unit (${legend})`);
+  const overlaid = await shot(page);
+  let recoloured = 0;
+  for (let i = 0; i < overlaid.rgba.length; i += 4) if (Math.abs(overlaid.rgba[i + 1] - whole.rgba[i + 1]) > 20) recoloured++;
+  check(recoloured > 0.05 * whole.width * whole.height, `the overlay recolours the face (${recoloured} px)`);
+  over.overlay = { map: 'mask', channel: 'Y', opacity: 1 };
+  await page.evaluate((s) => window.dipolarViewer.setState(s), over);
+  const reasons = await page.locator('#legend-items li').allTextContents();
+  check(reasons.some((r) => /^0: fitted/.test(r)), `the mask overlay lists its reasons (${reasons.join('; ')})`);
+  const bad = structuredClone(state); bad.overlay = { map: 'sigma_a', channel: 'Y', opacity: 1 };
+  const refused = await page.evaluate((s) => { try { window.dipolarViewer.setState(s); return ''; } catch (e) { return String(e); } }, bad);
+  check(/overlay.channel/.test(refused), `a bad overlay is refused with its reason (${refused})`);
+  await page.mouse.move(...onPage(...target));
+  await page.waitForFunction(() => /ld\s/.test(document.getElementById('readout').textContent));
+  const readout = await page.locator('#readout').textContent();
+  const probed = await page.evaluate(([x, y]) => window.dipolarViewer.probe(x, y), target);
+  check(readout.includes(Number(probed.values.ld.R).toPrecision(3)) && readout.includes(probed.reason), `the readout shows the values under the pointer (${readout})`);
+
+  step('touch: pinch to zoom');
+  const touch = await browser.newPage({ viewport: { width: 1300, height: 900 }, hasTouch: true });
+  await touch.goto(link);
+  check((await settle(touch)).state === 'ready', 'a touch page loads');
+  const tbox = await touch.locator('#view').boundingBox();
+  const cx = tbox.x + tbox.width / 2, cy = tbox.y + tbox.height / 2;
+  const cdp = await touch.context().newCDPSession(touch);
+  const fingers = (d) => [{ x: cx - d, y: cy, id: 1 }, { x: cx + d, y: cy, id: 2 }];
+  await cdp.send('Input.dispatchTouchEvent', { type: 'touchStart', touchPoints: fingers(40) });
+  for (const d of [60, 80]) await cdp.send('Input.dispatchTouchEvent', { type: 'touchMove', touchPoints: fingers(d) });
+  await cdp.send('Input.dispatchTouchEvent', { type: 'touchEnd', touchPoints: [] });
+  const zoom = (await touch.evaluate(() => window.dipolarViewer.getState())).camera.zoom;
+  results.pinch_zoom = zoom;
+  check(Math.abs(zoom - 2) < 0.1, `spreading two fingers to twice their distance zooms 2x (${zoom})`);
+  await touch.close();
+
   step('share link');
   // A share link restores the state exactly.
   const shared = await page.evaluate(() => { window.dipolarViewer.setState(window.dipolarViewer.getState()); return window.dipolarViewer.shareUrl(); });
@@ -174,6 +341,7 @@ try {
   check(lost.state === 'error' && /device was lost/.test(lost.error), `a lost device is reported (${lost.state}: ${lost.error})`);
   await p5.close();
   check(errors.length === 0, `no uncaught page errors (${errors.join('; ')})`);
+  rmSync(tmp, { recursive: true, force: true }); // kept on failure, for a look
   console.log(JSON.stringify(results));
 } finally {
   await browser.close();

@@ -31,14 +31,27 @@ use std::time::Instant;
 #[command(after_help = "Examples:\n  \
     dipolar render face --lights examples/lights/stripes-and-spots.toml --out relit.png\n  \
     dipolar render face --lights examples/lights/stripes-and-spots.toml --mode average --out average.png\n  \
-    dipolar render face --lights examples/lights/stripes-and-spots.toml --mode constant:skin1 --backend cpu --out skin1.exr\n\n\
+    dipolar render face --lights examples/lights/stripes-and-spots.toml --mode constant:skin1 --backend cpu --out skin1.exr\n  \
+    dipolar render face --view 'http://127.0.0.1:8000/?face=/face.glb#state=...' --out shared.png\n\n\
     Presets for constant:NAME are those of `dipolar optics --preset` (skin1, skin2, female-cheek, ...).")]
 pub struct Args {
     /// The face directory (`dipolar fit ... --out FACE`).
     face: PathBuf,
     /// The light rig (TOML, dipolar-lights/1).
-    #[arg(long)]
-    lights: PathBuf,
+    #[arg(long, required_unless_present = "view", conflicts_with = "view")]
+    lights: Option<PathBuf>,
+    /// Instead of a rig: a viewer state (docs/share-link.md), as a JSON file or the
+    /// share link itself (`...#state=...`): renders what the web viewer shows for it
+    /// (camera, lights, mode, split view, overlay) through the viewer's own code, on
+    /// the GPU.
+    #[arg(long, conflicts_with_all = ["mode", "model", "camera", "exposure", "texture_out"])]
+    view: Option<String>,
+    /// With --view: the canvas's size in pixels (the viewer's is 800 x 600).
+    #[arg(long, default_value_t = 800, requires = "view")]
+    width: u32,
+    /// With --view: see --width.
+    #[arg(long, default_value_t = 600, requires = "view")]
+    height: u32,
     /// Parameters per texel: varying (the fitted maps), average (the face's mean), or
     /// constant:NAME (a literature preset).
     #[arg(long, default_value = "varying")]
@@ -111,8 +124,12 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         bail!("--max-taps {}: 3 to 255", args.max_taps);
     }
     let start = Instant::now();
+    if let Some(view) = &args.view {
+        return run_view(args, view, backend, start);
+    }
+    let lights_file = args.lights.as_deref().context("--lights or --view")?;
     let mode = Mode::parse(&args.mode)?;
-    let loaded = rig::load(&args.lights)?;
+    let loaded = rig::load(lights_file)?;
     let mut face = face::load(&args.face)?;
     if let Some(kind) = args.model {
         if kind.name() != face.model.name() {
@@ -129,7 +146,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         "capture" => face.camera,
         "rig" => match &loaded.rig.camera {
             Some(c) => Pinhole::from_view(&c.view()),
-            None => bail!("--camera rig: {} has no [camera]", args.lights.display()),
+            None => bail!("--camera rig: {} has no [camera]", lights_file.display()),
         },
         other => bail!("--camera {other}: expected capture or rig"),
     };
@@ -202,6 +219,32 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     }
     outln!("{}: {} x {} ({} mode)", args.out.display(), view.width, view.height, args.mode);
     outln!("{summary}");
+    outln!("time: {:.2} s", start.elapsed().as_secs_f64());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `--view`: a viewer state through the viewer's own code.
+fn run_view(args: &Args, view: &str, backend: Backend, start: Instant) -> Result<ExitCode> {
+    if backend == Backend::Cpu {
+        bail!("--view renders as the web viewer does, on the GPU: drop --backend cpu (or give --lights)");
+    }
+    let state = crate::render::view::read_state(view)?;
+    let glb = if args.face.is_dir() { args.face.join("face.glb") } else { args.face.clone() };
+    let bytes = std::fs::read(&glb).with_context(|| {
+        format!("{}: no face bundle (give a face directory or its face.glb)", glb.display())
+    })?;
+    let gpu = dipolar_gpu::Gpu::new().context("--view needs a GPU (Mesa's lavapipe will do)")?;
+    let image = crate::render::view::render_state(&gpu, &bytes, &state, args.width, args.height)
+        .with_context(|| glb.display().to_string())?;
+    write_image(&args.out, args.width, args.height, &image, 1.0)?;
+    outln!(
+        "{}: {} x {} (the viewer's state, {} mode)",
+        args.out.display(),
+        args.width,
+        args.height,
+        state.mode
+    );
+    outln!("gpu ({})", gpu.adapter);
     outln!("time: {:.2} s", start.elapsed().as_secs_f64());
     Ok(ExitCode::SUCCESS)
 }

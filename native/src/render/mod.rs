@@ -8,6 +8,7 @@ pub mod face;
 pub mod gpu;
 pub mod lights;
 pub mod rig;
+pub mod view;
 
 use anyhow::Result;
 use dipolar_core::Medium;
