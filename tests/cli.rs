@@ -555,6 +555,34 @@ fn render_relights_the_face(dir: &std::path::Path, face: &std::path::Path) {
         assert!(err.contains(says), "{err}");
     }
     assert_eq!(std::fs::read(&png).unwrap(), before);
+    // A viewer state (docs/share-link.md) rendered as the viewer would: refusals first.
+    let state = dir.join("state.json");
+    std::fs::write(&state, r#"{"format":"dipolar-view/1","mode":"varying","exposure":1.0,"subsurface":true,"shadows":true,"ambient":0.01,"camera":{"yaw_deg":0.0,"pitch_deg":0.0,"zoom":1.0},"stripes":[],"spots":[]}"#).unwrap();
+    let (state_arg, out) = (state.to_str().unwrap(), png.to_str().unwrap());
+    for (args, code, says) in [
+        (vec!["--view", state_arg, "--backend", "cpu"], 1, "on the GPU"),
+        (vec!["--view", state_arg, "--lights", rig], 2, "cannot be used with"),
+        (vec!["--lights", rig, "--width", "100"], 1, "--view"),
+        (vec!["--view", "http://x/?face=a#state=%7B%22format%22%3A1%7D"], 1, "not a viewer state"),
+        (vec!["--view", state_arg, "--width", "0"], 1, "1 to 8192"),
+        (vec![], 2, "--lights"),
+    ] {
+        let o = dipolar(&[&["render", face_arg, "--out", out][..], &args].concat(), "");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(code), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+    assert_eq!(std::fs::read(&png).unwrap(), before);
+    let o = dipolar(
+        &["render", face_arg, "--view", state_arg, "--width", "64", "--height", "48", "--out", out],
+        "",
+    );
+    if o.status.success() {
+        assert_eq!(image::open(&png).unwrap().to_rgb8().dimensions(), (64, 48));
+        assert!(stdout(&o).contains("the viewer's state"), "{}", stdout(&o));
+    } else {
+        assert!(std::env::var("CI").is_err(), "CI must have a Vulkan adapter (lavapipe)");
+    }
     // A static site of the face (needs the built viewer, `cargo xtask web`).
     let site = dir.join("site");
     let o = dipolar(&["site", face_arg, "--out", site.to_str().unwrap()], "");

@@ -15,7 +15,8 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-/// Relight a fitted face under a light rig (docs/lights-format.md) and write the image.
+/// Relight a fitted face under a light rig (docs/lights-format.md), or as the web viewer
+/// shows a share link (--view), and write the image.
 ///
 /// The rig declares projectors (stripes, a single line, or an image), spotlights, an
 /// ambient term, and whether shadows and subsurface scattering are computed; nothing
@@ -46,12 +47,12 @@ pub struct Args {
     /// the GPU.
     #[arg(long, conflicts_with_all = ["mode", "model", "camera", "exposure", "texture_out"])]
     view: Option<String>,
-    /// With --view: the canvas's size in pixels (the viewer's is 800 x 600).
-    #[arg(long, default_value_t = 800, requires = "view")]
-    width: u32,
-    /// With --view: see --width.
-    #[arg(long, default_value_t = 600, requires = "view")]
-    height: u32,
+    /// With --view: the canvas's width in pixels [default: 800, the viewer's].
+    #[arg(long)]
+    width: Option<u32>,
+    /// With --view: the canvas's height in pixels [default: 600].
+    #[arg(long)]
+    height: Option<u32>,
     /// Parameters per texel: varying (the fitted maps), average (the face's mean), or
     /// constant:NAME (a literature preset).
     #[arg(long, default_value = "varying")]
@@ -126,6 +127,9 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let start = Instant::now();
     if let Some(view) = &args.view {
         return run_view(args, view, backend, start);
+    }
+    if args.width.is_some() || args.height.is_some() {
+        bail!("--width and --height size a --view render (a rig renders from its camera)");
     }
     let lights_file = args.lights.as_deref().context("--lights or --view")?;
     let mode = Mode::parse(&args.mode)?;
@@ -234,16 +238,11 @@ fn run_view(args: &Args, view: &str, backend: Backend, start: Instant) -> Result
         format!("{}: no face bundle (give a face directory or its face.glb)", glb.display())
     })?;
     let gpu = dipolar_gpu::Gpu::new().context("--view needs a GPU (Mesa's lavapipe will do)")?;
-    let image = crate::render::view::render_state(&gpu, &bytes, &state, args.width, args.height)
+    let (width, height) = (args.width.unwrap_or(800), args.height.unwrap_or(600));
+    let image = crate::render::view::render_state(&gpu, &bytes, &state, width, height)
         .with_context(|| glb.display().to_string())?;
-    write_image(&args.out, args.width, args.height, &image, 1.0)?;
-    outln!(
-        "{}: {} x {} (the viewer's state, {} mode)",
-        args.out.display(),
-        args.width,
-        args.height,
-        state.mode
-    );
+    write_image(&args.out, width, height, &image, 1.0)?;
+    outln!("{}: {width} x {height} (the viewer's state, {} mode)", args.out.display(), state.mode);
     outln!("gpu ({})", gpu.adapter);
     outln!("time: {:.2} s", start.elapsed().as_secs_f64());
     Ok(ExitCode::SUCCESS)
