@@ -32,7 +32,7 @@ pub const OVERLAY_MAPS: [(&str, &[&str]); 8] = [
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct State {
-    /// `dipolar-view/1`.
+    /// `dipolar-view/2` (`dipolar-view/1` is read as the same view).
     pub format: String,
     /// `varying`, `average` or `constant:NAME`.
     pub mode: String,
@@ -385,6 +385,15 @@ mod tests {
             State::parse(&v1.replace(r#""spots":[]"#, r#""spots":[],"split":{"mode":"varying","at":0.5}"#))
                 .unwrap_err();
         assert!(e.contains("use dipolar-view/2"), "{e}");
+    }
+
+    #[test]
+    fn the_documented_example_is_the_default_state() {
+        let doc = include_str!("../../docs/share-link.md");
+        let example = doc.split("```json\n").nth(1).and_then(|b| b.split("```").next()).expect("a json block");
+        assert_eq!(State::parse(example).unwrap(), State::default());
+        let written: serde_json::Value = serde_json::from_str(&State::default().to_json()).unwrap();
+        assert_eq!(serde_json::from_str::<serde_json::Value>(example).unwrap(), written, "written as documented");
     }
 
     #[test]

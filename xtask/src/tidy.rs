@@ -1,7 +1,8 @@
 //! Invariants checked by a tool, not by memory (docs/ARCHITECTURE.md lists them):
 //!
 //! - every Rust source file starts with a `//!` module doc;
-//! - `dipolar-core` depends on nothing but `libm` (no wgpu, aravis, rayon, files).
+//! - `dipolar-core` depends on nothing but `libm` and `glam` without its defaults (no
+//!   wgpu, aravis, rayon, serde, files).
 
 use std::path::Path;
 
@@ -26,9 +27,10 @@ pub fn check(root: &Path) -> Result<(), String> {
             section = line;
         } else if section == "[dependencies]" && !line.is_empty() && !line.starts_with('#') {
             let name = line.split(['=', '.', ' ']).next().unwrap_or("");
-            if name != "libm" {
+            let no_std_glam = name == "glam" && line.contains("default-features = false");
+            if name != "libm" && !no_std_glam {
                 problems.push(format!(
-                    "shared/Cargo.toml: dipolar-core must depend only on libm, found '{name}'"
+                    "shared/Cargo.toml: dipolar-core must depend only on libm and glam (default-features = false), found '{name}'"
                 ));
             }
         }
