@@ -8,15 +8,12 @@
 //   node tests/browser/viewer.mjs DIPOLAR_BINARY FACE_DIR WWW_DIR
 //
 // Prints one JSON line of measurements; exits 1 with the failed check on stderr.
-import { spawn, spawnSync } from 'node:child_process';
+import { spawnSync } from 'node:child_process';
 import { mkdtempSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
 import os from 'node:os';
-import { createRequire } from 'node:module';
-import { inflateSync } from 'node:zlib';
 import path from 'node:path';
+import { decodePng, launch, serve } from './common.mjs';
 
-const require = createRequire(path.resolve('tools/package.json'));
-const { chromium } = require('playwright-core');
 const [binary, face, www] = process.argv.slice(2);
 
 const step = (what) => console.error(`viewer test: ${what}`);
@@ -24,48 +21,9 @@ function check(ok, what) {
   if (!ok) { console.error(`FAILED: ${what}`); process.exitCode = 1; throw new Error(what); }
 }
 
-// A PNG screenshot as RGBA rows (8-bit RGB or RGBA, no interlace: what Chromium writes).
-function decodePng(buf) {
-  let pos = 8, width = 0, height = 0, channels = 0;
-  const idat = [];
-  while (pos < buf.length) {
-    const len = buf.readUInt32BE(pos), type = buf.toString('ascii', pos + 4, pos + 8);
-    const data = buf.subarray(pos + 8, pos + 8 + len);
-    if (type === 'IHDR') { width = data.readUInt32BE(0); height = data.readUInt32BE(4); channels = data[9] === 6 ? 4 : 3; }
-    if (type === 'IDAT') idat.push(data);
-    pos += 12 + len;
-  }
-  const raw = inflateSync(Buffer.concat(idat));
-  const stride = width * channels, out = Buffer.alloc(width * height * 4);
-  let prev = Buffer.alloc(stride);
-  for (let y = 0; y < height; y++) {
-    const filter = raw[y * (stride + 1)], line = Buffer.from(raw.subarray(y * (stride + 1) + 1, (y + 1) * (stride + 1)));
-    for (let i = 0; i < stride; i++) {
-      const a = i >= channels ? line[i - channels] : 0, b = prev[i], c = i >= channels ? prev[i - channels] : 0;
-      const p = a + b - c, pa = Math.abs(p - a), pb = Math.abs(p - b), pc = Math.abs(p - c);
-      const pred = [0, a, b, (a + b) >> 1, pa <= pb && pa <= pc ? a : pb <= pc ? b : c][filter];
-      line[i] = (line[i] + pred) & 255;
-    }
-    for (let x = 0; x < width; x++) for (let k = 0; k < 4; k++) out[(y * width + x) * 4 + k] = k < channels ? line[x * channels + k] : 255;
-    prev = line;
-  }
-  return { width, height, rgba: out };
-}
-
-// Playwright gives Chromium a fresh temporary profile; the machine has no network.
-const server = spawn(binary, ['view', face, '--port', '0', '--www', www], { stdio: ['ignore', 'pipe', 'inherit'] });
-process.on('exit', () => server.kill());
-const link = await new Promise((resolve, reject) => {
-  server.stdout.once('data', (d) => resolve(String(d).trim().split('\n')[0]));
-  server.once('exit', (code) => reject(new Error(`dipolar view exited ${code}`)));
-});
+const { server, link } = await serve(binary, face, www);
 const base = link.replace(/\?.*$/, '');
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
-  args: ['--no-sandbox', '--enable-unsafe-webgpu', '--use-webgpu-adapter=swiftshader', '--enable-features=Vulkan',
-    '--use-vulkan=swiftshader', '--use-angle=vulkan', '--disable-background-networking', '--disable-component-update',
-    '--disable-sync', '--no-first-run'],
-}).catch((e) => { server.kill(); throw e; });
+const browser = await launch().catch((e) => { server.kill(); throw e; });
 const results = {};
 try {
   const page = await browser.newPage({ viewport: { width: 1300, height: 900 } });
@@ -89,6 +47,23 @@ try {
   for (let i = 0; i < a.rgba.length; i += 4) if (a.rgba[i] + a.rgba[i + 1] + a.rgba[i + 2] > 60) lit++;
   results.lit_fraction = lit / (a.width * a.height);
   check(results.lit_fraction > 0.05, `the canvas is not blank (${results.lit_fraction})`);
+  // The face is where the capture camera saw it: the default view is that camera, so a
+  // canvas pixel shows the texel (the capture pixel) at the same place, scaled; and
+  // the canvas is lit there.
+  const where = await page.evaluate(([w, h]) => {
+    const hits = [];
+    for (let y = 0.1; y < 1; y += 0.1) for (let x = 0.1; x < 1; x += 0.1) {
+      const p = window.dipolarViewer.probe(x * w, y * h);
+      if (p) hits.push({ x, y, texel: p.texel });
+    }
+    return hits;
+  }, [a.width, a.height]);
+  const res = (await page.locator('#status').textContent()).match(/(\d+) x (\d+) texels/).slice(1).map(Number);
+  const off = where.map((p) => Math.hypot(p.texel[0] + 0.5 - p.x * res[0], p.texel[1] + 0.5 - p.y * res[1]));
+  results.face_where_camera_says_max_texels = Math.max(...off);
+  check(where.length > 20 && Math.max(...off) < 1.0, `canvas pixels show the capture pixels at their place (${where.length} on the face, worst ${Math.max(...off)} texels off)`);
+  const unlit = where.filter((p) => { const i = (Math.floor(p.y * a.height) * a.width + Math.floor(p.x * a.width)) * 4; return a.rgba[i] + a.rgba[i + 1] + a.rgba[i + 2] === 0; });
+  check(unlit.length < 0.2 * where.length, `the face is drawn where it is (${unlit.length} of ${where.length} black)`);
   step('moving the stripes');
   // Moving the stripes changes the picture where they move, and only in their colour.
   const state = await page.evaluate(() => window.dipolarViewer.getState());

@@ -97,18 +97,37 @@ impl Frame {
         }
     }
 
-    /// The viewing camera of `v` for a canvas of `width x height`: the capture camera's
-    /// field of view, orbiting the centre, shifted across the screen by the pan.
+    /// The viewing camera of `v` for a canvas of `width x height`: the capture camera
+    /// (its field of view across the width, its principal point, square pixels) turned
+    /// about the centre by the orbit, moved towards it by the zoom and shifted across the
+    /// screen by the pan. The default view (no yaw, pitch or pan, zoom 1) is exactly the
+    /// capture camera: the face is where the camera saw it.
     pub fn view(&self, v: &View, width: u32, height: u32) -> gpu::Pinhole {
-        let fov =
-            2.0 * (0.5 * f64::from(self.camera.width) / f64::from(self.camera.focal_px)).atan().to_degrees();
-        let position =
-            self.centre_mm + self.direction(v.yaw_deg, v.pitch_deg) * (self.distance_mm / v.zoom.max(0.25));
-        let forward = unit(self.centre_mm - position);
-        let right = unit(forward.cross(self.up));
-        let screen_up = right.cross(forward);
-        let shift = right * v.pan_mm[0] + screen_up * v.pan_mm[1];
-        self.look(position + shift, self.centre_mm + shift, width.max(1), height.max(1), fov)
+        let (width, height) = (width.max(1), height.max(1));
+        let c = &self.camera;
+        let turn = self.turn(v.yaw_deg, v.pitch_deg);
+        let axes = c.world_from_view.map(|a| turn * DVec3::from(a.map(f64::from)));
+        let offset = DVec3::from(c.position_mm.map(f64::from)) - self.centre_mm;
+        let shift = axes[0] * v.pan_mm[0] - axes[1] * v.pan_mm[1];
+        let position = self.centre_mm + turn * offset / v.zoom.max(0.25) + shift;
+        let k = f64::from(width) / f64::from(c.width.max(1));
+        let centre_y = f64::from(c.centre_px[1]) * k + 0.5 * (f64::from(height) - f64::from(c.height) * k);
+        gpu::Pinhole {
+            width,
+            height,
+            focal_px: (f64::from(c.focal_px) * k) as f32,
+            centre_px: [(f64::from(c.centre_px[0]) * k) as f32, centre_y as f32],
+            world_from_view: axes.map(f32s),
+            position_mm: f32s(position),
+        }
+    }
+
+    /// The rotation taking the capture camera's direction from the centre (`back`) to the
+    /// orbit's: `yaw` about `up`, then `pitch` towards `up`.
+    fn turn(&self, yaw_deg: f64, pitch_deg: f64) -> glam::DQuat {
+        let yaw = glam::DQuat::from_axis_angle(self.up, yaw_deg.to_radians());
+        let right = yaw * self.right;
+        glam::DQuat::from_axis_angle(-right, pitch_deg.to_radians()) * yaw
     }
 
     /// The pinhole of stripe projector `s`.
@@ -222,6 +241,28 @@ mod tests {
         // A pixel right of the centre looks right of the face (the camera's +x).
         let (_, d) = Frame::ray(&v, 420.0, 240.0);
         assert!(d.dot(f.right) > 0.1);
+    }
+
+    #[test]
+    fn the_orbit_turns_the_camera_to_the_lights_directions_and_keeps_the_centre_in_view() {
+        let f = frame();
+        for (yaw, pitch) in [(30.0, 0.0), (-50.0, 20.0), (0.0, -60.0), (170.0, 80.0)] {
+            let v = f.view(&View { yaw_deg: yaw, pitch_deg: pitch, zoom: 2.0, pan_mm: [0.0; 2] }, 640, 480);
+            let at = DVec3::from(v.position_mm.map(f64::from));
+            let expected = f.centre_mm + f.direction(yaw, pitch) * 250.0;
+            assert!((at - expected).length() < 1e-3, "{yaw} {pitch}: {at} vs {expected}");
+            let forward = DVec3::from(v.world_from_view[2].map(f64::from));
+            assert!(forward.dot((f.centre_mm - at).normalize()) > 1.0 - 1e-6, "looks at the centre");
+        }
+    }
+
+    #[test]
+    fn the_default_view_is_the_capture_camera_scaled_to_the_canvas() {
+        let mut f = frame();
+        f.camera.centre_px = [300.0, 250.0];
+        let v = f.view(&State::default().camera, 1280, 1000);
+        assert_eq!((v.focal_px, v.centre_px), (1600.0, [600.0, 500.0 + 20.0]));
+        assert_eq!((v.world_from_view, v.position_mm), (f.camera.world_from_view, f.camera.position_mm));
     }
 
     #[test]

@@ -390,10 +390,15 @@ mod tests {
     #[test]
     fn the_documented_example_is_the_default_state() {
         let doc = include_str!("../../docs/share-link.md");
-        let example = doc.split("```json\n").nth(1).and_then(|b| b.split("```").next()).expect("a json block");
+        let example =
+            doc.split("```json\n").nth(1).and_then(|b| b.split("```").next()).expect("a json block");
         assert_eq!(State::parse(example).unwrap(), State::default());
         let written: serde_json::Value = serde_json::from_str(&State::default().to_json()).unwrap();
-        assert_eq!(serde_json::from_str::<serde_json::Value>(example).unwrap(), written, "written as documented");
+        assert_eq!(
+            serde_json::from_str::<serde_json::Value>(example).unwrap(),
+            written,
+            "written as documented"
+        );
     }
 
     #[test]

@@ -22,6 +22,7 @@ fn main() -> ExitCode {
         Some("setup") => setup(),
         Some("report") => report(),
         Some("web") => web(),
+        Some("bench-viewer") => bench_viewer(),
         _ => {
             eprintln!(
                 "usage: cargo xtask <command>\n\n  \
@@ -29,7 +30,8 @@ fn main() -> ExitCode {
                  test   set up (idempotently) and run every check and test\n  \
                  setup  only the set-up step of `test`\n  \
                  report measure accuracy against time and write docs/accuracy.md (+ SVG plots)\n  \
-                 web    build the web viewer (release wasm, wasm-bindgen, wasm-opt) into www/pkg/"
+                 web    build the web viewer (release wasm, wasm-bindgen, wasm-opt) into www/pkg/\n  \
+                 bench-viewer  frame times of the viewer in headless Chromium on the demo face (after `demo`)"
             );
             return ExitCode::from(2);
         }
@@ -255,6 +257,28 @@ fn ensure_lavapipe() -> Result {
         apt_install(&["mesa-vulkan-drivers", "libvulkan1"], "or install a Vulkan driver")?;
     }
     Ok(())
+}
+
+/// `tests/browser/bench.mjs` on the demo's face: the viewer's frame times by what a
+/// change calls for, in one browser run.
+fn bench_viewer() -> Result {
+    setup()?;
+    web()?;
+    let mut build = cargo();
+    build.args(["build", "--release", "--quiet", "-p", "dipolar"]);
+    run(build, "cargo build --release -p dipolar")?;
+    let face = target_dir().join("demo/face");
+    if !face.join("face.glb").is_file() {
+        return Err(format!("{}: no demo face; run `cargo xtask demo` first", face.display()));
+    }
+    let mut bench = Command::new("node");
+    bench
+        .arg(root().join("tests/browser/bench.mjs"))
+        .arg(release_binary())
+        .arg(&face)
+        .arg(root().join("www"));
+    bench.current_dir(root());
+    run(bench, "the viewer's frame times (tests/browser/bench.mjs)")
 }
 
 fn demo() -> Result {
