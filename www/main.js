@@ -84,9 +84,15 @@ function fragmentState() {
   try { return decodeURIComponent(match[1]); } catch { return ''; }
 }
 
-async function open(bytes) {
+// The open face's bytes (kept to rebuild the viewer after a lost GPU device), and when
+// devices were lost.
+let bundleBytes = null;
+let losses = [];
+
+async function open(bytes, keptState = null) {
   setStatus('loading', 'Preparing the face…');
   drop.hidden = true;
+  bundleBytes = bytes;
   try {
     viewer = await Viewer.create(canvas, bytes);
   } catch (e) {
@@ -95,8 +101,9 @@ async function open(bytes) {
     setStatus('error', String(e));
     return;
   }
-  const linked = fragmentState();
-  if (linked !== null) {
+  const linked = keptState ?? fragmentState();
+  if (keptState !== null) viewer.setState(keptState);
+  else if (linked !== null) {
     try { viewer.setState(linked); showNotice(''); }
     catch (e) { showNotice(`The link's view could not be restored (${e}); showing the default view.`); }
   }
@@ -112,10 +119,29 @@ function loop() {
     const ms = viewer.frameTimeMs();
     if (ms > 0) document.getElementById('frame-time').textContent = `last frame ${ms.toFixed(1)} ms`;
   } catch (e) {
-    setStatus('error', String(e));
+    if (/device was lost/.test(String(e)) && bundleBytes) recover(String(e));
+    else setStatus('error', String(e));
     return;
   }
   requestAnimationFrame(loop);
+}
+
+// A lost GPU device (a driver reset, the browser reclaiming it): a new device, the face
+// uploaded again, the same view. More than 3 losses in a minute: an error, not a loop.
+async function recover(why) {
+  const now = Date.now();
+  losses = losses.filter((t) => now - t < 60000);
+  losses.push(now);
+  if (losses.length > 3) {
+    setStatus('error', `${why} (${losses.length} times in a minute: restart the browser, or check its GPU settings)`);
+    return;
+  }
+  const kept = viewer.getState();
+  try { viewer.free(); } catch { /* already gone with the device */ }
+  viewer = null;
+  setStatus('loading', 'The GPU device was lost; restoring the face…');
+  await open(bundleBytes, kept);
+  if (viewer) showNotice('The GPU device was lost and has been restored.');
 }
 
 function state() { return JSON.parse(viewer.getState()); }
@@ -212,7 +238,7 @@ window.dipolarViewer = {
   // The overlay's colour scale (null without an overlay).
   legend: () => (viewer ? JSON.parse(viewer.legend()) : null),
   frameTimeMs: () => (viewer ? viewer.frameTimeMs() : null),
-  // Destroy the GPU device as a driver reset would (tests of the lost-device report).
+  // Destroy the GPU device as a driver reset would (tests of the recovery).
   loseDevice: () => viewer?.loseDevice(),
   // Lower the size limit (tests; pages that embed the viewer on small devices).
   setMaxBundleBytes: (n) => { if (Number.isFinite(n) && n > 0) maxBundleBytes = Math.min(n, 1 << 30); },

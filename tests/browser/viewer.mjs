@@ -268,6 +268,13 @@ try {
   const zoom = (await touch.evaluate(() => window.dipolarViewer.getState())).camera.zoom;
   results.pinch_zoom = zoom;
   check(Math.abs(zoom - 2) < 0.1, `spreading two fingers to twice their distance zooms 2x (${zoom})`);
+  // Two fingers moving together pan (0.3 mm per pixel at zoom 1, the face follows them).
+  const together = (dx) => [{ x: cx - 40 + dx, y: cy, id: 1 }, { x: cx + 40 + dx, y: cy, id: 2 }];
+  await cdp.send('Input.dispatchTouchEvent', { type: 'touchStart', touchPoints: together(0) });
+  for (const dx of [25, 50]) await cdp.send('Input.dispatchTouchEvent', { type: 'touchMove', touchPoints: together(dx) });
+  await cdp.send('Input.dispatchTouchEvent', { type: 'touchEnd', touchPoints: [] });
+  const panned = (await touch.evaluate(() => window.dipolarViewer.getState())).camera;
+  check(Math.abs(panned.pan_mm[0] + 50 * 0.3 / 2) < 0.5 && Math.abs(panned.zoom - 2) < 0.1, `two fingers moving together pan (${JSON.stringify(panned)})`);
   await touch.close();
 
   step('share link');
@@ -305,15 +312,29 @@ try {
   check(big.state === 'error' && /up to 1 MB/.test(big.error), `an oversized bundle is refused with its size (${big.state}: ${big.error})`);
   await p4.close();
   step('lost device');
-  // A lost GPU device is reported, not a frozen canvas.
+  // A lost GPU device is recovered in place (a new device, the face again, the same
+  // view); losing it over and over ends in an error, not a loop.
   const p5 = await browser.newPage();
   await p5.goto(link);
   check((await settle(p5)).state === 'ready', 'a fresh page loads the face');
-  await p5.evaluate(() => window.dipolarViewer.loseDevice());
-  await p5.evaluate(() => window.dipolarViewer.setState(window.dipolarViewer.getState())); // ask for a frame
-  await p5.waitForFunction(() => document.documentElement.dataset.viewerState === 'error', null, { timeout: 60000 });
-  const lost = await settle(p5);
-  check(lost.state === 'error' && /device was lost/.test(lost.error), `a lost device is reported (${lost.state}: ${lost.error})`);
+  const viewBefore = structuredClone(state); viewBefore.camera.yaw_deg = 12; viewBefore.overlay = { map: 'ld', channel: 'G', opacity: 0.4 };
+  await p5.evaluate((s) => window.dipolarViewer.setState(s), viewBefore);
+  const kept = await p5.evaluate(() => window.dipolarViewer.getState());
+  const loseOnce = async () => {
+    await p5.evaluate(() => window.dipolarViewer.loseDevice());
+    await p5.evaluate(() => window.dipolarViewer.setState(window.dipolarViewer.getState())); // ask for a frame
+    await p5.waitForFunction(() => document.documentElement.dataset.viewerState !== 'ready', null, { timeout: 60000 });
+    return settle(p5);
+  };
+  const back = await loseOnce();
+  check(back.state === 'ready', `a lost device is recovered (${back.state}: ${back.error})`);
+  check(/restored/.test(await p5.locator('#notice').textContent()), 'the recovery is announced');
+  check(JSON.stringify(await p5.evaluate(() => window.dipolarViewer.getState())) === JSON.stringify(kept), 'the view survives the recovery');
+  await p5.evaluate(() => window.dipolarViewer.settled());
+  check((await shot(p5)).rgba.some((v, i) => i % 4 === 0 && v > 40), 'the face is drawn again');
+  await loseOnce(); await loseOnce();
+  const lost = await loseOnce();
+  check(lost.state === 'error' && /device was lost.*4 times/.test(lost.error), `a device lost over and over is reported (${lost.state}: ${lost.error})`);
   await p5.close();
   check(errors.length === 0, `no uncaught page errors (${errors.join('; ')})`);
   rmSync(tmp, { recursive: true, force: true }); // kept on failure, for a look
