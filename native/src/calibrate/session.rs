@@ -1,5 +1,5 @@
 //! A calibration session: views of the board, recorded through the capture loop's
-//! camera and projector, solved into a rig file (`dipolar-rig/1`).
+//! camera and projector, solved into a rig file (`dipolar-rig/2`).
 
 use super::views::{self, View};
 use super::{Calibration, Intrinsics, Pose, calibrate, relative_pose};
@@ -130,10 +130,12 @@ pub fn solve(
                    world_from_view: [[f64; 3]; 3],
                    position: Vector3<f64>| Pinhole {
         resolution: [w, h],
-        focal_px: (k.fx * k.fy).sqrt(),
+        focal_px: k.fx,
         centre_px: [k.cx, k.cy],
         world_from_view,
         position_mm: [position.x, position.y, position.z],
+        focal_y_px: Some(k.fy),
+        distortion: Some(k.distortion),
     };
     // World = the camera's view space. The projector: p_p = R p_c + t.
     let r_t = pose.rotation.inverse();

@@ -1,4 +1,4 @@
-//! The capture directory (`dipolar-capture/1`, `docs/capture-format.md`): what a
+//! The capture directory (`dipolar-capture/2`, `docs/capture-format.md`): what a
 //! capture, real or simulated, leaves for the fit. A manifest (`capture.json`) with the
 //! rig's calibration, the pattern sequence, exposures, black levels and a checksum per
 //! file, and the frames: linear, one file per pattern and exposure. The simulator adds
@@ -28,8 +28,10 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// The format version this build writes and reads.
-pub const FORMAT: &str = "dipolar-capture/1";
+/// The format version this build writes (and reads).
+pub const FORMAT: &str = "dipolar-capture/2";
+/// The first version, still read: pinholes without a lens.
+pub const FORMAT_V1: &str = "dipolar-capture/1";
 /// The manifest's file name.
 pub const MANIFEST: &str = "capture.json";
 
@@ -84,11 +86,19 @@ pub struct Source {
 #[serde(deny_unknown_fields)]
 pub struct Pinhole {
     pub resolution: [u32; 2],
+    /// Horizontal focal length, pixels.
     pub focal_px: f64,
     pub centre_px: [f64; 2],
     /// Columns: the view's right, down and forward axes in world coordinates.
     pub world_from_view: [[f64; 3]; 3],
     pub position_mm: [f64; 3],
+    /// Vertical focal length, pixels, where pixels are not square (format 2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub focal_y_px: Option<f64>,
+    /// Lens distortion `[k1, k2, p1, p2, k3]` (Brown-Conrady, OpenCV's order; format 2;
+    /// none: an ideal lens).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distortion: Option<[f64; 5]>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -205,9 +215,25 @@ pub fn pinhole_model(p: &Pinhole) -> crate::scene::rig::Pinhole {
         width: p.resolution[0],
         height: p.resolution[1],
         focal_px: p.focal_px,
+        focal_y_px: p.focal_y_px.unwrap_or(p.focal_px),
+        distortion: crate::scene::lens::Distortion(p.distortion.unwrap_or_default()),
         centre_px: glam::DVec2::from(p.centre_px),
         world_from_view_rotation: glam::DMat3::from_cols(a.into(), b.into(), c.into()),
         position_mm: p.position_mm.into(),
+    }
+}
+
+/// A pinhole model as a manifest calibration (the lens keys only where it has a lens).
+pub fn pinhole_of_model(p: &crate::scene::rig::Pinhole) -> Pinhole {
+    let m = p.world_from_view_rotation;
+    Pinhole {
+        resolution: [p.width, p.height],
+        focal_px: p.focal_px,
+        centre_px: p.centre_px.to_array(),
+        world_from_view: [m.x_axis.to_array(), m.y_axis.to_array(), m.z_axis.to_array()],
+        position_mm: p.position_mm.to_array(),
+        focal_y_px: (p.focal_y_px != p.focal_px).then_some(p.focal_y_px),
+        distortion: (!p.distortion.is_none()).then_some(p.distortion.0),
     }
 }
 
@@ -221,13 +247,27 @@ pub fn validate(dir: &Path) -> Result<Manifest> {
     let version: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
     match version.get("format").and_then(|f| f.as_str()) {
-        Some(FORMAT) => {}
-        Some(other) => bail!("{}: format \"{other}\": this build reads \"{FORMAT}\"", path.display()),
+        Some(FORMAT | FORMAT_V1) => {}
+        Some(other) => {
+            bail!("{}: format \"{other}\": this build reads \"{FORMAT}\" and \"{FORMAT_V1}\"", path.display())
+        }
         None => bail!("{}: no \"format\" field", path.display()),
     }
     let m: Manifest = serde_json::from_value(version)
         .with_context(|| format!("{}: not a valid manifest", path.display()))?;
     let at = |what: &str| format!("{}: {what}", path.display());
+    if m.format == FORMAT_V1 {
+        for (name, p) in [("camera", &m.camera.pinhole), ("projector", &m.projector.pinhole)] {
+            if p.focal_y_px.is_some() || p.distortion.is_some() {
+                bail!(
+                    "{}",
+                    at(&format!(
+                        "{name}: focal_y_px and distortion are {FORMAT} keys; this manifest says {FORMAT_V1}"
+                    ))
+                );
+            }
+        }
+    }
     // The calibration is a rig file's: one set of checks for both.
     let rig = rig::Rig {
         format: rig::RIG_FORMAT.into(),

@@ -1,22 +1,24 @@
-//! The rig file (`dipolar-rig/1`, `docs/capture-format.md`): a camera-projector rig's
+//! The rig file (`dipolar-rig/2`, reading `dipolar-rig/1`; `docs/capture-format.md`): a camera-projector rig's
 //! calibration, exactly the fields a capture manifest embeds. `dipolar calibrate`
 //! writes one for a real rig; `dipolar scene FILE --rig OUT` writes a simulated rig's;
 //! `dipolar capture --rig FILE` reads one.
 
-use super::{CameraCalibration, Pinhole, Plane, ProjectorCalibration};
+use super::{CameraCalibration, Plane, ProjectorCalibration};
 use crate::scene::LoadedScene;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The rig format version.
-pub const RIG_FORMAT: &str = "dipolar-rig/1";
+pub const RIG_FORMAT: &str = "dipolar-rig/2";
+/// The first version, still read: pinholes without a lens.
+pub const RIG_FORMAT_V1: &str = "dipolar-rig/1";
 
 /// A rig's calibration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Rig {
-    /// `dipolar-rig/1`.
+    /// `dipolar-rig/2`.
     pub format: String,
     /// The camera (its `bit_depth` is replaced by the pixel format's at capture).
     pub camera: CameraCalibration,
@@ -28,21 +30,31 @@ pub struct Rig {
     pub reflectance_standard_plane: Plane,
 }
 
+/// A pinhole's lens keys: none in version 1; a positive `focal_y_px` and a lens that
+/// is one-to-one over the image.
+pub fn check_lens(name: &str, p: &super::Pinhole, version_1: bool) -> Result<()> {
+    if version_1 && (p.focal_y_px.is_some() || p.distortion.is_some()) {
+        bail!("{name}: focal_y_px and distortion are {RIG_FORMAT} keys; this file says {RIG_FORMAT_V1}");
+    }
+    if let Some(fy) = p.focal_y_px {
+        if !(fy.is_finite() && fy > 0.0 && (fy / p.focal_px - 1.0).abs() < 0.5) {
+            bail!("{name}.focal_y_px {fy}: finite, > 0 and within 50 % of focal_px");
+        }
+    }
+    if let Some(d) = &p.distortion {
+        let model = super::pinhole_model(&super::Pinhole { distortion: None, ..p.clone() });
+        crate::scene::check_lens(d, model.corner_radius())
+            .map_err(|e| anyhow::anyhow!("{name}.distortion {e}"))?;
+    }
+    Ok(())
+}
+
 impl Rig {
     /// The simulated rig of `scene`: what `dipolar simulate` writes into its manifest.
     pub fn of_scene(scene: &LoadedScene) -> Rig {
         let s = &scene.scene;
-        let pinhole = |view: &crate::scene::View| {
-            let p = crate::scene::rig::Pinhole::from_view(view);
-            let r = p.world_from_view_rotation;
-            Pinhole {
-                resolution: view.resolution,
-                focal_px: p.focal_px,
-                centre_px: p.centre_px.to_array(),
-                world_from_view: [r.x_axis.to_array(), r.y_axis.to_array(), r.z_axis.to_array()],
-                position_mm: p.position_mm.to_array(),
-            }
-        };
+        let pinhole =
+            |view: &crate::scene::View| super::pinhole_of_model(&crate::scene::rig::Pinhole::from_view(view));
         let look_at = glam::DVec3::from(s.projector.look_at_mm);
         let normal = (glam::DVec3::from(s.projector.position_mm) - look_at).normalize();
         Rig {
@@ -80,10 +92,11 @@ impl Rig {
 
     /// What every reader relies on.
     pub fn check(&self) -> Result<()> {
-        if self.format != RIG_FORMAT {
-            bail!("format \"{}\": this build reads {RIG_FORMAT}", self.format);
+        if self.format != RIG_FORMAT && self.format != RIG_FORMAT_V1 {
+            bail!("format \"{}\": this build reads {RIG_FORMAT} and {RIG_FORMAT_V1}", self.format);
         }
         for (name, p) in [("camera", &self.camera.pinhole), ("projector", &self.projector.pinhole)] {
+            check_lens(name, p, self.format == RIG_FORMAT_V1)?;
             let [w, h] = p.resolution;
             if !(1..=16384).contains(&w) || !(1..=16384).contains(&h) {
                 bail!("{name}.resolution {w}x{h}: each side 1 to 16384");

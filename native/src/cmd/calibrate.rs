@@ -1,5 +1,5 @@
 //! `dipolar calibrate`: camera and projector calibration from views of a checkerboard,
-//! written as a rig file (`dipolar-rig/1`) for `dipolar capture --rig`.
+//! written as a rig file (`dipolar-rig/2`) for `dipolar capture --rig`.
 
 use super::capture::{AravisCamera, Terminal};
 use crate::calibrate::session::{self, Board};
@@ -21,9 +21,10 @@ use std::time::Duration;
 /// Print a checkerboard (sides of different parity, e.g. 10 x 7 squares = 9 x 6 inner
 /// corners), glue it flat, and hold it in front of the rig at a different tilt for each
 /// view (the prompt says when); the last view is where the reflectance standard will
-/// stand. The rig file's world frame is the camera's view space. Lens distortion is
-/// estimated and reported, but the rig format holds pinholes: the largest shift it
-/// leaves out is printed, per device.
+/// stand. The rig file's world frame is the camera's view space. Each device's lens
+/// (Brown-Conrady `k1, k2, p1, p2`; `k3` held at 0) and its focal lengths across and
+/// down are estimated, reported (with the largest shift the lens makes in its image)
+/// and written into the rig file, which captures embed and the fit undoes.
 #[derive(clap::Args, Debug)]
 #[command(after_help = "Examples:\n  \
     dipolar calibrate --camera 127.0.0.1 --projector HDMI-1 --board 9x6 --square-mm 25 --out rig.json\n  \
@@ -172,12 +173,10 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         solved.pose.rotation.angle().to_degrees()
     );
     let (dc, dp) = solved.distortion_px;
-    if dc.max(dp) > 0.5 {
-        eprintln!(
-            "note: lens distortion shifts pixels by up to {dc:.1} px (camera) and {dp:.1} px (projector); \
-             dipolar-rig/1 holds pinholes, so the fit will not correct it"
-        );
-    }
+    eprintln!(
+        "lens distortion shifts pixels by up to {dc:.1} px (camera) and {dp:.1} px (projector); \
+         the rig file records it and the fit undoes it"
+    );
     let json = serde_json::to_string_pretty(&solved.rig)?;
     write_atomic(&args.out, format!("{json}\n").as_bytes())?;
     outln!("{}", args.out.display());

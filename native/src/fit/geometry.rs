@@ -61,12 +61,27 @@ pub fn triangulate(
         .map(|i| {
             let u = columns[i]?;
             let ray = camera.ray(DVec2::new((i % w) as f64 + 0.5, (i / w) as f64 + 0.5));
-            let normal = stripe_plane_normal(projector, orientation, u);
-            let denom = ray.dot(normal);
-            if denom.abs() < 1e-9 {
-                return None;
+            // Through a projector lens the pixels of coordinate u lie on a curved surface:
+            // its local plane where the ray meets it, found by a few fixed-point steps
+            // from the projector's centre line (an ideal projector: one plane, one step).
+            let mut along = 0.5 * f64::from(across_extent(projector, orientation));
+            let mut t = f64::NAN;
+            for _ in 0..6 {
+                let normal = stripe_plane_normal(projector, orientation, u, along);
+                let denom = ray.dot(normal);
+                if denom.abs() < 1e-9 {
+                    return None;
+                }
+                t = (projector.position_mm - camera.position_mm).dot(normal) / denom;
+                if projector.is_ideal() {
+                    break;
+                }
+                let q = projector.project(camera.position_mm + ray * t)?;
+                along = match orientation {
+                    Orientation::Vertical => q.y,
+                    Orientation::Horizontal => q.x,
+                };
             }
-            let t = (projector.position_mm - camera.position_mm).dot(normal) / denom;
             (t.is_finite() && t > 0.0).then_some(t)
         })
         .collect();
@@ -159,12 +174,28 @@ pub fn triangulate(
 
 /// Normal of the plane through the projector's pinhole holding its column `u`
 /// (vertical stripes) or row `u` (horizontal).
-fn stripe_plane_normal(projector: &Pinhole, orientation: Orientation, u: f64) -> DVec3 {
+/// The plane of the projector's rays at coordinate `u` across the stripes; through a
+/// lens, the plane of those near the coordinate `along` the stripes (where the image
+/// of a line of pixels curves, its tangent plane there).
+fn stripe_plane_normal(projector: &Pinhole, orientation: Orientation, u: f64, along: f64) -> DVec3 {
+    let (a, b) = if projector.is_ideal() {
+        (0.0, f64::from(across_extent(projector, orientation)))
+    } else {
+        (along - 4.0, along + 4.0)
+    };
     let (a, b) = match orientation {
-        Orientation::Vertical => (DVec2::new(u, 0.0), DVec2::new(u, f64::from(projector.height))),
-        Orientation::Horizontal => (DVec2::new(0.0, u), DVec2::new(f64::from(projector.width), u)),
+        Orientation::Vertical => (DVec2::new(u, a), DVec2::new(u, b)),
+        Orientation::Horizontal => (DVec2::new(a, u), DVec2::new(b, u)),
     };
     projector.ray(a).cross(projector.ray(b)).normalize()
+}
+
+/// The projector's extent along its stripes, pixels.
+fn across_extent(projector: &Pinhole, orientation: Orientation) -> u32 {
+    match orientation {
+        Orientation::Vertical => projector.height,
+        Orientation::Horizontal => projector.width,
+    }
 }
 
 /// Spacing of the stripe lines on the surface: within the tangent plane at `p`, the
@@ -179,14 +210,18 @@ fn footprint_across(projector: &Pinhole, orientation: Orientation, p: DVec3, nor
         Orientation::Vertical => q.x,
         Orientation::Horizontal => q.y,
     };
-    let line = normal.cross(stripe_plane_normal(projector, orientation, u));
+    let along = match orientation {
+        Orientation::Vertical => q.y,
+        Orientation::Horizontal => q.x,
+    };
+    let line = normal.cross(stripe_plane_normal(projector, orientation, u, along));
     let across = normal.cross(line).normalize_or_zero();
     if across == DVec3::ZERO {
         return f64::INFINITY;
     }
     // Distance along `across` from p to the plane of coordinate `v`.
     let to_plane = |v: f64| {
-        let n = stripe_plane_normal(projector, orientation, v);
+        let n = stripe_plane_normal(projector, orientation, v, along);
         let denom = n.dot(across);
         (denom.abs() > 1e-12).then(|| -n.dot(p - projector.position_mm) / denom)
     };
@@ -210,6 +245,7 @@ mod tests {
                 position_mm: position,
                 look_at_mm: [0.0, 0.0, 0.0],
                 up: [0.0, 1.0, 0.0],
+                distortion: [0.0; 5],
             })
         };
         let camera = view([60.0, 0.0, 600.0], [64, 48]);

@@ -9,6 +9,7 @@ pub mod geometry;
 pub mod glb;
 pub mod hdr;
 pub mod pixels;
+pub mod undistort;
 pub mod write;
 
 use crate::capture::{self, Manifest};
@@ -59,8 +60,18 @@ pub fn fit_capture(
     let manifest = capture::validate(dir)?;
     lap("verify (checksums, sizes, order)", &mut timings);
     progress.stage("loading and merging exposures", 1);
-    let merged: Merged = hdr::load_and_merge(dir, &manifest, compensation.hdr)?;
+    let mut manifest = manifest;
+    let mut merged: Merged = hdr::load_and_merge(dir, &manifest, compensation.hdr)?;
     lap("load and HDR merge", &mut timings);
+    // A camera with a lens: from here on, the ideal pinhole's images (and the face's
+    // camera is that pinhole).
+    let lensed = capture::pinhole_model(&manifest.camera.pinhole);
+    if !lensed.is_ideal() {
+        progress.stage("undoing the camera's lens distortion", 1);
+        merged = undistort::Resample::to_ideal(&lensed).merged(merged);
+        manifest.camera.pinhole = capture::pinhole_of_model(&lensed.ideal());
+        lap("lens undistortion", &mut timings);
+    }
     let sequence = manifest.sequence()?;
     progress.stage("decoding structured light", 1);
     let columns = decode::columns(&merged, &sequence);

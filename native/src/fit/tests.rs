@@ -321,3 +321,83 @@ fn bad_captures_fail_with_the_file_named() {
     assert!(fit_capture(&run_dir, 1.3, dipolar_core::Model::Dipole, &Compensation::default(), &()).is_ok());
     let _ = std::fs::remove_dir_all(&run_dir);
 }
+
+/// A camera and a projector with lenses (barrel and pincushion distortion): the fit
+/// resamples the camera's images onto the ideal pinhole and triangulates through the
+/// projector's lens, so the surface comes back as well as without lenses and the maps
+/// nearly so, on the ideal camera's grid; a fit that ignores the lenses (the same
+/// frames, the manifest's lens keys removed) misplaces the surface.
+#[test]
+fn lens_distortion_is_undone_before_the_fit() {
+    let mut scene = scene_with("subsurface = true", "female");
+    let which = std::env::var("LENS").unwrap_or_default();
+    if which != "projector" {
+        scene.scene.camera.distortion = [-0.12, 0.04, 0.0004, -0.0003, 0.0];
+    }
+    if which != "camera" {
+        scene.scene.projector.distortion = [0.05, 0.0, 0.0, 0.0, 0.0];
+    }
+    let (dir, scene, sim) = simulate_capture("lens", scene);
+    let lensed = Pinhole::from_view(&scene.scene.camera.view());
+    let resample = undistort::Resample::to_ideal(&lensed);
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("capture.json")).unwrap()).unwrap();
+    assert_eq!(manifest["format"], "dipolar-capture/2");
+    assert!(manifest["camera"]["distortion"].is_array() && manifest["projector"]["distortion"].is_array());
+    // Truth on the ideal camera's grid (skin where every pixel read is skin).
+    let t = &sim.truth;
+    let truth = crate::sim::run::Truth {
+        sigma_a: resample.rgb(&t.sigma_a),
+        sigma_s_prime: resample.rgb(&t.sigma_s_prime),
+        ld_mm: resample.rgb(&t.ld_mm),
+        rd: resample.rgb(&t.rd),
+        depth_mm: resample.scalar(&t.depth_mm),
+        normal: resample.rgb(&t.normal),
+        indirect: resample.rgb(&t.indirect),
+        mask: resample.scalar(&t.mask).iter().map(|m| if *m > 0.9999 { 1.0 } else { 0.0 }).collect(),
+    };
+    let face = fit_capture(&dir, 1.3, dipolar_core::Model::Dipole, &Compensation::default(), &()).unwrap();
+    let camera = capture::pinhole_model(&face.manifest.camera.pinhole);
+    assert!(camera.is_ideal(), "the face's camera is the ideal pinhole: {camera:?}");
+    assert!((camera.position_mm - lensed.position_mm).length() < 1e-9 && camera.focal_px == lensed.focal_px);
+    // The 90th percentile of |depth - truth| (the lens matters most away from the centre).
+    let depth_error = |face: &Face, truth: &crate::sim::run::Truth| {
+        let mut e: Vec<f64> = (0..face.mask.len())
+            .filter(|&i| face.mask[i] == Reason::Fitted && truth.mask[i] == 1.0)
+            .filter_map(|i| face.geometry[i].map(|g| (g.depth_mm - f64::from(truth.depth_mm[i])).abs()))
+            .collect();
+        e.sort_by(f64::total_cmp);
+        e[e.len() * 9 / 10]
+    };
+    let undone = depth_error(&face, &truth);
+    // The lenses ignored: the same frames read as through ideal pinholes.
+    let mut plain = manifest.clone();
+    for device in ["camera", "projector"] {
+        plain[device].as_object_mut().unwrap().remove("distortion");
+    }
+    std::fs::write(dir.join("capture.json"), serde_json::to_string(&plain).unwrap()).unwrap();
+    let ignored = fit_capture(&dir, 1.3, dipolar_core::Model::Dipole, &Compensation::default(), &()).unwrap();
+    // Its pixels are the lensed camera's: against the truth there.
+    let wrong = depth_error(&ignored, &sim.truth);
+    // The same scene without lenses.
+    let (plain_dir, _, plain_sim) = simulate_capture("no-lens", scene_with("subsurface = true", "female"));
+    let no_lens =
+        fit_capture(&plain_dir, 1.3, dipolar_core::Model::Dipole, &Compensation::default(), &()).unwrap();
+    let baseline = depth_error(&no_lens, &plain_sim.truth);
+    let plain_run = Run { scene: scene_with("subsurface = true", "female"), sim: plain_sim, face: no_lens };
+    eprintln!("without lenses:");
+    check_accuracy(&plain_run, 0.03);
+    let _ = std::fs::remove_dir_all(plain_dir);
+    eprintln!(
+        "90th percentile depth error: lenses undone {undone:.3} mm, ignored {wrong:.3} mm, no lenses {baseline:.3} mm"
+    );
+
+    let mut run = Run { scene, sim, face };
+    run.sim.truth = truth;
+    check_accuracy(&run, 0.5);
+    assert!(
+        undone < 1.25 * baseline + 0.02 && wrong > 2.0 * baseline,
+        "undone {undone} mm, ignored {wrong} mm, no lenses {baseline} mm"
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}

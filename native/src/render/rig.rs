@@ -78,6 +78,7 @@ impl ViewSpec {
             position_mm: self.position_mm,
             look_at_mm: self.look_at_mm,
             up: self.up,
+            distortion: [0.0; 5],
         }
     }
 }

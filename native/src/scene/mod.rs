@@ -3,6 +3,7 @@
 //! default) and validates every value with its key in the message.
 
 pub mod head;
+pub mod lens;
 pub mod mesh_file;
 pub mod raster;
 pub mod regions;
@@ -102,6 +103,10 @@ pub struct Camera {
     /// Defocus blur, standard deviation in camera pixels (used when `effects.defocus`).
     #[serde(default = "camera_blur")]
     pub blur_px: f64,
+    /// Lens distortion `[k1, k2, p1, p2, k3]` (Brown-Conrady, OpenCV's order; default
+    /// none): the simulator renders through it, the fit undoes it.
+    #[serde(default)]
+    pub distortion: [f64; 5],
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -120,6 +125,10 @@ pub struct Projector {
     /// Defocus blur, standard deviation in projector pixels (used when `effects.defocus`).
     #[serde(default = "projector_blur")]
     pub blur_px: f64,
+    /// Lens distortion `[k1, k2, p1, p2, k3]` (Brown-Conrady, OpenCV's order; default
+    /// none): the simulator renders through it, the fit undoes it.
+    #[serde(default)]
+    pub distortion: [f64; 5],
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -251,6 +260,8 @@ pub struct View {
     pub position_mm: [f64; 3],
     pub look_at_mm: [f64; 3],
     pub up: [f64; 3],
+    /// Lens distortion `[k1, k2, p1, p2, k3]` (`scene::lens`; zero: ideal).
+    pub distortion: [f64; 5],
 }
 
 impl View {
@@ -271,6 +282,7 @@ impl Camera {
             position_mm: self.position_mm,
             look_at_mm: self.look_at_mm,
             up: self.up,
+            distortion: self.distortion,
         }
     }
 }
@@ -284,6 +296,7 @@ impl Projector {
             position_mm: self.position_mm,
             look_at_mm: self.look_at_mm,
             up: self.up,
+            distortion: self.distortion,
         }
     }
 }
@@ -488,7 +501,7 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
 }
 
 pub(crate) fn check_view(name: &str, view: View, at: &dyn Fn(&str) -> String) -> Result<()> {
-    let View { resolution, fov_deg, position_mm: position, look_at_mm: look_at, up } = view;
+    let View { resolution, fov_deg, position_mm: position, look_at_mm: look_at, up, distortion } = view;
     // A view's raster holds ~28 bytes per pixel: 8192 x 8192 is ~1.9 GB.
     if resolution.iter().any(|&r| r == 0 || r > 8192) {
         bail!("{}: {resolution:?}: each side 1 to 8192", at(&format!("{name}.resolution")));
@@ -510,6 +523,21 @@ pub(crate) fn check_view(name: &str, view: View, at: &dyn Fn(&str) -> String) ->
     }
     if d.normalize().cross(glam::DVec3::from(up)).length() < 1e-6 {
         bail!("{}: up is parallel to the viewing direction (or zero)", at(&format!("{name}.up")));
+    }
+    check_lens(&distortion, rig::Pinhole::from_view(&view).corner_radius())
+        .map_err(|e| anyhow::anyhow!("{}: {e}", at(&format!("{name}.distortion"))))
+}
+
+/// A lens `[k1, k2, p1, p2, k3]` is finite, within +-10 and one-to-one over the image
+/// (normalised radius up to `corner_radius`).
+pub(crate) fn check_lens(distortion: &[f64; 5], corner_radius: f64) -> std::result::Result<(), String> {
+    if distortion.iter().any(|k| !(k.is_finite() && k.abs() <= 10.0)) {
+        return Err(format!("{distortion:?}: each coefficient finite, -10 to 10"));
+    }
+    if !lens::Distortion(*distortion).is_invertible_within(corner_radius * 1.05) {
+        return Err(format!(
+            "{distortion:?}: this lens folds over inside the image (no unique ray per pixel)"
+        ));
     }
     Ok(())
 }

@@ -152,6 +152,7 @@ mod tests {
             position_mm: position,
             look_at_mm: [0.0, 0.0, 0.0],
             up: [0.0, 1.0, 0.0],
+            distortion: [0.0; 5],
         })
     }
 
