@@ -34,9 +34,8 @@ pub use refine::refine;
 use anyhow::{Result, bail};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
-/// A pinhole with Brown-Conrady distortion (radial `k1, k2, k3`, tangential `p1, p2`),
-/// OpenCV's convention: normalised `(x, y)` distorts to
-/// `x (1 + k1 r^2 + k2 r^4 + k3 r^6) + 2 p1 x y + p2 (r^2 + 2 x^2)` and likewise in `y`.
+/// A pinhole with Brown-Conrady distortion (radial `k1, k2, k3`, tangential `p1, p2`,
+/// OpenCV's convention; the model is `scene::lens`, which rigs and captures carry).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Intrinsics {
     /// Focal lengths, pixels.
@@ -54,12 +53,8 @@ pub struct Intrinsics {
 impl Intrinsics {
     /// The pixel of the normalised (undistorted) image point `(x, y)`.
     pub fn pixel(&self, x: f64, y: f64) -> [f64; 2] {
-        let [k1, k2, p1, p2, k3] = self.distortion;
-        let r2 = x * x + y * y;
-        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-        let xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
-        let yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
-        [self.fx * xd + self.cx, self.fy * yd + self.cy]
+        let d = crate::scene::lens::Distortion(self.distortion).distort(glam::DVec2::new(x, y));
+        [self.fx * d.x + self.cx, self.fy * d.y + self.cy]
     }
 
     /// The camera matrix (no distortion).

@@ -132,3 +132,52 @@ impl Rig {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rig() -> Rig {
+        let scene = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes/default.toml");
+        Rig::of_scene(&crate::scene::load(&scene).unwrap())
+    }
+
+    #[test]
+    fn version_1_reads_without_a_lens_and_version_2_carries_one() {
+        let mut r = rig();
+        assert_eq!(r.format, RIG_FORMAT);
+        assert!(r.camera.pinhole.distortion.is_none(), "an ideal scene lens is not written");
+        r.format = RIG_FORMAT_V1.into();
+        r.check().unwrap();
+        r.camera.pinhole.distortion = Some([-0.1, 0.02, 0.0, 0.0, 0.0]);
+        let e = format!("{:#}", r.check().unwrap_err());
+        assert!(e.contains("are dipolar-rig/2 keys"), "{e}");
+        r.format = RIG_FORMAT.into();
+        r.camera.pinhole.focal_y_px = Some(r.camera.pinhole.focal_px * 1.002);
+        r.check().unwrap();
+        let json = serde_json::to_string(&r).unwrap();
+        assert!(json.contains("\"distortion\":[-0.1,0.02,0.0,0.0,0.0]") && json.contains("focal_y_px"));
+        let back = serde_json::from_str::<Rig>(&json).unwrap().camera.pinhole;
+        assert_eq!(
+            (back.focal_y_px, back.distortion),
+            (r.camera.pinhole.focal_y_px, r.camera.pinhole.distortion)
+        );
+    }
+
+    #[test]
+    fn lenses_that_fold_or_are_not_finite_and_absurd_focal_lengths_are_refused() {
+        for (distortion, fy, says) in [
+            (Some([-5.0, 0.0, 0.0, 0.0, 0.0]), None, "folds over inside the image"),
+            (Some([f64::NAN, 0.0, 0.0, 0.0, 0.0]), None, "finite"),
+            (Some([0.0, 0.0, 0.0, 0.0, 11.0]), None, "-10 to 10"),
+            (None, Some(-5.0), "focal_y_px"),
+            (None, Some(f64::INFINITY), "focal_y_px"),
+        ] {
+            let mut r = rig();
+            r.projector.pinhole.distortion = distortion;
+            r.projector.pinhole.focal_y_px = fy;
+            let e = format!("{:#}", r.check().unwrap_err());
+            assert!(e.contains(says) && e.contains("projector"), "{distortion:?} {fy:?}: {e}");
+        }
+    }
+}

@@ -312,7 +312,11 @@ fn calibration_views_through_gige_vision_recover_the_rig() {
     use dipolar_core::sequence::{PatternImage, SequenceSpec};
     use nalgebra::{Rotation3, Vector3};
     let _port = PORT.lock().unwrap_or_else(|p| p.into_inner());
-    let camera_k = Intrinsics { fx: 700.0, fy: 700.0, cx: 322.0, cy: 238.0, distortion: [0.0; 5] };
+    // A camera with a mild barrel lens (up to ~4 px at the corners) and pixels 0.3 %
+    // taller than wide: the rig file must carry both.
+    let camera_k =
+        Intrinsics { fx: 700.0, fy: 702.0, cx: 322.0, cy: 238.0, distortion: [-0.08, 0.0, 0.0, 0.0, 0.0] };
+    let camera_lens = crate::scene::lens::Distortion(camera_k.distortion);
     let projector_k = Intrinsics { fx: 1500.0, fy: 1500.0, cx: 512.0, cy: 400.0, distortion: [0.0; 5] };
     // Projector from camera: 100 mm to the right, turned to the board 600 mm ahead.
     let between = Pose {
@@ -359,8 +363,10 @@ fn calibration_views_through_gige_vision_recover_the_rig() {
                 for s in 0..4 {
                     let (u, v) =
                         (x as f64 + 0.25 + 0.5 * f64::from(s % 2), y as f64 + 0.25 + 0.5 * f64::from(s / 2));
-                    let d =
-                        Vector3::new((u - camera_k.cx) / camera_k.fx, (v - camera_k.cy) / camera_k.fy, 1.0);
+                    let seen =
+                        glam::DVec2::new((u - camera_k.cx) / camera_k.fx, (v - camera_k.cy) / camera_k.fy);
+                    let ideal = camera_lens.undistort(seen).unwrap();
+                    let d = Vector3::new(ideal.x, ideal.y, 1.0);
                     let t = n.dot(&pose.translation) / n.dot(&d);
                     let world = t * d;
                     let b = pose.rotation.inverse() * (world - pose.translation);
@@ -427,4 +433,8 @@ fn calibration_views_through_gige_vision_recover_the_rig() {
     solved.rig.check().unwrap();
     assert_eq!(solved.rig.camera.pinhole.resolution, [640, 480]);
     assert_eq!(solved.rig.camera.bit_depth, 16);
+    let stored = &solved.rig.camera.pinhole;
+    let k1 = stored.distortion.expect("the lens is stored")[0];
+    assert!((k1 - camera_k.distortion[0]).abs() < 0.02, "k1 {k1}");
+    assert!((stored.focal_y_px.unwrap() / stored.focal_px - 702.0 / 700.0).abs() < 0.002, "{stored:?}");
 }
