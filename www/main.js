@@ -133,9 +133,11 @@ async function recover(why) {
   losses = losses.filter((t) => now - t < 60000);
   losses.push(now);
   if (losses.length > 3) {
+    root.dataset.viewerLosses = String(Number(root.dataset.viewerLosses || 0) + 1);
     setStatus('error', `${why} (${losses.length} times in a minute: restart the browser, or check its GPU settings)`);
     return;
   }
+  root.dataset.viewerLosses = String(Number(root.dataset.viewerLosses || 0) + 1);
   const kept = viewer.getState();
   try { viewer.free(); } catch { /* already gone with the device */ }
   viewer = null;

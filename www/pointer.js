@@ -10,7 +10,7 @@ export function bindPointer(ctx) {
   const { canvas } = ctx;
   const pointers = new Map();
   let action = null; // 'orbit' | 'pan' | 'light' | 'pinch'
-  let pinch = null;
+  let pinch = null; // where the two fingers and the camera were when they landed
   let hover = null;
 
   const canvasXY = (e) => {
@@ -30,7 +30,7 @@ export function bindPointer(ctx) {
     if (pointers.size === 2) {
       if (action === 'light') ctx.viewer.endDrag();
       action = 'pinch';
-      pinch = spread();
+      pinch = { ...spread(), camera: ctx.state().camera };
       return;
     }
     if (pointers.size > 2) return;
@@ -43,6 +43,18 @@ export function bindPointer(ctx) {
     }
     action = (e.button === 2 || e.shiftKey) ? 'pan' : 'orbit';
   });
+  // Two fingers: zoom by their spread, pan by their midpoint, both from where they
+  // landed (each finger moves in its own event: applied step by step, the zoom in between
+  // would change the pan's scale and the result would depend on the events' order).
+  const applyPinch = () => {
+    const now = spread(), c = pinch.camera;
+    const clamp = (v, lo, hi) => Math.min(hi, Math.max(lo, v));
+    const k = 0.3 / c.zoom;
+    ctx.update((s) => {
+      s.camera.zoom = clamp(c.zoom * now.d / Math.max(1, pinch.d), 0.25, 8);
+      s.camera.pan_mm = [c.pan_mm[0] - (now.x - pinch.x) * k, c.pan_mm[1] + (now.y - pinch.y) * k].map((v) => clamp(v, -1000, 1000));
+    });
+  };
   const release = (e) => {
     pointers.delete(e.pointerId);
     if (action === 'light') ctx.viewer?.endDrag();
@@ -63,10 +75,7 @@ export function bindPointer(ctx) {
       const [x, y] = canvasXY(e);
       try { ctx.viewer.dragTo(x, y); ctx.changed(); } catch (err) { ctx.showNotice(String(err)); }
     } else if (action === 'pinch' && pointers.size === 2) {
-      const now = spread();
-      ctx.orbit(0, 0, now.d / Math.max(1, pinch.d));
-      ctx.pan(now.x - pinch.x, now.y - pinch.y);
-      pinch = now;
+      applyPinch();
     }
   });
   canvas.addEventListener('pointerleave', () => { hover = null; });

@@ -31,6 +31,7 @@ mod sim;
 mod tables;
 
 pub mod bench;
+pub mod fuzz;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

@@ -320,10 +320,13 @@ try {
   const viewBefore = structuredClone(state); viewBefore.camera.yaw_deg = 12; viewBefore.overlay = { map: 'ld', channel: 'G', opacity: 0.4 };
   await p5.evaluate((s) => window.dipolarViewer.setState(s), viewBefore);
   const kept = await p5.evaluate(() => window.dipolarViewer.getState());
+  // Each loss the page notices counts in data-viewer-losses (a recovery can be over
+  // before a poll would see the page loading).
   const loseOnce = async () => {
+    const before = await p5.evaluate(() => Number(document.documentElement.dataset.viewerLosses || 0));
     await p5.evaluate(() => window.dipolarViewer.loseDevice());
     await p5.evaluate(() => window.dipolarViewer.setState(window.dipolarViewer.getState())); // ask for a frame
-    await p5.waitForFunction(() => document.documentElement.dataset.viewerState !== 'ready', null, { timeout: 60000 });
+    await p5.waitForFunction((n) => Number(document.documentElement.dataset.viewerLosses || 0) > n, before, { timeout: 60000 });
     return settle(p5);
   };
   const back = await loseOnce();

@@ -23,6 +23,7 @@ fn main() -> ExitCode {
         Some("report") => report(),
         Some("web") => web(),
         Some("bench-viewer") => bench_viewer(),
+        Some("fuzz") => fuzz(args.get(1).map(String::as_str)),
         _ => {
             eprintln!(
                 "usage: cargo xtask <command>\n\n  \
@@ -31,7 +32,8 @@ fn main() -> ExitCode {
                  setup  only the set-up step of `test`\n  \
                  report measure accuracy against time and write docs/accuracy.md (+ SVG plots)\n  \
                  web    build the web viewer (release wasm, wasm-bindgen, wasm-opt) into www/pkg/\n  \
-                 bench-viewer  frame times of the viewer in headless Chromium on the demo face (after `demo`)"
+                 bench-viewer  frame times of the viewer in headless Chromium on the demo face (after `demo`)\n  \
+                 fuzz [SECONDS]  run every fuzz target (fuzz/) for SECONDS each (default 60) and report"
             );
             return ExitCode::from(2);
         }
@@ -279,6 +281,138 @@ fn bench_viewer() -> Result {
         .arg(root().join("www"));
     bench.current_dir(root());
     run(bench, "the viewer's frame times (tests/browser/bench.mjs)")
+}
+
+/// The fuzz targets (`fuzz/fuzz_targets/`), each with the seeds its corpus starts from.
+const FUZZ_TARGETS: [&str; 6] = ["bundle", "state", "scene", "lights", "manifest", "profile_line"];
+
+/// Runs every fuzz target for `seconds` (libFuzzer through cargo-fuzz, on the stable
+/// toolchain with `RUSTC_BOOTSTRAP=1` and no sanitizer: these machines reach no
+/// nightly), seeded from the project's own files; prints executions and findings.
+fn fuzz(seconds: Option<&str>) -> Result {
+    let seconds: u32 =
+        seconds.unwrap_or("60").parse().map_err(|_| "fuzz SECONDS: a whole number".to_string())?;
+    if output(Command::new("cargo").args(["fuzz", "--version"])).is_none() {
+        let mut install = Command::new("cargo");
+        install.args(["install", "cargo-fuzz", "--locked"]);
+        run(install, "cargo install cargo-fuzz")?;
+    }
+    let fuzz_dir = root().join("fuzz");
+    seed_corpora(&fuzz_dir)?;
+    let mut report = Vec::new();
+    for target in FUZZ_TARGETS {
+        let log = fuzz_dir.join(format!("artifacts/{target}.log"));
+        std::fs::create_dir_all(fuzz_dir.join(format!("artifacts/{target}"))).map_err(|e| e.to_string())?;
+        let file = std::fs::File::create(&log).map_err(|e| format!("{}: {e}", log.display()))?;
+        let mut cmd = Command::new("cargo");
+        cmd.current_dir(&fuzz_dir)
+            .env("RUSTC_BOOTSTRAP", "1")
+            .args(["fuzz", "run", target, "--sanitizer", "none", "--release", "--"])
+            .arg(format!("-max_total_time={seconds}"))
+            .args(["-print_final_stats=1", "-max_len=65536", "-rss_limit_mb=4096", "-timeout=10"])
+            .arg(format!("-artifact_prefix={}/", fuzz_dir.join(format!("artifacts/{target}")).display()))
+            .stdout(file.try_clone().map_err(|e| e.to_string())?)
+            .stderr(file);
+        eprintln!("\n==> fuzzing {target} for {seconds} s (log: {})", log.display());
+        let status = cmd.status().map_err(|e| format!("cargo fuzz: {e}"))?;
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        let stat = |name: &str| {
+            text.lines()
+                .find_map(|l| l.strip_prefix(&format!("stat::{name}:")).map(|v| v.trim().to_string()))
+                .unwrap_or_else(|| "?".into())
+        };
+        let findings = std::fs::read_dir(fuzz_dir.join(format!("artifacts/{target}")))
+            .map(|d| {
+                d.filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().contains('-')).count()
+            })
+            .unwrap_or(0);
+        report.push(format!(
+            "{target:>13}: {} executions in {seconds} s, {} corpus entries, {findings} finding(s), {}",
+            stat("number_of_executed_units"),
+            text.lines()
+                .rev()
+                .find_map(|l| l.split("corp: ").nth(1).map(|c| c
+                    .split(' ')
+                    .next()
+                    .unwrap_or("?")
+                    .to_string()))
+                .unwrap_or_else(|| "?".into()),
+            if status.success() { "clean" } else { "STOPPED (see the log)" }
+        ));
+    }
+    println!("\nfuzzing ({seconds} s per target, libFuzzer, no sanitizer):");
+    for line in &report {
+        println!("{line}");
+    }
+    if report.iter().any(|l| l.contains("STOPPED")) {
+        Err("a fuzz target found a crash".into())
+    } else {
+        Ok(())
+    }
+}
+
+/// Starting inputs: the example scenes and rigs, the viewer's default state, a manifest
+/// and profile lines the binary writes, a small face bundle.
+fn seed_corpora(fuzz_dir: &Path) -> Result {
+    let copy_all = |target: &str, dir: &Path, ext: &str| -> Result {
+        let out = fuzz_dir.join("corpus").join(target);
+        std::fs::create_dir_all(&out).map_err(|e| e.to_string())?;
+        for entry in std::fs::read_dir(dir).map_err(|e| format!("{}: {e}", dir.display()))? {
+            let path = entry.map_err(|e| e.to_string())?.path();
+            if path.extension().is_some_and(|e| e == ext) {
+                std::fs::copy(&path, out.join(path.file_name().unwrap())).map_err(|e| e.to_string())?;
+            }
+        }
+        Ok(())
+    };
+    copy_all("scene", &root().join("examples/scenes"), "toml")?;
+    copy_all("lights", &root().join("examples/lights"), "toml")?;
+    let put = |target: &str, name: &str, bytes: &[u8]| -> Result {
+        let out = fuzz_dir.join("corpus").join(target);
+        std::fs::create_dir_all(&out).map_err(|e| e.to_string())?;
+        std::fs::write(out.join(name), bytes).map_err(|e| e.to_string())
+    };
+    let doc = std::fs::read_to_string(root().join("docs/share-link.md")).map_err(|e| e.to_string())?;
+    if let Some(state) = doc.split("```json\n").nth(1).and_then(|b| b.split("```").next()) {
+        put("state", "default.json", state.as_bytes())?;
+    }
+    let mut build = cargo();
+    build.args(["build", "--release", "--quiet", "-p", "dipolar"]);
+    run(build, "cargo build --release -p dipolar")?;
+    let exe = release_binary();
+    let lines = Command::new(&exe)
+        .args(["profiles", "--preset", "skin1", "--points", "3"])
+        .output()
+        .map_err(|e| e.to_string())?
+        .stdout;
+    for (k, line) in String::from_utf8_lossy(&lines).lines().enumerate() {
+        put("profile_line", &format!("line-{k}.json"), line.as_bytes())?;
+    }
+    // A tiny capture and face: the flat plane at 32 x 24.
+    let scratch = target_dir().join("fuzz-seeds");
+    let scene = scratch.join("tiny.toml");
+    std::fs::create_dir_all(&scratch).map_err(|e| e.to_string())?;
+    let text =
+        std::fs::read_to_string(root().join("examples/scenes/default.toml")).map_err(|e| e.to_string())?;
+    let text = text
+        .replace("resolution = [640, 480]", "resolution = [32, 24]")
+        .replace("mesh = \"builtin\"", "mesh = \"builtin:plane\"");
+    std::fs::write(&scene, text).map_err(|e| e.to_string())?;
+    let (capture, face) = (scratch.join("capture"), scratch.join("face"));
+    let _ = std::fs::remove_dir_all(&capture);
+    let _ = std::fs::remove_dir_all(&face);
+    run_dipolar(
+        &exe,
+        &["simulate", &scene.display().to_string(), "--out", &capture.display().to_string(), "-q"],
+    )?;
+    run_dipolar(&exe, &["fit", &capture.display().to_string(), "--out", &face.display().to_string(), "-q"])?;
+    put(
+        "manifest",
+        "capture.json",
+        &std::fs::read(capture.join("capture.json")).map_err(|e| e.to_string())?,
+    )?;
+    put("bundle", "face.glb", &std::fs::read(face.join("face.glb")).map_err(|e| e.to_string())?)?;
+    Ok(())
 }
 
 fn demo() -> Result {

@@ -75,7 +75,7 @@ enum Format {
 }
 
 #[derive(Deserialize)]
-struct Line {
+pub(crate) struct Line {
     rd: f64,
     pitch_mm: f64,
     profile: Vec<f64>,
@@ -96,7 +96,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let model = crate::model::resolve(args.model, args.eta, &crate::progress::Bars::new(false))?;
     let channels = tables::build_channels(stripes, args.eta, model)
         .with_context(|| format!("--eta {} --model {}", args.eta, args.model.name()))?;
-    let all: OnceLock<Result<ScatterTable>> = OnceLock::new();
+    let all = OnceLock::new();
     let indirect = match args.indirect {
         IndirectMode::Harmonics => Indirect::Harmonics,
         IndirectMode::Minimum => Indirect::Minimum { rounds: args.indirect_rounds },
@@ -116,6 +116,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             "line", "ch", "ld/mm", "sa/mm", "ss'/mm", "indirect", "conf", "err ld/sa/ss' (truth)"
         )?;
     }
+    let tables = Tables { channels, all, stripes, eta: args.eta, model };
     let mut failed = 0usize;
     for (n, text) in std::io::stdin().lock().lines().enumerate() {
         let number = n + 1;
@@ -130,46 +131,11 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         if text.trim().is_empty() {
             continue;
         }
-        let line: Line = match serde_json::from_str(&text) {
-            Ok(l) => l,
-            Err(e) => {
+        match fit_line(&text, &tables, &options)? {
+            Ok((line, fit)) => report_fit(&mut out, args.format, number, &line, &fit)?,
+            Err(message) => {
                 failed += 1;
-                report_error(&mut out, args.format, number, &format!("not a profile line: {e}"))?;
-                continue;
-            }
-        };
-        let table = match line.channel.as_deref() {
-            Some(name) => match channel_from_name(name) {
-                Some(c) => &channels[c as usize],
-                None => {
-                    failed += 1;
-                    report_error(
-                        &mut out,
-                        args.format,
-                        number,
-                        &format!("channel '{name}': expected r, g or b"),
-                    )?;
-                    continue;
-                }
-            },
-            None => match all
-                .get_or_init(|| tables::build(TableSpec::all_channels(stripes, args.eta).in_model(model)))
-            {
-                Ok(t) => t,
-                Err(e) => anyhow::bail!("{e:#}"),
-            },
-        };
-        let input = ProfileInput {
-            rd: line.rd,
-            pitch_mm: line.pitch_mm,
-            profile: &line.profile,
-            column_px: line.column,
-        };
-        match fit_profile(table, &input, &options) {
-            Ok(fit) => report_fit(&mut out, args.format, number, &line, &fit)?,
-            Err(e) => {
-                failed += 1;
-                report_error(&mut out, args.format, number, &e.to_string())?;
+                report_error(&mut out, args.format, number, &message)?;
             }
         }
     }
@@ -178,6 +144,44 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         return Ok(ExitCode::from(exit::PARTIAL));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The tables lines are fitted against: one per channel, and (built on the first line
+/// without a channel) one over all three.
+pub(crate) struct Tables {
+    pub channels: [ScatterTable; 3],
+    pub all: OnceLock<Result<ScatterTable>>,
+    pub stripes: dipolar_core::StripePattern,
+    pub eta: f64,
+    pub model: dipolar_core::Model,
+}
+
+/// One input line (JSON) fitted: its fit, or the message of its error line; the outer
+/// error is fatal (a table that cannot be built).
+pub(crate) fn fit_line(
+    text: &str,
+    tables: &Tables,
+    options: &FitOptions,
+) -> Result<std::result::Result<(Line, ProfileFit), String>> {
+    let line: Line = match serde_json::from_str(text) {
+        Ok(l) => l,
+        Err(e) => return Ok(Err(format!("not a profile line: {e}"))),
+    };
+    let table = match line.channel.as_deref() {
+        Some(name) => match channel_from_name(name) {
+            Some(c) => &tables.channels[c as usize],
+            None => return Ok(Err(format!("channel '{name}': expected r, g or b"))),
+        },
+        None => match tables.all.get_or_init(|| {
+            tables::build(TableSpec::all_channels(tables.stripes, tables.eta).in_model(tables.model))
+        }) {
+            Ok(t) => t,
+            Err(e) => anyhow::bail!("{e:#}"),
+        },
+    };
+    let input =
+        ProfileInput { rd: line.rd, pitch_mm: line.pitch_mm, profile: &line.profile, column_px: line.column };
+    Ok(fit_profile(table, &input, options).map(|fit| (line, fit)).map_err(|e| e.to_string()))
 }
 
 fn report_error(out: &mut impl Write, format: Format, line: usize, message: &str) -> Result<()> {

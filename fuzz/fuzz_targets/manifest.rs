@@ -1,0 +1,6 @@
+//! Fuzz target: manifest (docs/robustness.md).
+#![no_main]
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| {
+    let _ = dipolar::fuzz::manifest(data);
+});
