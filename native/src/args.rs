@@ -39,6 +39,7 @@ impl StripeArgs {
 }
 
 /// A sensor region `X,Y,WIDTH,HEIGHT` in pixels (`--region` of `capture` and `calibrate`).
+#[cfg_attr(not(feature = "camera"), allow(dead_code))]
 pub fn parse_region(s: &str) -> Result<[u32; 4], String> {
     let v: Vec<u32> = s
         .split(',')

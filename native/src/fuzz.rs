@@ -29,11 +29,22 @@ pub fn manifest(bytes: &[u8]) -> bool {
     std::fs::write(dir.join(crate::capture::MANIFEST), bytes).is_ok() && crate::capture::validate(dir).is_ok()
 }
 
+static TABLES: OnceLock<Tables> = OnceLock::new();
+
+/// Builds what [`profile_line`] fits against (seconds under coverage instrumentation:
+/// call it before timing inputs).
+pub fn prepare_profile_line() {
+    profile_tables();
+}
+
 /// One `dipolar fit-profiles` input line, fitted against the default stripes' tables
 /// (built once).
 pub fn profile_line(text: &str) -> bool {
-    static TABLES: OnceLock<Tables> = OnceLock::new();
-    let tables = TABLES.get_or_init(|| {
+    matches!(fit_line(text, profile_tables(), &FitOptions::default()), Ok(Ok(_)))
+}
+
+fn profile_tables() -> &'static Tables {
+    TABLES.get_or_init(|| {
         let stripes = StripePattern::new(8, 32, dipolar_core::Orientation::Vertical).expect("valid");
         let model = dipolar_core::Model::Dipole;
         Tables {
@@ -43,6 +54,5 @@ pub fn profile_line(text: &str) -> bool {
             eta: 1.3,
             model,
         }
-    });
-    matches!(fit_line(text, tables, &FitOptions::default()), Ok(Ok(_)))
+    })
 }

@@ -180,6 +180,21 @@ fn a_corpus_of_broken_scenes_rigs_faces_and_journals_ends_cleanly() {
         flip_bits(&mut b[..2000.min(glb.len())], seed, 4);
         bundles.push((format!("4 bits flipped in the JSON (seed {seed})"), b));
     }
+    // Found by fuzzing (docs/robustness.md): gltf-json 1.4 indexed the accessors by
+    // POSITION before checking it, and panicked.
+    let position = b"\"POSITION\":0";
+    let at = glb.windows(position.len()).position(|w| w == position).expect("the mesh's POSITION");
+    let mut missing = glb.clone();
+    missing[at + position.len() - 1] = b'9';
+    bundles.push(("POSITION names a missing accessor".into(), missing));
+    // Also found by fuzzing: an embedded map's EXR header declaring 32 x 922746858 pixels
+    // made the reader allocate them (an abort); headers are now checked first.
+    let window = b"dataWindow\0box2i\0";
+    let at = glb.windows(window.len()).position(|w| w == window).expect("an embedded EXR");
+    let mut huge = glb.clone();
+    let y_max = at + window.len() + 4 + 12;
+    huge[y_max..y_max + 4].copy_from_slice(&922_746_858i32.to_le_bytes());
+    bundles.push(("an embedded map declares 0.9 G rows".into(), huge));
     let mut declared = glb.clone();
     declared[8..12].copy_from_slice(&u32::MAX.to_le_bytes());
     bundles.push(("length field 4 GiB".into(), declared));

@@ -124,6 +124,26 @@ fn malformed<T>(what: impl Into<String>) -> Result<T, BundleError> {
     Err(BundleError::Malformed(what.into()))
 }
 
+/// gltf-json 1.4's validation indexes the accessors by each primitive's `POSITION` before
+/// checking the index (a panic, found by fuzzing: `fuzz/`, docs/robustness.md): refuse an
+/// out-of-range one first. Anything else wrong is left to the glTF reader to report.
+fn positions_in_range(bytes: &[u8]) -> Result<(), BundleError> {
+    let Ok(glb) = gltf::binary::Glb::from_slice(bytes) else { return Ok(()) };
+    let Ok(json) = serde_json::from_slice::<serde_json::Value>(&glb.json) else { return Ok(()) };
+    let accessors = json["accessors"].as_array().map_or(0, Vec::len);
+    let meshes = json["meshes"].as_array().into_iter().flatten();
+    for primitive in meshes.flat_map(|m| m["primitives"].as_array().into_iter().flatten()) {
+        if let Some(i) = primitive["attributes"]["POSITION"].as_u64() {
+            if i >= accessors as u64 {
+                return Err(BundleError::NotGlb(format!(
+                    "a mesh's POSITION names accessor {i} of {accessors}"
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Reads a bundle from the bytes of a `.glb`.
 pub fn parse(bytes: &[u8]) -> Result<Bundle, BundleError> {
     parse_within(bytes, MAX_BUNDLE_BYTES)
@@ -134,6 +154,7 @@ pub fn parse_within(bytes: &[u8], max_bytes: usize) -> Result<Bundle, BundleErro
     if bytes.len() > max_bytes {
         return Err(BundleError::TooLarge(bytes.len()));
     }
+    positions_in_range(bytes)?;
     let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| BundleError::NotGlb(e.to_string()))?;
     let blob = gltf.blob.as_deref().ok_or_else(|| BundleError::NotGlb("no binary chunk".into()))?;
     let ext =
@@ -217,6 +238,19 @@ pub fn parse_within(bytes: &[u8], max_bytes: usize) -> Result<Bundle, BundleErro
 
 fn decode_exr(bytes: &[u8], w: u32, h: u32) -> Result<Map, String> {
     use exr::prelude::{FlatSamples, ReadChannels, ReadLayers};
+    // The headers first: an embedded EXR may declare any size, and decoding allocates it
+    // (found by fuzzing: a 2^31-pixel header aborted the reader; docs/robustness.md).
+    let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false)
+        .map_err(|e| e.to_string())?;
+    for header in &meta.headers {
+        let size = header.layer_size;
+        if (size.0, size.1) != (w as usize, h as usize) {
+            return Err(format!("{}x{}, but the camera has {w}x{h}", size.0, size.1));
+        }
+        if header.channels.list.len() > 16 {
+            return Err(format!("{} channels (a map has at most 3)", header.channels.list.len()));
+        }
+    }
     let image = exr::prelude::read()
         .no_deep_data()
         .largest_resolution_level()

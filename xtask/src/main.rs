@@ -23,7 +23,7 @@ fn main() -> ExitCode {
         Some("report") => report(),
         Some("web") => web(),
         Some("bench-viewer") => bench_viewer(),
-        Some("fuzz") => fuzz(args.get(1).map(String::as_str)),
+        Some("fuzz") => fuzz(args.get(1).map(String::as_str), &args[2.min(args.len())..]),
         _ => {
             eprintln!(
                 "usage: cargo xtask <command>\n\n  \
@@ -33,7 +33,7 @@ fn main() -> ExitCode {
                  report measure accuracy against time and write docs/accuracy.md (+ SVG plots)\n  \
                  web    build the web viewer (release wasm, wasm-bindgen, wasm-opt) into www/pkg/\n  \
                  bench-viewer  frame times of the viewer in headless Chromium on the demo face (after `demo`)\n  \
-                 fuzz [SECONDS]  run every fuzz target (fuzz/) for SECONDS each (default 60) and report"
+                 fuzz [SECONDS [TARGET...]]  run the fuzz targets (fuzz/; all by default) for SECONDS each (default 60) and report"
             );
             return ExitCode::from(2);
         }
@@ -220,6 +220,11 @@ fn test() -> Result {
         "warnings",
     ]);
     run(web, "dipolar-web and dipolar-gpu (WebGPU) for wasm32, clippy -D warnings")?;
+    // The fuzz targets still build against the entry points (fuzzing itself: `xtask fuzz`).
+    let mut fuzz_targets = cargo();
+    fuzz_targets.args(["check", "--quiet", "--manifest-path"]).arg(root().join("fuzz/Cargo.toml"));
+    fuzz_targets.arg("--target-dir").arg(target_dir().join("fuzz-check"));
+    run(fuzz_targets, "the fuzz targets build (cargo check)")?;
     // The browser test (tests/cli.rs) loads the release viewer from www/pkg.
     self::web()?;
     let mut doc = cargo();
@@ -289,7 +294,7 @@ const FUZZ_TARGETS: [&str; 6] = ["bundle", "state", "scene", "lights", "manifest
 /// Runs every fuzz target for `seconds` (libFuzzer through cargo-fuzz, on the stable
 /// toolchain with `RUSTC_BOOTSTRAP=1` and no sanitizer: these machines reach no
 /// nightly), seeded from the project's own files; prints executions and findings.
-fn fuzz(seconds: Option<&str>) -> Result {
+fn fuzz(seconds: Option<&str>, only: &[String]) -> Result {
     let seconds: u32 =
         seconds.unwrap_or("60").parse().map_err(|_| "fuzz SECONDS: a whole number".to_string())?;
     if output(Command::new("cargo").args(["fuzz", "--version"])).is_none() {
@@ -300,7 +305,12 @@ fn fuzz(seconds: Option<&str>) -> Result {
     let fuzz_dir = root().join("fuzz");
     seed_corpora(&fuzz_dir)?;
     let mut report = Vec::new();
-    for target in FUZZ_TARGETS {
+    for target in FUZZ_TARGETS.into_iter().filter(|t| only.is_empty() || only.iter().any(|o| o == t)) {
+        // Inputs up to twice the largest seed (a seed face bundle is ~90 KB).
+        let largest = std::fs::read_dir(fuzz_dir.join("corpus").join(target))
+            .map(|d| d.filter_map(|e| e.ok()?.metadata().ok()).map(|m| m.len()).max().unwrap_or(0))
+            .unwrap_or(0);
+        let max_len = (2 * largest).clamp(65536, 1 << 20);
         let log = fuzz_dir.join(format!("artifacts/{target}.log"));
         std::fs::create_dir_all(fuzz_dir.join(format!("artifacts/{target}"))).map_err(|e| e.to_string())?;
         let file = std::fs::File::create(&log).map_err(|e| format!("{}: {e}", log.display()))?;
@@ -309,7 +319,8 @@ fn fuzz(seconds: Option<&str>) -> Result {
             .env("RUSTC_BOOTSTRAP", "1")
             .args(["fuzz", "run", target, "--sanitizer", "none", "--release", "--"])
             .arg(format!("-max_total_time={seconds}"))
-            .args(["-print_final_stats=1", "-max_len=65536", "-rss_limit_mb=4096", "-timeout=10"])
+            .arg(format!("-max_len={max_len}"))
+            .args(["-print_final_stats=1", "-rss_limit_mb=4096", "-timeout=10"])
             .arg(format!("-artifact_prefix={}/", fuzz_dir.join(format!("artifacts/{target}")).display()))
             .stdout(file.try_clone().map_err(|e| e.to_string())?)
             .stderr(file);
