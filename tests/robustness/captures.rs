@@ -142,16 +142,12 @@ fn a_corpus_of_broken_captures_ends_cleanly_and_keeps_earlier_faces() {
         },
         (true, true),
     );
+    // A frame of NaN or infinities: every pixel flagged `non_finite` (mask code 9), the
+    // fit ends cleanly (hard_cases.rs checks the flags); negative readings fit or flag.
     for (name, value) in
         [("NaN pixels", f32::NAN), ("infinite pixels", f32::INFINITY), ("negative pixels", -0.5)]
     {
-        case(
-            "frames",
-            name,
-            &exr_capture,
-            &|d| replace_frame(d, 5, &exr(128, 96, value)),
-            (false, !value.is_sign_negative()),
-        );
+        case("frames", name, &exr_capture, &|d| replace_frame(d, 5, &exr(128, 96, value)), (false, false));
     }
     case(
         "frames",

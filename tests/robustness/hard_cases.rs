@@ -40,7 +40,8 @@ fn a_fit_over_every_hard_case_at_once_flags_pixels_and_writes_no_nan() {
     let capture = simulate(&root, "subsurface = true");
     let mut m = json(&capture.join("capture.json"));
     // Bands of columns, in every frame: zero, full scale, flat (no modulation), huge,
-    // tiny, negative; the rest of the face as simulated.
+    // tiny, negative, extremes; NaN and infinities in one frame; the rest of the face as
+    // simulated.
     let band = |column: usize, row: usize, v: f32, frame: usize| -> f32 {
         match column {
             0..=15 => 0.0,
@@ -56,6 +57,8 @@ fn a_fit_over_every_hard_case_at_once_flags_pixels_and_writes_no_nan() {
                     f32::MIN_POSITIVE
                 }
             }
+            // Non-finite readings, in one frame only (the others as simulated).
+            80..=87 if frame == 9 => [f32::NAN, f32::INFINITY, f32::NEG_INFINITY][row % 3],
             _ => v,
         }
     };
@@ -109,11 +112,15 @@ fn a_fit_over_every_hard_case_at_once_flags_pixels_and_writes_no_nan() {
     // The bands are flagged, not fitted: mask code 0 is "fitted".
     let (w, _, mask) = read_exr(&face.join("maps/mask.exr"));
     let mask = &mask[0].1;
-    for column in [0, 20, 40, 50, 60, 66, 75] {
+    for column in [0, 20, 40, 50, 60, 66, 75, 84] {
         let fitted = (0..mask.len() / w).filter(|r| mask[r * w + column] == 0.0).count();
         assert_eq!(fitted, 0, "column {column}: {fitted} pixels fitted from hard-case readings");
     }
+    // The non-finite band says why: code 9, every row.
+    assert!((0..mask.len() / w).all(|r| mask[r * w + 84] == 9.0), "non-finite readings are flagged as such");
     let report = json(&face.join("report.json"));
-    assert!(report["pixels"]["fitted"].as_u64().unwrap() > 500, "the rest still fits: {}", report["pixels"]);
+    // 40 of 128 columns are left as simulated.
+    assert!(report["pixels"]["fitted"].as_u64().unwrap() > 400, "the rest still fits: {}", report["pixels"]);
+    assert_eq!(report["pixels"]["non_finite"].as_u64(), Some(8 * 96), "{}", report["pixels"]);
     let _ = std::fs::remove_dir_all(&root);
 }

@@ -8,7 +8,7 @@ use crate::state::Overlay;
 use serde::Serialize;
 
 /// Mask codes and their reasons (`docs/face-format.md`, stable).
-pub const MASK_REASONS: [&str; 9] = [
+pub const MASK_REASONS: [&str; 10] = [
     "fitted",
     "undecodable: no skin, or the structured light does not decode",
     "grazing to the projector",
@@ -18,10 +18,11 @@ pub const MASK_REASONS: [&str; 9] = [
     "at a depth discontinuity",
     "ld or rd at the edge of the lookup table",
     "the fit found no valid medium",
+    "a frame read NaN or an infinity here",
 ];
 
 /// Colours of the mask codes (sRGB), code 0 (fitted) unused: drawn clear.
-const MASK_COLOURS: [[u8; 3]; 9] = [
+const MASK_COLOURS: [[u8; 3]; 10] = [
     [0, 0, 0],
     [90, 90, 90],
     [230, 159, 0],
@@ -31,6 +32,7 @@ const MASK_COLOURS: [[u8; 3]; 9] = [
     [0, 114, 178],
     [213, 94, 0],
     [204, 121, 167],
+    [255, 0, 255],
 ];
 
 /// Viridis at nine even stops (sRGB), low to high.

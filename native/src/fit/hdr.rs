@@ -32,6 +32,9 @@ pub struct Merged {
     pub data: Vec<Vec<[f32; 3]>>,
     /// Per pixel: some channel of some image was saturated at every exposure.
     pub saturated: Vec<bool>,
+    /// Per pixel: some frame read NaN or an infinity there (a broken writer or camera);
+    /// such readings are left out of the merge and the pixel is not fitted.
+    pub non_finite: Vec<bool>,
     /// Camera gain per channel from the reflectance standard (reading per unit exitance).
     pub gain: [f64; 3],
 }
@@ -59,9 +62,6 @@ fn read_frame(dir: &Path, file: &str, encoding: FrameEncoding, (w, h): (u32, u32
     if pixels.len() != (w * h) as usize {
         bail!("{}: {} pixels, the camera has {w} x {h}", path.display(), pixels.len());
     }
-    if let Some(i) = pixels.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
-        bail!("{}: pixel ({}, {}) is not a finite number", path.display(), i as u32 % w, i as u32 / w);
-    }
     Ok(pixels)
 }
 
@@ -71,6 +71,7 @@ fn merge_exposures(
     m: &Manifest,
     files: &[&str],
     saturated: &mut [bool],
+    non_finite: &mut [bool],
 ) -> Result<Vec<[f32; 3]>> {
     let [w, h] = m.camera.pinhole.resolution;
     let black = m.camera.black_level as f32;
@@ -84,6 +85,10 @@ fn merge_exposures(
         for i in 0..n {
             for c in 0..3 {
                 let v = frame[i][c];
+                if !v.is_finite() {
+                    non_finite[i] = true;
+                    continue;
+                }
                 let value = (v - black) / t;
                 if m.frame_encoding == FrameEncoding::Png16 && v >= SATURATED {
                     brightest[i][c] = brightest[i][c].max(value);
@@ -100,7 +105,8 @@ fn merge_exposures(
                 if weight[i][c] > 0.0 {
                     sum[i][c] / weight[i][c]
                 } else {
-                    saturated[i] = true;
+                    // Every exposure saturated (or unreadable: then flagged non-finite).
+                    saturated[i] |= !non_finite[i];
                     brightest[i][c]
                 }
             })
@@ -116,25 +122,32 @@ pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool) -> Result<Merged> {
     let n = (w * h) as usize;
     let images = m.sequence()?.images();
     let exposures = m.exposures.len();
-    let per_pattern: Vec<(Vec<[f32; 3]>, Vec<bool>)> = (0..images.len())
+    // Per pattern: the merged image, its saturated pixels, its non-finite pixels.
+    type Pattern = (Vec<[f32; 3]>, Vec<bool>, Vec<bool>);
+    let per_pattern: Vec<Pattern> = (0..images.len())
         .into_par_iter()
         .map(|k| {
             let used = if hdr { exposures } else { 1 };
             let files: Vec<&str> =
                 m.frames[k * exposures..k * exposures + used].iter().map(|f| f.file.as_str()).collect();
-            let mut saturated = vec![false; n];
-            let image = merge_exposures(dir, m, &files, &mut saturated)?;
-            Ok((image, saturated))
+            let (mut saturated, mut non_finite) = (vec![false; n], vec![false; n]);
+            let image = merge_exposures(dir, m, &files, &mut saturated, &mut non_finite)?;
+            Ok((image, saturated, non_finite))
         })
         .collect::<Result<_>>()?;
     // The standard is a calibration: always merged (at the long exposure alone it clips).
     let standard_files: Vec<&str> = m.standard_frames.iter().map(|f| f.file.as_str()).collect();
-    let mut standard_saturated = vec![false; n];
-    let standard = merge_exposures(dir, m, &standard_files, &mut standard_saturated)?;
+    let (mut standard_saturated, mut standard_non_finite) = (vec![false; n], vec![false; n]);
+    let standard =
+        merge_exposures(dir, m, &standard_files, &mut standard_saturated, &mut standard_non_finite)?;
+    // Unreadable standard pixels: left out of the gain like saturated ones.
+    standard_saturated.iter_mut().zip(&standard_non_finite).for_each(|(a, b)| *a |= b);
     let mut saturated = vec![false; n];
+    let mut non_finite = vec![false; n];
     let mut data = Vec::with_capacity(images.len());
-    for (image, sat) in per_pattern {
+    for (image, sat, bad) in per_pattern {
         saturated.iter_mut().zip(&sat).for_each(|(a, b)| *a |= b);
+        non_finite.iter_mut().zip(&bad).for_each(|(a, b)| *a |= b);
         data.push(image);
     }
     // Projector black.
@@ -158,7 +171,7 @@ pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool) -> Result<Merged> {
             }
         }
     }
-    Ok(Merged { width: w, height: h, images, data, saturated, gain })
+    Ok(Merged { width: w, height: h, images, data, saturated, non_finite, gain })
 }
 
 /// The camera's gain per channel: median over the standard's pixels of its reading over

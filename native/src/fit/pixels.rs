@@ -30,11 +30,13 @@ pub enum Reason {
     TableEdge = 7,
     /// The fit found no valid medium.
     NoEstimate = 8,
+    /// Some frame read NaN or an infinity at this pixel.
+    NonFinite = 9,
 }
 
 impl Reason {
     /// Every reason with its stable name.
-    pub const ALL: [(Reason, &'static str); 9] = [
+    pub const ALL: [(Reason, &'static str); 10] = [
         (Reason::Fitted, "fitted"),
         (Reason::Undecodable, "undecodable"),
         (Reason::GrazingProjector, "grazing_projector"),
@@ -44,6 +46,7 @@ impl Reason {
         (Reason::Discontinuity, "discontinuity"),
         (Reason::TableEdge, "table_edge"),
         (Reason::NoEstimate, "no_estimate"),
+        (Reason::NonFinite, "non_finite"),
     ];
 }
 
@@ -111,6 +114,9 @@ fn fit_one(
     tables: &[ScatterTable; 3],
     compensation: &Compensation,
 ) -> (PixelFit, Reason) {
+    if merged.non_finite[i] {
+        return (PixelFit::default(), Reason::NonFinite);
+    }
     let Some(g) = g else { return (PixelFit::default(), Reason::Undecodable) };
     if g.cos_projector < MIN_COSINE {
         return (PixelFit::default(), Reason::GrazingProjector);

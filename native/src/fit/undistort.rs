@@ -119,6 +119,7 @@ impl Resample {
         Merged {
             data: m.data.iter().map(|image| self.rgb(image)).collect(),
             saturated: self.any(&m.saturated),
+            non_finite: self.any(&m.non_finite),
             ..m
         }
     }
