@@ -462,37 +462,49 @@ fn fit_writes_a_face_and_a_broken_capture_leaves_none() {
         assert!(v["info"]["totalVertexCount"].as_u64().unwrap_or(0) > 500, "{}", v["info"]);
     }
     render_relights_the_face(&dir, &face);
-    // A frame with a NaN pixel (checksum updated, so only the content is wrong).
+    // A frame with a NaN pixel, then one of the wrong size (checksums updated, so only
+    // the content is wrong): the NaN is flagged where it is, the wrong size refused.
     let manifest_path = capture.join("capture.json");
     let mut manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&manifest_path).unwrap()).unwrap();
     let file = manifest["frames"][5]["file"].as_str().unwrap().to_string();
-    let n = 128 * 96;
-    let mut r = vec![0.1f32; n];
-    r[77] = f32::NAN;
-    let g = vec![0.1f32; n];
-    let image = exr::prelude::Image::from_channels(
-        (128, 96),
-        exr::prelude::AnyChannels::sort(
-            [("R", r), ("G", g.clone()), ("B", g)]
-                .into_iter()
-                .map(|(c, v)| exr::prelude::AnyChannel::new(c, exr::prelude::FlatSamples::F32(v)))
-                .collect(),
-        ),
-    );
-    exr::prelude::WritableImage::write(&image).to_file(capture.join(&file)).unwrap();
-    use sha2::Digest;
-    let sum: String = sha2::Sha256::digest(std::fs::read(capture.join(&file)).unwrap())
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect();
-    manifest["frames"][5]["sha256"] = serde_json::Value::String(sum);
-    std::fs::write(&manifest_path, serde_json::to_string_pretty(&manifest).unwrap()).unwrap();
+    let mut replace_frame = |(w, h): (usize, usize), nan_at: Option<usize>| {
+        let mut r = vec![0.1f32; w * h];
+        if let Some(i) = nan_at {
+            r[i] = f32::NAN;
+        }
+        let g = vec![0.1f32; w * h];
+        let image = exr::prelude::Image::from_channels(
+            (w, h),
+            exr::prelude::AnyChannels::sort(
+                [("R", r), ("G", g.clone()), ("B", g)]
+                    .into_iter()
+                    .map(|(c, v)| exr::prelude::AnyChannel::new(c, exr::prelude::FlatSamples::F32(v)))
+                    .collect(),
+            ),
+        );
+        exr::prelude::WritableImage::write(&image).to_file(capture.join(&file)).unwrap();
+        use sha2::Digest;
+        let sum: String = sha2::Sha256::digest(std::fs::read(capture.join(&file)).unwrap())
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        manifest["frames"][5]["sha256"] = serde_json::Value::String(sum);
+        std::fs::write(&manifest_path, serde_json::to_string_pretty(&manifest).unwrap()).unwrap();
+    };
+    replace_frame((128, 96), Some(77));
+    let flagged = dir.join("face-nan");
+    let o = dipolar(&["fit", capture.to_str().unwrap(), "--out", flagged.to_str().unwrap(), "-q"], "");
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(flagged.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["pixels"]["non_finite"], 1, "{}", report["pixels"]);
+    replace_frame((64, 48), None);
     let fresh = dir.join("face2");
     let o = dipolar(&["fit", capture.to_str().unwrap(), "--out", fresh.to_str().unwrap()], "");
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains(&file) && err.contains("not a finite number"), "{err}");
+    assert!(err.contains(&file) && err.contains("the camera is 128 x 96"), "{err}");
     assert!(!fresh.exists(), "no partial face");
     assert!(
         std::fs::read_dir(&dir).unwrap().all(|e| !e

@@ -325,7 +325,8 @@ try {
   const loseOnce = async () => {
     const before = await p5.evaluate(() => Number(document.documentElement.dataset.viewerLosses || 0));
     await p5.evaluate(() => window.dipolarViewer.loseDevice());
-    await p5.evaluate(() => window.dipolarViewer.setState(window.dipolarViewer.getState())); // ask for a frame
+    // Ask for a frame (the page may already be rebuilding, with no face to set a state on).
+    await p5.evaluate(() => { try { window.dipolarViewer.setState(window.dipolarViewer.getState()); } catch { /* recovering */ } });
     await p5.waitForFunction((n) => Number(document.documentElement.dataset.viewerLosses || 0) > n, before, { timeout: 60000 });
     return settle(p5);
   };
