@@ -187,6 +187,16 @@ fn a_corpus_of_broken_scenes_rigs_faces_and_journals_ends_cleanly() {
     let mut missing = glb.clone();
     missing[at + position.len() - 1] = b'9';
     bundles.push(("POSITION names a missing accessor".into(), missing));
+    // The same through a misspelt key (no accessors at all) whose ignored content is not
+    // UTF-8: the glTF reader skips it unread, so the check must read as leniently.
+    let mut misspelt = glb.clone();
+    let key = b"\"accessors\"";
+    let at = misspelt.windows(key.len()).position(|w| w == key).expect("the accessors");
+    misspelt[at + 5] = b'%';
+    let vec3 = b"\"VEC3\"";
+    let at = misspelt.windows(vec3.len()).position(|w| w == vec3).expect("an accessor type");
+    misspelt[at + 2] = 0xEF;
+    bundles.push(("no accessors, and invalid UTF-8 where they were".into(), misspelt));
     // Also found by fuzzing: an embedded map's EXR header declaring 32 x 922746858 pixels
     // made the reader allocate them (an abort); headers are now checked first.
     let window = b"dataWindow\0box2i\0";

@@ -126,19 +126,42 @@ fn malformed<T>(what: impl Into<String>) -> Result<T, BundleError> {
 
 /// gltf-json 1.4's validation indexes the accessors by each primitive's `POSITION` before
 /// checking the index (a panic, found by fuzzing: `fuzz/`, docs/robustness.md): refuse an
-/// out-of-range one first. Anything else wrong is left to the glTF reader to report.
+/// out-of-range one first. The document is read as leniently as the glTF reader reads it
+/// (unknown fields skipped unread, so invalid UTF-8 inside them passes), from a `.glb`'s
+/// JSON chunk or, as the reader also accepts, plain JSON. Anything else wrong is left to
+/// the glTF reader to report.
 fn positions_in_range(bytes: &[u8]) -> Result<(), BundleError> {
-    let Ok(glb) = gltf::binary::Glb::from_slice(bytes) else { return Ok(()) };
-    let Ok(json) = serde_json::from_slice::<serde_json::Value>(&glb.json) else { return Ok(()) };
-    let accessors = json["accessors"].as_array().map_or(0, Vec::len);
-    let meshes = json["meshes"].as_array().into_iter().flatten();
-    for primitive in meshes.flat_map(|m| m["primitives"].as_array().into_iter().flatten()) {
-        if let Some(i) = primitive["attributes"]["POSITION"].as_u64() {
-            if i >= accessors as u64 {
-                return Err(BundleError::NotGlb(format!(
-                    "a mesh's POSITION names accessor {i} of {accessors}"
-                )));
-            }
+    #[derive(Deserialize)]
+    struct Doc {
+        #[serde(default)]
+        accessors: Vec<serde::de::IgnoredAny>,
+        #[serde(default)]
+        meshes: Vec<MeshDoc>,
+    }
+    #[derive(Deserialize)]
+    struct MeshDoc {
+        #[serde(default)]
+        primitives: Vec<PrimitiveDoc>,
+    }
+    #[derive(Deserialize)]
+    struct PrimitiveDoc {
+        #[serde(default)]
+        attributes: Attributes,
+    }
+    #[derive(Deserialize, Default)]
+    struct Attributes {
+        #[serde(rename = "POSITION")]
+        position: Option<u64>,
+    }
+    let json = match gltf::binary::Glb::from_slice(bytes) {
+        Ok(glb) => glb.json.into_owned(),
+        Err(_) => bytes.to_vec(),
+    };
+    let Ok(doc) = serde_json::from_slice::<Doc>(&json) else { return Ok(()) };
+    let accessors = doc.accessors.len() as u64;
+    for primitive in doc.meshes.iter().flat_map(|m| &m.primitives) {
+        if let Some(i) = primitive.attributes.position.filter(|i| *i >= accessors) {
+            return Err(BundleError::NotGlb(format!("a mesh's POSITION names accessor {i} of {accessors}")));
         }
     }
     Ok(())
