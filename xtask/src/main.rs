@@ -114,6 +114,11 @@ fn setup() -> Result {
         }
     }
     ensure_capture_tools()?;
+    // The fuzz targets' libFuzzer (libfuzzer-sys) is C++, built even by `cargo check`.
+    let cxx = Command::new("c++").arg("--version").stdout(Stdio::null()).stderr(Stdio::null()).status();
+    if !cxx.is_ok_and(|s| s.success()) {
+        apt_install(&["g++"], "the fuzz targets' libFuzzer is C++")?;
+    }
     node_tools()
 }
 
