@@ -7,8 +7,8 @@
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use dipolar_core::synth::synthesize_profile;
 use dipolar_core::{
-    Channel, FitOptions, Indirect, MatchDomain, Medium, ProfileInput, ScatterTable, StripePattern, TableSpec,
-    fit_profile,
+    Channel, FitOptions, Indirect, MatchDomain, Medium, ProfileFitter, ProfileInput, ScatterTable,
+    SearchStart, StripePattern, TableSpec,
 };
 use std::hint::black_box;
 
@@ -46,7 +46,8 @@ fn tables(c: &mut Criterion) {
     g.finish();
 }
 
-/// 1000 skin profiles over the red range, at random-ish phases.
+/// 1000 skin profiles over the red range, at random-ish phases; `ld` jumps from one
+/// profile to the next (the table's cache-unfriendly order).
 fn inputs() -> Vec<(f64, Vec<f64>, f64)> {
     (0..1000)
         .map(|i| {
@@ -62,45 +63,61 @@ fn inputs() -> Vec<(f64, Vec<f64>, f64)> {
 fn matching(c: &mut Criterion) {
     let table = ScatterTable::build(specs()[0]).unwrap();
     let data = inputs();
+    // The same profiles in the order neighbouring pixels of a face come in: similar
+    // rd and ld one after the other.
+    let mut coherent = data.clone();
+    coherent.sort_by(|a, b| (a.0, a.1[0] / a.1[20]).partial_cmp(&(b.0, b.1[0] / b.1[20])).unwrap());
     let mut g = c.benchmark_group("matching_1000_profiles");
     g.throughput(Throughput::Elements(data.len() as u64));
     // The floor: reading the same 40 readings + rd per profile once.
     g.bench_function("stream_input_only", |b| {
         b.iter(|| data.iter().map(|(rd, p, u)| rd + u + p.iter().sum::<f64>()).sum::<f64>())
     });
-    for (name, options, known) in [
-        ("harmonics_column_known", FitOptions::default(), true),
-        ("harmonics_column_estimated", FitOptions::default(), false),
+    let coarse = FitOptions { start: SearchStart::CoarseScan, ..FitOptions::default() };
+    for (name, options, known, order) in [
+        ("harmonics_column_known", FitOptions::default(), true, &data),
+        ("harmonics_column_known_coherent_order", FitOptions::default(), true, &coherent),
+        ("harmonics_column_known_coarse_start", coarse, true, &data),
+        ("harmonics_column_estimated", FitOptions::default(), false, &data),
         (
             "minimum_2_rounds_column_known",
             FitOptions { indirect: Indirect::Minimum { rounds: 2 }, ..FitOptions::default() },
             true,
+            &data,
         ),
-        ("no_indirect_column_known", FitOptions { indirect: Indirect::Off, ..FitOptions::default() }, true),
-        ("exhaustive_column_known", FitOptions { coarse_step: 1, ..FitOptions::default() }, true),
+        (
+            "no_indirect_column_known",
+            FitOptions { indirect: Indirect::Off, ..FitOptions::default() },
+            true,
+            &data,
+        ),
+        ("exhaustive_column_known", FitOptions { coarse_step: 1, ..coarse }, true, &data),
         (
             "magnitudes_4_no_column",
             FitOptions { domain: MatchDomain::Magnitudes { harmonics: 4 }, ..FitOptions::default() },
             false,
+            &data,
         ),
         (
             "magnitudes_8_no_column",
             FitOptions { domain: MatchDomain::Magnitudes { harmonics: 8 }, ..FitOptions::default() },
             false,
+            &data,
         ),
     ] {
+        let mut fitter = ProfileFitter::new(&table);
         g.bench_function(name, |b| {
             b.iter_batched(
                 || (),
                 |_| {
-                    for (rd, p, u) in &data {
+                    for (rd, p, u) in order {
                         let input = ProfileInput {
                             rd: *rd,
                             pitch_mm: 0.3,
                             profile: p,
                             column_px: known.then_some(*u),
                         };
-                        black_box(fit_profile(&table, &input, &options).unwrap());
+                        black_box(fitter.fit(&input, &options).unwrap());
                     }
                 },
                 BatchSize::SmallInput,

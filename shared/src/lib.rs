@@ -52,7 +52,8 @@ mod test_support;
 pub mod transport;
 
 pub use matching::{
-    Estimate, FitFlags, FitOptions, Indirect, MatchDomain, ProfileFit, ProfileInput, WrongLength, fit_profile,
+    Estimate, FitFlags, FitOptions, Indirect, MatchDomain, ProfileFit, ProfileFitter, ProfileInput,
+    SearchStart, WrongLength, fit_profile,
 };
 pub use medium::{Medium, MediumError};
 pub use stripes::{Orientation, PatternError, StripePattern};

@@ -48,6 +48,19 @@ pub struct FitOptions {
     /// What is compared: the whole profile, or only the magnitudes of its first few
     /// harmonics.
     pub domain: MatchDomain,
+    /// Where the search along `ld` starts.
+    pub start: SearchStart,
+}
+
+/// Where the search along the table row starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SearchStart {
+    /// At the column whose ratio of the two lowest stripe harmonics matches the
+    /// data's (offset and scale free), then downhill: a handful of evaluations. Falls
+    /// back to [`SearchStart::CoarseScan`] when the ratio is undefined.
+    HarmonicRatio,
+    /// A coarse pass every `coarse_step` columns over the whole row.
+    CoarseScan,
 }
 
 /// What the search compares between measured and model profiles.
@@ -68,7 +81,13 @@ pub enum MatchDomain {
 
 impl Default for FitOptions {
     fn default() -> Self {
-        Self { coarse_step: 32, parabolic: true, indirect: Indirect::Harmonics, domain: MatchDomain::Profile }
+        Self {
+            coarse_step: 32,
+            parabolic: true,
+            indirect: Indirect::Harmonics,
+            domain: MatchDomain::Profile,
+            start: SearchStart::HarmonicRatio,
+        }
     }
 }
 
@@ -167,117 +186,145 @@ const PHASE_ROUNDS: usize = 6;
 /// Truncation bound above which the fit says the table lacks harmonics.
 const TRUNCATION_LIMIT: f64 = 1e-3;
 
-/// Fits one profile. See the module documentation for the steps.
+/// Fits one profile. See the module documentation for the steps. For many profiles
+/// against one table, [`ProfileFitter`] reuses its buffers.
 pub fn fit_profile(
     table: &ScatterTable,
     input: &ProfileInput<'_>,
     options: &FitOptions,
 ) -> Result<ProfileFit, WrongLength> {
-    let spec = table.spec();
-    let p = spec.stripes.period_px() as usize;
-    if input.profile.len() != p {
-        return Err(WrongLength { expected: p, got: input.profile.len() });
-    }
-    let mut flags = FitFlags::empty();
-    if !input.rd.is_finite() || !input.pitch_mm.is_finite() || input.profile.iter().any(|v| !v.is_finite()) {
-        return Ok(ProfileFit::failed(FitFlags::NON_FINITE_INPUT));
-    }
-    if !(input.rd > 0.0 && input.rd < 1.0) {
-        return Ok(ProfileFit::failed(FitFlags::RD_OUT_OF_RANGE));
-    }
-    if input.pitch_mm <= 0.0 {
-        return Ok(ProfileFit::failed(FitFlags::INVALID_PITCH));
-    }
-    // Work on readings scaled to a largest magnitude of 1: no sum or DFT can overflow.
-    let magnitude = input.profile.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    if magnitude == 0.0 {
-        return Ok(ProfileFit::failed(FitFlags::LOW_SIGNAL));
-    }
-    let scaled: Vec<f64> = input.profile.iter().map(|v| v / magnitude).collect();
-    let max = scaled.iter().cloned().fold(f64::MIN, f64::max);
-    let min = scaled.iter().cloned().fold(f64::MAX, f64::min);
-    let sum: f64 = scaled.iter().sum();
-    if min < 0.0 {
-        flags |= FitFlags::NEGATIVE_SAMPLES;
-    }
-    if !(sum > 0.0 && max > 0.0 && sum.is_finite()) {
-        return Ok(ProfileFit::failed(flags | FitFlags::LOW_SIGNAL));
-    }
-    if (max - min) / max < FLAT_MODULATION {
-        return Ok(ProfileFit::failed(flags | FitFlags::NO_MODULATION));
+    ProfileFitter::new(table).fit(input, options)
+}
+
+/// [`fit_profile`] with buffers kept from one profile to the next (one per thread).
+pub struct ProfileFitter<'t> {
+    table: &'t ScatterTable,
+    matcher: Matcher<'t>,
+    raw: Vec<f64>,
+}
+
+impl<'t> ProfileFitter<'t> {
+    /// A fitter for profiles against `table`.
+    pub fn new(table: &'t ScatterTable) -> Self {
+        let p = table.spec().stripes.period_px() as usize;
+        Self { table, matcher: Matcher::new(table), raw: Vec::with_capacity(p) }
     }
 
-    let mut raw = scaled;
-    let column = match input.column_px {
-        Some(c) if c.is_finite() => c,
-        given => {
-            if given.is_some() {
-                flags |= FitFlags::NON_FINITE_INPUT;
-            }
-            flags |= FitFlags::PHASE_ESTIMATED;
-            estimate_column(&raw, spec.stripes.width_px(), table.twiddle())
+    /// Fits one profile, as [`fit_profile`] does.
+    pub fn fit(&mut self, input: &ProfileInput<'_>, options: &FitOptions) -> Result<ProfileFit, WrongLength> {
+        let table = self.table;
+        let spec = table.spec();
+        let p = spec.stripes.period_px() as usize;
+        if input.profile.len() != p {
+            return Err(WrongLength { expected: p, got: input.profile.len() });
         }
-    };
-    let magnitudes = match options.domain {
-        MatchDomain::Magnitudes { harmonics } => harmonics.clamp(1, p / 2),
-        MatchDomain::Profile => 0,
-    };
-    let mut matcher = Matcher::new(table, input.rd, column, magnitudes, &mut flags);
+        let mut flags = FitFlags::empty();
+        if !input.rd.is_finite()
+            || !input.pitch_mm.is_finite()
+            || input.profile.iter().any(|v| !v.is_finite())
+        {
+            return Ok(ProfileFit::failed(FitFlags::NON_FINITE_INPUT));
+        }
+        if !(input.rd > 0.0 && input.rd < 1.0) {
+            return Ok(ProfileFit::failed(FitFlags::RD_OUT_OF_RANGE));
+        }
+        if input.pitch_mm <= 0.0 {
+            return Ok(ProfileFit::failed(FitFlags::INVALID_PITCH));
+        }
+        // Work on readings scaled to a largest magnitude of 1: no sum or DFT can overflow.
+        let magnitude = input.profile.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if magnitude == 0.0 {
+            return Ok(ProfileFit::failed(FitFlags::LOW_SIGNAL));
+        }
+        let raw = &mut self.raw;
+        raw.clear();
+        raw.extend(input.profile.iter().map(|v| v / magnitude));
+        let max = raw.iter().cloned().fold(f64::MIN, f64::max);
+        let min = raw.iter().cloned().fold(f64::MAX, f64::min);
+        let sum: f64 = raw.iter().sum();
+        if min < 0.0 {
+            flags |= FitFlags::NEGATIVE_SAMPLES;
+        }
+        if !(sum > 0.0 && max > 0.0 && sum.is_finite()) {
+            return Ok(ProfileFit::failed(flags | FitFlags::LOW_SIGNAL));
+        }
+        if (max - min) / max < FLAT_MODULATION {
+            return Ok(ProfileFit::failed(flags | FitFlags::NO_MODULATION));
+        }
 
-    let mut indirect = 0.0;
-    let free_offset = options.indirect == Indirect::Harmonics;
-    let mut best = matcher.search(&raw, options, free_offset);
-    if flags.contains(FitFlags::PHASE_ESTIMATED) && options.domain == MatchDomain::Profile {
-        // The first harmonic's phase is biased for sharp profiles (aliasing): refine
-        // the column by a shrinking pattern search on the error, match again, and
-        // repeat while that still lowers the error (phase and ld are coupled).
-        for _ in 0..PHASE_ROUNDS {
-            matcher.refine_column(best.x, free_offset);
-            let next = matcher.search(&raw, options, free_offset);
-            let improved = next.ssd < best.ssd * (1.0 - 1e-9);
-            best = next;
-            if !improved {
-                break;
+        let column = match input.column_px {
+            Some(c) if c.is_finite() => c,
+            given => {
+                if given.is_some() {
+                    flags |= FitFlags::NON_FINITE_INPUT;
+                }
+                flags |= FitFlags::PHASE_ESTIMATED;
+                estimate_column(raw, spec.stripes.width_px(), table.twiddle())
             }
-        }
-    }
-    let column = matcher.column;
-    match options.indirect {
-        Indirect::Off => {}
-        Indirect::Harmonics => {
-            // Normalised readings p / sum = kappa m + b / sum, and they sum to 1.
-            let b = (1.0 - best.scale) / p as f64 * sum;
-            if best.scale < MIN_MODULATED_FRACTION {
-                // Under 5 % of the light would be the stripes' own: not a fit to trust.
-                flags |= FitFlags::INDIRECT_DOMINATES;
-                best = matcher.search(&raw, options, false);
-            } else if b > 0.0 && b.is_finite() {
-                indirect = b;
-            } else {
-                // More modulation than the shape allows: no light to remove, so match
-                // with the offset fixed at zero.
-                best = matcher.search(&raw, options, false);
-            }
-        }
-        Indirect::Minimum { rounds } => {
-            for _ in 0..rounds {
-                let model = matcher.model_profile(&best);
-                let b = offset_from_minima(&raw, &model).max(-indirect); // total stays >= 0
-                let s: f64 = raw.iter().sum();
-                if b.abs() <= 1e-12 * s {
+        };
+        let magnitudes = match options.domain {
+            MatchDomain::Magnitudes { harmonics } => harmonics.clamp(1, p / 2),
+            MatchDomain::Profile => 0,
+        };
+        let matcher = &mut self.matcher;
+        matcher.start(input.rd, raw, column, magnitudes, &mut flags);
+
+        let mut indirect = 0.0;
+        let free_offset = options.indirect == Indirect::Harmonics;
+        let mut best = matcher.search(options, free_offset, None);
+        if flags.contains(FitFlags::PHASE_ESTIMATED) && options.domain == MatchDomain::Profile {
+            // The first harmonic's phase is biased for sharp profiles (aliasing): refine
+            // the column by a shrinking pattern search on the error, match again, and
+            // repeat while that still lowers the error (phase and ld are coupled).
+            for _ in 0..PHASE_ROUNDS {
+                matcher.refine_column(best.x, free_offset);
+                let next = matcher.search(options, free_offset, Some(best.x));
+                let improved = next.ssd < best.ssd * (1.0 - 1e-9);
+                best = next;
+                if !improved {
                     break;
                 }
-                if s - p as f64 * b <= 0.0 {
+            }
+        }
+        let column = matcher.column;
+        match options.indirect {
+            Indirect::Off => {}
+            Indirect::Harmonics => {
+                // Normalised readings p / sum = kappa m + b / sum, and they sum to 1.
+                let b = (1.0 - best.scale) / p as f64 * sum;
+                if best.scale < MIN_MODULATED_FRACTION {
+                    // Under 5 % of the light would be the stripes' own: not a fit to trust.
                     flags |= FitFlags::INDIRECT_DOMINATES;
-                    break;
+                    best = matcher.search(options, false, None);
+                } else if b > 0.0 && b.is_finite() {
+                    indirect = b;
+                } else {
+                    // More modulation than the shape allows: no light to remove, so match
+                    // with the offset fixed at zero (near the free-offset minimum).
+                    best = matcher.search(options, false, Some(best.x));
                 }
-                indirect += b;
-                raw.iter_mut().for_each(|v| *v -= b);
-                best = matcher.search(&raw, options, false);
+            }
+            Indirect::Minimum { rounds } => {
+                for _ in 0..rounds {
+                    let model = matcher.model_profile(&best);
+                    let b = offset_from_minima(raw, &model).max(-indirect); // total stays >= 0
+                    let s: f64 = raw.iter().sum();
+                    if b.abs() <= 1e-12 * s {
+                        break;
+                    }
+                    if s - p as f64 * b <= 0.0 {
+                        flags |= FitFlags::INDIRECT_DOMINATES;
+                        break;
+                    }
+                    indirect += b;
+                    raw.iter_mut().for_each(|v| *v -= b);
+                    matcher.load(raw);
+                    best = matcher.search(options, false, Some(best.x));
+                }
             }
         }
+        Ok(matcher.finish(best, input, indirect * magnitude, column, flags))
     }
-    Ok(matcher.finish(best, input, indirect * magnitude, column, flags))
 }
 
 /// Nayar-style `b` from the minima: `(min p - S' m_min) / (1 - P m_min)`.

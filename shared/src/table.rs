@@ -30,6 +30,10 @@ use alloc::vec::Vec;
 use core::f64::consts::PI;
 use core::fmt;
 
+mod forms;
+pub(crate) use forms::Aliases;
+pub(crate) use forms::evaluate as evaluate_form;
+
 /// A colour channel, with its default table range.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Channel {
@@ -138,9 +142,22 @@ impl TableSpec {
         if !(self.ld_min_px > 0.0 && self.ld_min_px < self.ld_max_px && self.ld_max_px.is_finite()) {
             return Err(TableError::LdRange(self.ld_min_px, self.ld_max_px));
         }
-        let entries = self.rd_steps.checked_mul(self.ld_steps).and_then(|e| e.checked_mul(self.harmonics));
+        // Per entry: the harmonics and their forms (table/forms.rs: 4 (2 H / P + 1) values).
+        let per_entry = self
+            .harmonics
+            .checked_mul(2)
+            .map(|h2| h2 / self.stripes.period_px() as usize + 1)
+            .and_then(|k| k.checked_mul(4))
+            .and_then(|f| f.checked_add(self.harmonics));
+        let entries = self.rd_steps.checked_mul(self.ld_steps).and_then(|e| e.checked_mul(per_entry?));
         match entries {
-            Some(n) if self.rd_steps >= 2 && self.ld_steps >= 3 && self.harmonics >= 1 && n <= MAX_VALUES => {
+            Some(n)
+                if self.rd_steps >= 2
+                    && self.ld_steps >= 3
+                    && self.harmonics >= 1
+                    && self.harmonics <= MAX_HARMONICS_PER_PERIOD * self.stripes.period_px() as usize
+                    && n <= MAX_VALUES =>
+            {
                 Ok(())
             }
             _ => Err(TableError::Size {
@@ -152,7 +169,11 @@ impl TableSpec {
     }
 }
 
-/// Largest table accepted, in stored values (2^30: 4 GiB of `f32`).
+/// Most stored harmonics per stripe period (the default is 4; the forms' per-bin
+/// buffers hold `2 x` this many aliases, `table/forms.rs`).
+pub const MAX_HARMONICS_PER_PERIOD: usize = 30;
+
+/// Largest table accepted, in stored values, entries and forms (2^30: 4 GiB of `f32`).
 pub const MAX_VALUES: usize = 1 << 30;
 
 /// Why a table could not be built.
@@ -193,7 +214,7 @@ impl fmt::Display for TableError {
             Self::LdRange(a, b) => write!(f, "table ld range [{a}, {b}] px must satisfy 0 < min < max < inf"),
             Self::Size { rd_steps, ld_steps, harmonics } => write!(
                 f,
-                "table of {rd_steps} x {ld_steps} entries x {harmonics} harmonics: need >= 2 x 3 x 1 and <= {MAX_VALUES} values"
+                "table of {rd_steps} x {ld_steps} entries x {harmonics} harmonics: need >= 2 x 3 x 1, at most {MAX_HARMONICS_PER_PERIOD} harmonics per stripe period and <= {MAX_VALUES} values"
             ),
         }
     }
@@ -215,6 +236,20 @@ pub struct ScatterTable {
     /// `(cos, sin)(2 pi m / P)` for `m = 0..P`: the DFT's twiddle factors.
     twiddle: Vec<(f64, f64)>,
     shape: Vec<f32>,
+    /// Which harmonics land in which DFT bin (for [`Self::forms`]).
+    aliases: Aliases,
+    /// Per entry, the phase-free quadratic forms of the model's energy (`table/forms.rs`),
+    /// `[rd][ld][Aliases::stride]`.
+    forms: Vec<f32>,
+    /// The two lowest harmonics `a < b <= P/2` with a non-zero box weight (indices
+    /// `n - 1`), if the pattern has two.
+    low_harmonics: Option<(usize, usize)>,
+    /// Per entry `[rd][ld]`: `|c_b| tau_b / (|c_a| tau_a)` of those two (0 where
+    /// `tau_a = 0`), the matcher's starting guess; falls with `ld`.
+    low_ratio: Vec<f32>,
+    /// The real DFT as a matrix, `[k][2 (j - 1) + {0, 1}] = (cos, -sin)(2 pi j k / P)`
+    /// for bins `j = 1..=P/2`: row `k` is what reading `k` adds to every bin.
+    dft_rows: Vec<f64>,
 }
 
 impl ScatterTable {
@@ -229,10 +264,11 @@ impl ScatterTable {
 
     /// Builds the table with a caller-chosen scheduler: `schedule(data, row_len, fill_row)`
     /// must call `fill_row(i, row)` once for every row `i` of `data.chunks_mut(row_len)`
-    /// (e.g. in parallel with `rayon`'s `par_chunks_mut`).
+    /// (e.g. in parallel with `rayon`'s `par_chunks_mut`). It is called twice: for the
+    /// entries, then for their quadratic forms.
     pub fn build_by(
         spec: TableSpec,
-        schedule: impl FnOnce(&mut [f32], usize, &(dyn Fn(usize, &mut [f32]) + Sync)),
+        schedule: impl Fn(&mut [f32], usize, &(dyn Fn(usize, &mut [f32]) + Sync)),
     ) -> Result<Self, TableError> {
         spec.validate()?;
         let a = fresnel::a_term(spec.eta);
@@ -244,7 +280,7 @@ impl ScatterTable {
             })
             .collect();
         let (p, w) = (f64::from(spec.stripes.period_px()), f64::from(spec.stripes.width_px()));
-        let box_weights =
+        let box_weights: Vec<f64> =
             (1..=spec.harmonics).map(|n| 0.5 * p * box_harmonic(&spec.stripes, n) / w).collect();
         let twiddle = (0..spec.stripes.period_px())
             .map(|m| {
@@ -252,7 +288,33 @@ impl ScatterTable {
                 (libm::cos(t), libm::sin(t))
             })
             .collect();
-        let mut table = Self { spec, a, rows, box_weights, twiddle, shape: Vec::new() };
+        let period = spec.stripes.period_px() as usize;
+        let aliases = Aliases::new(period, &box_weights);
+        let mut low = (0..(period / 2).min(spec.harmonics)).filter(|&k| box_weights[k] != 0.0);
+        let low_harmonics = low.next().zip(low.next());
+        let bins = period / 2;
+        let dft_rows = (0..period)
+            .flat_map(|k| (1..=bins).flat_map(move |j| [j, k]))
+            .collect::<Vec<usize>>()
+            .chunks_exact(2)
+            .flat_map(|jk| {
+                let t = 2.0 * PI * ((jk[0] * jk[1]) % period) as f64 / period as f64;
+                [libm::cos(t), -libm::sin(t)]
+            })
+            .collect();
+        let mut table = Self {
+            spec,
+            a,
+            rows,
+            box_weights,
+            twiddle,
+            shape: Vec::new(),
+            aliases,
+            forms: Vec::new(),
+            low_harmonics,
+            low_ratio: Vec::new(),
+            dft_rows,
+        };
         let row_len = spec.ld_steps * spec.harmonics;
         let mut data = vec![0.0f32; spec.rd_steps * row_len];
         let fill_row = |i: usize, row: &mut [f32]| {
@@ -264,6 +326,27 @@ impl ScatterTable {
         };
         schedule(&mut data, row_len, &fill_row);
         table.shape = data;
+        let stride = table.aliases.stride();
+        let mut forms = vec![0.0f32; spec.rd_steps * spec.ld_steps * stride];
+        let fill_forms = |i: usize, row: &mut [f32]| {
+            for (j, out) in row.chunks_mut(stride).enumerate() {
+                let above = (i + 1 < spec.rd_steps).then(|| table.entry(i + 1, j));
+                forms::forms_of(&table.aliases, table.entry(i, j), above, out);
+            }
+        };
+        schedule(&mut forms, spec.ld_steps * stride, &fill_forms);
+        table.forms = forms;
+        if let Some((a, b)) = table.low_harmonics {
+            let (ca, cb) = (table.box_weights[a].abs(), table.box_weights[b].abs());
+            table.low_ratio = table
+                .shape
+                .chunks_exact(spec.harmonics)
+                .map(|tau| {
+                    let (ta, tb) = (ca * f64::from(tau[a]), cb * f64::from(tau[b]));
+                    if ta > 0.0 { (tb / ta) as f32 } else { 0.0 }
+                })
+                .collect();
+        }
         Ok(table)
     }
 
@@ -344,9 +427,34 @@ impl ScatterTable {
     pub fn twiddle(&self) -> &[(f64, f64)] {
         &self.twiddle
     }
-    /// Memory held by the shape values, bytes.
+    /// `|c_b| tau_b / (|c_a| tau_a)` of entry (`i`, `j`) for the two lowest harmonics
+    /// (see [`Self::low_harmonics`]); `None` without two such harmonics.
+    pub(crate) fn low_ratio(&self, i: usize, j: usize) -> Option<f64> {
+        self.low_ratio.get(i * self.spec.ld_steps + j).map(|&r| f64::from(r))
+    }
+    /// The two lowest harmonics with a non-zero box weight (indices `n - 1`), `<= P/2`.
+    pub(crate) fn low_harmonics(&self) -> Option<(usize, usize)> {
+        self.low_harmonics
+    }
+    /// The real DFT matrix, `P` rows of `P/2` `(cos, -sin)` pairs.
+    pub(crate) fn dft_rows(&self) -> &[f64] {
+        &self.dft_rows
+    }
+    /// The alias structure of the table's harmonics.
+    pub(crate) fn aliases(&self) -> &Aliases {
+        &self.aliases
+    }
+    /// The stored forms of entry (`i`, `j`): `C_k` then `X_k` (cross with row `i + 1`,
+    /// zero on the last row), each `k` as an `f32` pair `hi, lo`.
+    pub(crate) fn forms(&self, i: usize, j: usize) -> (&[f32], &[f32]) {
+        let stride = self.aliases.stride();
+        let start = (i * self.spec.ld_steps + j) * stride;
+        self.forms[start..start + stride].split_at(stride / 2)
+    }
+    /// Memory held by the shape values and their forms, bytes.
     pub fn size_bytes(&self) -> usize {
-        self.shape.len() * core::mem::size_of::<f32>()
+        (self.shape.len() + self.forms.len() + self.low_ratio.len()) * core::mem::size_of::<f32>()
+            + self.dft_rows.len() * core::mem::size_of::<f64>()
     }
 
     /// Upper bound on the largest error, relative to the mean reading, of the

@@ -1,6 +1,7 @@
 //! `dipolar fit`: a capture directory to a face directory.
 
 use crate::fit::pixels::{Compensation, Reason};
+use crate::fit::truth::NotCompared;
 use crate::fit::{fit_capture, write::write_face};
 use crate::model::ModelKind;
 use crate::progress::Bars;
@@ -121,9 +122,31 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         let m = |c: &str| s[c]["median"].as_f64().map_or("-".to_string(), |v| format!("{v:.4}"));
         outln!("  {key:14} {:>9} {:>9} {:>9}", m("R"), m("G"), m("B"));
     }
+    match &face.truth {
+        Ok(t) => {
+            outln!(
+                "against the capture's ground truth ({} pixels), median relative error (R, G, B):",
+                t.pixels
+            );
+            for ((name, _), m) in crate::fit::truth::COMPARED.iter().zip(&t.median) {
+                outln!("  {name:14} {:>8.2} % {:>8.2} % {:>8.2} %", 100.0 * m[0], 100.0 * m[1], 100.0 * m[2]);
+            }
+        }
+        Err(NotCompared::Lensed) => {
+            outln!("ground truth not compared: the capture's camera has a lens model")
+        }
+        Err(NotCompared::NoTruth) => {}
+    }
     outln!("time per stage:");
     for (stage, seconds) in &face.timings {
         outln!("  {stage:38} {seconds:8.2} s");
+        if stage == "per-pixel fit" && face.stream_input_s > 0.0 {
+            outln!(
+                "    ({:.1}x the {:.3} s it takes to read its input once)",
+                seconds / face.stream_input_s,
+                face.stream_input_s
+            );
+        }
     }
     outln!("  {:38} {:8.2} s", "total", start.elapsed().as_secs_f64());
     Ok(ExitCode::SUCCESS)

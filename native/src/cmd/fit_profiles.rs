@@ -5,7 +5,8 @@ use crate::exit;
 use crate::tables::{self, channel_from_name};
 use anyhow::{Context, Result};
 use dipolar_core::{
-    FitOptions, Indirect, MatchDomain, ProfileFit, ProfileInput, ScatterTable, TableSpec, fit_profile,
+    FitOptions, Indirect, MatchDomain, ProfileFit, ProfileInput, ScatterTable, SearchStart, TableSpec,
+    fit_profile,
 };
 use serde::Deserialize;
 use std::io::{BufRead, Write};
@@ -41,7 +42,13 @@ pub struct Args {
     /// Output: one JSON line per input line, or a readable table.
     #[arg(long, value_enum, default_value_t = Format::Json)]
     format: Format,
-    /// Stride of the coarse search along ld (1 searches every column).
+    /// Where the search along ld starts: "ratio" at the column whose ratio of the two
+    /// lowest stripe harmonics matches the profile's, then downhill; "coarse" with a pass
+    /// every --coarse-step columns (slower; the same minimum where the error has one).
+    #[arg(long, value_enum, default_value_t = StartMode::Ratio)]
+    start: StartMode,
+    /// Stride of the coarse search along ld (1 searches every column), for --start coarse
+    /// and for profiles whose harmonic ratio is undefined.
     #[arg(long, default_value_t = FitOptions::default().coarse_step)]
     coarse_step: usize,
     /// Constant indirect light: "harmonics" matches the profile's harmonics with a free
@@ -66,6 +73,12 @@ enum IndirectMode {
     Harmonics,
     Minimum,
     Off,
+}
+
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+enum StartMode {
+    Ratio,
+    Coarse,
 }
 
 #[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
@@ -106,8 +119,17 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         Some(n) => MatchDomain::Magnitudes { harmonics: usize::from(n) },
         None => MatchDomain::Profile,
     };
-    let options =
-        FitOptions { coarse_step: args.coarse_step.max(1), parabolic: !args.nearest, indirect, domain };
+    let start = match args.start {
+        StartMode::Ratio => SearchStart::HarmonicRatio,
+        StartMode::Coarse => SearchStart::CoarseScan,
+    };
+    let options = FitOptions {
+        coarse_step: args.coarse_step.max(1),
+        parabolic: !args.nearest,
+        indirect,
+        domain,
+        start,
+    };
     let mut out = std::io::stdout().lock();
     if args.format == Format::Table {
         writeln!(

@@ -9,6 +9,7 @@ pub mod geometry;
 pub mod glb;
 pub mod hdr;
 pub mod pixels;
+pub mod truth;
 pub mod undistort;
 pub mod write;
 
@@ -38,6 +39,11 @@ pub struct Face {
     pub model: dipolar_core::Model,
     /// Seconds per stage, in order.
     pub timings: Vec<(String, f64)>,
+    /// Seconds to merely read the per-pixel stage's input once (its floor, measured
+    /// after it on the same threads: [`pixels::stream_input_seconds`]).
+    pub stream_input_s: f64,
+    /// Errors against the capture's ground truth, or why there are none.
+    pub truth: Result<truth::TruthErrors, truth::NotCompared>,
 }
 
 /// Runs the whole fit on the capture in `dir`.
@@ -88,6 +94,8 @@ pub fn fit_capture(
     let (fits, mask) =
         pixels::fit_pixels(&merged, &geometry, &tables, compensation, &|n| progress.advance(n));
     lap("per-pixel fit", &mut timings);
+    let stream_input_s = pixels::stream_input_seconds(&merged, &geometry, sequence.stripes.period_px());
+    let truth = truth::compare(&manifest, dir, !lensed.is_ideal(), &fits, &mask)?;
     Ok(Face {
         width: merged.width,
         height: merged.height,
@@ -99,6 +107,8 @@ pub fn fit_capture(
         eta,
         model,
         timings,
+        stream_input_s,
+        truth,
     })
 }
 

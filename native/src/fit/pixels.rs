@@ -5,7 +5,7 @@
 use super::geometry::PixelGeometry;
 use super::hdr::Merged;
 use dipolar_core::sequence::PatternImage;
-use dipolar_core::{FitFlags, FitOptions, ProfileInput, ScatterTable, fit_profile};
+use dipolar_core::{FitFlags, FitOptions, ProfileFitter, ProfileInput, ScatterTable};
 use rayon::prelude::*;
 
 /// Smallest cosine to the projector or camera that is fitted (75 degrees).
@@ -93,27 +93,80 @@ pub fn fit_pixels(
     let full = merged.of(PatternImage::FullyLit).expect("validated sequences have a fully lit image");
     let stripes: Vec<&[[f32; 3]]> =
         (0..p).map(|index| merged.of(PatternImage::Stripe { index }).expect("validated")).collect();
-    geometry
-        .par_iter()
+    let width = (merged.width as usize).max(1);
+    // Row by row: each thread keeps its fitters' buffers, the progress bar moves per row.
+    let rows: Vec<Vec<(PixelFit, Reason)>> = geometry
+        .par_chunks(width)
         .enumerate()
-        .map(|(i, g)| {
-            let out = fit_one(i, g.as_ref(), merged, full, &stripes, tables, compensation);
-            progress(1);
-            out
-        })
-        .unzip()
+        .map_init(
+            || Scratch { fitters: tables.each_ref().map(ProfileFitter::new), profile: vec![0.0; p as usize] },
+            |scratch, (y, row)| {
+                let out = (row.iter().enumerate())
+                    .map(|(x, g)| {
+                        let inputs = Inputs { merged, full, stripes: &stripes, compensation };
+                        fit_one(y * width + x, g.as_ref(), &inputs, scratch)
+                    })
+                    .collect();
+                progress(row.len() as u64);
+                out
+            },
+        )
+        .collect();
+    rows.into_iter().flatten().unzip()
 }
 
-#[allow(clippy::too_many_arguments, reason = "one pixel's inputs, gathered by fit_pixels")]
+/// What every pixel's fit reads.
+struct Inputs<'a> {
+    merged: &'a Merged,
+    full: &'a [[f32; 3]],
+    stripes: &'a [&'a [[f32; 3]]],
+    compensation: &'a Compensation,
+}
+
+/// A thread's reusable buffers: one fitter per channel table, one profile.
+struct Scratch<'t> {
+    fitters: [ProfileFitter<'t>; 3],
+    profile: Vec<f64>,
+}
+
+/// The floor the per-pixel stage is measured against: seconds to read, once and on
+/// the same threads, every value it reads (the fully lit and the `P` stripe images,
+/// three channels, at every pixel with geometry). The fastest of three reads.
+pub fn stream_input_seconds(merged: &Merged, geometry: &[Option<PixelGeometry>], period: u32) -> f64 {
+    let full = merged.of(PatternImage::FullyLit).expect("validated sequences have a fully lit image");
+    let stripes: Vec<&[[f32; 3]]> =
+        (0..period).map(|index| merged.of(PatternImage::Stripe { index }).expect("validated")).collect();
+    let width = (merged.width as usize).max(1);
+    let read_once = || {
+        let start = std::time::Instant::now();
+        let sum: f64 = geometry
+            .par_chunks(width)
+            .enumerate()
+            .map(|(y, row)| {
+                let mut s = [0.0f32; 3];
+                for i in (0..row.len()).filter(|&x| row[x].is_some()).map(|x| y * width + x) {
+                    for image in std::iter::once(&full).chain(&stripes) {
+                        for c in 0..3 {
+                            s[c] += image[i][c];
+                        }
+                    }
+                }
+                f64::from(s[0] + s[1] + s[2])
+            })
+            .sum();
+        std::hint::black_box(sum);
+        start.elapsed().as_secs_f64()
+    };
+    (0..3).map(|_| read_once()).fold(f64::INFINITY, f64::min)
+}
+
 fn fit_one(
     i: usize,
     g: Option<&PixelGeometry>,
-    merged: &Merged,
-    full: &[[f32; 3]],
-    stripes: &[&[[f32; 3]]],
-    tables: &[ScatterTable; 3],
-    compensation: &Compensation,
+    inputs: &Inputs<'_>,
+    scratch: &mut Scratch<'_>,
 ) -> (PixelFit, Reason) {
+    let Inputs { merged, full, stripes, compensation } = *inputs;
     if merged.non_finite[i] {
         return (PixelFit::default(), Reason::NonFinite);
     }
@@ -133,7 +186,7 @@ fn fit_one(
     let pitch = if compensation.angle_aware_pitch { g.pitch_mm } else { g.facing_pitch_mm };
     let mut fit = PixelFit::default();
     let mut reason = if g.discontinuity { Reason::Discontinuity } else { Reason::Fitted };
-    let mut profile = vec![0.0; stripes.len()];
+    let profile = &mut scratch.profile;
     for c in 0..3 {
         let rd = f64::from(full[i][c]) / irradiance;
         for (v, s) in profile.iter_mut().zip(stripes) {
@@ -141,8 +194,8 @@ fn fit_one(
         }
         // The decoded column fixes the phase: 3x faster than estimating it per channel,
         // at the same accuracy (measured on the default capture).
-        let input = ProfileInput { rd, pitch_mm: pitch, profile: &profile, column_px: Some(g.column_px) };
-        let Ok(result) = fit_profile(&tables[c], &input, &compensation.options) else {
+        let input = ProfileInput { rd, pitch_mm: pitch, profile, column_px: Some(g.column_px) };
+        let Ok(result) = scratch.fitters[c].fit(&input, &compensation.options) else {
             return (PixelFit::default(), Reason::NoEstimate);
         };
         let Some(e) = result.estimate else {

@@ -137,5 +137,35 @@ fn report(
             "rd": stats(&|i| face.fits[i].rd),
         },
         "maps": maps,
+        "per_pixel_speed": speed(face),
+        "truth_errors": truth_errors(face),
     })
+}
+
+/// The per-pixel stage against its floor, streaming its input once.
+fn speed(face: &Face) -> serde_json::Value {
+    let stage = face.timings.iter().find(|(s, _)| s == "per-pixel fit").map_or(0.0, |t| t.1);
+    let pixels = face.geometry.iter().filter(|g| g.is_some()).count();
+    json!({
+        "stage_s": stage,
+        "stream_input_s": face.stream_input_s,
+        "pixels_read": pixels,
+        "threads": rayon::current_num_threads(),
+        "times_stream": if face.stream_input_s > 0.0 { stage / face.stream_input_s } else { 0.0 },
+    })
+}
+
+/// Median and 90th-percentile relative errors against the capture's ground truth, or
+/// `null` (a real capture, or one whose lens makes the pixels differ).
+fn truth_errors(face: &Face) -> serde_json::Value {
+    let Ok(t) = &face.truth else { return serde_json::Value::Null };
+    let per = |v: &[[f64; 3]; 3]| -> serde_json::Value {
+        super::truth::COMPARED
+            .iter()
+            .zip(v)
+            .map(|((name, _), c)| (name.to_string(), json!({ "R": c[0], "G": c[1], "B": c[2] })))
+            .collect::<serde_json::Map<_, _>>()
+            .into()
+    };
+    json!({ "pixels": t.pixels, "median": per(&t.median), "p90": per(&t.p90) })
 }

@@ -8,7 +8,7 @@ use crate::fit::{Face, fit_capture};
 use crate::scene;
 use crate::sim::run::{Options, Simulation, simulate};
 use anyhow::{Context, Result};
-use dipolar_core::{FitOptions, Indirect, MatchDomain};
+use dipolar_core::{FitOptions, Indirect, MatchDomain, SearchStart};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -59,9 +59,16 @@ pub fn fit_on_images(r: &mut Report, quick: bool) -> Result<()> {
     let options = |f: FitOptions| Compensation { options: f, ..Compensation::default() };
     let base = FitOptions::default();
     let variants: Vec<(&str, Compensation)> = vec![
-        ("default (profile, parabolic, harmonic indirect)", Compensation::default()),
+        ("default (profile, parabolic, harmonic indirect, ratio start)", Compensation::default()),
         ("nearest grid point (no parabola)", options(FitOptions { parabolic: false, ..base })),
-        ("coarse stride 8", options(FitOptions { coarse_step: 8, ..base })),
+        (
+            "coarse pass every 32 columns instead of the ratio start",
+            options(FitOptions { start: SearchStart::CoarseScan, ..base }),
+        ),
+        (
+            "coarse pass every 8 columns",
+            options(FitOptions { start: SearchStart::CoarseScan, coarse_step: 8, ..base }),
+        ),
         (
             "4 harmonic magnitudes",
             options(FitOptions { domain: MatchDomain::Magnitudes { harmonics: 4 }, ..base }),

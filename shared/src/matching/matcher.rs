@@ -1,23 +1,27 @@
 //! The per-pixel search behind [`super::fit_profile`]: the table row interpolated by
-//! `rd`, the model's DFT at the pixel's phase, the squared error (whole profile or
-//! harmonic magnitudes, with a fixed or free offset), the search along `ld` and the
-//! assembly of the result.
+//! `rd`, the data's DFT and its projection at the pixel's phase, the squared error of a
+//! candidate column (whole profile or harmonic magnitudes, with a fixed or free
+//! offset), the search along `ld` and the assembly of the result.
+//!
+//! A grid column costs one dot product per row with the projected data plus the
+//! table's stored quadratic forms (`table/forms.rs`); off the grid (the column
+//! refinement, the paper's minimum method) [`exact`] builds the model's DFT itself.
 
-use super::{Estimate, FitFlags, FitOptions, ProfileFit, ProfileInput, TRUNCATION_LIMIT};
+use super::{Estimate, FitFlags, FitOptions, ProfileFit, ProfileInput, SearchStart, TRUNCATION_LIMIT};
 use crate::medium::Medium;
-use crate::stripes::wrap;
-use crate::synth::profile_from_transfer;
-use crate::table::ScatterTable;
+use crate::table::{ScatterTable, evaluate_form};
 use alloc::vec;
 use alloc::vec::Vec;
 use core::f64::consts::PI;
+
+mod exact;
 
 /// A minimum found along the row.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Found {
     /// Continuous column coordinate of the minimum.
     pub(super) x: f64,
-    /// Error at the grid minimum.
+    /// Error at the minimum (the parabola's vertex value, at most the grid minimum's).
     pub(super) ssd: f64,
     /// Second difference of the error around the grid minimum (per column^2); 0 at an edge.
     pub(super) curvature: f64,
@@ -25,336 +29,304 @@ pub(super) struct Found {
     pub(super) scale: f64,
 }
 
-/// One stored harmonic's contribution to one DFT bin at this pixel's phase.
-#[derive(Debug, Clone, Copy)]
-struct Term {
-    /// Index into `tau` (harmonic `n - 1`).
-    harmonic: usize,
-    /// DFT bin `j - 1`, `j = 1..=P/2`.
-    bin: usize,
-    re: f64,
-    im: f64,
-}
-
-/// Per-pixel state of the search: row interpolation, phase factors, scratch buffers.
+/// Per-profile state of the search, its buffers reused from profile to profile.
 pub(super) struct Matcher<'t> {
     table: &'t ScatterTable,
     rows: (usize, usize, f64),
-    terms: Vec<Term>,
     pub(super) column: f64,
-    tau: Vec<f64>,
-    /// Harmonics of `tau` above [`TAU_NEGLIGIBLE`] for the entry last loaded.
-    active: usize,
-    /// Entries of `tau` that may be non-zero (written by the last load).
-    loaded: usize,
-    /// `(cos, sin)(2 pi m / P)`, `m = 0..P`.
-    twiddle: &'t [(f64, f64)],
-    model: Vec<(f64, f64)>,
-    data: Vec<(f64, f64)>,
-    /// `|D_j|` of the data, `j = 1..=P/2`.
-    data_magnitude: Vec<f64>,
     /// Harmonics compared by magnitude; 0 compares the whole profile.
     magnitudes: usize,
+    /// DFT bins `j = 1..=P/2` of the area-normalised readings.
+    data: Vec<(f64, f64)>,
+    /// `|D_j|`.
+    data_magnitude: Vec<f64>,
+    /// `|D|^2` (bins weighted 2, the Nyquist bin 1).
+    dd: f64,
+    /// Interleaved `(re, im)` sums of the DFT.
+    dft_scratch: Vec<f64>,
+    /// `(cos, sin)(2 pi k phi)`, `k = 0..`: phase factors of aliases and stored forms.
+    cos_k: Vec<f64>,
+    sin_k: Vec<f64>,
+    /// `g_n` with `Re <M, D> = sum_n tau_n g_n` at this phase and data.
+    projection: Vec<f64>,
+    /// Errors and scales of grid columns evaluated in this search (NaN: not yet).
+    cache: Vec<(f64, f64)>,
+    /// The off-grid model's state.
+    exact: exact::Exact,
 }
 
-/// Below this, a harmonic's transfer changes no fit (readings are normalised to sum 1).
-const TAU_NEGLIGIBLE: f64 = 1e-10;
-
 impl<'t> Matcher<'t> {
-    /// `magnitudes`: harmonics compared by magnitude, 0 for the whole profile.
-    pub(super) fn new(
-        table: &'t ScatterTable,
+    /// Buffers for profiles against `table`.
+    pub(super) fn new(table: &'t ScatterTable) -> Self {
+        let spec = table.spec();
+        let bins = spec.stripes.period_px() as usize / 2;
+        let terms = table.aliases().terms();
+        Self {
+            table,
+            rows: (0, 1, 0.0),
+            column: 0.0,
+            magnitudes: 0,
+            data: vec![(0.0, 0.0); bins],
+            data_magnitude: vec![0.0; bins],
+            dd: 0.0,
+            dft_scratch: vec![0.0; 2 * bins],
+            cos_k: vec![0.0; terms],
+            sin_k: vec![0.0; terms],
+            projection: vec![0.0; spec.harmonics],
+            cache: vec![(f64::NAN, 0.0); spec.ld_steps],
+            exact: exact::Exact::new(spec.harmonics, bins),
+        }
+    }
+
+    /// Starts a profile: its row by `rd`, its readings, its projector coordinate
+    /// `column`; `magnitudes`: harmonics compared by magnitude, 0 for the whole profile.
+    pub(super) fn start(
+        &mut self,
         rd: f64,
+        raw: &[f64],
         column: f64,
         magnitudes: usize,
         flags: &mut FitFlags,
-    ) -> Self {
-        let spec = table.spec();
-        let p = spec.stripes.period_px() as usize;
-        let y = table.rd_coordinate(rd);
+    ) {
+        let spec = self.table.spec();
+        let y = self.table.rd_coordinate(rd);
         let last = (spec.rd_steps - 1) as f64;
         if !(0.0..=last).contains(&y) {
             *flags |= FitFlags::RD_BEYOND_TABLE;
         }
         let y = y.clamp(0.0, last);
         let i0 = (libm::floor(y) as usize).min(spec.rd_steps - 2);
-        let rows = (i0, i0 + 1, y - i0 as f64);
-        // A harmonic n of the model, (P/2)(a_n/w) tau_n e^{i 2 pi n phi / P}, lands in DFT
-        // bin n mod P and its conjugate in bin P - (n mod P); keep bins 1..=P/2.
-        let bins = p / 2;
-        let mut matcher = Self {
-            table,
-            rows,
-            terms: Vec::with_capacity(2 * spec.harmonics),
-            column,
-            tau: vec![0.0; spec.harmonics],
-            active: spec.harmonics,
-            loaded: 0,
-            twiddle: table.twiddle(),
-            model: vec![(0.0, 0.0); bins],
-            data: vec![(0.0, 0.0); bins],
-            data_magnitude: vec![0.0; bins],
-            magnitudes,
-        };
-        if magnitudes == 0 {
-            matcher.set_column(column); // magnitudes need no phase factors
-        }
-        matcher
+        self.rows = (i0, i0 + 1, y - i0 as f64);
+        self.magnitudes = magnitudes;
+        self.load_data(raw);
+        self.set_column(column);
     }
 
-    /// Rebuilds the phase factors for projector coordinate `column`.
-    fn set_column(&mut self, column: f64) {
-        let spec = self.table.spec();
-        let p = spec.stripes.period_px() as usize;
-        let w = f64::from(spec.stripes.width_px());
-        let bins = p / 2;
-        let phi = 0.5 * w - column;
-        self.terms.clear();
-        // e^{i 2 pi n phi / P} by rotation, one complex product per harmonic.
-        let theta = 2.0 * PI * phi / p as f64;
-        let (step_re, step_im) = (libm::cos(theta), libm::sin(theta));
-        let (mut rot_re, mut rot_im) = (1.0, 0.0);
-        for n in 1..=spec.harmonics {
-            (rot_re, rot_im) = (rot_re * step_re - rot_im * step_im, rot_re * step_im + rot_im * step_re);
-            let r = n % p;
-            let c = self.table.box_weights()[n - 1];
-            if r == 0 || c == 0.0 {
-                continue; // a_n = 0 at multiples of P/gcd(P, w)
-            }
-            let (re, im) = (c * rot_re, c * rot_im);
-            if r <= bins {
-                self.terms.push(Term { harmonic: n - 1, bin: r - 1, re, im });
-            }
-            if p - r <= bins {
-                self.terms.push(Term { harmonic: n - 1, bin: p - r - 1, re, im: -im });
-            }
-        }
+    /// The pixel's projector coordinate: phase factors and the data's projection.
+    pub(super) fn set_column(&mut self, column: f64) {
         self.column = column;
-    }
-
-    /// Pattern search on the column at fixed `ld` column `x`: steps of 1/2, 1/4, ...
-    /// 1/128 pixel, keeping whichever of the three candidates fits best.
-    pub(super) fn refine_column(&mut self, x: f64, free_offset: bool) {
-        let period = f64::from(self.table.spec().stripes.period_px());
-        let mut centre = self.column;
-        let mut best = self.ssd(x, free_offset);
-        let mut step = 0.5;
-        while step >= 1.0 / 128.0 {
-            for candidate in [centre - step, centre + step] {
-                self.set_column(candidate);
-                let e = self.ssd(x, free_offset);
-                if e < best {
-                    best = e;
-                    centre = candidate;
-                }
-            }
-            step *= 0.5;
+        self.exact.invalidate();
+        if self.magnitudes > 0 {
+            return; // magnitudes need no phase
         }
-        self.set_column(wrap(centre, period));
-    }
-
-    /// `tau` of continuous column `x`, interpolated linearly between rows and columns.
-    pub(super) fn load_tau(&mut self, x: f64) {
-        self.load_tau_upto(x, self.tau.len());
-    }
-
-    /// [`Self::load_tau`] for the first `count` harmonics only (the rest zero).
-    fn load_tau_upto(&mut self, x: f64, count: usize) {
-        let (i0, i1, f) = self.rows;
-        let last = self.table.spec().ld_steps - 1;
-        let j0 = (libm::floor(x).max(0.0) as usize).min(last);
-        let j1 = (j0 + 1).min(last);
-        let g = (x - j0 as f64).clamp(0.0, 1.0);
-        let t = self.table;
-        let (a0, b0) = (t.entry(i0, j0), t.entry(i1, j0));
-        let lerp = |a: &[f32], b: &[f32], n: usize| f64::from(a[n]) + f * (f64::from(b[n]) - f64::from(a[n]));
-        // tau_n falls monotonically with n: stop where it no longer matters.
-        self.active = count.min(self.tau.len());
-        if g == 0.0 {
-            // On a grid column (every step of the search but the last): one column.
-            for (n, o) in self.tau.iter_mut().enumerate().take(self.active) {
-                *o = lerp(a0, b0, n);
-                if *o < TAU_NEGLIGIBLE {
-                    self.active = n;
-                    break;
-                }
-            }
-        } else {
-            let (a1, b1) = (t.entry(i0, j1), t.entry(i1, j1));
-            for (n, o) in self.tau.iter_mut().enumerate().take(self.active) {
-                let (c0, c1) = (lerp(a0, b0, n), lerp(a1, b1, n));
-                *o = c0 + g * (c1 - c0);
-                if *o < TAU_NEGLIGIBLE {
-                    self.active = n;
-                    break;
-                }
-            }
+        let spec = self.table.spec();
+        let p = spec.stripes.period_px() as f64;
+        let phi = 0.5 * f64::from(spec.stripes.width_px()) - column;
+        // s^k = e^{i 2 pi k phi} by rotation.
+        let (step_re, step_im) = (libm::cos(2.0 * PI * phi), libm::sin(2.0 * PI * phi));
+        let (mut re, mut im) = (1.0, 0.0);
+        for (c, s) in self.cos_k.iter_mut().zip(self.sin_k.iter_mut()) {
+            (*c, *s) = (re, im);
+            (re, im) = (re * step_re - im * step_im, re * step_im + im * step_re);
         }
-        // Zero what the previous load left beyond this one's reach.
-        let (active, loaded) = (self.active, self.loaded);
-        if loaded > active {
-            self.tau[active..loaded].fill(0.0);
+        // E_j = conj(D_j) e^{i 2 pi j phi / P}, then g_n = w_j c_n Re(s^{+-q} E_j).
+        let theta = 2.0 * PI * phi / p;
+        let (step_re, step_im) = (libm::cos(theta), libm::sin(theta));
+        let (mut re, mut im) = (1.0, 0.0);
+        let rotated = &mut self.exact.scratch_bins;
+        for (e, d) in rotated.iter_mut().zip(&self.data) {
+            (re, im) = (re * step_re - im * step_im, re * step_im + im * step_re);
+            *e = (d.0 * re + d.1 * im, d.0 * im - d.1 * re);
         }
-        self.loaded = active;
+        self.projection.fill(0.0);
+        for m in self.table.aliases().members() {
+            let e = rotated[m.bin];
+            let (c, s) = (self.cos_k[m.q], self.sin_k[m.q]);
+            self.projection[m.harmonic] += m.weight * (c * e.0 - m.sign * s * e.1);
+        }
     }
 
-    /// DFT bins 1..=P/2 of the area-normalised readings.
+    /// Replaces the readings (same pixel, same phase).
+    pub(super) fn load(&mut self, raw: &[f64]) {
+        self.load_data(raw);
+        let column = self.column;
+        self.set_column(column);
+    }
+
     fn load_data(&mut self, raw: &[f64]) {
         let p = raw.len();
         let sum: f64 = raw.iter().sum();
-        for (j, d) in self.data.iter_mut().enumerate() {
-            let (mut re, mut im) = (0.0, 0.0);
-            for (k, v) in raw.iter().enumerate() {
-                let (c, s) = self.twiddle[(j + 1) * k % p];
-                re += v * c;
-                im -= v * s;
+        // Reading by reading into every bin: independent lanes, no modulo.
+        let acc = &mut self.dft_scratch;
+        acc.fill(0.0);
+        for (v, row) in raw.iter().zip(self.table.dft_rows().chunks_exact(acc.len())) {
+            for (a, m) in acc.iter_mut().zip(row) {
+                *a += v * m;
             }
-            *d = (re / sum, im / sum);
         }
-        for (m, d) in self.data_magnitude.iter_mut().zip(&self.data) {
+        self.dd = 0.0;
+        for (j, ((d, m), pair)) in
+            self.data.iter_mut().zip(self.data_magnitude.iter_mut()).zip(acc.chunks_exact(2)).enumerate()
+        {
+            *d = (pair[0] / sum, pair[1] / sum);
             *m = libm::hypot(d.0, d.1);
+            let weight = if 2 * (j + 1) == p { 1.0 } else { 2.0 };
+            self.dd += weight * (d.0 * d.0 + d.1 * d.1);
         }
     }
 
     /// Sum of squared differences between the normalised data and column `x`
-    /// (Parseval: `sum_k e_k^2 = (1/P) sum_j |E_j|^2`, bins j and P - j conjugate).
-    fn ssd(&mut self, x: f64, free_offset: bool) -> f64 {
-        self.ssd_and_scale(x, free_offset).0
-    }
-
-    /// [`Self::ssd`], and the scale of the model's harmonics: 1 with a fixed offset,
-    /// else the least-squares `kappa = Re<M, D> / <M, M>` (the DC term then fits exactly).
+    /// (Parseval: `sum_k e_k^2 = (1/P) sum_j |E_j|^2`, bins j and P - j conjugate), and
+    /// the scale of the model's harmonics: 1 with a fixed offset, else the
+    /// least-squares `kappa = Re<M, D> / <M, M>` (the DC term then fits exactly).
     fn ssd_and_scale(&mut self, x: f64, free_offset: bool) -> (f64, f64) {
         if self.magnitudes > 0 {
             return self.magnitude_ssd_and_scale(x, free_offset);
         }
-        self.load_tau(x);
-        self.model.iter_mut().for_each(|m| *m = (0.0, 0.0));
-        for t in &self.terms {
-            if t.harmonic >= self.active {
-                break; // terms are in harmonic order
-            }
-            let tau = self.tau[t.harmonic];
-            let m = &mut self.model[t.bin];
-            m.0 += tau * t.re;
-            m.1 += tau * t.im;
-        }
         let p = self.table.spec().stripes.period_px() as usize;
-        let (mut dd, mut mm, mut md) = (0.0, 0.0, 0.0);
-        for (j, (d, m)) in self.data.iter().zip(&self.model).enumerate() {
-            let weight = if 2 * (j + 1) == p { 1.0 } else { 2.0 };
-            dd += weight * (d.0 * d.0 + d.1 * d.1);
-            mm += weight * (m.0 * m.0 + m.1 * m.1);
-            md += weight * (m.0 * d.0 + m.1 * d.1);
-        }
-        Self::scaled_error(dd, mm, md, free_offset, p)
-    }
-
-    /// The error `|D - kappa M|^2 / P` from the sums `dd = |D|^2`, `mm = |M|^2`,
-    /// `md = Re<M, D>`, with `kappa = 1` or (free offset) the least-squares scale.
-    fn scaled_error(dd: f64, mm: f64, md: f64, free_offset: bool, p: usize) -> (f64, f64) {
-        if free_offset && md <= 0.0 {
-            // The model's harmonics point away from the data's: nothing is explained.
-            return (dd / p as f64, 0.0);
-        }
-        let kappa = if free_offset && mm > 0.0 { md / mm } else { 1.0 };
-        let s = dd - 2.0 * kappa * md + kappa * kappa * mm;
-        if !s.is_finite() {
-            return (f64::INFINITY, kappa);
-        }
-        (s.max(0.0) / p as f64, kappa)
-    }
-
-    /// The error on the magnitudes of the first `self.magnitudes` harmonics: model
-    /// `|M_j| = |(P/2) a_j / w| tau_j`, aliasing neglected.
-    fn magnitude_ssd_and_scale(&mut self, x: f64, free_offset: bool) -> (f64, f64) {
-        let count = self.magnitudes;
-        self.load_tau_upto(x, count);
-        let p = self.table.spec().stripes.period_px() as usize;
-        let weights = self.table.box_weights();
-        let (mut dd, mut mm, mut md) = (0.0, 0.0, 0.0);
-        let terms = weights.iter().zip(&self.tau).zip(&self.data_magnitude).take(count);
-        for (j, ((box_weight, tau), &d)) in terms.enumerate() {
-            let weight = if 2 * (j + 1) == p { 1.0 } else { 2.0 };
-            let m = box_weight.abs() * tau;
-            dd += weight * d * d;
-            mm += weight * m * m;
-            md += weight * m * d;
-        }
-        Self::scaled_error(dd, mm, md, free_offset, p)
-    }
-
-    /// Coarse pass every `coarse_step` columns, a full pass around the best, then a
-    /// parabola through the grid minimum and its neighbours.
-    pub(super) fn search(&mut self, raw: &[f64], options: &FitOptions, free_offset: bool) -> Found {
-        self.load_data(raw);
-        let n = self.table.spec().ld_steps;
-        let step = options.coarse_step.clamp(1, n);
-        let mut cache = vec![f64::NAN; n];
-        let mut eval = |m: &mut Self, j: usize| {
-            if cache[j].is_nan() {
-                cache[j] = m.ssd(j as f64, free_offset);
-            }
-            cache[j]
+        let (mm, md) = if x >= 0.0 && x == libm::floor(x) && (x as usize) < self.table.spec().ld_steps {
+            self.grid_sums(x as usize)
+        } else {
+            self.exact_sums(x)
         };
-        let mut best = 0;
-        let mut coarse: Vec<usize> = (0..n).step_by(step).collect();
-        if coarse.last() != Some(&(n - 1)) {
-            coarse.push(n - 1);
+        scaled_error(self.dd, mm, md, free_offset, p)
+    }
+
+    /// `(|M|^2, Re <M, D>)` of grid column `j` (rows interpolated): the stored forms at
+    /// this phase and one dot product with the projected data per row (table/forms.rs).
+    pub(super) fn grid_sums(&self, j: usize) -> (f64, f64) {
+        let (i0, i1, f) = self.rows;
+        let t = self.table;
+        let (own0, cross0) = t.forms(i0, j);
+        let (q0, md0) = (evaluate_form(own0, &self.cos_k), dot(t.entry(i0, j), &self.projection));
+        if f == 0.0 {
+            return (q0, md0);
         }
-        for &j in &coarse {
-            if eval(self, j) < eval(self, best) {
-                best = j;
+        let (own1, _) = t.forms(i1, j);
+        let (q1, md1) = (evaluate_form(own1, &self.cos_k), dot(t.entry(i1, j), &self.projection));
+        let cross = evaluate_form(cross0, &self.cos_k);
+        let h = 1.0 - f;
+        (h * h * q0 + 2.0 * f * h * cross + f * f * q1, h * md0 + f * md1)
+    }
+
+    /// Error and scale of grid column `j`, evaluated once per search.
+    fn eval(&mut self, j: usize, free_offset: bool) -> (f64, f64) {
+        if self.cache[j].0.is_nan() {
+            self.cache[j] = self.ssd_and_scale(j as f64, free_offset);
+        }
+        self.cache[j]
+    }
+
+    fn error(&mut self, j: usize, free_offset: bool) -> f64 {
+        self.eval(j, free_offset).0
+    }
+
+    /// The column where the model's ratio of the two lowest harmonics
+    /// (`|c_b| tau_b / |c_a| tau_a`, falling with `ld`) meets the data's `|D_b| / |D_a|`:
+    /// offset and scale free, aliasing neglected, so a start, not an answer. `None` when
+    /// the data's lower harmonic is empty or the pattern lacks two low harmonics.
+    fn ratio_guess(&self) -> Option<usize> {
+        let (a, b) = self.table.low_harmonics()?;
+        let (da, db) = (self.data_magnitude[a], self.data_magnitude[b]);
+        if !(da > 0.0 && db.is_finite()) {
+            return None;
+        }
+        let target = db / da;
+        let (i0, i1, f) = self.rows;
+        let t = self.table;
+        let ratio = |j: usize| {
+            let (x, y) = (t.low_ratio(i0, j).unwrap_or(0.0), t.low_ratio(i1, j).unwrap_or(0.0));
+            x + f * (y - x)
+        };
+        // First column at or below the data's ratio.
+        let (mut lo, mut hi) = (0, t.spec().ld_steps - 1);
+        if ratio(lo) <= target {
+            return Some(lo);
+        }
+        if ratio(hi) > target {
+            return Some(hi);
+        }
+        while hi - lo > 1 {
+            let mid = (lo + hi) / 2;
+            if ratio(mid) <= target {
+                hi = mid;
+            } else {
+                lo = mid;
             }
         }
-        // The error is smooth along the row: narrow the bracket around the coarse
-        // minimum by golden-section steps on the grid, then scan what is left.
-        let (mut lo, mut hi) = (best.saturating_sub(step), (best + step).min(n - 1));
+        Some(hi)
+    }
+
+    /// From `start`, steps downhill (1, 2, 4, ... columns) until the error rises again:
+    /// a bracket `(lo, hi)` around a grid minimum.
+    fn walk_downhill(&mut self, start: usize, free_offset: bool) -> (usize, usize) {
+        let last = self.table.spec().ld_steps - 1;
+        let e0 = self.error(start, free_offset);
+        let up = start < last && self.error(start + 1, free_offset) < e0;
+        let down = !up && start > 0 && self.error(start - 1, free_offset) < e0;
+        if !up && !down {
+            return (start.saturating_sub(1), (start + 1).min(last));
+        }
+        let next_of = |j: usize, step: usize| if up { (j + step).min(last) } else { j.saturating_sub(step) };
+        let (mut prev, mut cur, mut step) = (start, next_of(start, 1), 1);
+        loop {
+            step *= 2;
+            let next = next_of(cur, step);
+            if next == cur || self.error(next, free_offset) >= self.error(cur, free_offset) {
+                return if up { (prev, next) } else { (next, prev) };
+            }
+            (prev, cur) = (cur, next);
+        }
+    }
+
+    /// The grid minimum along the row, then a parabola through it and its neighbours.
+    /// Start: `near` (a column known to be close), else as `options.start` says — the
+    /// harmonic-ratio guess and a downhill walk, or a coarse pass every `coarse_step`
+    /// columns; either way a golden-section narrowing on the grid and a scan of what is
+    /// left.
+    pub(super) fn search(&mut self, options: &FitOptions, free_offset: bool, near: Option<f64>) -> Found {
+        self.cache.fill((f64::NAN, 0.0));
+        let n = self.table.spec().ld_steps;
+        let guess = match (near, options.start) {
+            (Some(x), _) => Some((libm::round(x).max(0.0) as usize).min(n - 1)),
+            (None, SearchStart::HarmonicRatio) if self.magnitudes == 0 => self.ratio_guess(),
+            _ => None,
+        };
+        let (mut lo, mut hi) = match guess {
+            Some(start) => self.walk_downhill(start, free_offset),
+            None => {
+                let step = options.coarse_step.clamp(1, n);
+                let mut best = 0;
+                for j in (0..n).step_by(step).chain(core::iter::once(n - 1)) {
+                    if self.error(j, free_offset) < self.error(best, free_offset) {
+                        best = j;
+                    }
+                }
+                (best.saturating_sub(step), (best + step).min(n - 1))
+            }
+        };
+        // The error is smooth along the row: narrow the bracket by golden-section steps
+        // on the grid, then scan what is left.
         while hi - lo > 3 {
             let d = ((hi - lo) as f64 * 0.381_966) as usize;
             let (m1, m2) = (lo + d.max(1), hi - d.max(1));
-            if eval(self, m1) <= eval(self, m2) {
+            if self.error(m1, free_offset) <= self.error(m2, free_offset) {
                 hi = m2;
             } else {
                 lo = m1;
             }
         }
+        let mut best = lo;
         for j in lo..=hi {
-            if eval(self, j) < eval(self, best) {
+            if self.error(j, free_offset) < self.error(best, free_offset) {
                 best = j;
             }
         }
-        let s0 = eval(self, best);
+        let (s0, k0) = self.eval(best, free_offset);
         if best == 0 || best == n - 1 {
-            let scale = self.ssd_and_scale(best as f64, free_offset).1;
-            return Found { x: best as f64, ssd: s0, curvature: 0.0, scale };
+            return Found { x: best as f64, ssd: s0, curvature: 0.0, scale: k0 };
         }
-        let (sm, sp) = (eval(self, best - 1), eval(self, best + 1));
+        let (sm, km) = self.eval(best - 1, free_offset);
+        let (sp, kp) = self.eval(best + 1, free_offset);
         let curvature = sm - 2.0 * s0 + sp;
-        let mut x = best as f64;
-        if options.parabolic && curvature > 0.0 {
-            x += (0.5 * (sm - sp) / curvature).clamp(-0.5, 0.5);
+        if !(options.parabolic && curvature > 0.0) {
+            return Found { x: best as f64, ssd: s0, curvature, scale: k0 };
         }
-        let (ssd, scale) = self.ssd_and_scale(x, free_offset);
-        Found { x, ssd: ssd.min(s0), curvature, scale }
-    }
-
-    /// The area-normalised model profile (sum 1) at `found`, in real space.
-    pub(super) fn model_profile(&mut self, found: &Found) -> Vec<f64> {
-        self.load_tau(found.x);
-        let spec = *self.table.spec();
-        let mut out = vec![0.0; spec.stripes.period_px() as usize];
-        let tau = &self.tau;
-        profile_from_transfer(
-            &spec.stripes,
-            self.column,
-            spec.harmonics,
-            |n| if n == 0 { 1.0 } else { tau[n - 1] },
-            &mut out,
-        );
-        let w = f64::from(spec.stripes.width_px());
-        out.iter_mut().for_each(|v| *v /= w);
-        out
+        // The vertex, and the error and scale there on the parabolas through the three.
+        let d = (0.5 * (sm - sp) / curvature).clamp(-0.5, 0.5);
+        let on_parabola = |m: f64, o: f64, p: f64| o + 0.5 * d * (p - m) + 0.5 * d * d * (m - 2.0 * o + p);
+        let ssd = on_parabola(sm, s0, sp).clamp(0.0, s0);
+        Found { x: best as f64 + d, ssd, curvature, scale: on_parabola(km, k0, kp) }
     }
 
     pub(super) fn finish(
@@ -416,4 +388,33 @@ impl<'t> Matcher<'t> {
             flags,
         }
     }
+}
+
+/// The error `|D - kappa M|^2 / P` from the sums `dd = |D|^2`, `mm = |M|^2`,
+/// `md = Re<M, D>`, with `kappa = 1` or (free offset) the least-squares scale.
+fn scaled_error(dd: f64, mm: f64, md: f64, free_offset: bool, p: usize) -> (f64, f64) {
+    if free_offset && md <= 0.0 {
+        // The model's harmonics point away from the data's: nothing is explained.
+        return (dd / p as f64, 0.0);
+    }
+    let kappa = if free_offset && mm > 0.0 { md / mm } else { 1.0 };
+    let s = dd - 2.0 * kappa * md + kappa * kappa * mm;
+    if !s.is_finite() {
+        return (f64::INFINITY, kappa);
+    }
+    (s.max(0.0) / p as f64, kappa)
+}
+
+/// `sum_n a_n g_n` in `f64`, four lanes.
+#[inline]
+fn dot(a: &[f32], g: &[f64]) -> f64 {
+    let mut lanes = [0.0f64; 4];
+    let (a4, g4) = (a.chunks_exact(4), g.chunks_exact(4));
+    let tail: f64 = a4.remainder().iter().zip(g4.remainder()).map(|(x, y)| f64::from(*x) * y).sum();
+    for (x, y) in a4.zip(g4) {
+        for l in 0..4 {
+            lanes[l] += f64::from(x[l]) * y[l];
+        }
+    }
+    lanes.iter().sum::<f64>() + tail
 }

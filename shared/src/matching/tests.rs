@@ -146,7 +146,8 @@ fn model_profile_is_the_entry_profile() {
     let t = table(Channel::G);
     for (i, j) in [(10, 200), (150, 40), (60, 120)] {
         let mut flags = FitFlags::empty();
-        let mut m = Matcher::new(t, t.rd(i), 3.3, 0, &mut flags);
+        let mut m = Matcher::new(t);
+        m.start(t.rd(i), &[1.0; 40], 3.3, 0, &mut flags);
         // Load a sharp entry first, as the coarse pass does, then the one under test.
         m.load_tau(0.0);
         let got = m.model_profile(&Found { x: j as f64, ssd: 0.0, curvature: 0.0, scale: 1.0 });
@@ -338,5 +339,38 @@ fn estimates_the_column_from_the_profile() {
         let d = (f.column_px - u).rem_euclid(40.0);
         assert!(d.min(40.0 - d) < 0.02, "u {u}: estimated {}", f.column_px);
         assert!(f.flags.contains(FitFlags::PHASE_ESTIMATED));
+    }
+}
+
+/// The grid's stored quadratic forms (`table/forms.rs`) and the data's projection give
+/// the same `|M|^2` and `Re <M, D>` as the model built harmonic by harmonic, at any
+/// phase, row interpolation and column, for arbitrary readings.
+#[test]
+fn grid_sums_equal_the_term_by_term_model() {
+    let mut rng = XorShift::new(7);
+    for channel in [Channel::R, Channel::G, Channel::B] {
+        let t = table(channel);
+        let mut m = Matcher::new(t);
+        let (lo, hi) = (t.spec().rd_min, t.spec().rd_max);
+        for _ in 0..40 {
+            let rd = lo + (hi - lo) * rng.uniform();
+            let column = 40.0 * rng.uniform();
+            let profile: Vec<f64> = (0..40).map(|_| 0.1 + rng.uniform()).collect();
+            let mut flags = FitFlags::empty();
+            m.start(rd, &profile, column, 0, &mut flags);
+            for j in [0, 1, 17, 100, 254, 255, (255.0 * rng.uniform()) as usize] {
+                let (grid_mm, grid_md) = m.grid_sums(j);
+                let (mm, md) = m.exact_sums(j as f64);
+                // The term-by-term model drops harmonics below 1e-10.
+                assert!(
+                    (grid_mm - mm).abs() <= 1e-9 * mm.abs() + 1e-12,
+                    "{channel:?} j {j}: {grid_mm} vs {mm}"
+                );
+                assert!(
+                    (grid_md - md).abs() <= 1e-9 * md.abs() + 1e-9,
+                    "{channel:?} j {j}: {grid_md} vs {md}"
+                );
+            }
+        }
     }
 }
