@@ -183,8 +183,6 @@ const FLAT_MODULATION: f64 = 1e-6;
 const MIN_MODULATED_FRACTION: f64 = 0.05;
 /// Most alternations of column refinement and `ld` search when the column is estimated.
 const PHASE_ROUNDS: usize = 6;
-/// Truncation bound above which the fit says the table lacks harmonics.
-const TRUNCATION_LIMIT: f64 = 1e-3;
 
 /// Fits one profile. See the module documentation for the steps. For many profiles
 /// against one table, [`ProfileFitter`] reuses its buffers.

@@ -169,6 +169,13 @@ impl TableSpec {
     }
 }
 
+/// Below this, a harmonic's transfer changes no fit (readings are normalised to sum 1).
+pub const TAU_NEGLIGIBLE: f64 = 1e-10;
+
+/// Truncation bound (largest error from the dropped harmonics, relative to the mean
+/// reading) above which a fit says the table lacks harmonics.
+pub const TRUNCATION_LIMIT: f64 = 1e-3;
+
 /// Most stored harmonics per stripe period (the default is 4; the forms' per-bin
 /// buffers hold `2 x` this many aliases, `table/forms.rs`).
 pub const MAX_HARMONICS_PER_PERIOD: usize = 30;
@@ -247,6 +254,14 @@ pub struct ScatterTable {
     /// Per entry `[rd][ld]`: `|c_b| tau_b / (|c_a| tau_a)` of those two (0 where
     /// `tau_a = 0`), the matcher's starting guess; falls with `ld`.
     low_ratio: Vec<f32>,
+    /// Per entry `[rd][ld]`: how many leading harmonics are at least [`TAU_NEGLIGIBLE`]
+    /// (`tau_n` falls with `n`; the rest change no fit).
+    active: Vec<u16>,
+    /// Per row: the continuous `ld` column below which [`Self::truncation_bound`] exceeds
+    /// [`TRUNCATION_LIMIT`] (the bound falls with `ld`).
+    truncated_below: Vec<f64>,
+    /// `(ln ld_min_px, ln ld_max_px)`.
+    ln_ld_range: (f64, f64),
     /// The real DFT as a matrix, `[k][2 (j - 1) + {0, 1}] = (cos, -sin)(2 pi j k / P)`
     /// for bins `j = 1..=P/2`: row `k` is what reading `k` adds to every bin.
     dft_rows: Vec<f64>,
@@ -313,6 +328,9 @@ impl ScatterTable {
             forms: Vec::new(),
             low_harmonics,
             low_ratio: Vec::new(),
+            active: Vec::new(),
+            truncated_below: Vec::new(),
+            ln_ld_range: (libm::log(spec.ld_min_px), libm::log(spec.ld_max_px)),
             dft_rows,
         };
         let row_len = spec.ld_steps * spec.harmonics;
@@ -347,7 +365,33 @@ impl ScatterTable {
                 })
                 .collect();
         }
+        table.active = table
+            .shape
+            .chunks_exact(spec.harmonics)
+            .map(|tau| tau.iter().position(|&t| f64::from(t) < TAU_NEGLIGIBLE).unwrap_or(tau.len()) as u16)
+            .collect();
+        table.truncated_below = (0..spec.rd_steps).map(|i| table.truncation_column(i)).collect();
         Ok(table)
+    }
+
+    /// The column where row `i`'s truncation bound falls to [`TRUNCATION_LIMIT`]
+    /// (bisection; 0 when it never exceeds it, past the last column when it always does).
+    fn truncation_column(&self, i: usize) -> f64 {
+        let u = self.rows[i].0;
+        let truncated = |x: f64| self.truncation_bound(u, libm::exp(self.ln_ld_px(x))) > TRUNCATION_LIMIT;
+        let last = (self.spec.ld_steps - 1) as f64;
+        if !truncated(0.0) {
+            return 0.0;
+        }
+        if truncated(last) {
+            return last + 1.0;
+        }
+        let (mut lo, mut hi) = (0.0, last);
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if truncated(mid) { lo = mid } else { hi = mid }
+        }
+        hi
     }
 
     /// The medium (in projector-pixel units) of albedo coordinate `u` and translucency
@@ -405,9 +449,20 @@ impl ScatterTable {
     }
     /// `ln ld_px` at continuous column coordinate `x`.
     pub fn ln_ld_px(&self, x: f64) -> f64 {
-        let s = &self.spec;
-        let (lo, hi) = (libm::log(s.ld_min_px), libm::log(s.ld_max_px));
-        lo + (hi - lo) * x / (s.ld_steps - 1) as f64
+        let (lo, hi) = self.ln_ld_range;
+        lo + (hi - lo) * x / (self.spec.ld_steps - 1) as f64
+    }
+    /// Whether a profile at continuous row `y` (`i0 + f`) and column `x` is sharper than
+    /// the stored harmonics resolve ([`Self::truncation_bound`] above
+    /// [`TRUNCATION_LIMIT`]; the rows' thresholds interpolated).
+    pub fn is_truncated(&self, i0: usize, f: f64, x: f64) -> bool {
+        let below = |i: usize| self.truncated_below[i.min(self.spec.rd_steps - 1)];
+        let threshold = below(i0) + f * (below(i0 + 1) - below(i0));
+        x < threshold
+    }
+    /// Leading harmonics of entry (`i`, `j`) at least `1e-10` (the rest are negligible).
+    pub(crate) fn active(&self, i: usize, j: usize) -> usize {
+        usize::from(self.active[i * self.spec.ld_steps + j])
     }
     /// Step of the `ld` axis in `ln ld`.
     pub fn ln_ld_step(&self) -> f64 {
@@ -454,7 +509,8 @@ impl ScatterTable {
     /// Memory held by the shape values and their forms, bytes.
     pub fn size_bytes(&self) -> usize {
         (self.shape.len() + self.forms.len() + self.low_ratio.len()) * core::mem::size_of::<f32>()
-            + self.dft_rows.len() * core::mem::size_of::<f64>()
+            + self.active.len() * core::mem::size_of::<u16>()
+            + (self.dft_rows.len() + self.truncated_below.len()) * core::mem::size_of::<f64>()
     }
 
     /// Upper bound on the largest error, relative to the mean reading, of the

@@ -28,12 +28,28 @@ fn simulate_and_fit(name: &str, scene: LoadedScene, compensation: &Compensation)
     Run { scene, sim, face }
 }
 
+/// A capture directory under the temporary directory, removed when dropped.
+struct TempCapture(std::path::PathBuf);
+
+impl std::ops::Deref for TempCapture {
+    type Target = std::path::Path;
+    fn deref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl Drop for TempCapture {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
 fn simulate_capture(
     name: &str,
     scene: LoadedScene,
-) -> (std::path::PathBuf, LoadedScene, crate::sim::run::Simulation) {
-    let dir = std::env::temp_dir().join(format!("dipolar-fit-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+) -> (TempCapture, LoadedScene, crate::sim::run::Simulation) {
+    let dir = TempCapture(std::env::temp_dir().join(format!("dipolar-fit-{name}-{}", std::process::id())));
+    let _ = std::fs::remove_dir_all(&*dir);
     let mesh = scene.load_mesh().unwrap();
     let mut sim = simulate(&scene, &mesh, &Options::default(), &());
     crate::capture::write::write_simulated(&dir, &dir.join("scene.toml"), &scene, &mut sim, &()).unwrap();
@@ -387,7 +403,7 @@ fn lens_distortion_is_undone_before_the_fit() {
     let plain_run = Run { scene: scene_with("subsurface = true", "female"), sim: plain_sim, face: no_lens };
     eprintln!("without lenses:");
     check_accuracy(&plain_run, 0.03);
-    let _ = std::fs::remove_dir_all(plain_dir);
+    drop(plain_dir);
     eprintln!(
         "90th percentile depth error: lenses undone {undone:.3} mm, ignored {wrong:.3} mm, no lenses {baseline:.3} mm"
     );
@@ -399,5 +415,4 @@ fn lens_distortion_is_undone_before_the_fit() {
         undone < 1.25 * baseline + 0.02 && wrong > 2.0 * baseline,
         "undone {undone} mm, ignored {wrong} mm, no lenses {baseline} mm"
     );
-    let _ = std::fs::remove_dir_all(dir);
 }

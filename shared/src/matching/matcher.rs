@@ -7,7 +7,7 @@
 //! table's stored quadratic forms (`table/forms.rs`); off the grid (the column
 //! refinement, the paper's minimum method) [`exact`] builds the model's DFT itself.
 
-use super::{Estimate, FitFlags, FitOptions, ProfileFit, ProfileInput, SearchStart, TRUNCATION_LIMIT};
+use super::{Estimate, FitFlags, FitOptions, ProfileFit, ProfileInput, SearchStart};
 use crate::medium::Medium;
 use crate::table::{ScatterTable, evaluate_form};
 use alloc::vec;
@@ -38,7 +38,7 @@ pub(super) struct Matcher<'t> {
     magnitudes: usize,
     /// DFT bins `j = 1..=P/2` of the area-normalised readings.
     data: Vec<(f64, f64)>,
-    /// `|D_j|`.
+    /// `|D_j|`, for the magnitude domain only.
     data_magnitude: Vec<f64>,
     /// `|D|^2` (bins weighted 2, the Nyquist bin 1).
     dd: f64,
@@ -49,8 +49,9 @@ pub(super) struct Matcher<'t> {
     sin_k: Vec<f64>,
     /// `g_n` with `Re <M, D> = sum_n tau_n g_n` at this phase and data.
     projection: Vec<f64>,
-    /// Errors and scales of grid columns evaluated in this search (NaN: not yet).
-    cache: Vec<(f64, f64)>,
+    /// Errors and scales of grid columns, valid where stamped with this search's `stamp`.
+    cache: Vec<(f64, f64, u32)>,
+    stamp: u32,
     /// The off-grid model's state.
     exact: exact::Exact,
 }
@@ -73,7 +74,8 @@ impl<'t> Matcher<'t> {
             cos_k: vec![0.0; terms],
             sin_k: vec![0.0; terms],
             projection: vec![0.0; spec.harmonics],
-            cache: vec![(f64::NAN, 0.0); spec.ld_steps],
+            cache: vec![(0.0, 0.0, 0); spec.ld_steps],
+            stamp: 0,
             exact: exact::Exact::new(spec.harmonics, bins),
         }
     }
@@ -110,24 +112,28 @@ impl<'t> Matcher<'t> {
             return; // magnitudes need no phase
         }
         let spec = self.table.spec();
-        let p = spec.stripes.period_px() as f64;
+        let p = spec.stripes.period_px() as usize;
         let phi = 0.5 * f64::from(spec.stripes.width_px()) - column;
+        // E_j = conj(D_j) e^{i 2 pi j phi / P} by rotation, continued to j = P for
+        // s = e^{i 2 pi phi}.
+        let theta = 2.0 * PI * phi / p as f64;
+        let (step_re, step_im) = (libm::cos(theta), libm::sin(theta));
+        let (mut re, mut im) = (1.0, 0.0);
+        let rotated = &mut self.exact.scratch_bins;
+        for j in 0..p {
+            (re, im) = (re * step_re - im * step_im, re * step_im + im * step_re);
+            if let (Some(e), Some(d)) = (rotated.get_mut(j), self.data.get(j)) {
+                *e = (d.0 * re + d.1 * im, d.0 * im - d.1 * re);
+            }
+        }
         // s^k = e^{i 2 pi k phi} by rotation.
-        let (step_re, step_im) = (libm::cos(2.0 * PI * phi), libm::sin(2.0 * PI * phi));
+        let (step_re, step_im) = (re, im);
         let (mut re, mut im) = (1.0, 0.0);
         for (c, s) in self.cos_k.iter_mut().zip(self.sin_k.iter_mut()) {
             (*c, *s) = (re, im);
             (re, im) = (re * step_re - im * step_im, re * step_im + im * step_re);
         }
-        // E_j = conj(D_j) e^{i 2 pi j phi / P}, then g_n = w_j c_n Re(s^{+-q} E_j).
-        let theta = 2.0 * PI * phi / p;
-        let (step_re, step_im) = (libm::cos(theta), libm::sin(theta));
-        let (mut re, mut im) = (1.0, 0.0);
-        let rotated = &mut self.exact.scratch_bins;
-        for (e, d) in rotated.iter_mut().zip(&self.data) {
-            (re, im) = (re * step_re - im * step_im, re * step_im + im * step_re);
-            *e = (d.0 * re + d.1 * im, d.0 * im - d.1 * re);
-        }
+        // g_n = w_j c_n Re(s^{+-q} E_j).
         self.projection.fill(0.0);
         for m in self.table.aliases().members() {
             let e = rotated[m.bin];
@@ -155,13 +161,15 @@ impl<'t> Matcher<'t> {
             }
         }
         self.dd = 0.0;
-        for (j, ((d, m), pair)) in
-            self.data.iter_mut().zip(self.data_magnitude.iter_mut()).zip(acc.chunks_exact(2)).enumerate()
-        {
+        for (j, (d, pair)) in self.data.iter_mut().zip(acc.chunks_exact(2)).enumerate() {
             *d = (pair[0] / sum, pair[1] / sum);
-            *m = libm::hypot(d.0, d.1);
             let weight = if 2 * (j + 1) == p { 1.0 } else { 2.0 };
             self.dd += weight * (d.0 * d.0 + d.1 * d.1);
+        }
+        if self.magnitudes > 0 {
+            for (m, d) in self.data_magnitude.iter_mut().zip(&self.data) {
+                *m = libm::hypot(d.0, d.1);
+            }
         }
     }
 
@@ -187,13 +195,16 @@ impl<'t> Matcher<'t> {
     pub(super) fn grid_sums(&self, j: usize) -> (f64, f64) {
         let (i0, i1, f) = self.rows;
         let t = self.table;
+        // Harmonics below 1e-10 in both rows add nothing to Re <M, D>.
+        let n = t.active(i0, j).max(t.active(i1, j));
+        let g = &self.projection[..n];
         let (own0, cross0) = t.forms(i0, j);
-        let (q0, md0) = (evaluate_form(own0, &self.cos_k), dot(t.entry(i0, j), &self.projection));
+        let (q0, md0) = (evaluate_form(own0, &self.cos_k), dot(&t.entry(i0, j)[..n], g));
         if f == 0.0 {
             return (q0, md0);
         }
         let (own1, _) = t.forms(i1, j);
-        let (q1, md1) = (evaluate_form(own1, &self.cos_k), dot(t.entry(i1, j), &self.projection));
+        let (q1, md1) = (evaluate_form(own1, &self.cos_k), dot(&t.entry(i1, j)[..n], g));
         let cross = evaluate_form(cross0, &self.cos_k);
         let h = 1.0 - f;
         (h * h * q0 + 2.0 * f * h * cross + f * f * q1, h * md0 + f * md1)
@@ -201,10 +212,13 @@ impl<'t> Matcher<'t> {
 
     /// Error and scale of grid column `j`, evaluated once per search.
     fn eval(&mut self, j: usize, free_offset: bool) -> (f64, f64) {
-        if self.cache[j].0.is_nan() {
-            self.cache[j] = self.ssd_and_scale(j as f64, free_offset);
+        let (ssd, scale, stamp) = self.cache[j];
+        if stamp == self.stamp {
+            return (ssd, scale);
         }
-        self.cache[j]
+        let (ssd, scale) = self.ssd_and_scale(j as f64, free_offset);
+        self.cache[j] = (ssd, scale, self.stamp);
+        (ssd, scale)
     }
 
     fn error(&mut self, j: usize, free_offset: bool) -> f64 {
@@ -217,7 +231,9 @@ impl<'t> Matcher<'t> {
     /// the data's lower harmonic is empty or the pattern lacks two low harmonics.
     fn ratio_guess(&self) -> Option<usize> {
         let (a, b) = self.table.low_harmonics()?;
-        let (da, db) = (self.data_magnitude[a], self.data_magnitude[b]);
+        // Normalised bins are at most P in size: no overflow in the squares.
+        let magnitude = |d: (f64, f64)| libm::sqrt(d.0 * d.0 + d.1 * d.1);
+        let (da, db) = (magnitude(self.data[a]), magnitude(self.data[b]));
         if !(da > 0.0 && db.is_finite()) {
             return None;
         }
@@ -275,7 +291,12 @@ impl<'t> Matcher<'t> {
     /// columns; either way a golden-section narrowing on the grid and a scan of what is
     /// left.
     pub(super) fn search(&mut self, options: &FitOptions, free_offset: bool, near: Option<f64>) -> Found {
-        self.cache.fill((f64::NAN, 0.0));
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            // Wrapped: no entry may look current.
+            self.cache.fill((0.0, 0.0, 0));
+            self.stamp = 1;
+        }
         let n = self.table.spec().ld_steps;
         let guess = match (near, options.start) {
             (Some(x), _) => Some((libm::round(x).max(0.0) as usize).min(n - 1)),
@@ -347,9 +368,8 @@ impl<'t> Matcher<'t> {
             flags |= FitFlags::LD_AT_TABLE_MAX;
         }
         let ld_px = libm::exp(table.ln_ld_px(found.x));
-        let (i0, i1, f) = self.rows;
-        let u_row = table.row_medium(i0).0 + f * (table.row_medium(i1).0 - table.row_medium(i0).0);
-        if table.truncation_bound(u_row, ld_px) > TRUNCATION_LIMIT {
+        let (i0, _, f) = self.rows;
+        if table.is_truncated(i0, f, found.x) {
             flags |= FitFlags::MODEL_TRUNCATED;
         }
         let ssd = found.ssd.max(0.0);

@@ -115,3 +115,19 @@ fn default_ranges_cover_the_reference_skins() {
         }
     }
 }
+
+/// The per-row truncation thresholds say what the bound says at every entry.
+#[test]
+fn truncation_thresholds_agree_with_the_bound() {
+    let table = ScatterTable::build(small_spec()).unwrap();
+    let mut truncated = 0;
+    for i in 0..table.spec().rd_steps {
+        let (u, _) = table.row_medium(i);
+        for j in 0..table.spec().ld_steps {
+            let bound = table.truncation_bound(u, table.ld_px(j)) > TRUNCATION_LIMIT;
+            assert_eq!(table.is_truncated(i, 0.0, j as f64), bound, "row {i} column {j}");
+            truncated += usize::from(bound);
+        }
+    }
+    assert!(truncated > 0, "the small table's sharpest entries are truncated");
+}

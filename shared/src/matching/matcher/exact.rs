@@ -6,6 +6,7 @@
 use super::{Found, Matcher, scaled_error};
 use crate::stripes::wrap;
 use crate::synth::profile_from_transfer;
+use crate::table::TAU_NEGLIGIBLE;
 use alloc::vec;
 use alloc::vec::Vec;
 use core::f64::consts::PI;
@@ -20,9 +21,6 @@ struct Term {
     re: f64,
     im: f64,
 }
-
-/// Below this, a harmonic's transfer changes no fit (readings are normalised to sum 1).
-const TAU_NEGLIGIBLE: f64 = 1e-10;
 
 /// Buffers of the harmonic-by-harmonic model.
 pub(super) struct Exact {
