@@ -462,6 +462,28 @@ fn fit_writes_a_face_and_a_broken_capture_leaves_none() {
         assert!(v["info"]["totalVertexCount"].as_u64().unwrap_or(0) > 500, "{}", v["info"]);
     }
     render_relights_the_face(&dir, &face);
+    // A simulated capture carries its truth: the fit says how far it is from it, and
+    // how its per-pixel stage compares with reading its input.
+    assert!(text.contains("against the capture's ground truth"), "{text}");
+    let truth_ld = report["truth_errors"]["median"]["ld"]["R"].as_f64().unwrap();
+    assert!(truth_ld < 0.05, "{}", report["truth_errors"]);
+    assert!(
+        report["per_pixel_speed"]["stream_input_s"].as_f64().unwrap() > 0.0,
+        "{}",
+        report["per_pixel_speed"]
+    );
+    // The search-free estimator writes a face too, within a few times the errors.
+    let quick = dir.join("face-ratio");
+    let o = dipolar(
+        &["fit", capture.to_str().unwrap(), "--out", quick.to_str().unwrap(), "--match", "ratio", "-q"],
+        "",
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let quick_report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(quick.join("report.json")).unwrap()).unwrap();
+    let quick_ld = quick_report["truth_errors"]["median"]["ld"]["R"].as_f64().unwrap();
+    eprintln!("median red ld error: profile {truth_ld:.4}, ratio {quick_ld:.4}");
+    assert!(quick_ld < 3.0 * truth_ld.max(0.01), "ratio {quick_ld} against profile {truth_ld}");
     // A frame with a NaN pixel, then one of the wrong size (checksums updated, so only
     // the content is wrong): the NaN is flagged where it is, the wrong size refused.
     let manifest_path = capture.join("capture.json");

@@ -93,6 +93,12 @@ fn matching(c: &mut Criterion) {
         ),
         ("exhaustive_column_known", FitOptions { coarse_step: 1, ..coarse }, true, &data),
         (
+            "harmonic_ratio_no_search",
+            FitOptions { domain: MatchDomain::HarmonicRatio, ..FitOptions::default() },
+            false,
+            &data,
+        ),
+        (
             "magnitudes_4_no_column",
             FitOptions { domain: MatchDomain::Magnitudes { harmonics: 4 }, ..FitOptions::default() },
             false,

@@ -19,9 +19,7 @@ use core::fmt;
 mod flags;
 mod matcher;
 pub use flags::FitFlags;
-#[cfg(test)]
-use matcher::Found;
-use matcher::Matcher;
+use matcher::{Found, Matcher};
 
 /// A measured profile and what is known about its pixel.
 #[derive(Debug, Clone, Copy)]
@@ -77,6 +75,13 @@ pub enum MatchDomain {
         /// Harmonics compared.
         harmonics: usize,
     },
+    /// No search: the column where the model's ratio of the two lowest stripe harmonics
+    /// `|M_b| / |M_a|` (falling with `ld`) equals the data's, between grid columns by
+    /// interpolation. Offset, scale and phase free; two DFT bins of the data; aliasing
+    /// and every other harmonic ignored, so noisier. Gives no residual, indirect light or
+    /// confidence (0, with [`FitFlags::FLAT_MINIMUM`]). A pattern without two such
+    /// harmonics gets [`FitFlags::NO_ESTIMATE`].
+    HarmonicRatio,
 }
 
 impl Default for FitOptions {
@@ -250,6 +255,17 @@ impl<'t> ProfileFitter<'t> {
             return Ok(ProfileFit::failed(flags | FitFlags::NO_MODULATION));
         }
 
+        if options.domain == MatchDomain::HarmonicRatio {
+            let matcher = &mut self.matcher;
+            let column = input.column_px.filter(|c| c.is_finite()).unwrap_or(0.0);
+            return Ok(match matcher.ratio_only(input.rd, raw, &mut flags) {
+                Some(x) => {
+                    let found = Found { x, ssd: 0.0, curvature: 0.0, scale: 1.0 };
+                    matcher.finish(found, input, 0.0, column, flags)
+                }
+                None => ProfileFit::failed(flags | FitFlags::NO_ESTIMATE),
+            });
+        }
         let column = match input.column_px {
             Some(c) if c.is_finite() => c,
             given => {
@@ -262,7 +278,7 @@ impl<'t> ProfileFitter<'t> {
         };
         let magnitudes = match options.domain {
             MatchDomain::Magnitudes { harmonics } => harmonics.clamp(1, p / 2),
-            MatchDomain::Profile => 0,
+            MatchDomain::Profile | MatchDomain::HarmonicRatio => 0,
         };
         let matcher = &mut self.matcher;
         matcher.start(input.rd, raw, column, magnitudes, &mut flags);

@@ -7,7 +7,7 @@ use crate::model::ModelKind;
 use crate::progress::Bars;
 use crate::sim::run::Progress;
 use anyhow::{Result, bail};
-use dipolar_core::Indirect;
+use dipolar_core::{Indirect, MatchDomain};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -25,7 +25,8 @@ use std::time::Instant;
 #[derive(clap::Args, Debug)]
 #[command(after_help = "Examples:\n  \
     dipolar simulate examples/scenes/default.toml --out capture && dipolar fit capture --out face\n  \
-    dipolar fit capture --out face-plain --no-indirect --no-cosine   (what the compensations buy)")]
+    dipolar fit capture --out face-plain --no-indirect --no-cosine   (what the compensations buy)\n  \
+    dipolar fit capture --out face-fast --match ratio   (a quicker, noisier preview)")]
 pub struct Args {
     /// The capture directory (docs/capture-format.md).
     capture: PathBuf,
@@ -51,9 +52,27 @@ pub struct Args {
     /// Use only the first exposure of each pattern (no HDR merge; saturated pixels are masked).
     #[arg(long)]
     no_hdr: bool,
+    /// What each pixel's stripe profile is matched on: "profile" (every reading, least
+    /// squares: the most accurate), "magnitudes" (the first --harmonics harmonic
+    /// magnitudes), "ratio" (the ratio of the two lowest harmonics, no search: ~4x faster
+    /// per pixel, noisier, and no residual, indirect or confidence maps). Measured
+    /// trade-offs: docs/performance.md.
+    #[arg(long = "match", value_enum, default_value_t = MatchMode::Profile)]
+    match_mode: MatchMode,
+    /// Harmonics compared by --match magnitudes.
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u16).range(1..))]
+    harmonics: u16,
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
+}
+
+/// `--match`.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MatchMode {
+    Profile,
+    Magnitudes,
+    Ratio,
 }
 
 impl Args {
@@ -70,6 +89,8 @@ impl Args {
             no_cosine: false,
             no_angle_aware_pitch: false,
             no_hdr: false,
+            match_mode: MatchMode::Profile,
+            harmonics: 8,
             quiet,
         }
     }
@@ -92,6 +113,11 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     if args.no_indirect {
         compensation.options.indirect = Indirect::Off;
     }
+    compensation.options.domain = match args.match_mode {
+        MatchMode::Profile => MatchDomain::Profile,
+        MatchMode::Magnitudes => MatchDomain::Magnitudes { harmonics: usize::from(args.harmonics) },
+        MatchMode::Ratio => MatchDomain::HarmonicRatio,
+    };
     let bars = Bars::new(args.quiet);
     let model = crate::model::resolve(args.model, args.eta, &bars)?;
     let mut face = fit_capture(&args.capture, args.eta, model, &compensation, &bars)?;

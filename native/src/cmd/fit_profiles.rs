@@ -66,6 +66,10 @@ pub struct Args {
     /// needs no column) instead of the whole profile.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
     magnitudes: Option<u16>,
+    /// Match only the ratio of the two lowest stripe harmonics (no search, no column
+    /// needed; fastest, noisier; no residual, indirect light or confidence).
+    #[arg(long, conflicts_with = "magnitudes")]
+    ratio: bool,
 }
 
 #[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
@@ -115,9 +119,10 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         IndirectMode::Minimum => Indirect::Minimum { rounds: args.indirect_rounds },
         IndirectMode::Off => Indirect::Off,
     };
-    let domain = match args.magnitudes {
-        Some(n) => MatchDomain::Magnitudes { harmonics: usize::from(n) },
-        None => MatchDomain::Profile,
+    let domain = match (args.ratio, args.magnitudes) {
+        (true, _) => MatchDomain::HarmonicRatio,
+        (false, Some(n)) => MatchDomain::Magnitudes { harmonics: usize::from(n) },
+        (false, None) => MatchDomain::Profile,
     };
     let start = match args.start {
         StartMode::Ratio => SearchStart::HarmonicRatio,

@@ -77,6 +77,10 @@ pub fn fit_on_images(r: &mut Report, quick: bool) -> Result<()> {
             "8 harmonic magnitudes",
             options(FitOptions { domain: MatchDomain::Magnitudes { harmonics: 8 }, ..base }),
         ),
+        (
+            "two-harmonic ratio, no search (--match ratio)",
+            options(FitOptions { domain: MatchDomain::HarmonicRatio, ..base }),
+        ),
         ("no indirect compensation", options(FitOptions { indirect: Indirect::Off, ..base })),
         ("no cosine correction", Compensation { cosine: false, ..Compensation::default() }),
         ("no angle-aware pitch", Compensation { angle_aware_pitch: false, ..Compensation::default() }),

@@ -302,6 +302,11 @@ fn matching_domain(
             FitOptions { domain: MatchDomain::Magnitudes { harmonics: h }, ..FitOptions::default() };
         variants.push((format!("{h} magnitudes"), Config { column_known: false, options, ..noisy }));
     }
+    let options = FitOptions { domain: MatchDomain::HarmonicRatio, ..FitOptions::default() };
+    variants.push((
+        "two-harmonic ratio, no search".to_string(),
+        Config { column_known: false, options, ..noisy },
+    ));
     compare(r, t, cases, seed, repeats, variants, ("domain", "Matching domain at 1 % noise"))
 }
 

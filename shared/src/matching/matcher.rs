@@ -90,6 +90,14 @@ impl<'t> Matcher<'t> {
         magnitudes: usize,
         flags: &mut FitFlags,
     ) {
+        self.set_row(rd, flags);
+        self.magnitudes = magnitudes;
+        self.load_data(raw);
+        self.set_column(column);
+    }
+
+    /// The two rows around `rd` and the weight between them.
+    fn set_row(&mut self, rd: f64, flags: &mut FitFlags) {
         let spec = self.table.spec();
         let y = self.table.rd_coordinate(rd);
         let last = (spec.rd_steps - 1) as f64;
@@ -99,9 +107,6 @@ impl<'t> Matcher<'t> {
         let y = y.clamp(0.0, last);
         let i0 = (libm::floor(y) as usize).min(spec.rd_steps - 2);
         self.rows = (i0, i0 + 1, y - i0 as f64);
-        self.magnitudes = magnitudes;
-        self.load_data(raw);
-        self.set_column(column);
     }
 
     /// The pixel's projector coordinate: phase factors and the data's projection.
@@ -225,16 +230,35 @@ impl<'t> Matcher<'t> {
         self.eval(j, free_offset).0
     }
 
-    /// The column where the model's ratio of the two lowest harmonics
-    /// (`|c_b| tau_b / |c_a| tau_a`, falling with `ld`) meets the data's `|D_b| / |D_a|`:
-    /// offset and scale free, aliasing neglected, so a start, not an answer. `None` when
-    /// the data's lower harmonic is empty or the pattern lacks two low harmonics.
+    /// The nearest grid column to [`Self::ratio_column`] of the data: the search's start.
+    /// `None` when the data's lower harmonic is empty or the pattern lacks two low
+    /// harmonics.
     fn ratio_guess(&self) -> Option<usize> {
         let (a, b) = self.table.low_harmonics()?;
-        // Normalised bins are at most P in size: no overflow in the squares.
-        let magnitude = |d: (f64, f64)| libm::sqrt(d.0 * d.0 + d.1 * d.1);
-        let (da, db) = (magnitude(self.data[a]), magnitude(self.data[b]));
-        if !(da > 0.0 && db.is_finite()) {
+        let x = self.ratio_column(magnitude(self.data[a]), magnitude(self.data[b]))?;
+        Some(libm::round(x) as usize)
+    }
+
+    /// [`MatchDomain::HarmonicRatio`](super::MatchDomain::HarmonicRatio): the row of
+    /// `rd` and the continuous column of the data's ratio, from two DFT bins.
+    pub(super) fn ratio_only(&mut self, rd: f64, raw: &[f64], flags: &mut FitFlags) -> Option<f64> {
+        self.set_row(rd, flags);
+        let (a, b) = self.table.low_harmonics()?;
+        let bins = self.data.len();
+        let (mut da, mut db) = ((0.0, 0.0), (0.0, 0.0));
+        for (v, row) in raw.iter().zip(self.table.dft_rows().chunks_exact(2 * bins)) {
+            da = (da.0 + v * row[2 * a], da.1 + v * row[2 * a + 1]);
+            db = (db.0 + v * row[2 * b], db.1 + v * row[2 * b + 1]);
+        }
+        self.ratio_column(magnitude(da), magnitude(db))
+    }
+
+    /// The continuous column where the model's ratio of the two lowest harmonics
+    /// (`|c_b| tau_b / |c_a| tau_a`, rows interpolated, falling with `ld`) meets the
+    /// data's `|D_b| / |D_a|`: offset and scale free, aliasing neglected. Clamped to the
+    /// row; `None` when `|D_a|` is 0 or not finite.
+    fn ratio_column(&self, da: f64, db: f64) -> Option<f64> {
+        if !(da > 0.0 && da.is_finite() && db.is_finite()) {
             return None;
         }
         let target = db / da;
@@ -244,14 +268,14 @@ impl<'t> Matcher<'t> {
             let (x, y) = (t.low_ratio(i0, j).unwrap_or(0.0), t.low_ratio(i1, j).unwrap_or(0.0));
             x + f * (y - x)
         };
-        // First column at or below the data's ratio.
         let (mut lo, mut hi) = (0, t.spec().ld_steps - 1);
         if ratio(lo) <= target {
-            return Some(lo);
+            return Some(0.0);
         }
         if ratio(hi) > target {
-            return Some(hi);
+            return Some(hi as f64);
         }
+        // ratio(lo) > target >= ratio(hi).
         while hi - lo > 1 {
             let mid = (lo + hi) / 2;
             if ratio(mid) <= target {
@@ -260,7 +284,8 @@ impl<'t> Matcher<'t> {
                 lo = mid;
             }
         }
-        Some(hi)
+        let (r0, r1) = (ratio(lo), ratio(hi));
+        Some(lo as f64 + ((r0 - target) / (r0 - r1)).clamp(0.0, 1.0))
     }
 
     /// From `start`, steps downhill (1, 2, 4, ... columns) until the error rises again:
@@ -423,6 +448,11 @@ fn scaled_error(dd: f64, mm: f64, md: f64, free_offset: bool, p: usize) -> (f64,
         return (f64::INFINITY, kappa);
     }
     (s.max(0.0) / p as f64, kappa)
+}
+
+/// `|d|` of a normalised DFT bin (at most `P`: the squares cannot overflow).
+fn magnitude(d: (f64, f64)) -> f64 {
+    libm::sqrt(d.0 * d.0 + d.1 * d.1)
 }
 
 /// `sum_n a_n g_n` in `f64`, four lanes.

@@ -17,9 +17,29 @@ fn table(channel: Channel) -> &'static ScatterTable {
 }
 
 fn fit(channel: Channel, rd: f64, pitch_mm: f64, profile: &[f64], column: Option<f64>) -> ProfileFit {
-    let input = ProfileInput { rd, pitch_mm, profile, column_px: column };
-    fit_profile(table(channel), &input, &FitOptions::default()).unwrap()
+    fit_with(channel, rd, pitch_mm, profile, column, &FitOptions::default())
 }
+
+fn fit_with(
+    channel: Channel,
+    rd: f64,
+    pitch_mm: f64,
+    profile: &[f64],
+    column: Option<f64>,
+    options: &FitOptions,
+) -> ProfileFit {
+    let input = ProfileInput { rd, pitch_mm, profile, column_px: column };
+    fit_profile(table(channel), &input, options).unwrap()
+}
+
+/// The search-free estimator.
+const RATIO: FitOptions = FitOptions {
+    coarse_step: 32,
+    parabolic: true,
+    indirect: Indirect::Harmonics,
+    domain: MatchDomain::HarmonicRatio,
+    start: SearchStart::HarmonicRatio,
+};
 
 /// Skin-range media per channel: ld and rd spanning the Table 2 regions.
 fn skin_medium() -> impl Strategy<Value = (Channel, f64, f64)> {
@@ -62,7 +82,8 @@ proptest! {
         profile.iter_mut().for_each(|v| *v += 0.02 * peak * rng.gaussian());
         let input = ProfileInput { rd, pitch_mm: 0.3, profile: &profile, column_px: Some(u) };
         let fast = fit_profile(table(channel), &input, &FitOptions::default()).unwrap();
-        let full = fit_profile(table(channel), &input, &FitOptions { coarse_step: 1, ..FitOptions::default() }).unwrap();
+        let exhaustive = FitOptions { coarse_step: 1, start: SearchStart::CoarseScan, ..FitOptions::default() };
+        let full = fit_profile(table(channel), &input, &exhaustive).unwrap();
         let (a, b) = (fast.estimate.unwrap().ld_mm, full.estimate.unwrap().ld_mm);
         prop_assert!(rel(a, b) < 1e-9, "fast {a} vs exhaustive {b}");
     }
@@ -71,8 +92,8 @@ proptest! {
     #[test]
     fn never_nan(rd in prop::num::f64::ANY, pitch in prop::num::f64::ANY, column in prop::option::of(prop::num::f64::ANY),
                  profile in prop::collection::vec(prop::num::f64::ANY, 40)) {
-        for channel in [Channel::R, Channel::B] {
-            let f = fit(channel, rd, pitch, &profile, column);
+        for (channel, options) in [(Channel::R, FitOptions::default()), (Channel::B, FitOptions::default()), (Channel::G, RATIO)] {
+            let f = fit_with(channel, rd, pitch, &profile, column, &options);
             let mut numbers = alloc::vec![f.indirect, f.residual, f.ld_rel_uncertainty, f.confidence, f.column_px];
             if let Some(e) = f.estimate {
                 numbers.extend([e.sigma_a, e.sigma_s_prime, e.ld_mm, e.alpha_prime, e.rd]);
@@ -106,12 +127,14 @@ proptest! {
             .zip(&distortion)
             .map(|(v, d)| scale * (if flip { -1.0 } else { 1.0 } * v + 0.01 * d))
             .collect();
-        let f = fit(channel, rd, libm::pow(10.0, log_pitch), &profile, column);
-        let mut numbers = alloc::vec![f.indirect, f.residual, f.ld_rel_uncertainty, f.confidence, f.column_px];
-        if let Some(e) = f.estimate {
-            numbers.extend([e.sigma_a, e.sigma_s_prime, e.ld_mm, e.alpha_prime, e.rd]);
+        for options in [FitOptions::default(), RATIO] {
+            let f = fit_with(channel, rd, libm::pow(10.0, log_pitch), &profile, column, &options);
+            let mut numbers = alloc::vec![f.indirect, f.residual, f.ld_rel_uncertainty, f.confidence, f.column_px];
+            if let Some(e) = f.estimate {
+                numbers.extend([e.sigma_a, e.sigma_s_prime, e.ld_mm, e.alpha_prime, e.rd]);
+            }
+            prop_assert!(numbers.iter().all(|v| v.is_finite()), "{f:?}");
         }
-        prop_assert!(numbers.iter().all(|v| v.is_finite()), "{f:?}");
     }
 }
 
@@ -261,6 +284,18 @@ fn magnitude_matching_compared() {
             if noise == 0.0 && harmonics >= 8 {
                 assert!(m[0] < 0.01, "{harmonics} magnitudes, noise-free: {m:?}");
             }
+        }
+        let ratio = median_errors_with(
+            noise,
+            indirect,
+            FitOptions { domain: MatchDomain::HarmonicRatio, ..FitOptions::default() },
+        );
+        line += &std::format!(", harmonic ratio {:.4}", ratio[0]);
+        if noise == 0.0 {
+            // Interpolated between grid columns, aliasing ignored: a small bias, no noise.
+            assert!(ratio[0] < 0.01, "harmonic ratio, noise-free: {ratio:?}");
+        } else {
+            assert!(ratio[0] < 2.0 * full[0], "harmonic ratio: {ratio:?} against {full:?}");
         }
         std::println!("{line}");
     }
