@@ -78,9 +78,10 @@ pub enum MatchDomain {
     /// No search: the column where the model's ratio of the two lowest stripe harmonics
     /// `|M_b| / |M_a|` (falling with `ld`) equals the data's, between grid columns by
     /// interpolation. Offset, scale and phase free; two DFT bins of the data; aliasing
-    /// and every other harmonic ignored, so noisier. Gives no residual, indirect light or
-    /// confidence (0, with [`FitFlags::FLAT_MINIMUM`]). A pattern without two such
-    /// harmonics gets [`FitFlags::NO_ESTIMATE`].
+    /// and every other harmonic ignored, so noisier at high noise. Indirect light comes
+    /// from the lower harmonic's scale (with [`Indirect::Harmonics`]); there is no
+    /// residual or confidence (0, with [`FitFlags::FLAT_MINIMUM`]). A pattern without two
+    /// such harmonics gets [`FitFlags::NO_ESTIMATE`].
     HarmonicRatio,
 }
 
@@ -258,13 +259,21 @@ impl<'t> ProfileFitter<'t> {
         if options.domain == MatchDomain::HarmonicRatio {
             let matcher = &mut self.matcher;
             let column = input.column_px.filter(|c| c.is_finite()).unwrap_or(0.0);
-            return Ok(match matcher.ratio_only(input.rd, raw, &mut flags) {
-                Some(x) => {
-                    let found = Found { x, ssd: 0.0, curvature: 0.0, scale: 1.0 };
-                    matcher.finish(found, input, 0.0, column, flags)
+            let Some((x, scale)) = matcher.ratio_only(input.rd, raw, &mut flags) else {
+                return Ok(ProfileFit::failed(flags | FitFlags::NO_ESTIMATE));
+            };
+            // As for the harmonics: normalised readings p / sum = kappa m + b / sum.
+            let mut indirect = 0.0;
+            if options.indirect == Indirect::Harmonics {
+                let b = (1.0 - scale) / p as f64 * sum;
+                if scale < MIN_MODULATED_FRACTION {
+                    flags |= FitFlags::INDIRECT_DOMINATES;
+                } else if b > 0.0 && b.is_finite() {
+                    indirect = b;
                 }
-                None => ProfileFit::failed(flags | FitFlags::NO_ESTIMATE),
-            });
+            }
+            let found = Found { x, ssd: 0.0, curvature: 0.0, scale };
+            return Ok(matcher.finish(found, input, indirect * magnitude, column, flags));
         }
         let column = match input.column_px {
             Some(c) if c.is_finite() => c,

@@ -240,17 +240,33 @@ impl<'t> Matcher<'t> {
     }
 
     /// [`MatchDomain::HarmonicRatio`](super::MatchDomain::HarmonicRatio): the row of
-    /// `rd` and the continuous column of the data's ratio, from two DFT bins.
-    pub(super) fn ratio_only(&mut self, rd: f64, raw: &[f64], flags: &mut FitFlags) -> Option<f64> {
+    /// `rd`, then from two DFT bins the continuous column of the data's ratio and the
+    /// scale `kappa = |D_a| / |M_a|` of the model there (the stripes' share of the light).
+    pub(super) fn ratio_only(&mut self, rd: f64, raw: &[f64], flags: &mut FitFlags) -> Option<(f64, f64)> {
         self.set_row(rd, flags);
         let (a, b) = self.table.low_harmonics()?;
         let bins = self.data.len();
+        let sum: f64 = raw.iter().sum();
         let (mut da, mut db) = ((0.0, 0.0), (0.0, 0.0));
         for (v, row) in raw.iter().zip(self.table.dft_rows().chunks_exact(2 * bins)) {
             da = (da.0 + v * row[2 * a], da.1 + v * row[2 * a + 1]);
             db = (db.0 + v * row[2 * b], db.1 + v * row[2 * b + 1]);
         }
-        self.ratio_column(magnitude(da), magnitude(db))
+        let (da, db) = (magnitude(da) / sum, magnitude(db) / sum);
+        let x = self.ratio_column(da, db)?;
+        // tau_a at (row, x), bilinear like every entry.
+        let (i0, i1, f) = self.rows;
+        let t = self.table;
+        let j0 = (libm::floor(x) as usize).min(t.spec().ld_steps - 1);
+        let j1 = (j0 + 1).min(t.spec().ld_steps - 1);
+        let tau = |j: usize| {
+            let (p, q) = (f64::from(t.entry(i0, j)[a]), f64::from(t.entry(i1, j)[a]));
+            p + f * (q - p)
+        };
+        let tau_a = tau(j0) + (x - j0 as f64) * (tau(j1) - tau(j0));
+        let model = t.box_weights()[a].abs() * tau_a;
+        let kappa = if model > 0.0 { da / model } else { 0.0 };
+        Some((x, if kappa.is_finite() { kappa } else { 0.0 }))
     }
 
     /// The continuous column where the model's ratio of the two lowest harmonics

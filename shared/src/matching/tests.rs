@@ -409,3 +409,19 @@ fn grid_sums_equal_the_term_by_term_model() {
         }
     }
 }
+
+/// The search-free estimator reads constant indirect light off the lower harmonic's
+/// scale, as the default reads it off the DC term.
+#[test]
+fn harmonic_ratio_estimates_indirect_light() {
+    for (rd, ld, u) in [(0.3, 1.0, 3.0), (0.5, 3.0, 17.5), (0.2, 0.8, 29.0)] {
+        let truth = Medium::from_rd_ld(rd, ld, 1.3).unwrap();
+        let clean = synthesize_profile(&truth, &StripePattern::default(), u, 0.3).unwrap();
+        let b = 0.1 * clean.iter().sum::<f64>() / 40.0;
+        let lit: Vec<f64> = clean.iter().map(|v| v + b).collect();
+        let f = fit_with(Channel::R, rd, 0.3, &lit, None, &RATIO);
+        let e = f.estimate.unwrap();
+        assert!(rel(e.ld_mm, ld) < 0.01, "ld {} vs {ld}", e.ld_mm);
+        assert!(rel(f.indirect, b) < 0.05, "indirect {} vs {b}", f.indirect);
+    }
+}
