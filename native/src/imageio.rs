@@ -117,6 +117,21 @@ pub fn png16_rgb_bytes(width: u32, height: u32, rgb: &[[f32; 3]]) -> Result<Vec<
     Ok(out)
 }
 
+/// The size of a 16-bit RGB PNG from its header, without decoding its pixels.
+pub fn png16_rgb_dimensions(path: &Path) -> Result<(u32, u32)> {
+    use image::ImageDecoder;
+    let reader = image::ImageReader::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let reader = reader.with_guessed_format().with_context(|| format!("reading {}", path.display()))?;
+    let decoder =
+        reader.into_decoder().with_context(|| format!("reading the PNG header of {}", path.display()))?;
+    if decoder.color_type() != image::ColorType::Rgb16 {
+        bail!("{}: not a 16-bit RGB PNG ({:?})", path.display(), decoder.color_type());
+    }
+    let (w, h) = decoder.dimensions();
+    check_size(path, u64::from(w), u64::from(h))?;
+    Ok((w, h))
+}
+
 /// Reads a 16-bit RGB PNG as fractions of full scale.
 pub fn read_png16_rgb(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>)> {
     let reader = image::ImageReader::open(path).with_context(|| format!("opening {}", path.display()))?;

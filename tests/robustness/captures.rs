@@ -205,6 +205,19 @@ fn a_corpus_of_broken_captures_ends_cleanly_and_keeps_earlier_faces() {
     );
     case(
         "frames",
+        "PNG of 8-bit RGB",
+        &png_capture,
+        &|d| {
+            let mut bytes = Vec::new();
+            image::RgbImage::new(128, 96)
+                .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+                .unwrap();
+            replace_frame(d, 5, &bytes)
+        },
+        (true, true),
+    );
+    case(
+        "frames",
         "not an image",
         &png_capture,
         &|d| replace_frame(d, 5, b"GIF89a, or rather not"),

@@ -24,6 +24,7 @@ mod tests;
 
 use crate::files::sha256_hex;
 use anyhow::{Context, Result, bail};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -237,10 +238,26 @@ pub fn pinhole_of_model(p: &crate::scene::rig::Pinhole) -> Pinhole {
     }
 }
 
+/// How far [`validate_with`] reads each frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Contents {
+    /// Decode every frame (`dipolar check`).
+    Decoded,
+    /// PNG frames: the header's encoding and size only, for a caller that decodes them
+    /// next anyway (`dipolar fit`); EXR frames are decoded.
+    Headers,
+}
+
 /// Reads `dir/capture.json` and checks the directory against the format: version,
 /// the frame list (every pattern of the sequence at every exposure, once, in order),
-/// every file's presence, checksum, encoding and size.
+/// every file's presence, checksum, encoding and size (every frame decoded).
 pub fn validate(dir: &Path) -> Result<Manifest> {
+    validate_with(dir, Contents::Decoded)
+}
+
+/// [`validate`], reading frames as far as `contents` says; files are checked in
+/// parallel, and the first problem in the manifest's order is the one reported.
+pub fn validate_with(dir: &Path, contents: Contents) -> Result<Manifest> {
     let path = dir.join(MANIFEST);
     let text = std::fs::read_to_string(&path)
         .with_context(|| format!("reading {} (is {} a capture directory?)", path.display(), dir.display()))?;
@@ -311,15 +328,16 @@ pub fn validate(dir: &Path) -> Result<Manifest> {
     {
         bail!("{}", at("standard_frames: one `standard` frame per exposure, in order"));
     }
-    for f in m.frames.iter().chain(&m.standard_frames) {
+    let check_frame = |f: &Frame| -> Result<()> {
         check_file(dir, &f.file, &f.sha256)?;
         let file = dir.join(&f.file);
-        let (fw, fh) = match m.frame_encoding {
-            FrameEncoding::Png16 => {
+        let (fw, fh) = match (m.frame_encoding, contents) {
+            (FrameEncoding::Png16, Contents::Headers) => crate::imageio::png16_rgb_dimensions(&file)?,
+            (FrameEncoding::Png16, Contents::Decoded) => {
                 let (fw, fh, _) = crate::imageio::read_png16_rgb(&file)?;
                 (fw, fh)
             }
-            FrameEncoding::Exr => {
+            (FrameEncoding::Exr, _) => {
                 let img = crate::imageio::read_exr(&file)?;
                 for c in ["R", "G", "B"] {
                     if img.channel(c).is_none() {
@@ -332,7 +350,11 @@ pub fn validate(dir: &Path) -> Result<Manifest> {
         if (fw, fh) != (w, h) {
             bail!("{}: {fw} x {fh}, the camera is {w} x {h}", file.display());
         }
-    }
+        Ok(())
+    };
+    let frames: Vec<&Frame> = m.frames.iter().chain(&m.standard_frames).collect();
+    let checked: Vec<Result<()>> = frames.par_iter().map(|f| check_frame(f)).collect();
+    checked.into_iter().collect::<Result<Vec<()>>>()?;
     for r in m.truth.values() {
         check_file(dir, &r.file, &r.sha256)?;
     }

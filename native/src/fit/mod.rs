@@ -63,7 +63,7 @@ pub fn fit_capture(
         clock = Instant::now();
     };
     progress.stage("verifying the capture", 1);
-    let manifest = capture::validate(dir)?;
+    let manifest = capture::validate_with(dir, capture::Contents::Headers)?;
     lap("verify (checksums, sizes, order)", &mut timings);
     progress.stage("loading and merging exposures", 1);
     let mut manifest = manifest;
