@@ -65,53 +65,64 @@ fn read_frame(dir: &Path, file: &str, encoding: FrameEncoding, (w, h): (u32, u32
     Ok(pixels)
 }
 
-/// Merges the exposures of each pattern (`frames` of one pattern, in exposure order).
-fn merge_exposures(
-    dir: &Path,
-    m: &Manifest,
-    files: &[&str],
-    saturated: &mut [bool],
-    non_finite: &mut [bool],
-) -> Result<Vec<[f32; 3]>> {
+/// One pattern's merged image, with the pixels saturated at every exposure (some
+/// channel) and those where some reading was NaN or infinite.
+struct MergedPattern {
+    image: Vec<[f32; 3]>,
+    saturated: Vec<u32>,
+    non_finite: Vec<u32>,
+}
+
+/// Merges the exposures of one pattern (`files`, in exposure order), pixel by pixel into
+/// the first exposure's buffer (no other image-sized buffer: at 2700 x 1700 that is
+/// what the page faults cost).
+fn merge_exposures(dir: &Path, m: &Manifest, files: &[&str]) -> Result<MergedPattern> {
     let [w, h] = m.camera.pinhole.resolution;
     let black = m.camera.black_level as f32;
-    let n = (w * h) as usize;
-    let mut sum = vec![[0f32; 3]; n];
-    let mut weight = vec![[0f32; 3]; n];
-    let mut brightest = vec![[0f32; 3]; n];
-    for (e, file) in files.iter().enumerate() {
-        let t = m.exposures[e] as f32;
-        let frame = read_frame(dir, file, m.frame_encoding, (w, h))?;
-        for i in 0..n {
-            for c in 0..3 {
-                let v = frame[i][c];
+    let png = m.frame_encoding == FrameEncoding::Png16;
+    let mut frames = files
+        .iter()
+        .map(|file| read_frame(dir, file, m.frame_encoding, (w, h)))
+        .collect::<Result<Vec<_>>>()?;
+    let exposures: Vec<f32> = m.exposures.iter().take(frames.len()).map(|&t| t as f32).collect();
+    if frames.is_empty() {
+        bail!("no exposures to merge");
+    }
+    let (first, rest) = frames.split_at_mut(1);
+    let image = &mut first[0];
+    let (mut saturated, mut non_finite) = (Vec::new(), Vec::new());
+    for (i, pixel) in image.iter_mut().enumerate() {
+        let (mut bad, mut empty) = (false, false);
+        let mut merged = [0f32; 3];
+        for (c, out) in merged.iter_mut().enumerate() {
+            let (mut sum, mut weight, mut brightest) = (0f32, 0f32, 0f32);
+            for (e, &t) in exposures.iter().enumerate() {
+                let v = if e == 0 { pixel[c] } else { rest[e - 1][i][c] };
                 if !v.is_finite() {
-                    non_finite[i] = true;
+                    bad = true;
                     continue;
                 }
                 let value = (v - black) / t;
-                if m.frame_encoding == FrameEncoding::Png16 && v >= SATURATED {
-                    brightest[i][c] = brightest[i][c].max(value);
+                if png && v >= SATURATED {
+                    brightest = brightest.max(value);
                     continue;
                 }
-                sum[i][c] += t * value;
-                weight[i][c] += t;
+                sum += t * value;
+                weight += t;
             }
+            // Every exposure saturated (or unreadable): the brightest, flagged below.
+            empty |= weight == 0.0;
+            *out = if weight > 0.0 { sum / weight } else { brightest };
+        }
+        *pixel = merged;
+        if bad {
+            non_finite.push(i as u32);
+        } else if empty {
+            saturated.push(i as u32);
         }
     }
-    Ok((0..n)
-        .map(|i| {
-            [0, 1, 2].map(|c| {
-                if weight[i][c] > 0.0 {
-                    sum[i][c] / weight[i][c]
-                } else {
-                    // Every exposure saturated (or unreadable: then flagged non-finite).
-                    saturated[i] |= !non_finite[i];
-                    brightest[i][c]
-                }
-            })
-        })
-        .collect())
+    let image = std::mem::take(&mut frames[0]);
+    Ok(MergedPattern { image, saturated, non_finite })
 }
 
 /// Loads and merges every pattern of the capture in `dir` (validated manifest `m`);
@@ -122,33 +133,30 @@ pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool) -> Result<Merged> {
     let n = (w * h) as usize;
     let images = m.sequence()?.images();
     let exposures = m.exposures.len();
-    // Per pattern: the merged image, its saturated pixels, its non-finite pixels.
-    type Pattern = (Vec<[f32; 3]>, Vec<bool>, Vec<bool>);
-    let per_pattern: Vec<Pattern> = (0..images.len())
+    let per_pattern: Vec<MergedPattern> = (0..images.len())
         .into_par_iter()
         .map(|k| {
             let used = if hdr { exposures } else { 1 };
             let files: Vec<&str> =
                 m.frames[k * exposures..k * exposures + used].iter().map(|f| f.file.as_str()).collect();
-            let (mut saturated, mut non_finite) = (vec![false; n], vec![false; n]);
-            let image = merge_exposures(dir, m, &files, &mut saturated, &mut non_finite)?;
-            Ok((image, saturated, non_finite))
+            merge_exposures(dir, m, &files)
         })
         .collect::<Result<_>>()?;
     // The standard is a calibration: always merged (at the long exposure alone it clips).
     let standard_files: Vec<&str> = m.standard_frames.iter().map(|f| f.file.as_str()).collect();
-    let (mut standard_saturated, mut standard_non_finite) = (vec![false; n], vec![false; n]);
-    let standard =
-        merge_exposures(dir, m, &standard_files, &mut standard_saturated, &mut standard_non_finite)?;
+    let standard = merge_exposures(dir, m, &standard_files)?;
     // Unreadable standard pixels: left out of the gain like saturated ones.
-    standard_saturated.iter_mut().zip(&standard_non_finite).for_each(|(a, b)| *a |= b);
+    let mut standard_saturated = vec![false; n];
+    for &i in standard.saturated.iter().chain(&standard.non_finite) {
+        standard_saturated[i as usize] = true;
+    }
     let mut saturated = vec![false; n];
     let mut non_finite = vec![false; n];
     let mut data = Vec::with_capacity(images.len());
-    for (image, sat, bad) in per_pattern {
-        saturated.iter_mut().zip(&sat).for_each(|(a, b)| *a |= b);
-        non_finite.iter_mut().zip(&bad).for_each(|(a, b)| *a |= b);
-        data.push(image);
+    for pattern in per_pattern {
+        pattern.saturated.iter().for_each(|&i| saturated[i as usize] = true);
+        pattern.non_finite.iter().for_each(|&i| non_finite[i as usize] = true);
+        data.push(pattern.image);
     }
     // Projector black.
     let b = m.projector.black_level as f32;
@@ -163,7 +171,7 @@ pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool) -> Result<Merged> {
             }
         }
     }
-    let gain = standard_gain(m, &standard, &standard_saturated)?;
+    let gain = standard_gain(m, &standard.image, &standard_saturated)?;
     for image in &mut data {
         for p in image.iter_mut() {
             for c in 0..3 {
