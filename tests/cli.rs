@@ -95,6 +95,17 @@ fn synthesised_profiles_fit_back() {
         }
         assert!(o["flags"].as_array().unwrap().is_empty(), "{o}");
     }
+    // The search-free estimator: the same media within 1 %, flagged as having no
+    // error minimum (it has no residual or confidence); it excludes --magnitudes.
+    let ratio = dipolar(&["fit-profiles", "--ratio"], &lines);
+    assert!(ratio.status.success(), "{}", String::from_utf8_lossy(&ratio.stderr));
+    for (i, o) in inputs.iter().zip(&json_lines(&ratio)) {
+        let (got, want) = (o["ld"].as_f64().unwrap(), i["truth"]["ld"].as_f64().unwrap());
+        assert!((got - want).abs() < 0.01 * want, "ratio ld: {got} vs {want}");
+        assert!(o["flags"].as_array().unwrap().iter().any(|f| f == "flat_minimum"), "{o}");
+    }
+    let both = dipolar(&["fit-profiles", "--ratio", "--magnitudes", "4"], &lines);
+    assert_eq!(both.status.code(), Some(2), "conflicting options");
 }
 
 #[test]
