@@ -157,12 +157,22 @@ impl<'t> Matcher<'t> {
     fn load_data(&mut self, raw: &[f64]) {
         let p = raw.len();
         let sum: f64 = raw.iter().sum();
-        // Reading by reading into every bin: independent lanes, no modulo.
+        // Real input: readings k and P - k share the cosine and negate the sine, so fold
+        // them (sum, difference) and run rows 0..=P/2 only, each into every bin
+        // (independent lanes, no modulo).
         let acc = &mut self.dft_scratch;
         acc.fill(0.0);
-        for (v, row) in raw.iter().zip(self.table.dft_rows().chunks_exact(acc.len())) {
-            for (a, m) in acc.iter_mut().zip(row) {
-                *a += v * m;
+        let rows = self.table.dft_rows().chunks_exact(acc.len());
+        for (k, row) in rows.take(p / 2 + 1).enumerate() {
+            let mirror = (p - k) % p;
+            let (even, odd) = if mirror == k || k == 0 {
+                (raw[k], 0.0) // k = 0 or P/2: no partner (its sine is 0)
+            } else {
+                (raw[k] + raw[mirror], raw[k] - raw[mirror])
+            };
+            for (a, m) in acc.chunks_exact_mut(2).zip(row.chunks_exact(2)) {
+                a[0] += even * m[0];
+                a[1] += odd * m[1];
             }
         }
         self.dd = 0.0;

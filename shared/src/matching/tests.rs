@@ -425,3 +425,36 @@ fn harmonic_ratio_estimates_indirect_light() {
         assert!(rel(f.indirect, b) < 0.05, "indirect {} vs {b}", f.indirect);
     }
 }
+
+/// Other stripe patterns than the default, odd periods included (the data's DFT folds
+/// readings k and P - k): noise-free profiles come back exactly, and the grid's forms
+/// still equal the term-by-term model.
+#[test]
+fn odd_and_even_periods_fit_back() {
+    for (width, gap) in [(7u32, 30u32), (5, 16), (8, 32)] {
+        let stripes = StripePattern::new(width, gap, crate::Orientation::Vertical).unwrap();
+        let mut spec = TableSpec::for_channel(Channel::G, stripes, 1.3);
+        spec.rd_steps = 40;
+        let t = ScatterTable::build(spec).unwrap();
+        let p = stripes.period_px() as usize;
+        let truth = Medium::from_rd_ld(0.3, 1.2, 1.3).unwrap();
+        for u in [0.0, 3.7, p as f64 - 0.4] {
+            let profile = synthesize_profile(&truth, &stripes, u, 0.3).unwrap();
+            let input = ProfileInput { rd: 0.3, pitch_mm: 0.3, profile: &profile, column_px: Some(u) };
+            for options in [FitOptions::default(), RATIO] {
+                let f = fit_profile(&t, &input, &options).unwrap();
+                let ld = f.estimate.unwrap().ld_mm;
+                assert!(rel(ld, 1.2) < 0.005, "{width}+{gap} u {u}: ld {ld} ({:?})", options.domain);
+            }
+            let mut m = Matcher::new(&t);
+            m.start(0.3, &profile, u, 0, &mut FitFlags::empty());
+            for j in [0, 60, 200] {
+                let ((grid_mm, grid_md), (mm, md)) = (m.grid_sums(j), m.exact_sums(j as f64));
+                assert!(
+                    (grid_mm - mm).abs() <= 1e-9 * mm + 1e-12
+                        && (grid_md - md).abs() <= 1e-9 * md.abs() + 1e-9
+                );
+            }
+        }
+    }
+}
