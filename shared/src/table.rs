@@ -142,24 +142,14 @@ impl TableSpec {
         if !(self.ld_min_px > 0.0 && self.ld_min_px < self.ld_max_px && self.ld_max_px.is_finite()) {
             return Err(TableError::LdRange(self.ld_min_px, self.ld_max_px));
         }
-        // Per entry: the harmonics and their forms (table/forms.rs: 4 (2 H / P + 1) values).
-        let per_entry = self
-            .harmonics
-            .checked_mul(2)
-            .map(|h2| h2 / self.stripes.period_px() as usize + 1)
-            .and_then(|k| k.checked_mul(4))
-            .and_then(|f| f.checked_add(self.harmonics));
-        let entries = self.rd_steps.checked_mul(self.ld_steps).and_then(|e| e.checked_mul(per_entry?));
+        let period = self.stripes.period_px() as usize;
+        let harmonics_ok = self.harmonics >= 1 && self.harmonics <= MAX_HARMONICS_PER_PERIOD * period;
+        // Per entry: the harmonics and their forms.
+        let per_entry = harmonics_ok.then(|| self.harmonics + forms::stride(self.harmonics, period));
+        let entries =
+            self.rd_steps.checked_mul(self.ld_steps).zip(per_entry).and_then(|(e, h)| e.checked_mul(h));
         match entries {
-            Some(n)
-                if self.rd_steps >= 2
-                    && self.ld_steps >= 3
-                    && self.harmonics >= 1
-                    && self.harmonics <= MAX_HARMONICS_PER_PERIOD * self.stripes.period_px() as usize
-                    && n <= MAX_VALUES =>
-            {
-                Ok(())
-            }
+            Some(n) if self.rd_steps >= 2 && self.ld_steps >= 3 && n <= MAX_VALUES => Ok(()),
             _ => Err(TableError::Size {
                 rd_steps: self.rd_steps,
                 ld_steps: self.ld_steps,
@@ -297,7 +287,7 @@ impl ScatterTable {
         let (p, w) = (f64::from(spec.stripes.period_px()), f64::from(spec.stripes.width_px()));
         let box_weights: Vec<f64> =
             (1..=spec.harmonics).map(|n| 0.5 * p * box_harmonic(&spec.stripes, n) / w).collect();
-        let twiddle = (0..spec.stripes.period_px())
+        let twiddle: Vec<(f64, f64)> = (0..spec.stripes.period_px())
             .map(|m| {
                 let t = 2.0 * PI * f64::from(m) / p;
                 (libm::cos(t), libm::sin(t))
@@ -309,12 +299,10 @@ impl ScatterTable {
         let low_harmonics = low.next().zip(low.next());
         let bins = period / 2;
         let dft_rows = (0..period)
-            .flat_map(|k| (1..=bins).flat_map(move |j| [j, k]))
-            .collect::<Vec<usize>>()
-            .chunks_exact(2)
-            .flat_map(|jk| {
-                let t = 2.0 * PI * ((jk[0] * jk[1]) % period) as f64 / period as f64;
-                [libm::cos(t), -libm::sin(t)]
+            .flat_map(|k| (1..=bins).map(move |j| (j * k) % period))
+            .flat_map(|m: usize| {
+                let (c, s): (f64, f64) = twiddle[m];
+                [c, -s]
             })
             .collect();
         let mut table = Self {

@@ -54,9 +54,9 @@ pub struct Args {
     no_hdr: bool,
     /// What each pixel's stripe profile is matched on: "profile" (every reading, least
     /// squares: the most accurate), "magnitudes" (the first --harmonics harmonic
-    /// magnitudes), "ratio" (the ratio of the two lowest harmonics, no search: ~4x faster
-    /// per pixel, noisier, and no residual, indirect or confidence maps). Measured
-    /// trade-offs: docs/performance.md.
+    /// magnitudes), "ratio" (the ratio of the two lowest harmonics, no search: ~2.5x
+    /// faster per pixel, noisier on noisy profiles, no residual or confidence maps).
+    /// Measured trade-offs: docs/performance.md.
     #[arg(long = "match", value_enum, default_value_t = MatchMode::Profile)]
     match_mode: MatchMode,
     /// Harmonics compared by --match magnitudes.

@@ -67,7 +67,8 @@ pub struct Args {
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
     magnitudes: Option<u16>,
     /// Match only the ratio of the two lowest stripe harmonics (no search, no column
-    /// needed; fastest, noisier; no residual, indirect light or confidence).
+    /// needed; fastest, noisier; indirect light from the lower harmonic, no residual or
+    /// confidence).
     #[arg(long, conflicts_with = "magnitudes")]
     ratio: bool,
 }

@@ -90,9 +90,8 @@ pub fn fit_pixels(
     progress: &(dyn Fn(u64) + Sync),
 ) -> (Vec<PixelFit>, Vec<Reason>) {
     let p = tables[0].spec().stripes.period_px();
-    let full = merged.of(PatternImage::FullyLit).expect("validated sequences have a fully lit image");
-    let stripes: Vec<&[[f32; 3]]> =
-        (0..p).map(|index| merged.of(PatternImage::Stripe { index }).expect("validated")).collect();
+    let (full, stripes) = stage_images(merged, p);
+    let inputs = Inputs { merged, full, stripes: &stripes, compensation };
     let width = (merged.width as usize).max(1);
     // Row by row: each thread keeps its fitters' buffers, the progress bar moves per row.
     let rows: Vec<Vec<(PixelFit, Reason)>> = geometry
@@ -102,10 +101,7 @@ pub fn fit_pixels(
             || Scratch { fitters: tables.each_ref().map(ProfileFitter::new), profile: vec![0.0; p as usize] },
             |scratch, (y, row)| {
                 let out = (row.iter().enumerate())
-                    .map(|(x, g)| {
-                        let inputs = Inputs { merged, full, stripes: &stripes, compensation };
-                        fit_one(y * width + x, g.as_ref(), &inputs, scratch)
-                    })
+                    .map(|(x, g)| fit_one(y * width + x, g.as_ref(), &inputs, scratch))
                     .collect();
                 progress(row.len() as u64);
                 out
@@ -113,6 +109,14 @@ pub fn fit_pixels(
         )
         .collect();
     rows.into_iter().flatten().unzip()
+}
+
+/// The images the per-pixel stage reads: the fully lit one and the `period` stripes.
+fn stage_images(merged: &Merged, period: u32) -> (&[[f32; 3]], Vec<&[[f32; 3]]>) {
+    let full = merged.of(PatternImage::FullyLit).expect("validated sequences have a fully lit image");
+    let stripes =
+        (0..period).map(|index| merged.of(PatternImage::Stripe { index }).expect("validated")).collect();
+    (full, stripes)
 }
 
 /// What every pixel's fit reads.
@@ -133,9 +137,7 @@ struct Scratch<'t> {
 /// the same threads, every value it reads (the fully lit and the `P` stripe images,
 /// three channels, at every pixel with geometry). The fastest of three reads.
 pub fn stream_input_seconds(merged: &Merged, geometry: &[Option<PixelGeometry>], period: u32) -> f64 {
-    let full = merged.of(PatternImage::FullyLit).expect("validated sequences have a fully lit image");
-    let stripes: Vec<&[[f32; 3]]> =
-        (0..period).map(|index| merged.of(PatternImage::Stripe { index }).expect("validated")).collect();
+    let (full, stripes) = stage_images(merged, period);
     let width = (merged.width as usize).max(1);
     let read_once = || {
         let start = std::time::Instant::now();

@@ -49,6 +49,8 @@ pub(super) struct Matcher<'t> {
     sin_k: Vec<f64>,
     /// `g_n` with `Re <M, D> = sum_n tau_n g_n` at this phase and data.
     projection: Vec<f64>,
+    /// `E_j = conj(D_j) e^{i 2 pi j phi / P}`, the projection's per-bin factor.
+    rotated: Vec<(f64, f64)>,
     /// Errors and scales of grid columns, valid where stamped with this search's `stamp`.
     cache: Vec<(f64, f64, u32)>,
     stamp: u32,
@@ -74,6 +76,7 @@ impl<'t> Matcher<'t> {
             cos_k: vec![0.0; terms],
             sin_k: vec![0.0; terms],
             projection: vec![0.0; spec.harmonics],
+            rotated: vec![(0.0, 0.0); bins],
             cache: vec![(0.0, 0.0, 0); spec.ld_steps],
             stamp: 0,
             exact: exact::Exact::new(spec.harmonics, bins),
@@ -124,7 +127,7 @@ impl<'t> Matcher<'t> {
         let theta = 2.0 * PI * phi / p as f64;
         let (step_re, step_im) = (libm::cos(theta), libm::sin(theta));
         let (mut re, mut im) = (1.0, 0.0);
-        let rotated = &mut self.exact.scratch_bins;
+        let rotated = &mut self.rotated;
         for j in 0..p {
             (re, im) = (re * step_re - im * step_im, re * step_im + im * step_re);
             if let (Some(e), Some(d)) = (rotated.get_mut(j), self.data.get(j)) {

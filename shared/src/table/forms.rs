@@ -84,9 +84,7 @@ impl Aliases {
                 land(p - r - 1, (n + p - r) / p, -1.0); // n = q P - j, j = P - r
             }
         }
-        // |s_n n - s_m m| / P <= ((H - 1) + (H + P/2)) / P < 2 H / P + 1.
-        let terms = 2 * box_weights.len() / p.max(1) + 1;
-        Self { bins, members, terms }
+        Self { bins, members, terms: terms(box_weights.len(), p) }
     }
 
     /// Every landing of a harmonic in a bin, in harmonic order.
@@ -99,7 +97,7 @@ impl Aliases {
         self.terms
     }
 
-    /// `f32` values per entry in the form storage: `C` and `X`, each as `hi, lo` pairs.
+    /// `f32` values per entry in the form storage ([`stride`]).
     pub(crate) fn stride(&self) -> usize {
         4 * self.terms
     }
@@ -136,6 +134,17 @@ impl Aliases {
 /// Most slots per bin: `2 (H / P + 1) + 1` for at most
 /// [`super::MAX_HARMONICS_PER_PERIOD`] harmonics per period.
 const MAX_SPAN: usize = 2 * (super::MAX_HARMONICS_PER_PERIOD + 1) + 1;
+
+/// Cosine terms `k = 0..terms` of a form for `harmonics` stored harmonics of period `p`:
+/// `|s_n n - s_m m| / P <= ((H - 1) + (H + P/2)) / P < 2 H / P + 1`.
+fn terms(harmonics: usize, p: usize) -> usize {
+    2 * harmonics / p.max(1) + 1
+}
+
+/// `f32` values per entry in the form storage: `C` and `X`, each as `hi, lo` pairs.
+pub(crate) fn stride(harmonics: usize, p: usize) -> usize {
+    4 * terms(harmonics, p)
+}
 
 /// Writes the forms of one entry `a` (and its cross form with `above`, the entry one
 /// row up, if any) into `out` (length [`Aliases::stride`]).

@@ -33,8 +33,6 @@ pub(super) struct Exact {
     /// Entries of `tau` that may be non-zero (written by the last load).
     loaded: usize,
     model: Vec<(f64, f64)>,
-    /// Per-bin scratch (also lent to the matcher's projection).
-    pub(super) scratch_bins: Vec<(f64, f64)>,
 }
 
 impl Exact {
@@ -46,7 +44,6 @@ impl Exact {
             active: harmonics,
             loaded: 0,
             model: vec![(0.0, 0.0); bins],
-            scratch_bins: vec![(0.0, 0.0); bins],
         }
     }
 
