@@ -464,7 +464,7 @@ fn demo() -> Result {
     let (scene, out) = (root().join("examples/scenes/default.toml"), capture.display().to_string());
     run_dipolar(&exe, &["simulate", &scene.display().to_string(), "--out", &out])?;
     run_dipolar(&exe, &["check", &out])?;
-    step("Fitting that capture: per-pixel sigma_a, sigma_s', ld and rd (about 5 s)");
+    step("Fitting that capture: per-pixel sigma_a, sigma_s', ld and rd (about 3 s)");
     let face = target_dir().join("demo/face").display().to_string();
     run_dipolar(&exe, &["fit", &out, "--out", &face])?;
     let rig = root().join("examples/lights/stripes-and-spots.toml").display().to_string();
