@@ -154,12 +154,25 @@ impl Medium {
     /// [`Medium::from_rd_ld`] under transport model `model`: `Rd_total` is the model's,
     /// `ld = 1 / sigma_tr` keeps its definition.
     pub fn from_rd_ld_in(model: Model, rd: f64, ld_mm: f64, eta: f64) -> Result<Self, MediumError> {
+        Self::from_rd_ld_near(model, rd, ld_mm, eta, None)
+    }
+
+    /// [`Medium::from_rd_ld_in`] with `Rd_total` inverted from a guess `u_start` of
+    /// `u` (a table row's, interpolated: see [`u_from_rd_near`]); the result is the
+    /// same to rounding, only found in fewer steps.
+    pub fn from_rd_ld_near(
+        model: Model,
+        rd: f64,
+        ld_mm: f64,
+        eta: f64,
+        u_start: Option<f64>,
+    ) -> Result<Self, MediumError> {
         model.check_eta(eta)?;
         let a = a_for(eta)?;
         if !(ld_mm.is_finite() && ld_mm > 0.0) {
             return Err(MediumError::InvalidLd(ld_mm));
         }
-        let (u, alpha_prime) = model.invert_rd_total(rd, a)?;
+        let (u, alpha_prime) = model.invert_rd_total(rd, a, u_start)?;
         let sigma_t_prime = 1.0 / (ld_mm * u);
         // (1 - alpha') sigma_t' = (u^2 / 3) / (ld u) = u / (3 ld).
         let sigma_a = u / (3.0 * ld_mm);
@@ -290,14 +303,22 @@ pub fn rd_total(alpha_prime: f64, a: f64) -> f64 {
     0.5 * alpha_prime * (1.0 + libm::exp(-4.0 / 3.0 * a * u)) * libm::exp(-u)
 }
 
-/// Derivative `dRd/du` of [`rd_total_from_u`] (always < 0 on (0, sqrt 3)).
-fn d_rd_du(u: f64, a: f64) -> f64 {
+/// [`rd_total_from_u`] and its first two derivatives in `u` (the first always < 0 on
+/// (0, sqrt 3)) from the same two exponentials: what a Newton step and its error need.
+/// `Rd = alpha s e / 2` with `alpha = 1 - u^2/3`, `s = 1 + exp(-k u)`, `e = exp(-u)`,
+/// `k = 4A/3`; product rule.
+fn rd_and_derivatives(u: f64, a: f64) -> (f64, f64, f64) {
     let k = 4.0 / 3.0 * a;
-    let e_u = libm::exp(-u);
+    let e = libm::exp(-u);
     let e_k = libm::exp(-k * u);
-    let alpha = alpha_prime_from_u(u);
-    let s = 1.0 + e_k;
-    0.5 * ((-2.0 * u / 3.0) * s * e_u + alpha * (-k * e_k) * e_u - alpha * s * e_u)
+    let (alpha, d_alpha, dd_alpha) = (alpha_prime_from_u(u), -2.0 * u / 3.0, -2.0 / 3.0);
+    let (s, d_s, dd_s) = (1.0 + e_k, -k * e_k, k * k * e_k);
+    let rd = 0.5 * alpha * s * e;
+    let d_rd = 0.5 * e * (d_alpha * s + alpha * d_s - alpha * s);
+    let dd_rd = 0.5
+        * e
+        * (dd_alpha * s + alpha * dd_s + alpha * s + 2.0 * (d_alpha * d_s - d_alpha * s - alpha * d_s));
+    (rd, d_rd, dd_rd)
 }
 
 /// Below this `rd` the inverse is solved in `alpha'` rather than in `u`: `u` near
@@ -311,8 +332,17 @@ const RD_SOLVE_IN_ALPHA: f64 = 0.02;
 /// `alpha' = rd / g(alpha')`, `g = (1 + exp(-(4/3) A u)) exp(-u) / 2`, which contracts
 /// at a rate below 0.2 (at `rd = 0.02`, `eta = 1.3`; less for smaller `rd`). Returns `None` unless `0 < rd < 1` and `a >= 1`.
 pub fn invert_rd_total(rd: f64, a: f64) -> Option<(f64, f64)> {
+    invert_rd_total_near(rd, a, None)
+}
+
+/// [`invert_rd_total`] with the root searched from `u_start` where it is given (see
+/// [`u_from_rd_near`]; below `rd = 0.02` the fixed point needs no start).
+pub fn invert_rd_total_near(rd: f64, a: f64, u_start: Option<f64>) -> Option<(f64, f64)> {
     if rd >= RD_SOLVE_IN_ALPHA {
-        let u = u_from_rd(rd, a)?;
+        let u = match u_start {
+            Some(start) => u_from_rd_near(rd, a, start)?,
+            None => u_from_rd(rd, a)?,
+        };
         return Some((u, alpha_prime_from_u(u)));
     }
     if !(rd > 0.0 && a.is_finite() && a >= 1.0) {
@@ -341,14 +371,22 @@ pub fn invert_rd_total(rd: f64, a: f64) -> Option<(f64, f64)> {
 /// accuracy of a few ulps in `u`. Returns `None` unless `0 < rd < 1` and `a >= 1`.
 /// For small `rd` prefer [`invert_rd_total`], which keeps `alpha'` precise.
 pub fn u_from_rd(rd: f64, a: f64) -> Option<f64> {
+    // Near alpha' = 1, Rd ~ 1 - (2 + 4A/3)/2 u: a good start; elsewhere the middle.
+    u_from_rd_near(rd, a, ((1.0 - rd) / (1.0 + 2.0 * a / 3.0)).clamp(0.0, U_MAX * 0.5))
+}
+
+/// [`u_from_rd`] from the starting guess `u_start` (clamped into `[0, sqrt 3]`): a
+/// start within 1e-4 of the root (a table row's `u` interpolated) takes two Newton
+/// steps, against four to seven from the generic start.
+pub fn u_from_rd_near(rd: f64, a: f64, u_start: f64) -> Option<f64> {
     if !(rd > 0.0 && rd < 1.0 && a.is_finite() && a >= 1.0) {
         return None;
     }
     let (mut lo, mut hi) = (0.0_f64, U_MAX);
-    // Near alpha' = 1, Rd ~ 1 - (2 + 4A/3)/2 u: a good start; elsewhere the middle.
-    let mut u = ((1.0 - rd) / (1.0 + 2.0 * a / 3.0)).clamp(0.0, U_MAX * 0.5);
+    let mut u = if u_start.is_finite() { u_start.clamp(0.0, U_MAX) } else { 0.5 * U_MAX };
     for _ in 0..100 {
-        let f = rd_total_from_u(u, a) - rd;
+        let (rd_u, d, dd) = rd_and_derivatives(u, a);
+        let f = rd_u - rd;
         if f.abs() <= 2.0 * f64::EPSILON * rd {
             return Some(u); // the residual is at rounding level
         }
@@ -357,11 +395,17 @@ pub fn u_from_rd(rd: f64, a: f64) -> Option<f64> {
         } else {
             hi = u;
         }
-        let d = d_rd_du(u, a);
         let newton = u - f / d;
-        let next = if d < 0.0 && newton > lo && newton < hi { newton } else { 0.5 * (lo + hi) };
-        // Newton converges quadratically: stop once the step is at rounding level.
-        if (next - u).abs() <= f64::EPSILON * u.max(1e-300) || hi - lo <= 4.0 * f64::EPSILON * hi {
+        let is_newton = d < 0.0 && newton > lo && newton < hi;
+        let next = if is_newton { newton } else { 0.5 * (lo + hi) };
+        // Newton's next error is `|Rd'' / 2 Rd'| step^2`: once that is at rounding
+        // level, `next` is the root (no further evaluation needed).
+        let step = next - u;
+        let next_error = (0.5 * dd / d).abs() * step * step;
+        if (is_newton && next_error <= 0.5 * f64::EPSILON * next)
+            || step.abs() <= f64::EPSILON * u.max(1e-300)
+            || hi - lo <= 4.0 * f64::EPSILON * hi
+        {
             return Some(next);
         }
         u = next;

@@ -281,7 +281,7 @@ impl ScatterTable {
             .map(|i| {
                 let rd = spec.rd_min + (spec.rd_max - spec.rd_min) * i as f64 / (spec.rd_steps - 1) as f64;
                 // rd is inside the model's range by validation, so the inverse exists.
-                spec.model.invert_rd_total(rd, a).unwrap_or((0.0, 1.0))
+                spec.model.invert_rd_total(rd, a, None).unwrap_or((0.0, 1.0))
             })
             .collect();
         let (p, w) = (f64::from(spec.stripes.period_px()), f64::from(spec.stripes.width_px()));

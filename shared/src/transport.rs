@@ -24,7 +24,7 @@ pub use format::McFormatError;
 pub use mc::McTable;
 
 use crate::dipole;
-use crate::medium::{Medium, MediumError, invert_rd_total, rd_total_from_u};
+use crate::medium::{Medium, MediumError, invert_rd_total_near, rd_total_from_u};
 use core::fmt;
 
 /// The transport model of a medium.
@@ -111,10 +111,16 @@ impl Model {
         }
     }
 
-    /// `(u, alpha')` with `Rd_total = rd`.
-    pub(crate) fn invert_rd_total(&self, rd: f64, a: f64) -> Result<(f64, f64), MediumError> {
+    /// `(u, alpha')` with `Rd_total = rd`; the dipole's root is searched from `u_start`
+    /// where given (the tabulated Monte Carlo totals need no start).
+    pub(crate) fn invert_rd_total(
+        &self,
+        rd: f64,
+        a: f64,
+        u_start: Option<f64>,
+    ) -> Result<(f64, f64), MediumError> {
         match self {
-            Self::Dipole => invert_rd_total(rd, a).ok_or(MediumError::InvalidRd(rd)),
+            Self::Dipole => invert_rd_total_near(rd, a, u_start).ok_or(MediumError::InvalidRd(rd)),
             Self::MonteCarlo(t) => {
                 let u = t.invert_rd_total(rd).ok_or(MediumError::RdOutsideModel {
                     rd,

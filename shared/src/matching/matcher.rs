@@ -436,15 +436,19 @@ impl<'t> Matcher<'t> {
             flags |= FitFlags::FLAT_MINIMUM;
             1.0
         };
-        let estimate = Medium::from_rd_ld_in(spec.model, input.rd, ld_px * input.pitch_mm, spec.eta)
-            .ok()
-            .map(|m| Estimate {
-                sigma_a: m.sigma_a(),
-                sigma_s_prime: m.sigma_s_prime(),
-                ld_mm: m.ld_mm(),
-                alpha_prime: m.alpha_prime(),
-                rd: m.rd(),
-            });
+        // The rows' `u` interpolated: within 1e-4 of the root, two Newton steps from it.
+        let (i0, i1, f) = self.rows;
+        let u_start = table.row_medium(i0).0 + f * (table.row_medium(i1).0 - table.row_medium(i0).0);
+        let estimate =
+            Medium::from_rd_ld_near(spec.model, input.rd, ld_px * input.pitch_mm, spec.eta, Some(u_start))
+                .ok()
+                .map(|m| Estimate {
+                    sigma_a: m.sigma_a(),
+                    sigma_s_prime: m.sigma_s_prime(),
+                    ld_mm: m.ld_mm(),
+                    alpha_prime: m.alpha_prime(),
+                    rd: m.rd(),
+                });
         let estimate = estimate.filter(|e| {
             [e.sigma_a, e.sigma_s_prime, e.ld_mm, e.alpha_prime, e.rd].iter().all(|v| v.is_finite())
         });

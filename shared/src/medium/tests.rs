@@ -127,6 +127,26 @@ fn rd_inverse_is_monotone_and_exact_at_the_ends() {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(2000))]
 
+    /// A start anywhere (a table row's `u`, a wild guess, NaN) finds the root the
+    /// generic start finds, to rounding, for every `rd` solved in `u` and every `eta`.
+    #[test]
+    fn the_rd_inverse_does_not_depend_on_its_start(
+        rd in 0.02f64..(1.0 - 1e-12),
+        eta in 1.0f64..3.0,
+        offset in prop_oneof![-1e-4f64..1e-4, -2.0f64..2.0, Just(f64::NAN), Just(f64::INFINITY)],
+    ) {
+        let a = fresnel::a_term(eta);
+        let u = u_from_rd(rd, a).unwrap();
+        let near = u_from_rd_near(rd, a, u + offset).unwrap();
+        // The root is defined to rounding of `Rd` (`eps rd / |Rd'|`) and of `u`.
+        let slope = rd_and_derivatives(u, a).1;
+        let ulps = f64::EPSILON * (u + rd / slope.abs());
+        prop_assert!((near - u).abs() <= 4.0 * ulps, "{near} vs {u}");
+        prop_assert!(rel(rd_total_from_u(near, a), rd) < 1e-13);
+        let (u2, alpha) = invert_rd_total_near(rd, a, Some(u + offset)).unwrap();
+        prop_assert!(u2 == near && alpha == alpha_prime_from_u(near));
+    }
+
     #[test]
     fn coefficients_round_trip_through_rd_ld((alpha, ld, eta) in albedo_ld_eta()) {
         // Build from (alpha', ld) coefficients directly, go to (rd, ld) and back.
