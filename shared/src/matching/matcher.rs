@@ -42,6 +42,8 @@ pub(super) struct Matcher<'t> {
     data_magnitude: Vec<f64>,
     /// `|D|^2` (bins weighted 2, the Nyquist bin 1).
     dd: f64,
+    /// `sum |D_j|^2` over the compared magnitudes (weighted alike), for that domain.
+    dd_magnitudes: f64,
     /// Interleaved `(re, im)` sums of the DFT.
     dft_scratch: Vec<f64>,
     /// `(cos, sin)(2 pi k phi)`, `k = 0..`: phase factors of aliases and stored forms.
@@ -51,7 +53,9 @@ pub(super) struct Matcher<'t> {
     projection: Vec<f64>,
     /// `E_j = conj(D_j) e^{i 2 pi j phi / P}`, the projection's per-bin factor.
     rotated: Vec<(f64, f64)>,
-    /// Errors and scales of grid columns, valid where stamped with this search's `stamp`.
+    /// `(|M|^2, Re <M, D>)` of grid columns at this row, data and phase, valid where
+    /// stamped with the current `stamp`: searches with a free and a fixed offset (the
+    /// indirect light's fallback) share them.
     cache: Vec<(f64, f64, u32)>,
     stamp: u32,
     /// The off-grid model's state.
@@ -72,6 +76,7 @@ impl<'t> Matcher<'t> {
             data: vec![(0.0, 0.0); bins],
             data_magnitude: vec![0.0; bins],
             dd: 0.0,
+            dd_magnitudes: 0.0,
             dft_scratch: vec![0.0; 2 * bins],
             cos_k: vec![0.0; terms],
             sin_k: vec![0.0; terms],
@@ -101,6 +106,7 @@ impl<'t> Matcher<'t> {
 
     /// The two rows around `rd` and the weight between them.
     fn set_row(&mut self, rd: f64, flags: &mut FitFlags) {
+        self.invalidate_sums();
         let spec = self.table.spec();
         let y = self.table.rd_coordinate(rd);
         let last = (spec.rd_steps - 1) as f64;
@@ -116,6 +122,7 @@ impl<'t> Matcher<'t> {
     pub(super) fn set_column(&mut self, column: f64) {
         self.column = column;
         self.exact.invalidate();
+        self.invalidate_sums();
         if self.magnitudes > 0 {
             return; // magnitudes need no phase
         }
@@ -150,6 +157,22 @@ impl<'t> Matcher<'t> {
         }
     }
 
+    /// Marks every cached grid sum stale (the row, data or phase changed).
+    fn invalidate_sums(&mut self) {
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            // Wrapped: no entry may look current.
+            self.cache.fill((0.0, 0.0, 0));
+            self.stamp = 1;
+        }
+    }
+
+    /// DFT bins `j = 1..=P/2` of the area-normalised readings (tests).
+    #[cfg(test)]
+    pub(super) fn data_bins(&self) -> &[(f64, f64)] {
+        &self.data
+    }
+
     /// Replaces the readings (same pixel, same phase).
     pub(super) fn load(&mut self, raw: &[f64]) {
         self.load_data(raw);
@@ -160,52 +183,38 @@ impl<'t> Matcher<'t> {
     fn load_data(&mut self, raw: &[f64]) {
         let p = raw.len();
         let sum: f64 = raw.iter().sum();
-        // Real input: readings k and P - k share the cosine and negate the sine, so fold
-        // them (sum, difference) and run rows 0..=P/2 only, each into every bin
-        // (independent lanes, no modulo).
-        let acc = &mut self.dft_scratch;
-        acc.fill(0.0);
-        let rows = self.table.dft_rows().chunks_exact(acc.len());
-        for (k, row) in rows.take(p / 2 + 1).enumerate() {
-            let mirror = (p - k) % p;
-            let (even, odd) = if mirror == k || k == 0 {
-                (raw[k], 0.0) // k = 0 or P/2: no partner (its sine is 0)
-            } else {
-                (raw[k] + raw[mirror], raw[k] - raw[mirror])
-            };
-            for (a, m) in acc.chunks_exact_mut(2).zip(row.chunks_exact(2)) {
-                a[0] += even * m[0];
-                a[1] += odd * m[1];
-            }
+        self.dft_scratch.fill(0.0);
+        if p % 2 == 0 {
+            self.dft_even_period(raw);
+        } else {
+            self.dft_any_period(raw);
         }
         self.dd = 0.0;
-        for (j, (d, pair)) in self.data.iter_mut().zip(acc.chunks_exact(2)).enumerate() {
+        for (j, (d, pair)) in self.data.iter_mut().zip(self.dft_scratch.chunks_exact(2)).enumerate() {
             *d = (pair[0] / sum, pair[1] / sum);
-            let weight = if 2 * (j + 1) == p { 1.0 } else { 2.0 };
-            self.dd += weight * (d.0 * d.0 + d.1 * d.1);
+            self.dd += bin_weight(j, p) * (d.0 * d.0 + d.1 * d.1);
         }
         if self.magnitudes > 0 {
             for (m, d) in self.data_magnitude.iter_mut().zip(&self.data) {
                 *m = libm::hypot(d.0, d.1);
             }
+            let compared = self.data_magnitude.iter().take(self.magnitudes).enumerate();
+            self.dd_magnitudes = compared.map(|(j, d)| bin_weight(j, p) * d * d).sum();
         }
     }
 
-    /// Sum of squared differences between the normalised data and column `x`
-    /// (Parseval: `sum_k e_k^2 = (1/P) sum_j |E_j|^2`, bins j and P - j conjugate), and
-    /// the scale of the model's harmonics: 1 with a fixed offset, else the
-    /// least-squares `kappa = Re<M, D> / <M, M>` (the DC term then fits exactly).
-    fn ssd_and_scale(&mut self, x: f64, free_offset: bool) -> (f64, f64) {
-        if self.magnitudes > 0 {
-            return self.magnitude_ssd_and_scale(x, free_offset);
+    /// `(|D|^2, |M|^2, Re <M, D>)` of grid column `j` in the compared domain (whole
+    /// profile, or the first harmonics' magnitudes), computed once per row, data and
+    /// phase.
+    fn sums(&mut self, j: usize) -> (f64, f64, f64) {
+        let dd = if self.magnitudes > 0 { self.dd_magnitudes } else { self.dd };
+        let (mm, md, stamp) = self.cache[j];
+        if stamp == self.stamp {
+            return (dd, mm, md);
         }
-        let p = self.table.spec().stripes.period_px() as usize;
-        let (mm, md) = if x >= 0.0 && x == libm::floor(x) && (x as usize) < self.table.spec().ld_steps {
-            self.grid_sums(x as usize)
-        } else {
-            self.exact_sums(x)
-        };
-        scaled_error(self.dd, mm, md, free_offset, p)
+        let (mm, md) = if self.magnitudes > 0 { self.magnitude_sums(j as f64) } else { self.grid_sums(j) };
+        self.cache[j] = (mm, md, self.stamp);
+        (dd, mm, md)
     }
 
     /// `(|M|^2, Re <M, D>)` of grid column `j` (rows interpolated): the stored forms at
@@ -228,15 +237,54 @@ impl<'t> Matcher<'t> {
         (h * h * q0 + 2.0 * f * h * cross + f * f * q1, h * md0 + f * md1)
     }
 
-    /// Error and scale of grid column `j`, evaluated once per search.
-    fn eval(&mut self, j: usize, free_offset: bool) -> (f64, f64) {
-        let (ssd, scale, stamp) = self.cache[j];
-        if stamp == self.stamp {
-            return (ssd, scale);
+    /// The DFT of real readings: readings `k` and `P - k` share the cosine and negate
+    /// the sine, so they are folded (sum `e_k`, difference `o_k`) and rows `0..=P/2` run,
+    /// each into every bin (independent lanes, no modulo).
+    fn dft_any_period(&mut self, raw: &[f64]) {
+        let acc = &mut self.dft_scratch;
+        let rows = self.table.dft_rows().chunks_exact(acc.len());
+        for (k, row) in rows.take(raw.len() / 2 + 1).enumerate() {
+            let (even, odd) = fold_mirror(raw, k);
+            for (a, m) in acc.chunks_exact_mut(2).zip(row.chunks_exact(2)) {
+                a[0] += even * m[0];
+                a[1] += odd * m[1];
+            }
         }
-        let (ssd, scale) = self.ssd_and_scale(j as f64, free_offset);
-        self.cache[j] = (ssd, scale, self.stamp);
-        (ssd, scale)
+    }
+
+    /// [`Self::dft_any_period`] for an even `P`, folded once more: row `P/2 - k` is row
+    /// `k` times `(-1)^j` on the cosine and `-(-1)^j` on the sine, so folded readings
+    /// `k` and `P/2 - k` combine by the parity of bin `j` and rows `0..=P/4` run.
+    fn dft_even_period(&mut self, raw: &[f64]) {
+        let p = raw.len();
+        let acc = &mut self.dft_scratch;
+        let rows = self.table.dft_rows().chunks_exact(acc.len());
+        for (k, row) in rows.take(p / 4 + 1).enumerate() {
+            let (e, o) = fold_mirror(raw, k);
+            let partner = p / 2 - k;
+            let (e2, o2) = if partner == k { (0.0, 0.0) } else { fold_mirror(raw, partner) };
+            // Bins in pairs (j odd, j + 1 even): (re, im) lanes of both.
+            let lanes = [e - e2, o + o2, e + e2, o - o2];
+            let split = acc.len() / 4 * 4;
+            let (pairs, last) = acc.split_at_mut(split);
+            for (a, m) in pairs.chunks_exact_mut(4).zip(row.chunks_exact(4)) {
+                for l in 0..4 {
+                    a[l] += lanes[l] * m[l];
+                }
+            }
+            for ((a, m), v) in last.iter_mut().zip(&row[split..]).zip(lanes) {
+                *a += v * m; // an odd bin count's last bin, j odd
+            }
+        }
+    }
+
+    /// Sum of squared differences between the normalised data and grid column `j`
+    /// (Parseval: `sum_k e_k^2 = (1/P) sum_j |E_j|^2`, bins j and P - j conjugate), and
+    /// the scale of the model's harmonics: 1 with a fixed offset, else the
+    /// least-squares `kappa = Re<M, D> / <M, M>` (the DC term then fits exactly).
+    fn eval(&mut self, j: usize, free_offset: bool) -> (f64, f64) {
+        let (dd, mm, md) = self.sums(j);
+        scaled_error(dd, mm, md, free_offset, self.table.spec().stripes.period_px() as usize)
     }
 
     fn error(&mut self, j: usize, free_offset: bool) -> f64 {
@@ -345,12 +393,6 @@ impl<'t> Matcher<'t> {
     /// columns; either way a golden-section narrowing on the grid and a scan of what is
     /// left.
     pub(super) fn search(&mut self, options: &FitOptions, free_offset: bool, near: Option<f64>) -> Found {
-        self.stamp = self.stamp.wrapping_add(1);
-        if self.stamp == 0 {
-            // Wrapped: no entry may look current.
-            self.cache.fill((0.0, 0.0, 0));
-            self.stamp = 1;
-        }
         let n = self.table.spec().ld_steps;
         let guess = match (near, options.start) {
             (Some(x), _) => Some((libm::round(x).max(0.0) as usize).min(n - 1)),
@@ -481,6 +523,20 @@ fn scaled_error(dd: f64, mm: f64, md: f64, free_offset: bool, p: usize) -> (f64,
         return (f64::INFINITY, kappa);
     }
     (s.max(0.0) / p as f64, kappa)
+}
+
+/// Readings `k` and `P - k` folded: `(x_k + x_{P-k}, x_k - x_{P-k})`; `(x_k, 0)` for
+/// `k = 0` and `k = P/2`, which have no partner (their sine is 0).
+fn fold_mirror(raw: &[f64], k: usize) -> (f64, f64) {
+    let p = raw.len();
+    let mirror = (p - k) % p;
+    if mirror == k { (raw[k], 0.0) } else { (raw[k] + raw[mirror], raw[k] - raw[mirror]) }
+}
+
+/// Parseval's weight of DFT bin `j` (frequency `j + 1`) of `p` readings: 2 for a bin
+/// and its conjugate, 1 for the Nyquist bin.
+pub(super) fn bin_weight(j: usize, p: usize) -> f64 {
+    if 2 * (j + 1) == p { 1.0 } else { 2.0 }
 }
 
 /// `|d|` of a normalised DFT bin (at most `P`: the squares cannot overflow).

@@ -426,12 +426,43 @@ fn harmonic_ratio_estimates_indirect_light() {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The folded DFT (twice folded for even periods, `P = 4m` and `4m + 2` alike)
+    /// equals the textbook sum, for any period and readings.
+    #[test]
+    fn the_folded_dft_is_the_dft(
+        (width, gap) in (1u32..12, 1u32..40),
+        seed in any::<u64>(),
+    ) {
+        let stripes = StripePattern::new(width, gap, crate::Orientation::Vertical).unwrap();
+        let mut spec = TableSpec::for_channel(Channel::G, stripes, 1.3);
+        (spec.rd_steps, spec.ld_steps, spec.harmonics) = (2, 3, 2 * stripes.period_px() as usize);
+        let t = ScatterTable::build(spec).unwrap();
+        let p = stripes.period_px() as usize;
+        let mut rng = XorShift::new(seed);
+        let raw: Vec<f64> = (0..p).map(|_| 0.1 + rng.uniform()).collect();
+        let mut m = Matcher::new(&t);
+        m.start(0.3, &raw, 0.0, 0, &mut FitFlags::empty());
+        let sum: f64 = raw.iter().sum();
+        for (b, d) in m.data_bins().iter().enumerate() {
+            let (mut re, mut im) = (0.0, 0.0);
+            for (k, x) in raw.iter().enumerate() {
+                let theta = 2.0 * core::f64::consts::PI * ((b + 1) * k) as f64 / p as f64;
+                (re, im) = (re + x * libm::cos(theta), im - x * libm::sin(theta));
+            }
+            prop_assert!((d.0 - re / sum).abs() < 1e-13 && (d.1 - im / sum).abs() < 1e-13, "P {p} bin {b}");
+        }
+    }
+}
+
 /// Other stripe patterns than the default, odd periods included (the data's DFT folds
 /// readings k and P - k): noise-free profiles come back exactly, and the grid's forms
 /// still equal the term-by-term model.
 #[test]
 fn odd_and_even_periods_fit_back() {
-    for (width, gap) in [(7u32, 30u32), (5, 16), (8, 32)] {
+    for (width, gap) in [(7u32, 30u32), (5, 16), (5, 17), (8, 32)] {
         let stripes = StripePattern::new(width, gap, crate::Orientation::Vertical).unwrap();
         let mut spec = TableSpec::for_channel(Channel::G, stripes, 1.3);
         spec.rd_steps = 40;

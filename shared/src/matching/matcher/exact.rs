@@ -3,7 +3,7 @@
 //! paper's minimum method (the model profile in real space), the magnitude domain and
 //! any off-grid error.
 
-use super::{Found, Matcher, scaled_error};
+use super::{Found, Matcher, bin_weight, scaled_error};
 use crate::stripes::wrap;
 use crate::synth::profile_from_transfer;
 use crate::table::TAU_NEGLIGIBLE;
@@ -179,30 +179,27 @@ impl Matcher<'_> {
         let p = self.table.spec().stripes.period_px() as usize;
         let (mut mm, mut md) = (0.0, 0.0);
         for (j, (d, m)) in self.data.iter().zip(&e.model).enumerate() {
-            let weight = if 2 * (j + 1) == p { 1.0 } else { 2.0 };
-            mm += weight * (m.0 * m.0 + m.1 * m.1);
-            md += weight * (m.0 * d.0 + m.1 * d.1);
+            mm += bin_weight(j, p) * (m.0 * m.0 + m.1 * m.1);
+            md += bin_weight(j, p) * (m.0 * d.0 + m.1 * d.1);
         }
         (mm, md)
     }
 
-    /// The error on the magnitudes of the first `self.magnitudes` harmonics: model
-    /// `|M_j| = |(P/2) a_j / w| tau_j`, aliasing neglected.
-    pub(super) fn magnitude_ssd_and_scale(&mut self, x: f64, free_offset: bool) -> (f64, f64) {
+    /// `(|M|^2, <|M|, |D|>)` on the magnitudes of the first `self.magnitudes`
+    /// harmonics: model `|M_j| = |(P/2) a_j / w| tau_j`, aliasing neglected.
+    pub(super) fn magnitude_sums(&mut self, x: f64) -> (f64, f64) {
         let count = self.magnitudes;
         self.load_tau_upto(x, count);
         let p = self.table.spec().stripes.period_px() as usize;
         let weights = self.table.box_weights();
-        let (mut dd, mut mm, mut md) = (0.0, 0.0, 0.0);
+        let (mut mm, mut md) = (0.0, 0.0);
         let terms = weights.iter().zip(&self.exact.tau).zip(&self.data_magnitude).take(count);
         for (j, ((box_weight, tau), &d)) in terms.enumerate() {
-            let weight = if 2 * (j + 1) == p { 1.0 } else { 2.0 };
             let m = box_weight.abs() * tau;
-            dd += weight * d * d;
-            mm += weight * m * m;
-            md += weight * m * d;
+            mm += bin_weight(j, p) * m * m;
+            md += bin_weight(j, p) * m * d;
         }
-        scaled_error(dd, mm, md, free_offset, p)
+        (mm, md)
     }
 
     /// The area-normalised model profile (sum 1) at `found`, in real space.
