@@ -235,14 +235,18 @@ impl<'t> ProfileFitter<'t> {
         if input.pitch_mm <= 0.0 {
             return Ok(ProfileFit::failed(FitFlags::INVALID_PITCH));
         }
-        // Work on readings scaled to a largest magnitude of 1: no sum or DFT can overflow.
-        let magnitude = input.profile.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if magnitude == 0.0 {
+        // Work on readings scaled to a largest magnitude in [0.5, 2): no sum or DFT can
+        // overflow. The scale is a power of two, so scaling is exact (and a product).
+        let largest = input.profile.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if largest == 0.0 {
             return Ok(ProfileFit::failed(FitFlags::LOW_SIGNAL));
         }
+        // `largest = m 2^e`, m in [0.5, 1); e clamped so that 2^-e and 2^e stay finite.
+        let exponent = libm::frexp(largest).1.clamp(-1021, 1023);
+        let (scale, magnitude) = (libm::ldexp(1.0, -exponent), libm::ldexp(1.0, exponent));
         let raw = &mut self.raw;
         raw.clear();
-        raw.extend(input.profile.iter().map(|v| v / magnitude));
+        raw.extend(input.profile.iter().map(|v| v * scale));
         let max = raw.iter().cloned().fold(f64::MIN, f64::max);
         let min = raw.iter().cloned().fold(f64::MAX, f64::min);
         let sum: f64 = raw.iter().sum();

@@ -91,18 +91,32 @@ pub fn fit_pixels(
 ) -> (Vec<PixelFit>, Vec<Reason>) {
     let p = tables[0].spec().stripes.period_px();
     let (full, stripes) = stage_images(merged, p);
-    let inputs = Inputs { merged, full, stripes: &stripes, compensation };
+    let images: Vec<&[[f32; 3]]> = std::iter::once(full).chain(stripes).collect();
+    let inputs = Inputs { merged, images: &images, compensation };
     let width = (merged.width as usize).max(1);
     // Row by row: each thread keeps its fitters' buffers, the progress bar moves per row.
     let rows: Vec<Vec<(PixelFit, Reason)>> = geometry
         .par_chunks(width)
         .enumerate()
         .map_init(
-            || Scratch { fitters: tables.each_ref().map(ProfileFitter::new), profile: vec![0.0; p as usize] },
+            || Scratch {
+                fitters: tables.each_ref().map(ProfileFitter::new),
+                profile: vec![0.0; p as usize],
+                block: vec![[0.0; 3]; BLOCK * images.len()],
+            },
             |scratch, (y, row)| {
-                let out = (row.iter().enumerate())
-                    .map(|(x, g)| fit_one(y * width + x, g.as_ref(), &inputs, scratch))
-                    .collect();
+                let mut out = Vec::with_capacity(row.len());
+                for (b, pixels) in row.chunks(BLOCK).enumerate() {
+                    let first = y * width + b * BLOCK;
+                    if pixels.iter().any(Option::is_some) {
+                        inputs.gather(first, pixels.len(), &mut scratch.block);
+                    }
+                    let readings = scratch.block.chunks_exact(images.len());
+                    for (dx, (g, readings)) in pixels.iter().zip(readings).enumerate() {
+                        let (fitters, profile) = (&mut scratch.fitters, &mut scratch.profile);
+                        out.push(fit_one(first + dx, g.as_ref(), readings, &inputs, fitters, profile));
+                    }
+                }
                 progress(row.len() as u64);
                 out
             },
@@ -110,6 +124,11 @@ pub fn fit_pixels(
         .collect();
     rows.into_iter().flatten().unzip()
 }
+
+/// Pixels gathered at a time: their readings of every image, pixel by pixel, in a
+/// buffer that stays in the first-level cache (41 images x 3 channels x 32 pixels x
+/// 4 bytes = 16 KB), so the fit reads one stream instead of 41.
+const BLOCK: usize = 32;
 
 /// The images the per-pixel stage reads: the fully lit one and the `period` stripes.
 fn stage_images(merged: &Merged, period: u32) -> (&[[f32; 3]], Vec<&[[f32; 3]]>) {
@@ -122,15 +141,31 @@ fn stage_images(merged: &Merged, period: u32) -> (&[[f32; 3]], Vec<&[[f32; 3]]>)
 /// What every pixel's fit reads.
 struct Inputs<'a> {
     merged: &'a Merged,
-    full: &'a [[f32; 3]],
-    stripes: &'a [&'a [[f32; 3]]],
+    /// The fully lit image, then the `P` stripe images.
+    images: &'a [&'a [[f32; 3]]],
     compensation: &'a Compensation,
 }
 
-/// A thread's reusable buffers: one fitter per channel table, one profile.
+impl Inputs<'_> {
+    /// Readings of pixels `first..first + count` into `block`, pixel-major: pixel `dx`'s
+    /// fully lit and stripe readings at `block[dx * images ..][..images]`. Each image is
+    /// read in order, so its lines stream in.
+    fn gather(&self, first: usize, count: usize, block: &mut [[f32; 3]]) {
+        let n = self.images.len();
+        for (k, image) in self.images.iter().enumerate() {
+            for (dx, v) in image[first..first + count].iter().enumerate() {
+                block[dx * n + k] = *v;
+            }
+        }
+    }
+}
+
+/// A thread's reusable buffers: one fitter per channel table, one profile, the block
+/// of gathered readings.
 struct Scratch<'t> {
     fitters: [ProfileFitter<'t>; 3],
     profile: Vec<f64>,
+    block: Vec<[f32; 3]>,
 }
 
 /// The floor the per-pixel stage is measured against: seconds to read, once and on
@@ -162,13 +197,17 @@ pub fn stream_input_seconds(merged: &Merged, geometry: &[Option<PixelGeometry>],
     (0..3).map(|_| read_once()).fold(f64::INFINITY, f64::min)
 }
 
+/// Fits pixel `i` from its `readings` (fully lit, then the stripes; valid only where
+/// it has geometry).
 fn fit_one(
     i: usize,
     g: Option<&PixelGeometry>,
+    readings: &[[f32; 3]],
     inputs: &Inputs<'_>,
-    scratch: &mut Scratch<'_>,
+    fitters: &mut [ProfileFitter<'_>; 3],
+    profile: &mut [f64],
 ) -> (PixelFit, Reason) {
-    let Inputs { merged, full, stripes, compensation } = *inputs;
+    let Inputs { merged, compensation, .. } = *inputs;
     if merged.non_finite[i] {
         return (PixelFit::default(), Reason::NonFinite);
     }
@@ -188,16 +227,17 @@ fn fit_one(
     let pitch = if compensation.angle_aware_pitch { g.pitch_mm } else { g.facing_pitch_mm };
     let mut fit = PixelFit::default();
     let mut reason = if g.discontinuity { Reason::Discontinuity } else { Reason::Fitted };
-    let profile = &mut scratch.profile;
+    let (full, stripes) = readings.split_first().expect("the fully lit image and the stripes");
+    let per_irradiance = 1.0 / irradiance;
     for c in 0..3 {
-        let rd = f64::from(full[i][c]) / irradiance;
+        let rd = f64::from(full[c]) * per_irradiance;
         for (v, s) in profile.iter_mut().zip(stripes) {
-            *v = f64::from(s[i][c]) / irradiance;
+            *v = f64::from(s[c]) * per_irradiance;
         }
         // The decoded column fixes the phase: 3x faster than estimating it per channel,
         // at the same accuracy (measured on the default capture).
         let input = ProfileInput { rd, pitch_mm: pitch, profile, column_px: Some(g.column_px) };
-        let Ok(result) = scratch.fitters[c].fit(&input, &compensation.options) else {
+        let Ok(result) = fitters[c].fit(&input, &compensation.options) else {
             return (PixelFit::default(), Reason::NoEstimate);
         };
         let Some(e) = result.estimate else {

@@ -190,8 +190,9 @@ impl<'t> Matcher<'t> {
             self.dft_any_period(raw);
         }
         self.dd = 0.0;
+        let per_sum = 1.0 / sum;
         for (j, (d, pair)) in self.data.iter_mut().zip(self.dft_scratch.chunks_exact(2)).enumerate() {
-            *d = (pair[0] / sum, pair[1] / sum);
+            *d = (pair[0] * per_sum, pair[1] * per_sum);
             self.dd += bin_weight(j, p) * (d.0 * d.0 + d.1 * d.1);
         }
         if self.magnitudes > 0 {
@@ -308,10 +309,13 @@ impl<'t> Matcher<'t> {
         let (a, b) = self.table.low_harmonics()?;
         let bins = self.data.len();
         let sum: f64 = raw.iter().sum();
+        // Readings k and P - k folded, as in the full DFT.
         let (mut da, mut db) = ((0.0, 0.0), (0.0, 0.0));
-        for (v, row) in raw.iter().zip(self.table.dft_rows().chunks_exact(2 * bins)) {
-            da = (da.0 + v * row[2 * a], da.1 + v * row[2 * a + 1]);
-            db = (db.0 + v * row[2 * b], db.1 + v * row[2 * b + 1]);
+        let rows = self.table.dft_rows().chunks_exact(2 * bins);
+        for (k, row) in rows.take(raw.len() / 2 + 1).enumerate() {
+            let (even, odd) = fold_mirror(raw, k);
+            da = (da.0 + even * row[2 * a], da.1 + odd * row[2 * a + 1]);
+            db = (db.0 + even * row[2 * b], db.1 + odd * row[2 * b + 1]);
         }
         let (da, db) = (magnitude(da) / sum, magnitude(db) / sum);
         let x = self.ratio_column(da, db)?;
@@ -503,12 +507,20 @@ impl<'t> Matcher<'t> {
             indirect: finite(indirect),
             residual: finite(residual),
             ld_rel_uncertainty: if ld_rel_uncertainty.is_finite() { ld_rel_uncertainty } else { 1.0 },
-            confidence: finite(libm::exp(-ld_rel_uncertainty / 0.05)),
+            // exp(-1 / 0.05) where the minimum is flat (no exponential needed).
+            confidence: if ld_rel_uncertainty >= 1.0 {
+                FLAT_CONFIDENCE
+            } else {
+                finite(libm::exp(-ld_rel_uncertainty / 0.05))
+            },
             column_px: finite(column),
             flags,
         }
     }
 }
+
+/// `exp(-20)`: the confidence of a flat minimum (relative uncertainty 1).
+pub(super) const FLAT_CONFIDENCE: f64 = 2.061_153_622_438_558e-9;
 
 /// The error `|D - kappa M|^2 / P` from the sums `dd = |D|^2`, `mm = |M|^2`,
 /// `md = Re<M, D>`, with `kappa = 1` or (free offset) the least-squares scale.

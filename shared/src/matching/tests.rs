@@ -489,3 +489,8 @@ fn odd_and_even_periods_fit_back() {
         }
     }
 }
+
+#[test]
+fn the_flat_confidence_is_the_formula_at_uncertainty_one() {
+    assert_eq!(matcher::FLAT_CONFIDENCE, libm::exp(-1.0 / 0.05));
+}
