@@ -94,35 +94,40 @@ pub fn fit_pixels(
     let images: Vec<&[[f32; 3]]> = std::iter::once(full).chain(stripes).collect();
     let inputs = Inputs { merged, images: &images, compensation };
     let width = (merged.width as usize).max(1);
-    // Row by row: each thread keeps its fitters' buffers, the progress bar moves per row.
-    let rows: Vec<Vec<(PixelFit, Reason)>> = geometry
-        .par_chunks(width)
+    // Row by row into the output, allocated once: each thread keeps its fitters'
+    // buffers, the progress bar moves per row.
+    let mut fits = vec![PixelFit::default(); geometry.len()];
+    let mut mask = vec![Reason::Undecodable; geometry.len()];
+    (fits.par_chunks_mut(width).zip(mask.par_chunks_mut(width)))
+        .zip(geometry.par_chunks(width))
         .enumerate()
-        .map_init(
+        .for_each_init(
             || Scratch {
                 fitters: tables.each_ref().map(ProfileFitter::new),
                 profile: vec![0.0; p as usize],
                 block: vec![[0.0; 3]; BLOCK * images.len()],
             },
-            |scratch, (y, row)| {
-                let mut out = Vec::with_capacity(row.len());
-                for (b, pixels) in row.chunks(BLOCK).enumerate() {
+            |scratch, (y, ((fits, mask), row))| {
+                let blocks = row.chunks(BLOCK).zip(fits.chunks_mut(BLOCK).zip(mask.chunks_mut(BLOCK)));
+                for (b, (pixels, (fits, mask))) in blocks.enumerate() {
                     let first = y * width + b * BLOCK;
                     if pixels.iter().any(Option::is_some) {
                         inputs.gather(first, pixels.len(), &mut scratch.block);
                     }
                     let readings = scratch.block.chunks_exact(images.len());
-                    for (dx, (g, readings)) in pixels.iter().zip(readings).enumerate() {
+                    let outputs = fits.iter_mut().zip(mask.iter_mut());
+                    for (dx, ((g, readings), (fit, reason))) in
+                        pixels.iter().zip(readings).zip(outputs).enumerate()
+                    {
                         let (fitters, profile) = (&mut scratch.fitters, &mut scratch.profile);
-                        out.push(fit_one(first + dx, g.as_ref(), readings, &inputs, fitters, profile));
+                        (*fit, *reason) =
+                            fit_one(first + dx, g.as_ref(), readings, &inputs, fitters, profile);
                     }
                 }
                 progress(row.len() as u64);
-                out
             },
-        )
-        .collect();
-    rows.into_iter().flatten().unzip()
+        );
+    (fits, mask)
 }
 
 /// Pixels gathered at a time: their readings of every image, pixel by pixel, in a

@@ -369,8 +369,9 @@ impl<'t> Matcher<'t> {
         Some(lo as f64 + ((r0 - target) / (r0 - r1)).clamp(0.0, 1.0))
     }
 
-    /// From `start`, steps downhill (1, 2, 4, ... columns) until the error rises again:
-    /// a bracket `(lo, hi)` around a grid minimum.
+    /// From `start`, steps downhill (1, 1, 2, 4, ... columns: the start is mostly within
+    /// a column of the minimum) until the error rises again: a bracket `(lo, hi)`
+    /// around a grid minimum.
     fn walk_downhill(&mut self, start: usize, free_offset: bool) -> (usize, usize) {
         let last = self.table.spec().ld_steps - 1;
         let e0 = self.error(start, free_offset);
@@ -382,12 +383,12 @@ impl<'t> Matcher<'t> {
         let next_of = |j: usize, step: usize| if up { (j + step).min(last) } else { j.saturating_sub(step) };
         let (mut prev, mut cur, mut step) = (start, next_of(start, 1), 1);
         loop {
-            step *= 2;
             let next = next_of(cur, step);
             if next == cur || self.error(next, free_offset) >= self.error(cur, free_offset) {
                 return if up { (prev, next) } else { (next, prev) };
             }
             (prev, cur) = (cur, next);
+            step *= 2;
         }
     }
 
