@@ -53,8 +53,24 @@ pub const DEFAULT_PITCH_RANGE_MM: (f64, f64) = (0.1, 1.0);
 pub const DEFAULT_RD_STEPS: usize = 200;
 /// Default number of `ld` columns.
 pub const DEFAULT_LD_STEPS: usize = 256;
-/// Default harmonics, as a multiple of the stripe period.
-pub const DEFAULT_HARMONICS_PER_PERIOD: usize = 4;
+/// Default harmonics of a dipole table, as a multiple of the stripe period. The dipole's
+/// transfer falls at least as `e^{-z_r q}` ([`ScatterTable::truncation_bound`]), so two
+/// periods' worth resolve skin at the default pitches: every capture's fit and every
+/// dipole case of `docs/accuracy.md` came out the same as with four (measured
+/// 2026-12-14), at half the build time and memory and 15-20 % less per-pixel time.
+pub const DIPOLE_HARMONICS_PER_PERIOD: usize = 2;
+/// Default harmonics of a Monte Carlo table, per stripe period: its transfer falls
+/// slowly (the near-source cusp). With two periods its fit of its own profiles erred by
+/// up to 13 % (male lips, blue) instead of 0.3 %.
+pub const MONTE_CARLO_HARMONICS_PER_PERIOD: usize = 4;
+
+/// The default harmonics per stripe period of a table of `model`.
+pub fn default_harmonics_per_period(model: Model) -> usize {
+    match model {
+        Model::Dipole => DIPOLE_HARMONICS_PER_PERIOD,
+        Model::MonteCarlo(_) => MONTE_CARLO_HARMONICS_PER_PERIOD,
+    }
+}
 
 /// Everything a table is built from.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -116,14 +132,16 @@ impl TableSpec {
             ld_min_px: ld_mm.0 / pitch_max,
             ld_max_px: ld_mm.1 / pitch_min,
             ld_steps: DEFAULT_LD_STEPS,
-            harmonics: DEFAULT_HARMONICS_PER_PERIOD * stripes.period_px() as usize,
+            harmonics: DIPOLE_HARMONICS_PER_PERIOD * stripes.period_px() as usize,
         }
     }
 
-    /// The same table for transport model `model`; for the Monte Carlo model the `rd`
-    /// range is narrowed to what the model reaches.
+    /// The same table for transport model `model`, with the model's default harmonics
+    /// ([`default_harmonics_per_period`]); for the Monte Carlo model the `rd` range is
+    /// narrowed to what the model reaches.
     pub fn in_model(mut self, model: Model) -> Self {
         self.model = model;
+        self.harmonics = default_harmonics_per_period(model) * self.stripes.period_px() as usize;
         let (lo, hi) = model.rd_range();
         self.rd_min = self.rd_min.max(lo * 1.0001);
         self.rd_max = self.rd_max.min(hi * 0.9999);

@@ -298,11 +298,12 @@ fn pipeline_cost(r: &mut Report, mc: Model) -> Result<()> {
          Building the three default fit tables and the renderer's sum-of-Gaussians weight table \
          ({} threads for the fit tables, one for the weights), and the relative L2 error of \
          seven Gaussians against each model's profile (worst channel over Skin1, Skin2 and the \
-         six Table 2 regions). Fit tables of both models have the same size and weight \
-         tables the same layout, so a GPU frame costs the same (next table); matching costs \
-         about twice as much with Monte Carlo tables (the captures above): their transfer \
-         falls slowly with frequency (the near-source cusp), so the matcher cannot stop \
-         loading harmonics early as it does for the dipole. The seven \
+         six Table 2 regions). Weight tables of both models have the same layout, so a GPU \
+         frame costs the same (next table). A Monte Carlo fit table holds twice the \
+         dipole's harmonics (four stripe periods' worth against two) and matching with it \
+         costs about twice as much (the captures above): its transfer falls slowly with \
+         frequency (the near-source cusp), so the matcher cannot stop loading harmonics \
+         early as it does for the dipole. The seven \
          Gaussians miss the Monte Carlo profile's near-source peak (a 1/r cusp within about \
          0.1 mm, narrower than the basis's narrowest Gaussian, sigma 0.08 mm): under a texel \
          (0.4 mm at 640 x 480) it acts as local reflection, and the weights still sum to \
