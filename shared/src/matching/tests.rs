@@ -494,3 +494,25 @@ fn odd_and_even_periods_fit_back() {
 fn the_flat_confidence_is_the_formula_at_uncertainty_one() {
     assert_eq!(matcher::FLAT_CONFIDENCE, libm::exp(-1.0 / 0.05));
 }
+
+/// Readings are scaled by a power of two before the fit, which is exact: a profile
+/// times `2^k` fits to the same bits (the indirect light times `2^k`), from the
+/// smallest normal readings to the largest finite ones.
+#[test]
+fn fits_do_not_depend_on_the_readings_scale() {
+    let truth = Medium::from_rd_ld(0.35, 1.4, 1.3).unwrap();
+    let mut profile = synthesize_profile(&truth, &StripePattern::default(), 11.3, 0.3).unwrap();
+    profile.iter_mut().for_each(|v| *v += 0.002); // some indirect light
+    for options in [FitOptions::default(), RATIO] {
+        let base = fit_with(Channel::G, 0.35, 0.3, &profile, Some(11.3), &options);
+        // Largest reading near 2^-1 here: k from near the smallest normals to f64::MAX.
+        for k in [-1015, -600, -1, 1, 300, 1021, 1024] {
+            let scaled: alloc::vec::Vec<f64> = profile.iter().map(|v| libm::ldexp(*v, k)).collect();
+            assert!(scaled.iter().all(|v| v.is_finite() && *v > 0.0), "2^{k}");
+            let f = fit_with(Channel::G, 0.35, 0.3, &scaled, Some(11.3), &options);
+            assert_eq!(f.estimate, base.estimate, "2^{k} ({:?})", options.domain);
+            assert_eq!(f.indirect, libm::ldexp(base.indirect, k), "2^{k}");
+            assert_eq!((f.residual, f.confidence, f.flags), (base.residual, base.confidence, base.flags));
+        }
+    }
+}
