@@ -19,6 +19,11 @@ fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
+/// `FACE/report.json` of a fitted face.
+fn face_report(face: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(face.join("report.json")).unwrap()).unwrap()
+}
+
 fn json_lines(o: &Output) -> Vec<serde_json::Value> {
     stdout(o).lines().map(|l| serde_json::from_str(l).expect("each output line is JSON")).collect()
 }
@@ -444,8 +449,7 @@ fn fit_writes_a_face_and_a_broken_capture_leaves_none() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = stdout(&o);
     assert!(text.contains("fitted") && text.contains("per-pixel fit"), "{text}");
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(face.join("report.json")).unwrap()).unwrap();
+    let report = face_report(&face);
     assert_eq!(report["format"], "dipolar-face/1");
     assert!(report["pixels"]["fitted"].as_u64().unwrap() > 1000, "{}", report["pixels"]);
     let ld = report["statistics"]["ld"]["R"]["median"].as_f64().unwrap();
@@ -490,8 +494,7 @@ fn fit_writes_a_face_and_a_broken_capture_leaves_none() {
         "",
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let quick_report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(quick.join("report.json")).unwrap()).unwrap();
+    let quick_report = face_report(&quick);
     let quick_ld = quick_report["truth_errors"]["median"]["ld"]["R"].as_f64().unwrap();
     eprintln!("median red ld error: profile {truth_ld:.4}, ratio {quick_ld:.4}");
     assert!(quick_ld < 3.0 * truth_ld.max(0.01), "ratio {quick_ld} against profile {truth_ld}");
@@ -529,8 +532,7 @@ fn fit_writes_a_face_and_a_broken_capture_leaves_none() {
     let flagged = dir.join("face-nan");
     let o = dipolar(&["fit", capture.to_str().unwrap(), "--out", flagged.to_str().unwrap(), "-q"], "");
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(flagged.join("report.json")).unwrap()).unwrap();
+    let report = face_report(&flagged);
     assert_eq!(report["pixels"]["non_finite"], 1, "{}", report["pixels"]);
     replace_frame((64, 48), None);
     let fresh = dir.join("face2");
@@ -773,8 +775,7 @@ fn the_monte_carlo_model_end_to_end() {
         "",
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(face.join("report.json")).unwrap()).unwrap();
+    let report = face_report(&face);
     assert_eq!(report["model"], "mc");
     let glb = std::fs::read(face.join("face.glb")).unwrap();
     assert!(glb.windows(12).any(|w| w == b"\"model\":\"mc\""), "the bundle records the model");

@@ -134,11 +134,8 @@ pub fn png16_rgb_dimensions(path: &Path) -> Result<(u32, u32)> {
 
 /// Reads a 16-bit RGB PNG as fractions of full scale.
 pub fn read_png16_rgb(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>)> {
-    let reader = image::ImageReader::open(path).with_context(|| format!("opening {}", path.display()))?;
-    let reader = reader.with_guessed_format().with_context(|| format!("reading {}", path.display()))?;
-    let (w, h) =
-        reader.into_dimensions().with_context(|| format!("reading the PNG header of {}", path.display()))?;
-    check_size(path, u64::from(w), u64::from(h))?;
+    // The header first: a declared size past the limit is refused before decoding.
+    png16_rgb_dimensions(path)?;
     let img = image::ImageReader::open(path)
         .with_context(|| format!("opening {}", path.display()))?
         .decode()

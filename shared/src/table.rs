@@ -184,7 +184,7 @@ pub const TAU_NEGLIGIBLE: f64 = 1e-10;
 /// reading) above which a fit says the table lacks harmonics.
 pub const TRUNCATION_LIMIT: f64 = 1e-3;
 
-/// Most stored harmonics per stripe period (the default is 4; the forms' per-bin
+/// Most stored harmonics per stripe period (the defaults are 2 and 4; the forms' per-bin
 /// buffers hold `2 x` this many aliases, `table/forms.rs`).
 pub const MAX_HARMONICS_PER_PERIOD: usize = 30;
 

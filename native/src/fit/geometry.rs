@@ -95,10 +95,10 @@ pub fn triangulate(
     // depth is smooth at that scale, and the cost stays flat with resolution.
     let stride = ((sigma_px / 3.0).floor() as i64).max(1);
     let taps = (3.0 * sigma_px / stride as f64).ceil() as i64;
-    // The Gaussian's weights once, row by row over the taps (not one `exp` per tap per pixel).
-    let kernel: Vec<f64> = (-taps..=taps)
+    // The taps' offsets and Gaussian weights once (not one `exp` per tap per pixel).
+    let kernel: Vec<((i64, i64), f64)> = (-taps..=taps)
         .flat_map(|ky| (-taps..=taps).map(move |kx| (kx * stride, ky * stride)))
-        .map(|(dx, dy)| (-0.5 * ((dx * dx + dy * dy) as f64) / (sigma_px * sigma_px)).exp())
+        .map(|(dx, dy)| ((dx, dy), (-0.5 * ((dx * dx + dy * dy) as f64) / (sigma_px * sigma_px)).exp()))
         .collect();
     let smoothed: Vec<Option<(f64, bool)>> = (0..w * h)
         .into_par_iter()
@@ -116,9 +116,7 @@ pub fn triangulate(
             };
             let broken = (-1..=1).any(|dy| (-1..=1).any(|dx| at(dx, dy).is_none()));
             let (mut sum, mut total) = (0.0, 0.0);
-            let offsets =
-                (-taps..=taps).flat_map(|ky| (-taps..=taps).map(move |kx| (kx * stride, ky * stride)));
-            for ((dx, dy), g) in offsets.zip(&kernel) {
+            for &((dx, dy), g) in &kernel {
                 if let Some(t) = at(dx, dy) {
                     sum += g * t;
                     total += g;

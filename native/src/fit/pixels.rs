@@ -102,38 +102,17 @@ pub fn fit_pixels(
         .zip(geometry.par_chunks(width))
         .enumerate()
         .for_each_init(
-            || Scratch {
-                fitters: tables.each_ref().map(ProfileFitter::new),
-                profile: vec![0.0; p as usize],
-                block: vec![[0.0; 3]; BLOCK * images.len()],
-            },
+            || Scratch { fitters: tables.each_ref().map(ProfileFitter::new), profile: vec![0.0; p as usize] },
             |scratch, (y, ((fits, mask), row))| {
-                let blocks = row.chunks(BLOCK).zip(fits.chunks_mut(BLOCK).zip(mask.chunks_mut(BLOCK)));
-                for (b, (pixels, (fits, mask))) in blocks.enumerate() {
-                    let first = y * width + b * BLOCK;
-                    if pixels.iter().any(Option::is_some) {
-                        inputs.gather(first, pixels.len(), &mut scratch.block);
-                    }
-                    let readings = scratch.block.chunks_exact(images.len());
-                    let outputs = fits.iter_mut().zip(mask.iter_mut());
-                    for (dx, ((g, readings), (fit, reason))) in
-                        pixels.iter().zip(readings).zip(outputs).enumerate()
-                    {
-                        let (fitters, profile) = (&mut scratch.fitters, &mut scratch.profile);
-                        (*fit, *reason) =
-                            fit_one(first + dx, g.as_ref(), readings, &inputs, fitters, profile);
-                    }
+                let outputs = fits.iter_mut().zip(mask.iter_mut());
+                for (x, (g, (fit, reason))) in row.iter().zip(outputs).enumerate() {
+                    (*fit, *reason) = fit_one(y * width + x, g.as_ref(), &inputs, scratch);
                 }
                 progress(row.len() as u64);
             },
         );
     (fits, mask)
 }
-
-/// Pixels gathered at a time: their readings of every image, pixel by pixel, in a
-/// buffer that stays in the first-level cache (41 images x 3 channels x 32 pixels x
-/// 4 bytes = 16 KB), so the fit reads one stream instead of 41.
-const BLOCK: usize = 32;
 
 /// The images the per-pixel stage reads: the fully lit one and the `period` stripes.
 fn stage_images(merged: &Merged, period: u32) -> (&[[f32; 3]], Vec<&[[f32; 3]]>) {
@@ -151,26 +130,10 @@ struct Inputs<'a> {
     compensation: &'a Compensation,
 }
 
-impl Inputs<'_> {
-    /// Readings of pixels `first..first + count` into `block`, pixel-major: pixel `dx`'s
-    /// fully lit and stripe readings at `block[dx * images ..][..images]`. Each image is
-    /// read in order, so its lines stream in.
-    fn gather(&self, first: usize, count: usize, block: &mut [[f32; 3]]) {
-        let n = self.images.len();
-        for (k, image) in self.images.iter().enumerate() {
-            for (dx, v) in image[first..first + count].iter().enumerate() {
-                block[dx * n + k] = *v;
-            }
-        }
-    }
-}
-
-/// A thread's reusable buffers: one fitter per channel table, one profile, the block
-/// of gathered readings.
+/// A thread's reusable buffers: one fitter per channel table, one profile.
 struct Scratch<'t> {
     fitters: [ProfileFitter<'t>; 3],
     profile: Vec<f64>,
-    block: Vec<[f32; 3]>,
 }
 
 /// The floor the per-pixel stage is measured against: seconds to read, once and on
@@ -202,17 +165,13 @@ pub fn stream_input_seconds(merged: &Merged, geometry: &[Option<PixelGeometry>],
     (0..3).map(|_| read_once()).fold(f64::INFINITY, f64::min)
 }
 
-/// Fits pixel `i` from its `readings` (fully lit, then the stripes; valid only where
-/// it has geometry).
 fn fit_one(
     i: usize,
     g: Option<&PixelGeometry>,
-    readings: &[[f32; 3]],
     inputs: &Inputs<'_>,
-    fitters: &mut [ProfileFitter<'_>; 3],
-    profile: &mut [f64],
+    scratch: &mut Scratch<'_>,
 ) -> (PixelFit, Reason) {
-    let Inputs { merged, compensation, .. } = *inputs;
+    let Inputs { merged, images, compensation } = *inputs;
     if merged.non_finite[i] {
         return (PixelFit::default(), Reason::NonFinite);
     }
@@ -232,12 +191,13 @@ fn fit_one(
     let pitch = if compensation.angle_aware_pitch { g.pitch_mm } else { g.facing_pitch_mm };
     let mut fit = PixelFit::default();
     let mut reason = if g.discontinuity { Reason::Discontinuity } else { Reason::Fitted };
-    let (full, stripes) = readings.split_first().expect("the fully lit image and the stripes");
+    let (full, stripes) = images.split_first().expect("the fully lit image and the stripes");
+    let (fitters, profile) = (&mut scratch.fitters, &mut scratch.profile);
     let per_irradiance = 1.0 / irradiance;
     for c in 0..3 {
-        let rd = f64::from(full[c]) * per_irradiance;
+        let rd = f64::from(full[i][c]) * per_irradiance;
         for (v, s) in profile.iter_mut().zip(stripes) {
-            *v = f64::from(s[c]) * per_irradiance;
+            *v = f64::from(s[i][c]) * per_irradiance;
         }
         // The decoded column fixes the phase: 3x faster than estimating it per channel,
         // at the same accuracy (measured on the default capture).
