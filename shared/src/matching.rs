@@ -17,6 +17,7 @@ use core::f64::consts::PI;
 use core::fmt;
 
 mod flags;
+mod lanes;
 mod matcher;
 pub use flags::FitFlags;
 use matcher::{Found, Matcher};
@@ -223,10 +224,7 @@ impl<'t> ProfileFitter<'t> {
             return Err(WrongLength { expected: p, got: input.profile.len() });
         }
         let mut flags = FitFlags::empty();
-        if !input.rd.is_finite()
-            || !input.pitch_mm.is_finite()
-            || input.profile.iter().any(|v| !v.is_finite())
-        {
+        if !input.rd.is_finite() || !input.pitch_mm.is_finite() || !lanes::all_finite(input.profile) {
             return Ok(ProfileFit::failed(FitFlags::NON_FINITE_INPUT));
         }
         if !(input.rd > 0.0 && input.rd < 1.0) {
@@ -237,7 +235,8 @@ impl<'t> ProfileFitter<'t> {
         }
         // Work on readings scaled to a largest magnitude in [0.5, 2): no sum or DFT can
         // overflow. The scale is a power of two, so scaling is exact (and a product).
-        let largest = input.profile.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let (lowest, highest) = lanes::min_max(input.profile);
+        let largest = highest.max(-lowest).max(0.0);
         if largest == 0.0 {
             return Ok(ProfileFit::failed(FitFlags::LOW_SIGNAL));
         }
@@ -247,9 +246,9 @@ impl<'t> ProfileFitter<'t> {
         let raw = &mut self.raw;
         raw.clear();
         raw.extend(input.profile.iter().map(|v| v * scale));
-        let max = raw.iter().cloned().fold(f64::MIN, f64::max);
-        let min = raw.iter().cloned().fold(f64::MAX, f64::min);
-        let sum: f64 = raw.iter().sum();
+        // Rounding is monotone, so the scaled extremes are the extremes scaled.
+        let (min, max) = (lowest * scale, highest * scale);
+        let sum = lanes::sum(raw);
         if min < 0.0 {
             flags |= FitFlags::NEGATIVE_SAMPLES;
         }

@@ -7,14 +7,17 @@
 //! table's stored quadratic forms (`table/forms.rs`); off the grid (the column
 //! refinement, the paper's minimum method) [`exact`] builds the model's DFT itself.
 
-use super::{Estimate, FitFlags, FitOptions, ProfileFit, ProfileInput, SearchStart};
+use super::{Estimate, FitFlags, FitOptions, ProfileFit, ProfileInput, SearchStart, lanes};
 use crate::medium::Medium;
 use crate::table::{ScatterTable, evaluate_form};
 use alloc::vec;
 use alloc::vec::Vec;
 use core::f64::consts::PI;
 
+mod dft;
 mod exact;
+
+use dft::{Dft, fold_mirror};
 
 /// A minimum found along the row.
 #[derive(Debug, Clone, Copy)]
@@ -44,8 +47,8 @@ pub(super) struct Matcher<'t> {
     dd: f64,
     /// `sum |D_j|^2` over the compared magnitudes (weighted alike), for that domain.
     dd_magnitudes: f64,
-    /// Interleaved `(re, im)` sums of the DFT.
-    dft_scratch: Vec<f64>,
+    /// The readings' DFT.
+    dft: Dft,
     /// `(cos, sin)(2 pi k phi)`, `k = 0..`: phase factors of aliases and stored forms.
     cos_k: Vec<f64>,
     sin_k: Vec<f64>,
@@ -77,7 +80,7 @@ impl<'t> Matcher<'t> {
             data_magnitude: vec![0.0; bins],
             dd: 0.0,
             dd_magnitudes: 0.0,
-            dft_scratch: vec![0.0; 2 * bins],
+            dft: Dft::new(spec.stripes.period_px() as usize, table.dft_rows()),
             cos_k: vec![0.0; terms],
             sin_k: vec![0.0; terms],
             projection: vec![0.0; spec.harmonics],
@@ -129,32 +132,27 @@ impl<'t> Matcher<'t> {
         let spec = self.table.spec();
         let p = spec.stripes.period_px() as usize;
         let phi = 0.5 * f64::from(spec.stripes.width_px()) - column;
-        // E_j = conj(D_j) e^{i 2 pi j phi / P} by rotation, continued to j = P for
-        // s = e^{i 2 pi phi}.
+        // E_j = conj(D_j) z^j, z = e^{i 2 pi phi / P}: the powers by four interleaved
+        // chains (one chain would wait on each product in turn).
         let theta = 2.0 * PI * phi / p as f64;
-        let (step_re, step_im) = (libm::cos(theta), libm::sin(theta));
-        let (mut re, mut im) = (1.0, 0.0);
-        let rotated = &mut self.rotated;
-        for j in 0..p {
-            (re, im) = (re * step_re - im * step_im, re * step_im + im * step_re);
-            if let (Some(e), Some(d)) = (rotated.get_mut(j), self.data.get(j)) {
-                *e = (d.0 * re + d.1 * im, d.0 * im - d.1 * re);
+        let z = (libm::cos(theta), libm::sin(theta));
+        let z2 = complex_mul(z, z);
+        let z4 = complex_mul(z2, z2);
+        let mut powers = [z, z2, complex_mul(z2, z), z4];
+        for (es, ds) in self.rotated.chunks_mut(4).zip(self.data.chunks(4)) {
+            for ((e, d), w) in es.iter_mut().zip(ds).zip(&mut powers) {
+                *e = (d.0 * w.0 + d.1 * w.1, d.0 * w.1 - d.1 * w.0);
+                *w = complex_mul(*w, z4);
             }
         }
-        // s^k = e^{i 2 pi k phi} by rotation.
-        let (step_re, step_im) = (re, im);
-        let (mut re, mut im) = (1.0, 0.0);
+        // s^k = e^{i 2 pi k phi} by rotation, s = z^P.
+        let step = complex_pow(z, p);
+        let mut power = (1.0, 0.0);
         for (c, s) in self.cos_k.iter_mut().zip(self.sin_k.iter_mut()) {
-            (*c, *s) = (re, im);
-            (re, im) = (re * step_re - im * step_im, re * step_im + im * step_re);
+            (*c, *s) = power;
+            power = complex_mul(power, step);
         }
-        // g_n = w_j c_n Re(s^{+-q} E_j).
-        self.projection.fill(0.0);
-        for m in self.table.aliases().members() {
-            let e = rotated[m.bin];
-            let (c, s) = (self.cos_k[m.q], self.sin_k[m.q]);
-            self.projection[m.harmonic] += m.weight * (c * e.0 - m.sign * s * e.1);
-        }
+        self.table.aliases().project(&self.rotated, &self.cos_k, &self.sin_k, &mut self.projection);
     }
 
     /// Marks every cached grid sum stale (the row, data or phase changed).
@@ -182,16 +180,11 @@ impl<'t> Matcher<'t> {
 
     fn load_data(&mut self, raw: &[f64]) {
         let p = raw.len();
-        let sum: f64 = raw.iter().sum();
-        self.dft_scratch.fill(0.0);
-        if p % 2 == 0 {
-            self.dft_even_period(raw);
-        } else {
-            self.dft_any_period(raw);
-        }
+        let sum = lanes::sum(raw);
+        self.dft.run(raw);
         self.dd = 0.0;
         let per_sum = 1.0 / sum;
-        for (j, (d, pair)) in self.data.iter_mut().zip(self.dft_scratch.chunks_exact(2)).enumerate() {
+        for (j, (d, pair)) in self.data.iter_mut().zip(self.dft.bins.chunks_exact(2)).enumerate() {
             *d = (pair[0] * per_sum, pair[1] * per_sum);
             self.dd += bin_weight(j, p) * (d.0 * d.0 + d.1 * d.1);
         }
@@ -238,47 +231,6 @@ impl<'t> Matcher<'t> {
         (h * h * q0 + 2.0 * f * h * cross + f * f * q1, h * md0 + f * md1)
     }
 
-    /// The DFT of real readings: readings `k` and `P - k` share the cosine and negate
-    /// the sine, so they are folded (sum `e_k`, difference `o_k`) and rows `0..=P/2` run,
-    /// each into every bin (independent lanes, no modulo).
-    fn dft_any_period(&mut self, raw: &[f64]) {
-        let acc = &mut self.dft_scratch;
-        let rows = self.table.dft_rows().chunks_exact(acc.len());
-        for (k, row) in rows.take(raw.len() / 2 + 1).enumerate() {
-            let (even, odd) = fold_mirror(raw, k);
-            for (a, m) in acc.chunks_exact_mut(2).zip(row.chunks_exact(2)) {
-                a[0] += even * m[0];
-                a[1] += odd * m[1];
-            }
-        }
-    }
-
-    /// [`Self::dft_any_period`] for an even `P`, folded once more: row `P/2 - k` is row
-    /// `k` times `(-1)^j` on the cosine and `-(-1)^j` on the sine, so folded readings
-    /// `k` and `P/2 - k` combine by the parity of bin `j` and rows `0..=P/4` run.
-    fn dft_even_period(&mut self, raw: &[f64]) {
-        let p = raw.len();
-        let acc = &mut self.dft_scratch;
-        let rows = self.table.dft_rows().chunks_exact(acc.len());
-        for (k, row) in rows.take(p / 4 + 1).enumerate() {
-            let (e, o) = fold_mirror(raw, k);
-            let partner = p / 2 - k;
-            let (e2, o2) = if partner == k { (0.0, 0.0) } else { fold_mirror(raw, partner) };
-            // Bins in pairs (j odd, j + 1 even): (re, im) lanes of both.
-            let lanes = [e - e2, o + o2, e + e2, o - o2];
-            let split = acc.len() / 4 * 4;
-            let (pairs, last) = acc.split_at_mut(split);
-            for (a, m) in pairs.chunks_exact_mut(4).zip(row.chunks_exact(4)) {
-                for l in 0..4 {
-                    a[l] += lanes[l] * m[l];
-                }
-            }
-            for ((a, m), v) in last.iter_mut().zip(&row[split..]).zip(lanes) {
-                *a += v * m; // an odd bin count's last bin, j odd
-            }
-        }
-    }
-
     /// Sum of squared differences between the normalised data and grid column `j`
     /// (Parseval: `sum_k e_k^2 = (1/P) sum_j |E_j|^2`, bins j and P - j conjugate), and
     /// the scale of the model's harmonics: 1 with a fixed offset, else the
@@ -308,7 +260,7 @@ impl<'t> Matcher<'t> {
         self.set_row(rd, flags);
         let (a, b) = self.table.low_harmonics()?;
         let bins = self.data.len();
-        let sum: f64 = raw.iter().sum();
+        let sum = lanes::sum(raw);
         // Readings k and P - k folded, as in the full DFT.
         let (mut da, mut db) = ((0.0, 0.0), (0.0, 0.0));
         let rows = self.table.dft_rows().chunks_exact(2 * bins);
@@ -537,18 +489,29 @@ fn scaled_error(dd: f64, mm: f64, md: f64, free_offset: bool, p: usize) -> (f64,
     (s.max(0.0) / p as f64, kappa)
 }
 
-/// Readings `k` and `P - k` folded: `(x_k + x_{P-k}, x_k - x_{P-k})`; `(x_k, 0)` for
-/// `k = 0` and `k = P/2`, which have no partner (their sine is 0).
-fn fold_mirror(raw: &[f64], k: usize) -> (f64, f64) {
-    let p = raw.len();
-    let mirror = (p - k) % p;
-    if mirror == k { (raw[k], 0.0) } else { (raw[k] + raw[mirror], raw[k] - raw[mirror]) }
-}
-
 /// Parseval's weight of DFT bin `j` (frequency `j + 1`) of `p` readings: 2 for a bin
 /// and its conjugate, 1 for the Nyquist bin.
 pub(super) fn bin_weight(j: usize, p: usize) -> f64 {
     if 2 * (j + 1) == p { 1.0 } else { 2.0 }
+}
+
+/// `a b` of complex numbers as `(re, im)`.
+#[inline]
+fn complex_mul(a: (f64, f64), b: (f64, f64)) -> (f64, f64) {
+    (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0)
+}
+
+/// `z^n` by repeated squaring.
+fn complex_pow(mut z: (f64, f64), mut n: usize) -> (f64, f64) {
+    let mut out = (1.0, 0.0);
+    while n > 0 {
+        if n & 1 == 1 {
+            out = complex_mul(out, z);
+        }
+        z = complex_mul(z, z);
+        n >>= 1;
+    }
+    out
 }
 
 /// `|d|` of a normalised DFT bin (at most `P`: the squares cannot overflow).

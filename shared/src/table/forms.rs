@@ -28,10 +28,10 @@ use alloc::vec::Vec;
 pub(crate) struct Aliases {
     /// Per bin `j - 1` (`j = 1..=P/2`): its weight `w_j` (1 for the Nyquist bin, else 2)
     /// and `(n - 1, c_n, slot)` of every harmonic landing there, `slot = s_q q + offset`
-    /// (see [`Member`]): harmonics in one bin differ in phase by `s^{slot - slot'}`.
+    /// (see [`Run`]): harmonics in one bin differ in phase by `s^{slot - slot'}`.
     bins: Vec<(f64, Vec<Landing>)>,
-    /// Every (harmonic, bin) landing, in harmonic order.
-    members: Vec<Member>,
+    /// Every landing of a harmonic in a bin, as runs of consecutive bins.
+    runs: Vec<Run>,
     /// Number of cosine terms `k = 0..terms`.
     terms: usize,
 }
@@ -39,57 +39,80 @@ pub(crate) struct Aliases {
 /// `(n - 1, c_n, slot)` of a harmonic in one bin's list.
 type Landing = (usize, f64, usize);
 
-/// Harmonic `n` landing in bin `j`: directly as `n = q P + j`, or conjugated as
-/// `n = q P - j`. Its phase factor at stripe phase `phi` is `s^{+-q} e^{i 2 pi j phi / P}`
-/// with `s = e^{i 2 pi phi}`, so `Re(c_n rho_n conj D_j) = c_n Re(s^{+-q} E_j)`,
-/// `E_j = conj(D_j) e^{i 2 pi j phi / P}`.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Member {
-    /// `n - 1`.
-    pub(crate) harmonic: usize,
-    /// `j - 1`.
-    pub(crate) bin: usize,
+/// Harmonics landing in bins `j = 1..=weights.len()` in turn, all directly as
+/// `n = q P + j` or all conjugated as `n = q P - j`. Their phase factor at stripe phase
+/// `phi` is `s^{+-q} e^{i 2 pi j phi / P}` with `s = e^{i 2 pi phi}`, so
+/// `Re(c_n rho_n conj D_j) = c_n Re(s^{+-q} E_j)`, `E_j = conj(D_j) e^{i 2 pi j phi / P}`.
+#[derive(Debug, Clone)]
+struct Run {
     /// `q`.
-    pub(crate) q: usize,
-    /// `+1` direct, `-1` conjugated: the sign of `q` in the phase factor.
-    pub(crate) sign: f64,
-    /// `w_j c_n`.
-    pub(crate) weight: f64,
+    q: usize,
+    /// `+1` direct (harmonics `n - 1 = first + (j - 1)`), `-1` conjugated
+    /// (`n - 1 = first - (j - 1)`): the sign of `q` in the phase factor.
+    sign: f64,
+    /// `n - 1` of bin `j = 1`.
+    first: usize,
+    /// `w_j c_n` per bin (0 where the box weight is).
+    weights: Vec<f64>,
 }
 
 impl Aliases {
     /// The structure for period `p` and box weights `box_weights[n - 1]`.
     pub(crate) fn new(p: usize, box_weights: &[f64]) -> Self {
         let bins_count = p / 2;
-        let offset = box_weights.len() / p.max(1) + 1;
+        let harmonics = box_weights.len();
+        let offset = harmonics / p.max(1) + 1;
+        let weight_of_bin = |bin: usize| if 2 * (bin + 1) == p { 1.0 } else { 2.0 };
         let mut bins: Vec<(f64, Vec<Landing>)> =
-            (0..bins_count).map(|j| (if 2 * (j + 1) == p { 1.0 } else { 2.0 }, Vec::new())).collect();
-        let mut members = Vec::new();
+            (0..bins_count).map(|j| (weight_of_bin(j), Vec::new())).collect();
         for (harmonic, &c) in box_weights.iter().enumerate() {
             let n = harmonic + 1;
             let r = n % p;
             if r == 0 || c == 0.0 {
                 continue;
             }
-            let mut land = |bin: usize, q: usize, sign: f64| {
-                let w = bins[bin].0;
-                let slot = if sign > 0.0 { offset + q } else { offset - q };
-                bins[bin].1.push((harmonic, c, slot));
-                members.push(Member { harmonic, bin, q, sign, weight: w * c });
-            };
             if r <= bins_count {
-                land(r - 1, (n - r) / p, 1.0); // n = q P + j, j = r
+                bins[r - 1].1.push((harmonic, c, offset + (n - r) / p)); // n = q P + j, j = r
             }
             if p - r <= bins_count {
-                land(p - r - 1, (n + p - r) / p, -1.0); // n = q P - j, j = P - r
+                bins[p - r - 1].1.push((harmonic, c, offset - (n + p - r) / p)); // n = q P - j, j = P - r
             }
         }
-        Self { bins, members, terms: terms(box_weights.len(), p) }
+        // Runs in the order the harmonics' landings were listed: for each q, the
+        // conjugated run (n below q P) before the direct one (n above).
+        let mut runs = Vec::new();
+        for q in 0..=harmonics / p.max(1) + 1 {
+            for sign in [-1.0, 1.0] {
+                let n_of =
+                    |j: usize| if sign > 0.0 { (q * p + j) as isize } else { (q * p) as isize - j as isize };
+                let count =
+                    (1..=bins_count).take_while(|&j| (1..=harmonics as isize).contains(&n_of(j))).count();
+                if count > 0 {
+                    let weights = (1..=count)
+                        .map(|j| weight_of_bin(j - 1) * box_weights[n_of(j) as usize - 1])
+                        .collect();
+                    runs.push(Run { q, sign, first: n_of(1) as usize - 1, weights });
+                }
+            }
+        }
+        Self { bins, runs, terms: terms(harmonics, p) }
     }
 
-    /// Every landing of a harmonic in a bin, in harmonic order.
-    pub(crate) fn members(&self) -> &[Member] {
-        &self.members
+    /// The data projected on the harmonics, `g_n = sum_j w_j c_n Re(s^{+-q} E_j)` over
+    /// the bins `j` harmonic `n` lands in, from `rotated` (`E_j`, `j = 1..`) and
+    /// `(cos, sin)(2 pi k phi)` (`k = 0..`), into `out` (one per harmonic; 0 where a
+    /// harmonic lands nowhere). Run by run: contiguous, no gathers.
+    pub(crate) fn project(&self, rotated: &[(f64, f64)], cos_k: &[f64], sin_k: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+        for run in &self.runs {
+            let (c, s) = (cos_k[run.q], run.sign * sin_k[run.q]);
+            let terms = run.weights.iter().zip(rotated).map(|(w, e)| w * (c * e.0 - s * e.1));
+            if run.sign > 0.0 {
+                out[run.first..].iter_mut().zip(terms).for_each(|(o, t)| *o += t);
+            } else {
+                out[..=run.first].iter_mut().rev().zip(terms).for_each(|(o, t)| *o += t);
+            }
+        }
     }
 
     /// Cosine terms per form (`k = 0..terms`).
