@@ -303,6 +303,11 @@ pub fn rd_total(alpha_prime: f64, a: f64) -> f64 {
     0.5 * alpha_prime * (1.0 + libm::exp(-4.0 / 3.0 * a * u)) * libm::exp(-u)
 }
 
+/// `d Rd_total / du` at `u` (negative on `(0, sqrt 3)`).
+pub fn rd_total_slope_from_u(u: f64, a: f64) -> f64 {
+    rd_and_derivatives(u, a).1
+}
+
 /// [`rd_total_from_u`] and its first two derivatives in `u` (the first always < 0 on
 /// (0, sqrt 3)) from the same two exponentials: what a Newton step and its error need.
 /// `Rd = alpha s e / 2` with `alpha = 1 - u^2/3`, `s = 1 + exp(-k u)`, `e = exp(-u)`,

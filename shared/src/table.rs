@@ -238,6 +238,21 @@ impl fmt::Display for TableError {
 #[cfg(feature = "std")]
 impl std::error::Error for TableError {}
 
+/// `du / drd` at each row: `1 / Rd'(u)` for the dipole, central differences of the
+/// rows' `u` for a tabulated model (whose inverse ignores a start anyway).
+fn row_slopes(spec: &TableSpec, rows: &[(f64, f64)], a: f64) -> Vec<f64> {
+    let h = (spec.rd_max - spec.rd_min) / (spec.rd_steps - 1) as f64;
+    (0..rows.len())
+        .map(|i| match spec.model {
+            Model::Dipole => 1.0 / crate::medium::rd_total_slope_from_u(rows[i].0, a),
+            Model::MonteCarlo(_) => {
+                let (lo, hi) = (i.saturating_sub(1), (i + 1).min(rows.len() - 1));
+                (rows[hi].0 - rows[lo].0) / (h * (hi - lo).max(1) as f64)
+            }
+        })
+        .collect()
+}
+
 /// The lookup table: axes and row-major shape values `[rd][ld][n - 1]`.
 #[derive(Debug, Clone)]
 pub struct ScatterTable {
@@ -245,6 +260,8 @@ pub struct ScatterTable {
     a: f64,
     /// Per row: `(u, alpha')` from inverting `Rd_total`.
     rows: Vec<(f64, f64)>,
+    /// Per row: `du / drd` there (the dipole's exactly, another model's by differences).
+    row_slopes: Vec<f64>,
     /// `(P/2) a_n / w` for `n = 1..=harmonics`: the stripe box's weight of each harmonic
     /// in the DFT of an area-normalised profile.
     box_weights: Vec<f64>,
@@ -302,6 +319,7 @@ impl ScatterTable {
                 spec.model.invert_rd_total(rd, a, None).unwrap_or((0.0, 1.0))
             })
             .collect();
+        let row_slopes = row_slopes(&spec, &rows, a);
         let (p, w) = (f64::from(spec.stripes.period_px()), f64::from(spec.stripes.width_px()));
         let box_weights: Vec<f64> =
             (1..=spec.harmonics).map(|n| 0.5 * p * box_harmonic(&spec.stripes, n) / w).collect();
@@ -327,6 +345,7 @@ impl ScatterTable {
             spec,
             a,
             rows,
+            row_slopes,
             box_weights,
             twiddle,
             shape: Vec::new(),
@@ -443,6 +462,21 @@ impl ScatterTable {
     /// `(u, alpha')` of row `i`.
     pub fn row_medium(&self, i: usize) -> (f64, f64) {
         self.rows[i]
+    }
+    /// `u` at continuous row `i0 + f` (`f` in `[0, 1]`): the two rows' `u` by cubic
+    /// Hermite interpolation in `rd` with their slopes `du / drd`. For the default
+    /// dipole tables within ~1e-9 of the exact inverse, so that one Newton step from it
+    /// reaches rounding ([`crate::medium::u_from_rd_near`]).
+    pub fn u_near(&self, i0: usize, f: f64) -> f64 {
+        let i1 = (i0 + 1).min(self.rows.len() - 1);
+        let h = self.rd(i1) - self.rd(i0);
+        let (u0, u1) = (self.rows[i0].0, self.rows[i1].0);
+        let (s0, s1) = (self.row_slopes[i0] * h, self.row_slopes[i1] * h);
+        let (f2, f3) = (f * f, f * f * f);
+        (2.0 * f3 - 3.0 * f2 + 1.0) * u0
+            + (f3 - 2.0 * f2 + f) * s0
+            + (3.0 * f2 - 2.0 * f3) * u1
+            + (f3 - f2) * s1
     }
     /// Continuous row coordinate of `rd` (may lie outside `0..rd_steps - 1`).
     pub fn rd_coordinate(&self, rd: f64) -> f64 {

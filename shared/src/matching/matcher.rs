@@ -421,7 +421,7 @@ impl<'t> Matcher<'t> {
             flags |= FitFlags::LD_AT_TABLE_MAX;
         }
         let ld_px = libm::exp(table.ln_ld_px(found.x));
-        let (i0, i1, f) = self.rows;
+        let (i0, _, f) = self.rows;
         if table.is_truncated(i0, f, found.x) {
             flags |= FitFlags::MODEL_TRUNCATED;
         }
@@ -435,8 +435,8 @@ impl<'t> Matcher<'t> {
             flags |= FitFlags::FLAT_MINIMUM;
             1.0
         };
-        // The rows' `u` interpolated: within 1e-4 of the root, two Newton steps from it.
-        let u_start = table.row_medium(i0).0 + f * (table.row_medium(i1).0 - table.row_medium(i0).0);
+        // The rows' `u` interpolated: one Newton step from the root.
+        let u_start = table.u_near(i0, f);
         let estimate =
             Medium::from_rd_ld_near(spec.model, input.rd, ld_px * input.pitch_mm, spec.eta, Some(u_start))
                 .ok()

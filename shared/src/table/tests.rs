@@ -131,3 +131,24 @@ fn truncation_thresholds_agree_with_the_bound() {
     }
     assert!(truncated > 0, "the small table's sharpest entries are truncated");
 }
+
+/// Between rows, [`ScatterTable::u_near`] (cubic Hermite in `rd`) is within 1e-8 of the
+/// exact inverse of `Rd_total` on every default channel's rows (measured: under 3e-9;
+/// linear interpolation errs by up to 4e-5), so one Newton step finishes the inverse.
+#[test]
+fn u_near_is_one_newton_step_from_the_inverse() {
+    for channel in [Channel::R, Channel::G, Channel::B] {
+        let mut spec = TableSpec::for_channel(channel, StripePattern::default(), 1.3);
+        spec.ld_steps = 3; // only the rows matter here
+        let t = ScatterTable::build(spec).unwrap();
+        let steps = 4000;
+        for k in 0..steps {
+            let y = (spec.rd_steps - 1) as f64 * (k as f64 + 0.5) / steps as f64;
+            let i0 = (y as usize).min(spec.rd_steps - 2);
+            let rd = spec.rd_min + (spec.rd_max - spec.rd_min) * y / (spec.rd_steps - 1) as f64;
+            let exact = crate::medium::invert_rd_total(rd, t.a()).unwrap().0;
+            let near = t.u_near(i0, y - i0 as f64);
+            assert!((near - exact).abs() <= 1e-8 * exact, "{channel:?} rd {rd}: {near} vs {exact}");
+        }
+    }
+}
