@@ -157,7 +157,18 @@ fn ensure_capture_tools() -> Result {
             "or build dipolar with --no-default-features, without camera capture",
         )?;
     }
+    // The projector window's test: a virtual X server and its screenshots.
+    if !(on_path("Xvfb") && on_path("xwd")) {
+        apt_install(&["xvfb", "x11-apps"], "or install Xvfb and xwd yourself")?;
+    }
     Ok(())
+}
+
+/// Whether an executable `name` is in a directory of `PATH` (for tools without a
+/// harmless `--version`).
+fn on_path(name: &str) -> bool {
+    std::env::var_os("PATH")
+        .is_some_and(|path| std::env::split_paths(&path).any(|dir| dir.join(name).is_file()))
 }
 
 /// Node and the npm tools the tests drive (Khronos glTF-Validator), from `tools/package.json`.

@@ -6,7 +6,7 @@
 //! more: row `P/2 - k` is row `k` times `(-1)^j` on the cosine and `-(-1)^j` on the
 //! sine, so folded readings `k` and `P/2 - k` combine by the parity of bin `j` and rows
 //! `0..=P/4` run. Either way each row contributes four lanes to a block of two bins
-//! `(re, im)` of bin `j` odd, then of `j + 1`), and a block's four sums stay in
+//! (`(re, im)` of bin `j` odd, then of `j + 1`), and a block's four sums stay in
 //! registers over all rows (the twiddles regrouped block by block): the sums come out
 //! in the same order as row by row, so the bins are the same to the bit.
 
