@@ -445,7 +445,7 @@ impl<'t> Matcher<'t> {
                     sigma_s_prime: m.sigma_s_prime(),
                     ld_mm: m.ld_mm(),
                     alpha_prime: m.alpha_prime(),
-                    rd: m.rd(),
+                    rd: input.rd, // what the medium was solved to reproduce (to rounding)
                 });
         let estimate = estimate.filter(|e| {
             [e.sigma_a, e.sigma_s_prime, e.ld_mm, e.alpha_prime, e.rd].iter().all(|v| v.is_finite())
