@@ -441,9 +441,7 @@ impl ScatterTable {
             entry.fill(0.0);
             return;
         };
-        for (n, v) in entry.iter_mut().enumerate() {
-            *v = m.transfer_ratio(d_omega * (n + 1) as f64) as f32;
-        }
+        m.transfer_ratios(d_omega, entry);
     }
 
     /// The specification the table was built from.

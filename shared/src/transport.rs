@@ -239,6 +239,11 @@ impl Medium {
     }
 }
 
+/// A normalised transfer below which a table entry's later harmonics are stored as 0:
+/// twenty orders of magnitude under what the matcher uses (`table::TAU_NEGLIGIBLE`,
+/// 1e-10), so no sum it enters changes.
+pub const TRANSFER_ZERO: f64 = 1e-30;
+
 impl Medium {
     /// Normalised transfer `tau = L^(omega) / L^(0)` (what the lookup table stores),
     /// computed without forming two tiny numbers: for the dipole
@@ -253,6 +258,37 @@ impl Medium {
                 (libm::exp(-z_r * (q - sigma_tr)) + libm::exp(-z_v * q + z_r * sigma_tr)) / norm
             }
             Model::MonteCarlo(t) => t.tau(self.u(), omega_per_mm / self.sigma_s_prime()),
+        }
+    }
+
+    /// [`Self::transfer_ratio`] at `omega = n d_omega`, `n = 1..=out.len()` (a table
+    /// entry), with the dipole's normalisation computed once instead of per harmonic
+    /// (two exponentials per harmonic instead of three). The dipole's transfer falls
+    /// with `omega` (both terms do, `q` grows): once it is below [`TRANSFER_ZERO`] the
+    /// rest of the entry is 0.
+    pub fn transfer_ratios(&self, d_omega_per_mm: f64, out: &mut [f32]) {
+        let omega = |n: usize| d_omega_per_mm * (n + 1) as f64;
+        match self.model() {
+            Model::Dipole => {
+                let (sigma_tr, z_r, z_v) = (self.sigma_tr(), self.z_r_mm(), self.z_v_mm());
+                let norm = 1.0 + libm::exp(-(z_v - z_r) * sigma_tr);
+                let mut rest = out.iter_mut().enumerate();
+                for (n, v) in rest.by_ref() {
+                    let q = libm::hypot(sigma_tr, omega(n));
+                    let tau =
+                        (libm::exp(-z_r * (q - sigma_tr)) + libm::exp(-z_v * q + z_r * sigma_tr)) / norm;
+                    *v = tau as f32;
+                    if tau < TRANSFER_ZERO {
+                        break;
+                    }
+                }
+                rest.for_each(|(_, v)| *v = 0.0);
+            }
+            Model::MonteCarlo(_) => {
+                for (n, v) in out.iter_mut().enumerate() {
+                    *v = self.transfer_ratio(omega(n)) as f32;
+                }
+            }
         }
     }
 }

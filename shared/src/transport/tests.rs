@@ -245,3 +245,31 @@ proptest! {
         prop_assert!(m.rd_radial(f64::NAN).is_nan() && m.line_transfer(f64::NAN).is_nan());
     }
 }
+
+/// A whole entry's transfers (normalisation once) are the per-harmonic ones, to the bit,
+/// for both models, from the smallest to the largest table scales; the dipole's are 0
+/// only past a harmonic whose transfer is below `TRANSFER_ZERO`, and truly that small.
+#[test]
+fn transfer_ratios_are_the_per_harmonic_transfers() {
+    let mut cut = 0;
+    for (sa, ss) in [(0.0032, 0.74), (0.07, 1.4), (2.5, 0.3), (30.0, 90.0)] {
+        for m in [Medium::from_coefficients(sa, ss, 1.3).unwrap(), mc_medium(sa, ss)] {
+            for d_omega in [0.157, 1.57, 15.7] {
+                let mut entry = [0.0f32; 80];
+                m.transfer_ratios(d_omega, &mut entry);
+                let mut below = false;
+                for (n, v) in entry.iter().enumerate() {
+                    let one = m.transfer_ratio(d_omega * (n + 1) as f64);
+                    if below {
+                        assert!(*v == 0.0 && one < TRANSFER_ZERO, "{sa} {ss} n {}: {v} {one}", n + 1);
+                        cut += 1;
+                    } else {
+                        assert_eq!(*v, one as f32, "{sa} {ss} n {}", n + 1);
+                    }
+                    below |= m.model() == Model::Dipole && one < TRANSFER_ZERO;
+                }
+            }
+        }
+    }
+    assert!(cut > 0, "some entry reaches the cut");
+}
