@@ -132,10 +132,16 @@ impl Aliases {
         let mut va = [(0usize, 0.0f64); MAX_SPAN];
         let mut vb = [(0usize, 0.0f64); MAX_SPAN];
         for (w, members) in &self.bins {
-            let count = members.len().min(MAX_SPAN);
-            for (k, &(n, c, slot)) in members.iter().take(count).enumerate() {
-                va[k] = (slot, w * c * f64::from(a[n]));
-                vb[k] = (slot, c * f64::from(b[n]));
+            // Members whose values are 0 in both entries (a dipole entry's far harmonics)
+            // add nothing: left out, the other terms add up in the same order.
+            let mut count = 0;
+            for &(n, c, slot) in members.iter().take(MAX_SPAN) {
+                if a[n] == 0.0 && b[n] == 0.0 {
+                    continue;
+                }
+                va[count] = (slot, w * c * f64::from(a[n]));
+                vb[count] = (slot, c * f64::from(b[n]));
+                count += 1;
             }
             for (x, &(sa, a)) in va[..count].iter().enumerate() {
                 if symmetric {
