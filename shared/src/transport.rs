@@ -251,13 +251,19 @@ impl Medium {
     /// `q = sqrt(sigma_tr^2 + omega^2)`; for the Monte Carlo table its `tau(u, omega / sigma_s')`.
     pub fn transfer_ratio(&self, omega_per_mm: f64) -> f64 {
         match self.model() {
-            Model::Dipole => {
-                let (sigma_tr, z_r, z_v) = (self.sigma_tr(), self.z_r_mm(), self.z_v_mm());
-                let q = libm::hypot(sigma_tr, omega_per_mm);
-                let norm = 1.0 + libm::exp(-(z_v - z_r) * sigma_tr);
-                (libm::exp(-z_r * (q - sigma_tr)) + libm::exp(-z_v * q + z_r * sigma_tr)) / norm
-            }
+            Model::Dipole => self.dipole_transfer()(omega_per_mm),
             Model::MonteCarlo(t) => t.tau(self.u(), omega_per_mm / self.sigma_s_prime()),
+        }
+    }
+
+    /// The dipole's transfer as a function of `omega` (per mm), its normalisation
+    /// computed once (the formula of [`Self::transfer_ratio`]).
+    fn dipole_transfer(&self) -> impl Fn(f64) -> f64 {
+        let (sigma_tr, z_r, z_v) = (self.sigma_tr(), self.z_r_mm(), self.z_v_mm());
+        let norm = 1.0 + libm::exp(-(z_v - z_r) * sigma_tr);
+        move |omega| {
+            let q = libm::hypot(sigma_tr, omega);
+            (libm::exp(-z_r * (q - sigma_tr)) + libm::exp(-z_v * q + z_r * sigma_tr)) / norm
         }
     }
 
@@ -270,13 +276,10 @@ impl Medium {
         let omega = |n: usize| d_omega_per_mm * (n + 1) as f64;
         match self.model() {
             Model::Dipole => {
-                let (sigma_tr, z_r, z_v) = (self.sigma_tr(), self.z_r_mm(), self.z_v_mm());
-                let norm = 1.0 + libm::exp(-(z_v - z_r) * sigma_tr);
+                let transfer = self.dipole_transfer();
                 let mut rest = out.iter_mut().enumerate();
                 for (n, v) in rest.by_ref() {
-                    let q = libm::hypot(sigma_tr, omega(n));
-                    let tau =
-                        (libm::exp(-z_r * (q - sigma_tr)) + libm::exp(-z_v * q + z_r * sigma_tr)) / norm;
+                    let tau = transfer(omega(n));
                     *v = tau as f32;
                     if tau < TRANSFER_ZERO {
                         break;

@@ -4,31 +4,28 @@
 
 const LANES: usize = 4;
 
-/// `sum x`: four partial sums, combined pairwise.
-pub(crate) fn sum(x: &[f64]) -> f64 {
+/// `sum f(x)`: four partial sums, combined pairwise.
+fn sum_of(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
     let chunks = x.chunks_exact(LANES);
-    let tail: f64 = chunks.remainder().iter().sum();
+    let tail: f64 = chunks.remainder().iter().map(|&v| f(v)).sum();
     let mut acc = [0.0; LANES];
     for c in chunks {
         for l in 0..LANES {
-            acc[l] += c[l];
+            acc[l] += f(c[l]);
         }
     }
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
+/// `sum x`.
+pub(crate) fn sum(x: &[f64]) -> f64 {
+    sum_of(x, |v| v)
+}
+
 /// Whether every value is finite, without a branch per value: `v * 0` is `+-0` for a
 /// finite `v` and NaN for an infinite or NaN one, and NaN survives the sum.
 pub(crate) fn all_finite(x: &[f64]) -> bool {
-    let chunks = x.chunks_exact(LANES);
-    let tail: f64 = chunks.remainder().iter().map(|v| v * 0.0).sum();
-    let mut acc = [0.0; LANES];
-    for c in chunks {
-        for l in 0..LANES {
-            acc[l] += c[l] * 0.0;
-        }
-    }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail == 0.0
+    sum_of(x, |v| v * 0.0) == 0.0
 }
 
 /// `(min x, max x)` of finite values; `(inf, -inf)` for none.
