@@ -56,10 +56,9 @@ pub(super) struct Matcher<'t> {
     projection: Vec<f64>,
     /// `E_j = conj(D_j) e^{i 2 pi j phi / P}`, the projection's per-bin factor.
     rotated: Vec<(f64, f64)>,
-    /// `(|M|^2, Re <M, D>)` of grid columns at this row, data and phase, valid where
-    /// stamped with the current `stamp`: searches with a free and a fixed offset (the
-    /// indirect light's fallback) share them.
-    cache: Vec<(f64, f64, u32)>,
+    /// Per grid column at this row, data and phase: its sums and errors, valid where
+    /// stamped with the current `stamp`.
+    cache: Vec<Column>,
     stamp: u32,
     /// The off-grid model's state.
     exact: exact::Exact,
@@ -85,7 +84,7 @@ impl<'t> Matcher<'t> {
             sin_k: vec![0.0; terms],
             projection: vec![0.0; spec.harmonics],
             rotated: vec![(0.0, 0.0); bins],
-            cache: vec![(0.0, 0.0, 0); spec.ld_steps],
+            cache: vec![Column::default(); spec.ld_steps],
             stamp: 0,
             exact: exact::Exact::new(spec.harmonics, bins),
         }
@@ -160,7 +159,7 @@ impl<'t> Matcher<'t> {
         self.stamp = self.stamp.wrapping_add(1);
         if self.stamp == 0 {
             // Wrapped: no entry may look current.
-            self.cache.fill((0.0, 0.0, 0));
+            self.cache.fill(Column::default());
             self.stamp = 1;
         }
     }
@@ -202,12 +201,12 @@ impl<'t> Matcher<'t> {
     /// phase.
     fn sums(&mut self, j: usize) -> (f64, f64, f64) {
         let dd = if self.magnitudes > 0 { self.dd_magnitudes } else { self.dd };
-        let (mm, md, stamp) = self.cache[j];
-        if stamp == self.stamp {
+        let Column { sums: (mm, md), sums_stamp, .. } = self.cache[j];
+        if sums_stamp == self.stamp {
             return (dd, mm, md);
         }
         let (mm, md) = if self.magnitudes > 0 { self.magnitude_sums(j as f64) } else { self.grid_sums(j) };
-        self.cache[j] = (mm, md, self.stamp);
+        (self.cache[j].sums, self.cache[j].sums_stamp) = ((mm, md), self.stamp);
         (dd, mm, md)
     }
 
@@ -235,22 +234,29 @@ impl<'t> Matcher<'t> {
     /// (Parseval: `sum_k e_k^2 = (1/P) sum_j |E_j|^2`, bins j and P - j conjugate), and
     /// the scale of the model's harmonics: 1 with a fixed offset, else the
     /// least-squares `kappa = Re<M, D> / <M, M>` (the DC term then fits exactly).
+    /// Kept per column (the search compares a column's error several times).
     fn eval(&mut self, j: usize, free_offset: bool) -> (f64, f64) {
+        let mode = usize::from(free_offset);
+        let cached = self.cache[j];
+        if cached.error_stamps[mode] == self.stamp {
+            return cached.errors[mode];
+        }
         let (dd, mm, md) = self.sums(j);
-        scaled_error(dd, mm, md, free_offset, self.table.spec().stripes.period_px() as usize)
+        let error = scaled_error(dd, mm, md, free_offset, self.table.spec().stripes.period_px() as usize);
+        let column = &mut self.cache[j];
+        (column.errors[mode], column.error_stamps[mode]) = (error, self.stamp);
+        error
     }
 
     fn error(&mut self, j: usize, free_offset: bool) -> f64 {
         self.eval(j, free_offset).0
     }
 
-    /// The nearest grid column to [`Self::ratio_column`] of the data: the search's start.
-    /// `None` when the data's lower harmonic is empty or the pattern lacks two low
-    /// harmonics.
-    fn ratio_guess(&self) -> Option<usize> {
+    /// [`Self::ratio_column`] of the data: the search's start. `None` when the data's
+    /// lower harmonic is empty or the pattern lacks two low harmonics.
+    fn ratio_guess(&self) -> Option<f64> {
         let (a, b) = self.table.low_harmonics()?;
-        let x = self.ratio_column(magnitude(self.data[a]), magnitude(self.data[b]))?;
-        Some(libm::round(x) as usize)
+        self.ratio_column(magnitude(self.data[a]), magnitude(self.data[b]))
     }
 
     /// [`MatchDomain::HarmonicRatio`](super::MatchDomain::HarmonicRatio): the row of
@@ -321,14 +327,24 @@ impl<'t> Matcher<'t> {
         Some(lo as f64 + ((r0 - target) / (r0 - r1)).clamp(0.0, 1.0))
     }
 
-    /// From `start`, steps downhill (1, 1, 2, 4, ... columns: the start is mostly within
-    /// a column of the minimum) until the error rises again: a bracket `(lo, hi)`
-    /// around a grid minimum.
-    fn walk_downhill(&mut self, start: usize, free_offset: bool) -> (usize, usize) {
+    /// From the grid column nearest `x`, steps downhill (1, 1, 2, 4, ... columns: the
+    /// start is mostly within a column of the minimum) until the error rises again: a
+    /// bracket `(lo, hi)` around a grid minimum. The neighbour on `x`'s side is tried
+    /// first: when the minimum lies there, three sums find it and its parabola.
+    fn walk_downhill(&mut self, x: f64, free_offset: bool) -> (usize, usize) {
         let last = self.table.spec().ld_steps - 1;
+        let start = (libm::round(x).max(0.0) as usize).min(last);
         let e0 = self.error(start, free_offset);
-        let up = start < last && self.error(start + 1, free_offset) < e0;
-        let down = !up && start > 0 && self.error(start - 1, free_offset) < e0;
+        let mut lower =
+            |j: Option<usize>| j.filter(|&j| j <= last).is_some_and(|j| self.error(j, free_offset) < e0);
+        let (above, below) = (Some(start + 1), start.checked_sub(1));
+        let (up, down) = if x < start as f64 {
+            let down = lower(below);
+            (!down && lower(above), down)
+        } else {
+            let up = lower(above);
+            (up, !up && lower(below))
+        };
         if !up && !down {
             return (start.saturating_sub(1), (start + 1).min(last));
         }
@@ -352,12 +368,12 @@ impl<'t> Matcher<'t> {
     pub(super) fn search(&mut self, options: &FitOptions, free_offset: bool, near: Option<f64>) -> Found {
         let n = self.table.spec().ld_steps;
         let guess = match (near, options.start) {
-            (Some(x), _) => Some((libm::round(x).max(0.0) as usize).min(n - 1)),
+            (Some(x), _) => Some(x),
             (None, SearchStart::HarmonicRatio) if self.magnitudes == 0 => self.ratio_guess(),
             _ => None,
         };
         let (mut lo, mut hi) = match guess {
-            Some(start) => self.walk_downhill(start, free_offset),
+            Some(x) => self.walk_downhill(x, free_offset),
             None => {
                 let step = options.coarse_step.clamp(1, n);
                 let mut best = 0;
@@ -469,6 +485,20 @@ impl<'t> Matcher<'t> {
             flags,
         }
     }
+}
+
+/// What the matcher keeps of one grid column between candidates of one profile: the
+/// searches with a free and a fixed offset (the indirect light's fallback) share the
+/// sums.
+#[derive(Debug, Clone, Copy, Default)]
+struct Column {
+    /// `(|M|^2, Re <M, D>)`, valid when `sums_stamp` is the matcher's stamp.
+    sums: (f64, f64),
+    sums_stamp: u32,
+    /// `(error, kappa)` of [`Matcher::eval`] with the offset fixed (index 0) and free (1),
+    /// each valid when its stamp is the matcher's.
+    errors: [(f64, f64); 2],
+    error_stamps: [u32; 2],
 }
 
 /// `exp(-20)`: the confidence of a flat minimum (relative uncertainty 1).
