@@ -95,6 +95,8 @@ fn merge_exposures(dir: &Path, m: &Manifest, files: &[&str]) -> Result<MergedPat
         let (mut bad, mut empty) = (false, false);
         let mut merged = [0f32; 3];
         for (c, out) in merged.iter_mut().enumerate() {
+            // Each reading estimates the radiance as `(v - black) / t`; weighted by `t`
+            // they merge to `sum (v - black) / sum t` (no division per reading).
             let (mut sum, mut weight, mut brightest) = (0f32, 0f32, 0f32);
             for (e, &t) in exposures.iter().enumerate() {
                 let v = if e == 0 { pixel[c] } else { rest[e - 1][i][c] };
@@ -102,12 +104,11 @@ fn merge_exposures(dir: &Path, m: &Manifest, files: &[&str]) -> Result<MergedPat
                     bad = true;
                     continue;
                 }
-                let value = (v - black) / t;
                 if png && v >= SATURATED {
-                    brightest = brightest.max(value);
+                    brightest = brightest.max((v - black) / t);
                     continue;
                 }
-                sum += t * value;
+                sum += v - black;
                 weight += t;
             }
             // Every exposure saturated (or unreadable): the brightest, flagged below.
@@ -158,27 +159,24 @@ pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool) -> Result<Merged> {
         pattern.non_finite.iter().for_each(|&i| non_finite[i as usize] = true);
         data.push(pattern.image);
     }
-    // Projector black.
-    let b = m.projector.black_level as f32;
-    let black_index = images.iter().position(|&p| p == PatternImage::Black);
-    if let Some(bk) = black_index {
-        let black = data[bk].clone();
-        for image in &mut data {
-            for (p, q) in image.iter_mut().zip(&black) {
-                for c in 0..3 {
-                    p[c] = (p[c] - q[c]) / (1.0 - b).max(1e-6);
-                }
-            }
-        }
-    }
     let gain = standard_gain(m, &standard.image, &standard_saturated)?;
-    for image in &mut data {
-        for p in image.iter_mut() {
+    // Less the projector's black image (its light where it shows black, over the share
+    // `1 - b` of its range the patterns modulate), over the camera's gain: one pass per
+    // image, the images in parallel.
+    let black = images.iter().position(|&p| p == PatternImage::Black).map(|k| data[k].clone());
+    let per_range = 1.0 / (1.0 - m.projector.black_level as f32).max(1e-6);
+    let per_gain = gain.map(|g| 1.0 / g);
+    data.par_iter_mut().for_each(|image| {
+        for (i, p) in image.iter_mut().enumerate() {
             for c in 0..3 {
-                p[c] = (f64::from(p[c]) / gain[c]) as f32;
+                let v = match &black {
+                    Some(black) => (p[c] - black[i][c]) * per_range,
+                    None => p[c],
+                };
+                p[c] = (f64::from(v) * per_gain[c]) as f32;
             }
         }
-    }
+    });
     Ok(Merged { width: w, height: h, images, data, saturated, non_finite, gain })
 }
 
