@@ -1,7 +1,8 @@
 //! Criterion benchmarks of the pipeline's hot paths outside the core (issue 8): HDR
-//! merge, structured-light decoding, triangulation, the per-pixel fit and the lookup
-//! tables on a simulated 320 x 240 capture of the default scene, and one GPU relight
-//! (irradiance, shadow maps, the diffusion passes) of the built-in face.
+//! merge, structured-light decoding, triangulation, the per-pixel fit (both match modes,
+//! and its floor: the time to read its input once) and the lookup tables on a simulated
+//! 320 x 240 capture of the default scene, and one GPU relight (irradiance, shadow maps,
+//! the diffusion passes) of the built-in face.
 //!
 //! `cargo bench -p dipolar --bench stages` (the capture is simulated once by the real
 //! binary first, ~10 s). The core's table and matching benches: `cargo bench -p dipolar-core`.
@@ -9,8 +10,9 @@
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use dipolar::bench::{
     Compensation, GpuRelight, build_channels, columns, fit_pixels, load_and_merge, pinhole_model,
-    triangulate, validate,
+    stream_input, triangulate, validate,
 };
+use dipolar_core::{FitOptions, MatchDomain};
 use std::hint::black_box;
 use std::path::PathBuf;
 use std::process::Command;
@@ -58,6 +60,18 @@ fn stages(c: &mut Criterion) {
     });
     g.bench_function("fit_pixels", |b| {
         b.iter(|| fit_pixels(&merged, black_box(&geometry), &tables, &Compensation::default(), &|_| {}))
+    });
+    let ratio = Compensation {
+        options: FitOptions { domain: MatchDomain::HarmonicRatio, ..FitOptions::default() },
+        ..Compensation::default()
+    };
+    g.bench_function("fit_pixels_match_ratio", |b| {
+        b.iter(|| fit_pixels(&merged, black_box(&geometry), &tables, &ratio, &|_| {}))
+    });
+    // The per-pixel stage's floor: its input read once (issue 4: "within a small factor").
+    let period = sequence.stripes.period_px();
+    g.bench_function("fit_pixels_floor_stream_input", |b| {
+        b.iter(|| stream_input(&merged, black_box(&geometry), period))
     });
     g.bench_function("lookup_tables_3_channels", |b| {
         b.iter(|| build_channels(sequence.stripes, 1.3, dipolar_core::Model::Dipole).unwrap())

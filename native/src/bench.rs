@@ -6,7 +6,7 @@ pub use crate::capture::{pinhole_model, validate};
 pub use crate::fit::decode::columns;
 pub use crate::fit::geometry::triangulate;
 pub use crate::fit::hdr::load_and_merge;
-pub use crate::fit::pixels::{Compensation, fit_pixels};
+pub use crate::fit::pixels::{Compensation, fit_pixels, stream_input};
 pub use crate::tables::build_channels;
 
 use crate::render::{Job, Mode, cpu::Effects, face::Face, gpu, lights::Lights, media, rig};

@@ -136,30 +136,34 @@ struct Scratch<'t> {
     profile: Vec<f64>,
 }
 
-/// The floor the per-pixel stage is measured against: seconds to read, once and on
-/// the same threads, every value it reads (the fully lit and the `P` stripe images,
-/// three channels, at every pixel with geometry). The fastest of three reads.
-pub fn stream_input_seconds(merged: &Merged, geometry: &[Option<PixelGeometry>], period: u32) -> f64 {
+/// The floor the per-pixel stage is measured against: one read, on the same threads,
+/// of every value it reads (the fully lit and the `P` stripe images, three channels, at
+/// every pixel with geometry). Returns their sum (so that nothing is optimised away).
+pub fn stream_input(merged: &Merged, geometry: &[Option<PixelGeometry>], period: u32) -> f64 {
     let (full, stripes) = stage_images(merged, period);
     let width = (merged.width as usize).max(1);
-    let read_once = || {
-        let start = std::time::Instant::now();
-        let sum: f64 = geometry
-            .par_chunks(width)
-            .enumerate()
-            .map(|(y, row)| {
-                let mut s = [0.0f32; 3];
-                for i in (0..row.len()).filter(|&x| row[x].is_some()).map(|x| y * width + x) {
-                    for image in std::iter::once(&full).chain(&stripes) {
-                        for c in 0..3 {
-                            s[c] += image[i][c];
-                        }
+    geometry
+        .par_chunks(width)
+        .enumerate()
+        .map(|(y, row)| {
+            let mut s = [0.0f32; 3];
+            for i in (0..row.len()).filter(|&x| row[x].is_some()).map(|x| y * width + x) {
+                for image in std::iter::once(&full).chain(&stripes) {
+                    for c in 0..3 {
+                        s[c] += image[i][c];
                     }
                 }
-                f64::from(s[0] + s[1] + s[2])
-            })
-            .sum();
-        std::hint::black_box(sum);
+            }
+            f64::from(s[0] + s[1] + s[2])
+        })
+        .sum()
+}
+
+/// Seconds of the fastest of three [`stream_input`] passes.
+pub fn stream_input_seconds(merged: &Merged, geometry: &[Option<PixelGeometry>], period: u32) -> f64 {
+    let read_once = || {
+        let start = std::time::Instant::now();
+        std::hint::black_box(stream_input(merged, geometry, period));
         start.elapsed().as_secs_f64()
     };
     (0..3).map(|_| read_once()).fold(f64::INFINITY, f64::min)
