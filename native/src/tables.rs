@@ -1,4 +1,7 @@
-//! Building lookup tables, in parallel across rows with `rayon`.
+//! Building lookup tables, in parallel across rows with `rayon`, and keeping them on
+//! disk for the next fit (`cache.rs`).
+
+mod cache;
 
 use anyhow::{Context, Result};
 use dipolar_core::{Channel, Model, ScatterTable, StripePattern, TableSpec};
@@ -17,6 +20,17 @@ pub fn build_channels(stripes: StripePattern, eta: f64, model: Model) -> Result<
     let [r, g, b] =
         [Channel::R, Channel::G, Channel::B].map(|c| TableSpec::for_channel(c, stripes, eta).in_model(model));
     Ok([build(r)?, build(g)?, build(b)?])
+}
+
+/// [`build_channels`], each table read from the table cache when this binary kept it
+/// there and kept there otherwise (`docs/table-cache-format.md`): what `dipolar fit`
+/// and `fit-profiles` use. Benchmarks and reports that time the build call
+/// [`build_channels`].
+pub fn build_channels_cached(stripes: StripePattern, eta: f64, model: Model) -> Result<[ScatterTable; 3]> {
+    let dir = cache::default_dir();
+    let [r, g, b] =
+        [Channel::R, Channel::G, Channel::B].map(|c| TableSpec::for_channel(c, stripes, eta).in_model(model));
+    Ok([cache::build_cached(r, &dir)?, cache::build_cached(g, &dir)?, cache::build_cached(b, &dir)?])
 }
 
 /// Parses a channel name as used in profile lines: `r`, `g` or `b`.

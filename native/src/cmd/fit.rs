@@ -22,6 +22,10 @@ use std::time::Instant;
 /// angle and distance to the projector, fit each pixel with the lookup tables (all
 /// cores), mask what cannot be trusted. The face is written beside --out and moved
 /// into place when complete.
+///
+/// Dipole lookup tables are kept for later fits with the same stripes and --eta in
+/// $DIPOLAR_CACHE/tables (else $XDG_CACHE_HOME/dipolar/tables, else
+/// ~/.cache/dipolar/tables; ~60 MB, safe to delete: docs/table-cache-format.md).
 #[derive(clap::Args, Debug)]
 #[command(after_help = "Examples:\n  \
     dipolar simulate examples/scenes/default.toml --out capture && dipolar fit capture --out face\n  \

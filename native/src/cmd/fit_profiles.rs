@@ -112,7 +112,7 @@ struct Truth {
 pub fn run(args: &Args) -> Result<ExitCode> {
     let stripes = args.stripes.pattern()?;
     let model = crate::model::resolve(args.model, args.eta, &crate::progress::Bars::new(false))?;
-    let channels = tables::build_channels(stripes, args.eta, model)
+    let channels = tables::build_channels_cached(stripes, args.eta, model)
         .with_context(|| format!("--eta {} --model {}", args.eta, args.model.name()))?;
     let all = OnceLock::new();
     let indirect = match args.indirect {

@@ -88,7 +88,7 @@ pub fn fit_capture(
     let geometry = geometry::triangulate(&camera, &projector, sequence.stripes.orientation(), &columns);
     lap("geometry", &mut timings);
     progress.stage("lookup tables", 1);
-    let tables = crate::tables::build_channels(sequence.stripes, eta, model)?;
+    let tables = crate::tables::build_channels_cached(sequence.stripes, eta, model)?;
     lap("lookup tables (3 channels)", &mut timings);
     progress.stage("fitting pixels", geometry.len() as u64);
     let (fits, mask) =
