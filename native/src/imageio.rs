@@ -4,7 +4,9 @@
 //! ([`crate::files::write_atomic`]) and checksum exactly what they wrote.
 
 use anyhow::{Context, Result, bail};
-use exr::prelude::{AnyChannel, AnyChannels, FlatSamples, Image, ReadChannels, ReadLayers, SmallVec};
+use exr::prelude::{
+    AnyChannel, AnyChannels, Encoding, FlatSamples, Image, LineOrder, ReadChannels, ReadLayers, SmallVec,
+};
 use image::{ImageEncoder, codecs::png::PngEncoder};
 use std::io::Cursor;
 use std::path::Path;
@@ -34,7 +36,9 @@ pub fn rgb_channels(pixels: &[[f32; 3]]) -> Channels {
     vec![("R", r), ("G", g), ("B", b)]
 }
 
-/// EXR bytes (32-bit float, ZIP-compressed) of `channels`, each `width * height` long.
+/// EXR bytes (32-bit float, RLE-compressed 64 x 64 tiles, written in increasing order
+/// so that the same image always gives the same bytes) of `channels`, each
+/// `width * height` long.
 pub fn exr_bytes(width: u32, height: u32, channels: &[(&str, &[f32])]) -> Result<Vec<u8>> {
     let n = (width * height) as usize;
     if let Some((name, c)) = channels.iter().find(|(_, c)| c.len() != n) {
@@ -42,7 +46,10 @@ pub fn exr_bytes(width: u32, height: u32, channels: &[(&str, &[f32])]) -> Result
     }
     let list: SmallVec<[AnyChannel<FlatSamples>; 4]> =
         channels.iter().map(|(name, c)| AnyChannel::new(*name, FlatSamples::F32(c.to_vec()))).collect();
-    let image = Image::from_channels((width as usize, height as usize), AnyChannels::sort(list));
+    // The default encoding leaves the order to the threads that compress the tiles.
+    let encoding = Encoding { line_order: LineOrder::Increasing, ..Encoding::FAST_LOSSLESS };
+    let image =
+        Image::from_encoded_channels((width as usize, height as usize), encoding, AnyChannels::sort(list));
     let mut out = Cursor::new(Vec::new());
     exr::prelude::WritableImage::write(&image).to_buffered(&mut out).context("encoding EXR")?;
     Ok(out.into_inner())
@@ -150,6 +157,18 @@ pub fn read_png16_rgb(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Tiles are compressed on several threads; the file must not depend on which
+    /// finished first (report.json checksums every map).
+    #[test]
+    fn the_same_image_gives_the_same_exr_bytes() {
+        let (w, h) = (640, 480);
+        let noise: Vec<f32> = (0..w * h).map(|i| ((i * 7919) % 1013) as f32 / 1013.0).collect();
+        let first = exr_bytes(w as u32, h as u32, &[("R", &noise), ("G", &noise)]).unwrap();
+        for _ in 0..8 {
+            assert!(exr_bytes(w as u32, h as u32, &[("R", &noise), ("G", &noise)]).unwrap() == first);
+        }
+    }
 
     #[test]
     fn exr_and_png_round_trip() {
