@@ -162,7 +162,7 @@ mod tests {
     /// finished first (report.json checksums every map).
     #[test]
     fn the_same_image_gives_the_same_exr_bytes() {
-        let (w, h) = (640, 480);
+        let (w, h) = (640usize, 480usize);
         let noise: Vec<f32> = (0..w * h).map(|i| ((i * 7919) % 1013) as f32 / 1013.0).collect();
         let first = exr_bytes(w as u32, h as u32, &[("R", &noise), ("G", &noise)]).unwrap();
         for _ in 0..8 {
