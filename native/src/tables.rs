@@ -9,16 +9,22 @@ use rayon::prelude::*;
 
 /// Builds one table, its rows spread over all cores.
 pub fn build(spec: TableSpec) -> Result<ScatterTable> {
-    ScatterTable::build_by(spec, |data, row_len, fill_row| {
-        data.par_chunks_mut(row_len).enumerate().for_each(|(i, row)| fill_row(i, row));
-    })
-    .context("building the lookup table")
+    ScatterTable::build_by(spec, fill_rows).context("building the lookup table")
+}
+
+/// The scheduler [`ScatterTable::build_by`] is given here: `data`'s rows on all cores.
+fn fill_rows(data: &mut [f32], row_len: usize, fill_row: &(dyn Fn(usize, &mut [f32]) + Sync)) {
+    data.par_chunks_mut(row_len).enumerate().for_each(|(i, row)| fill_row(i, row));
+}
+
+/// The three default channel tables' specifications for transport model `model`.
+fn channel_specs(stripes: StripePattern, eta: f64, model: Model) -> [TableSpec; 3] {
+    [Channel::R, Channel::G, Channel::B].map(|c| TableSpec::for_channel(c, stripes, eta).in_model(model))
 }
 
 /// The three default channel tables for transport model `model`.
 pub fn build_channels(stripes: StripePattern, eta: f64, model: Model) -> Result<[ScatterTable; 3]> {
-    let [r, g, b] =
-        [Channel::R, Channel::G, Channel::B].map(|c| TableSpec::for_channel(c, stripes, eta).in_model(model));
+    let [r, g, b] = channel_specs(stripes, eta, model);
     Ok([build(r)?, build(g)?, build(b)?])
 }
 
@@ -28,8 +34,7 @@ pub fn build_channels(stripes: StripePattern, eta: f64, model: Model) -> Result<
 /// [`build_channels`].
 pub fn build_channels_cached(stripes: StripePattern, eta: f64, model: Model) -> Result<[ScatterTable; 3]> {
     let dir = cache::default_dir();
-    let [r, g, b] =
-        [Channel::R, Channel::G, Channel::B].map(|c| TableSpec::for_channel(c, stripes, eta).in_model(model));
+    let [r, g, b] = channel_specs(stripes, eta, model);
     Ok([cache::build_cached(r, &dir)?, cache::build_cached(g, &dir)?, cache::build_cached(b, &dir)?])
 }
 

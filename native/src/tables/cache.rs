@@ -7,11 +7,10 @@
 //! written through a temporary file: any fault in reading one means a rebuild, never a
 //! failure or a wrong table.
 
-use super::build;
-use crate::files::write_atomic;
+use super::{build, fill_rows};
+use crate::files::{sha256_hex, write_atomic};
 use anyhow::{Context, Result, bail};
 use dipolar_core::{Model, ScatterTable, TableSpec};
-use rayon::prelude::*;
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -23,32 +22,43 @@ const MAGIC: &[u8] = b"dipolar-table-cache/1\n";
 /// After the magic: the two arrays' lengths (u64 LE each) and the payload's SHA-256.
 const HEADER_BYTES: usize = 8 + 8 + 32;
 
+/// Where the payload starts.
+const PAYLOAD_AT: usize = MAGIC.len() + HEADER_BYTES;
+
 /// The table of `spec`, read from `dir` when this binary kept it there, else built (on
 /// all cores) and kept for the next fit. Tables other than the dipole's are built.
 pub fn build_cached(spec: TableSpec, dir: &Path) -> Result<ScatterTable> {
     let Some(path) = file_for(&spec, dir) else { return build(spec) };
-    let cached = read(&path).ok();
-    // What was built, to keep: the entries, then their forms (`build_by` asks twice).
-    let built = Mutex::new(Vec::new());
+    let kept = Kept::read(&path).ok();
+    // On a miss, the file's bytes as `build_by` fills the entries, then their forms.
+    let file = Mutex::new(FileBytes::new());
     let call = AtomicUsize::new(0);
     let table = ScatterTable::build_by(spec, |data, row_len, fill_row| {
         let k = call.fetch_add(1, Ordering::Relaxed);
-        match cached.as_ref().and_then(|arrays| arrays.get(k)) {
-            Some(kept) if kept.len() == data.len() => data.copy_from_slice(kept),
-            _ => data.par_chunks_mut(row_len).enumerate().for_each(|(i, row)| fill_row(i, row)),
+        match kept.as_ref().and_then(|kept| kept.array(k)).filter(|bytes| bytes.len() == 4 * data.len()) {
+            Some(bytes) => {
+                for (v, b) in data.iter_mut().zip(bytes.chunks_exact(4)) {
+                    *v = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+                }
+            }
+            None => fill_rows(data, row_len, fill_row),
         }
-        if cached.is_none() {
-            built.lock().unwrap_or_else(|e| e.into_inner()).push(data.to_vec());
+        if kept.is_none() {
+            file.lock().unwrap_or_else(|e| e.into_inner()).push(data);
         }
     })
     .context("building the lookup table")?;
-    let built = built.into_inner().unwrap_or_else(|e| e.into_inner());
-    if cached.is_none() && built.len() == 2 {
-        // A cache that cannot be written costs the next fit its time, nothing more.
-        if let Err(e) = write(&path, &built) {
-            eprintln!("note: lookup table not cached ({e:#})");
+    if kept.is_none() {
+        if let Some(bytes) = file.into_inner().unwrap_or_else(|e| e.into_inner()).finish() {
+            // A cache that cannot be written costs the next fit its time, nothing more.
+            let written = std::fs::create_dir_all(dir)
+                .with_context(|| format!("creating {}", dir.display()))
+                .and_then(|()| write_atomic(&path, &bytes));
+            if let Err(e) = written {
+                eprintln!("note: lookup table not cached ({e:#})");
+            }
+            prune(dir, &path);
         }
-        prune(dir, &path);
     }
     Ok(table)
 }
@@ -65,7 +75,7 @@ fn file_for(spec: &TableSpec, dir: &Path) -> Option<PathBuf> {
         return None;
     }
     // Debug prints every field, floats to the shortest exact digits.
-    let spec = hex(&Sha256::digest(format!("{spec:?}"))[..12]);
+    let spec = &sha256_hex(format!("{spec:?}").as_bytes())[..24];
     Some(dir.join(format!("{}-{spec}.bin", build_identity())))
 }
 
@@ -77,54 +87,84 @@ fn build_identity() -> String {
         let modified = m.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok());
         (m.len(), modified.map_or(0, |d| d.as_nanos()))
     });
-    let text = format!("{} {stamp:?}", env!("CARGO_PKG_VERSION"));
-    hex(&Sha256::digest(text)[..8])
+    sha256_hex(format!("{} {stamp:?}", env!("CARGO_PKG_VERSION")).as_bytes())[..16].to_string()
 }
 
-/// The arrays of a cache file, or why it cannot be used.
-fn read(path: &Path) -> Result<Vec<Vec<f32>>> {
-    let bytes = std::fs::read(path)?;
-    let rest = bytes.strip_prefix(MAGIC).context("not a table cache file")?;
-    if rest.len() < HEADER_BYTES {
-        bail!("truncated header");
-    }
-    let (header, payload) = rest.split_at(HEADER_BYTES);
-    let length = |at: usize| {
-        let mut le = [0u8; 8];
-        le.copy_from_slice(&header[at..at + 8]);
-        usize::try_from(u64::from_le_bytes(le)).unwrap_or(usize::MAX)
-    };
-    let lengths = [length(0), length(8)];
-    let expected = lengths.iter().try_fold(0usize, |n, l| n.checked_add(l.checked_mul(4)?));
-    if expected != Some(payload.len()) {
-        bail!("{} payload bytes, the header declares {lengths:?} values", payload.len());
-    }
-    if Sha256::digest(payload).as_slice() != &header[16..] {
-        bail!("checksum mismatch");
-    }
-    let (first, second) = payload.split_at(4 * lengths[0]);
-    let floats = |b: &[u8]| b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
-    Ok(vec![floats(first), floats(second)])
+/// A cache file read back and checked: its bytes and its two arrays' lengths.
+struct Kept {
+    bytes: Vec<u8>,
+    lengths: [usize; 2],
 }
 
-/// Writes `arrays` to `path` in the cache format, through a temporary file.
-fn write(path: &Path, arrays: &[Vec<f32>]) -> Result<()> {
-    let dir = path.parent().context("cache path has no directory")?;
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let values: usize = arrays.iter().map(Vec::len).sum();
-    let mut out = Vec::with_capacity(MAGIC.len() + HEADER_BYTES + 4 * values);
-    out.extend_from_slice(MAGIC);
-    for a in arrays {
-        out.extend_from_slice(&(a.len() as u64).to_le_bytes());
+impl Kept {
+    /// The file at `path`, or why it cannot be used.
+    fn read(path: &Path) -> Result<Self> {
+        let bytes = std::fs::read(path)?;
+        if !bytes.starts_with(MAGIC) {
+            bail!("not a table cache file");
+        }
+        if bytes.len() < PAYLOAD_AT {
+            bail!("truncated header");
+        }
+        let (header, payload) = bytes[MAGIC.len()..].split_at(HEADER_BYTES);
+        let length = |at: usize| {
+            let mut le = [0u8; 8];
+            le.copy_from_slice(&header[at..at + 8]);
+            usize::try_from(u64::from_le_bytes(le)).unwrap_or(usize::MAX)
+        };
+        let lengths = [length(0), length(8)];
+        let expected = lengths.iter().try_fold(0usize, |n, l| n.checked_add(l.checked_mul(4)?));
+        if expected != Some(payload.len()) {
+            bail!("{} payload bytes, the header declares {lengths:?} values", payload.len());
+        }
+        if Sha256::digest(payload).as_slice() != &header[16..] {
+            bail!("checksum mismatch");
+        }
+        Ok(Self { bytes, lengths })
     }
-    let at = out.len();
-    out.extend_from_slice(&[0; 32]);
-    for v in arrays.iter().flatten() {
-        out.extend_from_slice(&v.to_le_bytes());
+
+    /// Array `k`'s values as little-endian bytes (`None` past the second).
+    fn array(&self, k: usize) -> Option<&[u8]> {
+        let start = PAYLOAD_AT + 4 * self.lengths[..k.min(2)].iter().sum::<usize>();
+        self.lengths.get(k).map(|n| &self.bytes[start..start + 4 * n])
     }
-    let digest = Sha256::digest(&out[at + 32..]);
-    out[at..at + 32].copy_from_slice(&digest);
-    write_atomic(path, &out)
+}
+
+/// A cache file's bytes as its arrays are built: the magic, room for the header, then
+/// each array as it comes.
+struct FileBytes {
+    bytes: Vec<u8>,
+    lengths: Vec<usize>,
+}
+
+impl FileBytes {
+    fn new() -> Self {
+        let mut bytes = MAGIC.to_vec();
+        bytes.resize(PAYLOAD_AT, 0);
+        Self { bytes, lengths: Vec::new() }
+    }
+
+    fn push(&mut self, array: &[f32]) {
+        self.lengths.push(array.len());
+        self.bytes.reserve(4 * array.len());
+        for v in array {
+            self.bytes.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+
+    /// The whole file, header filled in; `None` unless both arrays came.
+    fn finish(mut self) -> Option<Vec<u8>> {
+        if self.lengths.len() != 2 {
+            return None;
+        }
+        let digest = Sha256::digest(&self.bytes[PAYLOAD_AT..]);
+        let header = &mut self.bytes[MAGIC.len()..PAYLOAD_AT];
+        for (at, n) in [0, 8].into_iter().zip(&self.lengths) {
+            header[at..at + 8].copy_from_slice(&(*n as u64).to_le_bytes());
+        }
+        header[16..].copy_from_slice(&digest);
+        Some(self.bytes)
+    }
 }
 
 /// Removes the tables other builds of the binary kept in `dir` (`keep`'s prefix is this
@@ -141,10 +181,6 @@ fn prune(dir: &Path, keep: &Path) {
             let _ = std::fs::remove_file(entry.path());
         }
     }
-}
-
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 #[cfg(test)]
@@ -186,7 +222,7 @@ mod tests {
         let first = build_cached(spec(), &dir).unwrap();
         let path = file_for(&spec(), &dir).unwrap();
         assert!(path.is_file(), "the first fit keeps its table");
-        assert!(read(&path).is_ok());
+        assert!(Kept::read(&path).is_ok());
         let second = build_cached(spec(), &dir).unwrap();
         assert!(same(&fresh, &first) && same(&fresh, &second));
         // Damaged in the payload, truncated, or not a cache file at all: rebuilt alike
@@ -197,7 +233,7 @@ mod tests {
         flipped[last] ^= 1;
         for damaged in [flipped, bytes[..bytes.len() / 2].to_vec(), b"hello".to_vec()] {
             std::fs::write(&path, &damaged).unwrap();
-            assert!(read(&path).is_err());
+            assert!(Kept::read(&path).is_err());
             let again = build_cached(spec(), &dir).unwrap();
             assert!(same(&fresh, &again));
             assert_eq!(std::fs::read(&path).unwrap(), bytes, "kept again, as first written");
