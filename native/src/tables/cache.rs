@@ -1,5 +1,5 @@
 //! Lookup tables kept on disk between fits (`docs/table-cache-format.md`): the three
-//! default tables take ~0.5 s to build on two cores and a tenth of that to read back.
+//! default tables take ~0.5 s to build on two cores and about a third of that to read back.
 //!
 //! Only dipole tables are kept (a Monte Carlo table's entries come from a walk with its
 //! own cache, `model.rs`). A file is only ever read by the binary that wrote it (its
