@@ -1,4 +1,5 @@
 //! Integration tests of the `dipolar` binary: they run the real executable, as a user would.
+#![expect(clippy::disallowed_methods, reason = "tests write their fixtures (and broken files) directly")]
 
 use std::io::Write;
 use std::process::{Command, Output, Stdio};
@@ -730,7 +731,7 @@ fn viewer_in_headless_chromium() {
     eprintln!("viewer in Chromium: {out}");
 }
 
-/// Issue 10 through the binary: `mc-table` walks a table, profiles of the Monte Carlo
+/// The Monte Carlo model through the binary: `mc-table` walks a table, profiles of the Monte Carlo
 /// model fit back with its tables (not with the dipole's), and a capture simulated with
 /// `skin.model = "mc"` and fitted with `--model mc` records the model in its bundle
 /// and renders.
@@ -780,7 +781,7 @@ fn the_monte_carlo_model_end_to_end() {
     let glb = std::fs::read(face.join("face.glb")).unwrap();
     assert!(glb.windows(12).any(|w| w == b"\"model\":\"mc\""), "the bundle records the model");
     // The viewer's reader renders it with the Monte Carlo model, not the dipole.
-    let bundle = dipolar_web::bundle::parse(&glb).unwrap();
+    let bundle = dipolar_face::bundle::parse(&glb).unwrap();
     assert_eq!(bundle.model.name(), "mc");
     assert!(matches!(bundle.model, dipolar_core::Model::MonteCarlo(_)));
     let out = dir.join("relit.exr");

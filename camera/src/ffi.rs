@@ -1,7 +1,10 @@
 //! The few calls into aravis' C API that its Rust binding leaves unsafe: the device
 //! list, a buffer's bytes, and the fake camera's fill callback. Every block states why
 //! it is sound.
-#![allow(unsafe_code)]
+#![expect(
+    unsafe_code,
+    reason = "the FFI to libaravis the safe crate lacks: each block has its SAFETY argument"
+)]
 
 use crate::DeviceInfo;
 use crate::fake::{FillFn, FillRequest};

@@ -2,5 +2,5 @@
 #![no_main]
 
 libfuzzer_sys::fuzz_target!(|data: &[u8]| {
-    let _ = dipolar_web::bundle::parse(data);
+    let _ = dipolar_face::bundle::parse(data);
 });

@@ -1,4 +1,5 @@
-// Shared by every pass: the pinhole model of native/src/scene/rig.rs in f32.
+// Shared by every pass: the camera model of dipolar-core (shared/src/camera.rs) in f32,
+// for ideal pinholes (the GPU's `Pinhole`, converted from the core's by `From`).
 // Camera space: x right, y down, z forward; pixel (u, v) covers [u, u+1) x [v, v+1).
 
 struct Pinhole {

@@ -1,4 +1,4 @@
-// The sum-of-Gaussians diffusion in texture space (d'Eon and Luebke 2007; method.md
+// The sum-of-Gaussians diffusion in texture space (d'Eon and Luebke 2007; docs/method.md
 // section 7): each Gaussian j of the basis blurs the irradiance in two separable
 // passes; the v pass adds w_j (per texel and channel, from the core's SogTable) times
 // the result to the exitance. The kernel's width in texels comes from the texel's own

@@ -1,4 +1,4 @@
-//! The GPU relighting renderer (issue 5): texture-space irradiance from a light rig,
+//! The GPU relighting renderer: texture-space irradiance from a light rig,
 //! the sum-of-Gaussians diffusion as separable blur passes with stretch correction,
 //! and the face mesh shaded from a view. The WGSL sources in `shaders/` are the only
 //! shader code of the project; the native `dipolar render --backend gpu` and the web
@@ -48,7 +48,8 @@ pub mod shaders {
         concat!(include_str!("../shaders/common.wgsl"), include_str!("../shaders/view.wgsl"));
 }
 
-/// A calibrated pinhole (as `native/src/scene/rig.rs`), in f32.
+/// An ideal pinhole (square pixels, no lens) in f32: `dipolar_core::camera::Pinhole`
+/// as the shaders read it (`shaders/common.wgsl`), made by `From` from the core's.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pinhole {
     /// Image size, pixels.
@@ -65,15 +66,50 @@ pub struct Pinhole {
     pub position_mm: [f32; 3],
 }
 
+impl From<&dipolar_core::camera::Pinhole> for Pinhole {
+    /// The f32 pinhole of `p`, through its horizontal focal length: the GPU renders ideal
+    /// pinholes only (a face's camera is one; the fit undoes a lens), so `p`'s lens and
+    /// vertical focal length are not carried.
+    fn from(p: &dipolar_core::camera::Pinhole) -> Self {
+        let r = p.world_from_view_rotation;
+        Self {
+            width: p.width,
+            height: p.height,
+            focal_px: p.focal_px as f32,
+            centre_px: p.centre_px.as_vec2().to_array(),
+            world_from_view: [r.x_axis, r.y_axis, r.z_axis].map(|c| c.as_vec3().to_array()),
+            position_mm: p.position_mm.as_vec3().to_array(),
+        }
+    }
+}
+
 /// What a projector shows, in its pixels (a pixel is lit by its centre's value).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Pattern {
     /// `width_px` lit in every `period_px` along the direction at `angle_rad` from `u`.
-    #[allow(missing_docs)]
-    Stripes { period_px: f32, width_px: f32, angle_rad: f32, phase_px: f32, colour: [f32; 3] },
+    Stripes {
+        /// Stripe period, projector pixels.
+        period_px: f32,
+        /// Lit width per period, projector pixels.
+        width_px: f32,
+        /// Direction across the stripes, radians from the projector's `u` axis.
+        angle_rad: f32,
+        /// Shift of the stripes along that direction, projector pixels.
+        phase_px: f32,
+        /// Linear RGB of the lit pixels.
+        colour: [f32; 3],
+    },
     /// One line `width_px` wide, `offset_px` from the centre along the direction at `angle_rad`.
-    #[allow(missing_docs)]
-    Line { width_px: f32, offset_px: f32, angle_rad: f32, colour: [f32; 3] },
+    Line {
+        /// Width, projector pixels.
+        width_px: f32,
+        /// Offset of the line from the image centre, projector pixels.
+        offset_px: f32,
+        /// Direction across the line, radians from the projector's `u` axis.
+        angle_rad: f32,
+        /// Linear RGB of the lit pixels.
+        colour: [f32; 3],
+    },
     /// Linear RGB per projector pixel, row-major.
     Image(Vec<[f32; 3]>),
 }

@@ -1,4 +1,4 @@
-//! Benchmark of the renderers (issue 5): simulate and fit the default capture
+//! Benchmark of the renderers: simulate and fit the default capture
 //! (640 x 480), then relight the face under `examples/lights/stripes-and-spots.toml`
 //! on the GPU (at full and half texture resolution, 7 and 3 Gaussians) and on the CPU
 //! reference, each with and without shadows and subsurface, printing the time of each
@@ -7,6 +7,11 @@
 //!
 //! `cargo bench -p dipolar --bench render` (harness-free, one run each). Exits non-zero
 //! when a target is missed.
+#![expect(
+    clippy::disallowed_macros,
+    clippy::disallowed_methods,
+    reason = "a bench harness: prints its verdicts, writes its scratch scene, and fails the run by its exit code"
+)]
 
 use std::path::Path;
 use std::process::Command;

@@ -1,4 +1,4 @@
-//! Benchmark of the simulator (issue 3's target): a 640 x 480 capture of the full
+//! Benchmark of the simulator against its target: a 640 x 480 capture of the full
 //! sequence (40 stripes, Gray codes of columns and rows, fully lit, black, two
 //! exposures, the reflectance standard) with every effect on must take under 2 minutes
 //! on a 2-core machine, and near-instantly with none. Runs the release binary on the
@@ -6,6 +6,11 @@
 //!
 //! `cargo bench -p dipolar --bench simulate` (harness-free: one run per scene, since a
 //! run is long; rerun for spread). Exits non-zero when a target is missed.
+#![expect(
+    clippy::disallowed_macros,
+    clippy::disallowed_methods,
+    reason = "a bench harness: prints its verdicts and fails the run by its exit code"
+)]
 
 use std::process::Command;
 use std::time::Instant;

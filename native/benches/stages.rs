@@ -1,4 +1,4 @@
-//! Criterion benchmarks of the pipeline's hot paths outside the core (issue 8): HDR
+//! Criterion benchmarks of the pipeline's hot paths outside the core: HDR
 //! merge, structured-light decoding, triangulation, the per-pixel fit (both match modes,
 //! and its floor: the time to read its input once) and the lookup tables on a simulated
 //! 320 x 240 capture of the default scene, and one GPU relight (irradiance, shadow maps,
@@ -6,11 +6,12 @@
 //!
 //! `cargo bench -p dipolar --bench stages` (the capture is simulated once by the real
 //! binary first, ~10 s). The core's table and matching benches: `cargo bench -p dipolar-core`.
+#![expect(clippy::disallowed_methods, reason = "a bench harness: writes its scratch scene directly")]
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use dipolar::bench::{
-    Compensation, GpuRelight, build_channels, columns, fit_pixels, load_and_merge, pinhole_model,
-    stream_input, triangulate, validate,
+    Compensation, GpuRelight, build_channels, columns, fit_pixels, load_and_merge, stream_input, triangulate,
+    validate,
 };
 use dipolar_core::{FitOptions, MatchDomain};
 use std::hint::black_box;
@@ -42,8 +43,8 @@ fn stages(c: &mut Criterion) {
     let sequence = manifest.sequence().expect("its sequence");
     let merged = load_and_merge(&dir, &manifest, true).expect("merge");
     let cols = columns(&merged, &sequence);
-    let camera = pinhole_model(&manifest.camera.pinhole);
-    let projector = pinhole_model(&manifest.projector.pinhole);
+    let camera = manifest.camera.pinhole.pinhole();
+    let projector = manifest.projector.pinhole.pinhole();
     let geometry = triangulate(&camera, &projector, sequence.stripes.orientation(), &cols);
     let tables = build_channels(sequence.stripes, 1.3, dipolar_core::Model::Dipole).expect("tables");
     let pixels = u64::from(merged.width) * u64::from(merged.height);
@@ -68,7 +69,7 @@ fn stages(c: &mut Criterion) {
     g.bench_function("fit_pixels_match_ratio", |b| {
         b.iter(|| fit_pixels(&merged, black_box(&geometry), &tables, &ratio, &|_| {}))
     });
-    // The per-pixel stage's floor: its input read once (issue 4: "within a small factor").
+    // The per-pixel stage's floor: its input read once (the stage's target: "within a small factor").
     let period = sequence.stripes.period_px();
     g.bench_function("fit_pixels_floor_stream_input", |b| {
         b.iter(|| stream_input(&merged, black_box(&geometry), period))

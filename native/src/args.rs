@@ -39,7 +39,10 @@ impl StripeArgs {
 }
 
 /// A sensor region `X,Y,WIDTH,HEIGHT` in pixels (`--region` of `capture` and `calibrate`).
-#[cfg_attr(not(feature = "camera"), allow(dead_code))]
+#[cfg_attr(
+    not(feature = "camera"),
+    expect(dead_code, reason = "used by the capture commands, which need the `camera` feature")
+)]
 pub fn parse_region(s: &str) -> Result<[u32; 4], String> {
     let v: Vec<u32> = s
         .split(',')

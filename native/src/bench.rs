@@ -2,7 +2,7 @@
 //! re-exported from the private modules, and a ready-made GPU relight: not an API, only
 //! what the benches call.
 
-pub use crate::capture::{pinhole_model, validate};
+pub use crate::capture::validate;
 pub use crate::fit::decode::columns;
 pub use crate::fit::geometry::triangulate;
 pub use crate::fit::hdr::load_and_merge;

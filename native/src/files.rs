@@ -16,6 +16,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let n = WRITES.fetch_add(1, Ordering::Relaxed);
     let tmp = path.with_file_name(format!(".{name}.{}.{n}.tmp", std::process::id()));
     let result = (|| -> std::io::Result<()> {
+        #[expect(
+            clippy::disallowed_methods,
+            reason = "the one file creation: the temporary file renamed into place"
+        )]
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;

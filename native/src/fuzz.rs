@@ -26,7 +26,8 @@ pub fn manifest(bytes: &[u8]) -> bool {
         let _ = std::fs::create_dir_all(&d);
         d
     });
-    std::fs::write(dir.join(crate::capture::MANIFEST), bytes).is_ok() && crate::capture::validate(dir).is_ok()
+    crate::files::write_atomic(&dir.join(crate::capture::MANIFEST), bytes).is_ok()
+        && crate::capture::validate(dir).is_ok()
 }
 
 static TABLES: OnceLock<Tables> = OnceLock::new();

@@ -1,31 +1,15 @@
 //! Image files of the capture directory and the face bundle: float EXR with named
-//! channels (linear data, ground truth) and 16-bit PNG (camera frames that fit in full
-//! scale). Encoders return bytes, so that callers write them atomically
+//! channels (linear data, ground truth; the format's one reader and writer is
+//! `dipolar_face::exr`, shared with the viewer) and 16-bit PNG (camera frames that fit in
+//! full scale). Encoders return bytes, so that callers write them atomically
 //! ([`crate::files::write_atomic`]) and checksum exactly what they wrote.
 
 use anyhow::{Context, Result, bail};
-use exr::prelude::{
-    AnyChannel, AnyChannels, Encoding, FlatSamples, Image, LineOrder, ReadChannels, ReadLayers, SmallVec,
-};
+use dipolar_face::exr::{self, Limit};
 use image::{ImageEncoder, codecs::png::PngEncoder};
-use std::io::Cursor;
 use std::path::Path;
 
-/// A float image: `channels` of `width x height` row-major samples each.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FloatImage {
-    pub width: u32,
-    pub height: u32,
-    /// `(name, samples)` per channel, e.g. `R`, `G`, `B` or `Y`.
-    pub channels: Vec<(String, Vec<f32>)>,
-}
-
-impl FloatImage {
-    /// The samples of channel `name`.
-    pub fn channel(&self, name: &str) -> Option<&[f32]> {
-        self.channels.iter().find(|(n, _)| n == name).map(|(_, v)| v.as_slice())
-    }
-}
+pub use dipolar_face::exr::FloatImage;
 
 /// Named channels of one image (`R`, `G`, `B` or `Y`...), each row-major.
 pub type Channels = Vec<(&'static str, Vec<f32>)>;
@@ -36,58 +20,16 @@ pub fn rgb_channels(pixels: &[[f32; 3]]) -> Channels {
     vec![("R", r), ("G", g), ("B", b)]
 }
 
-/// EXR bytes (32-bit float, RLE-compressed 64 x 64 tiles, written in increasing order
-/// so that the same image always gives the same bytes) of `channels`, each
-/// `width * height` long.
+/// EXR bytes of `channels`, each `width * height` long (`dipolar_face::exr::encode`:
+/// the same image always gives the same bytes).
 pub fn exr_bytes(width: u32, height: u32, channels: &[(&str, &[f32])]) -> Result<Vec<u8>> {
-    let n = (width * height) as usize;
-    if let Some((name, c)) = channels.iter().find(|(_, c)| c.len() != n) {
-        bail!("EXR channel {name}: {} samples for a {width} x {height} image", c.len());
-    }
-    let list: SmallVec<[AnyChannel<FlatSamples>; 4]> =
-        channels.iter().map(|(name, c)| AnyChannel::new(*name, FlatSamples::F32(c.to_vec()))).collect();
-    // The default encoding leaves the order to the threads that compress the tiles.
-    let encoding = Encoding { line_order: LineOrder::Increasing, ..Encoding::FAST_LOSSLESS };
-    let image =
-        Image::from_encoded_channels((width as usize, height as usize), encoding, AnyChannels::sort(list));
-    let mut out = Cursor::new(Vec::new());
-    exr::prelude::WritableImage::write(&image).to_buffered(&mut out).context("encoding EXR")?;
-    Ok(out.into_inner())
+    Ok(exr::encode(width, height, channels)?)
 }
 
-/// Reads an EXR's first layer as 32-bit floats.
+/// Reads an EXR's first layer as 32-bit floats (at most [`MAX_PIXELS`]).
 pub fn read_exr(path: &Path) -> Result<FloatImage> {
-    // The header first: a file may declare any size, and decoding would allocate it.
-    let meta = exr::meta::MetaData::read_from_file(path, false)
-        .with_context(|| format!("reading EXR {}", path.display()))?;
-    for header in &meta.headers {
-        let size = header.layer_size;
-        check_size(path, size.0 as u64, size.1 as u64)?;
-    }
-    let image = exr::prelude::read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .all_channels()
-        .first_valid_layer()
-        .all_attributes()
-        .from_file(path)
-        .with_context(|| format!("reading EXR {}", path.display()))?;
-    let layer = image.layer_data;
-    let size = layer.size;
-    let channels = layer
-        .channel_data
-        .list
-        .into_iter()
-        .map(|c| {
-            let v = match c.sample_data {
-                FlatSamples::F32(v) => v,
-                FlatSamples::F16(v) => v.into_iter().map(f32::from).collect(),
-                FlatSamples::U32(v) => v.into_iter().map(|x| x as f32).collect(),
-            };
-            (c.name.to_string(), v)
-        })
-        .collect();
-    Ok(FloatImage { width: size.0 as u32, height: size.1 as u32, channels })
+    let bytes = std::fs::read(path).with_context(|| format!("reading EXR {}", path.display()))?;
+    exr::decode(&bytes, Limit::Pixels(MAX_PIXELS)).with_context(|| format!("reading EXR {}", path.display()))
 }
 
 /// Most pixels an image file may declare: 64 Mpixel (the published camera is 4.6).
@@ -157,18 +99,6 @@ pub fn read_png16_rgb(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// Tiles are compressed on several threads; the file must not depend on which
-    /// finished first (report.json checksums every map).
-    #[test]
-    fn the_same_image_gives_the_same_exr_bytes() {
-        let (w, h) = (640usize, 480usize);
-        let noise: Vec<f32> = (0..w * h).map(|i| ((i * 7919) % 1013) as f32 / 1013.0).collect();
-        let first = exr_bytes(w as u32, h as u32, &[("R", &noise), ("G", &noise)]).unwrap();
-        for _ in 0..8 {
-            assert!(exr_bytes(w as u32, h as u32, &[("R", &noise), ("G", &noise)]).unwrap() == first);
-        }
-    }
 
     #[test]
     fn exr_and_png_round_trip() {

@@ -5,6 +5,11 @@
 //! with a one-line binary (`main.rs`) so that benchmarks can reach the stages of the
 //! pipeline ([`mod@bench`]); its modules are private: it is not a published API.
 
+#![cfg_attr(
+    test,
+    expect(clippy::disallowed_methods, reason = "tests write their fixtures (and broken files) directly")
+)]
+
 /// `println!` that returns an I/O error instead of panicking (`dipolar ... | head`
 /// closes the pipe early; `main` then ends quietly). Use inside functions returning
 /// `anyhow::Result`.
@@ -15,10 +20,14 @@ macro_rules! outln {
 }
 
 mod args;
-#[cfg_attr(not(feature = "camera"), allow(dead_code))]
+#[cfg_attr(
+    all(not(feature = "camera"), not(test)),
+    expect(dead_code, reason = "`dipolar calibrate` needs the `camera` feature (its tests run without)")
+)]
 mod calibrate;
 mod capture;
 mod cmd;
+mod exit;
 mod files;
 mod fit;
 mod imageio;
@@ -35,14 +44,6 @@ pub mod fuzz;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
-
-/// Exit codes, documented in `--help`.
-mod exit {
-    /// Bad input: a file, a value or a line that cannot be used.
-    pub const INPUT: u8 = 1;
-    /// Some input lines failed and the rest were processed (`fit-profiles`).
-    pub const PARTIAL: u8 = 3;
-}
 
 #[derive(Parser)]
 #[command(

@@ -2,7 +2,7 @@
 //! Monte Carlo tables: the shipped one for eta 1.3, others walked on first use and cached.
 
 use crate::files::write_atomic;
-use crate::sim::run::Progress;
+use crate::progress::Progress;
 use anyhow::{Context, Result};
 use dipolar_core::transport::SHIPPED_MC_ETA;
 use dipolar_core::transport::walk::{Tally, WalkSpec, batch_rng, walk};

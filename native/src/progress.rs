@@ -1,7 +1,21 @@
-//! Progress bars for long commands: one bar per stage on stderr, hidden when stderr
-//! is not a terminal; the simulator and the fit report through [`Progress`].
+//! Progress of long work: the [`Progress`] trait the simulator, the fit, table building
+//! and the capture loop report through, and [`Bars`], one progress bar per stage on
+//! stderr (hidden when stderr is not a terminal). A module of its own, below every
+//! stage that reports, so that reporting creates no import between them.
 
-use crate::sim::run::Progress;
+/// Reports progress: a stage with `total` steps begins, then steps are done.
+pub trait Progress: Sync {
+    /// A stage called `name` of `total` steps begins (ending the last one).
+    fn stage(&self, name: &str, total: u64);
+    /// `steps` more steps of the current stage are done.
+    fn advance(&self, steps: u64);
+}
+
+/// No progress reports.
+impl Progress for () {
+    fn stage(&self, _: &str, _: u64) {}
+    fn advance(&self, _: u64) {}
+}
 use indicatif::{ProgressBar, ProgressStyle};
 use std::sync::Mutex;
 

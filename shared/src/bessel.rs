@@ -88,7 +88,7 @@ mod tests {
     use super::*;
 
     /// `x K1(x)` and `x K1(x) e^x` from mpmath at 30 digits.
-    #[allow(clippy::excessive_precision)] // kept as printed by the reference
+    #[expect(clippy::excessive_precision, reason = "kept as printed by the reference")]
     const REFERENCE: [(f64, f64, f64); 13] = [
         (1e-8, 0.999999999999999048169387, 1.000000009999999098169378),
         (1e-3, 0.9999962381560855742778072, 1.000996734559068452453005),

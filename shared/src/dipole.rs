@@ -1,4 +1,4 @@
-//! The dipole diffusion model (Jensen et al. 2001; method.md section 2): the radial
+//! The dipole diffusion model (Jensen et al. 2001; docs/method.md section 2): the radial
 //! profile `Rd(r)`, the response `L(x)` to a line of light, and the Fourier
 //! transform of both, which the lookup table is built from.
 //!
@@ -13,7 +13,7 @@ use core::f64::consts::PI;
 /// entering at distance `r_mm`, that leaves per unit area.
 ///
 /// `Rd(r) = alpha'/(4 pi) [z_r (sigma_tr d_r + 1) e^{-sigma_tr d_r} / d_r^3 + z_v (...) / d_v^3]`
-/// with `d = sqrt(r^2 + z^2)` (method.md section 2). Even in `r`; 0 at infinity.
+/// with `d = sqrt(r^2 + z^2)` (docs/method.md section 2). Even in `r`; 0 at infinity.
 pub fn rd_radial(m: &Medium, r_mm: f64) -> f64 {
     if r_mm.is_infinite() {
         return 0.0;
@@ -58,7 +58,7 @@ pub fn rd_radial_jet(m: &Medium, r_mm: f64) -> [f64; 3] {
 ///
 /// Since `r (sigma d + 1) e^{-sigma d} / d^3 = -d/dr (e^{-sigma d} / d)`:
 /// `alpha'/2 sum_z z [e^{-sigma_tr z}/z - e^{-sigma_tr d(a)}/d(a)]`; its limit at
-/// `a -> inf` is `Rd_total` (method.md section 2).
+/// `a -> inf` is `Rd_total` (docs/method.md section 2).
 pub fn rd_disc(m: &Medium, a_mm: f64) -> f64 {
     let term = |z: f64| {
         let inner = libm::exp(-m.sigma_tr() * z);
@@ -79,7 +79,7 @@ pub fn rd_disc(m: &Medium, a_mm: f64) -> f64 {
 /// an infinite line of unit irradiance, `int Rd(sqrt(x^2 + y^2)) dy`.
 ///
 /// `L(x) = alpha'/(2 pi) sigma_tr [z_r K1(sigma_tr rho_r)/rho_r + z_v K1(sigma_tr rho_v)/rho_v]`,
-/// `rho = sqrt(x^2 + z^2)` (method.md section 2), evaluated as
+/// `rho = sqrt(x^2 + z^2)` (docs/method.md section 2), evaluated as
 /// `z (x K1)(sigma_tr rho) / rho^2` so that `sigma_tr -> 0` stays finite.
 pub fn line_response(m: &Medium, x_mm: f64) -> f64 {
     if x_mm.is_infinite() {

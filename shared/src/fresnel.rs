@@ -1,4 +1,4 @@
-//! Boundary terms of the dipole model (method.md section 2).
+//! Boundary terms of the dipole model (docs/method.md section 2).
 
 /// Smallest relative index of refraction accepted (a matched boundary).
 ///
@@ -14,12 +14,12 @@ pub fn eta_is_valid(eta: f64) -> bool {
 }
 
 /// Diffuse Fresnel reflectance, Egan-Hilgeman fit:
-/// `Fdr(eta) = -1.440/eta^2 + 0.710/eta + 0.668 + 0.0636 eta` (method.md section 2).
+/// `Fdr(eta) = -1.440/eta^2 + 0.710/eta + 0.668 + 0.0636 eta` (docs/method.md section 2).
 pub fn fdr(eta: f64) -> f64 {
     -1.440 / (eta * eta) + 0.710 / eta + 0.668 + 0.0636 * eta
 }
 
-/// Internal reflection term `A = (1 + Fdr) / (1 - Fdr)` (method.md section 2).
+/// Internal reflection term `A = (1 + Fdr) / (1 - Fdr)` (docs/method.md section 2).
 pub fn a_term(eta: f64) -> f64 {
     let f = fdr(eta);
     (1.0 + f) / (1.0 - f)
@@ -29,7 +29,7 @@ pub fn a_term(eta: f64) -> f64 {
 mod tests {
     use super::*;
 
-    /// reference-values.md, "Fresnel terms".
+    /// docs/reference-values.md, "Fresnel terms".
     #[test]
     fn reference_values() {
         for (eta, fdr_ref, a_ref) in [(1.3, 0.444763, 2.602064), (1.4, 0.529489, 3.250697)] {

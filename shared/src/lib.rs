@@ -1,6 +1,7 @@
 //! `dipolar-core`: the optics of Dipolar, shared by the native tools and the web viewer.
 //!
-//! The crate implements `../shared/spec/method.md` sections 2, 3, 6 and 7:
+//! The crate implements `docs/method.md` sections 2, 3, 6 and 7 (its conventions:
+//! section 9):
 //!
 //! | module | what |
 //! |---|---|
@@ -14,9 +15,10 @@
 //! | [`table`] | the per-channel [`ScatterTable`] over `rd` x `ld` |
 //! | [`matching`] | fitting a measured profile against a table: [`fit_profile`] |
 //! | [`sog`] | the sum-of-Gaussians approximation of `Rd(r)` for real-time rendering |
-//! | [`presets`] | named coefficient sets from reference-values.md |
+//! | [`presets`] | named coefficient sets from `docs/reference-values.md` |
 //! | [`relight`] | parameter modes for relighting and the GPU's per-texel weights |
 //! | [`bvh`] | a bounding-volume hierarchy over triangles: visibility and the nearest hit of a ray |
+//! | [`camera`] | the camera model: a pinhole with a Brown-Conrady lens, rays and projection |
 //! | [`bessel`], [`quadrature`] | `x K1(x)` and Gauss-Legendre rules the above rest on |
 //! | [`rng`] | a small deterministic generator for synthetic data |
 //!
@@ -29,11 +31,16 @@
 //!   returns NaN: unusable input yields [`FitFlags`] and no estimate.
 //! - `#![no_std]` without the default `std` feature; `alloc` is required, maths is `libm`.
 #![cfg_attr(not(feature = "std"), no_std)]
+#![cfg_attr(
+    test,
+    expect(clippy::disallowed_macros, reason = "tests report measured figures on stdout (`--nocapture`)")
+)]
 
 extern crate alloc;
 
 pub mod bessel;
 pub mod bvh;
+pub mod camera;
 pub mod dipole;
 pub mod fresnel;
 pub mod matching;

@@ -1,4 +1,4 @@
-//! Fitting a measured stripe profile against a [`ScatterTable`] (method.md section
+//! Fitting a measured stripe profile against a [`ScatterTable`] (docs/method.md section
 //! 6.4-6.5): area-normalise, find the phase, pick the row by `rd`, search the row for
 //! the `ld` of least squared difference with a parabolic refinement, estimate and
 //! remove constant indirect light, match again.
@@ -71,7 +71,7 @@ pub enum MatchDomain {
     /// The magnitudes `|D_j|` of harmonics `j = 1..=harmonics` (at most `P/2`): shift
     /// invariant, so no phase is needed, and a handful of numbers per candidate.
     /// Ignores aliasing of higher harmonics, which biases profiles sharper than a
-    /// pixel or two (method.md section 8, "first few Fourier harmonics").
+    /// pixel or two (docs/method.md section 8, "first few Fourier harmonics").
     Magnitudes {
         /// Harmonics compared.
         harmonics: usize,
@@ -103,7 +103,7 @@ impl Default for FitOptions {
 pub enum Indirect {
     /// Assume there is none.
     Off,
-    /// The paper's estimate (method.md 6.5), repeated `rounds` times: match, then
+    /// The paper's estimate (docs/method.md 6.5), repeated `rounds` times: match, then
     /// with the matched shape `m` (sum 1) and raw readings `p = S m + b`,
     /// `min p - (sum p) m_min = b (1 - P m_min)`; subtract `b`, match again.
     Minimum {

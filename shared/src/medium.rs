@@ -1,5 +1,5 @@
 //! A homogeneous medium for one colour channel, and the (`rd`, `ld`) parametrisation
-//! (method.md section 2).
+//! (docs/method.md section 2).
 //!
 //! The derived quantities are computed once at construction, so a [`Medium`] is a
 //! cheap `Copy` value that the dipole formulas read from.
@@ -146,7 +146,7 @@ impl Medium {
     /// the dipole.
     ///
     /// Inverts `Rd_total` (see [`u_from_rd`]), then `sigma_t' = 1 / (ld u)`,
-    /// `sigma_s' = alpha' sigma_t'`, `sigma_a = (1 - alpha') sigma_t'` (method.md section 2).
+    /// `sigma_s' = alpha' sigma_t'`, `sigma_a = (1 - alpha') sigma_t'` (docs/method.md section 2).
     pub fn from_rd_ld(rd: f64, ld_mm: f64, eta: f64) -> Result<Self, MediumError> {
         Self::from_rd_ld_in(Model::Dipole, rd, ld_mm, eta)
     }
@@ -180,7 +180,10 @@ impl Medium {
         Ok(Self::assemble(model, sigma_a, sigma_s_prime, eta, a, sigma_t_prime, alpha_prime, u))
     }
 
-    #[allow(clippy::too_many_arguments)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "every derived quantity of a medium, computed once by its two constructors"
+    )]
     fn assemble(
         model: Model,
         sigma_a: f64,

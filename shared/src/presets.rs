@@ -1,4 +1,4 @@
-//! Named coefficient sets from `reference-values.md` (per mm, RGB), for scenes,
+//! Named coefficient sets from `docs/reference-values.md` (per mm, RGB), for scenes,
 //! demos and the renderer's `constant` mode.
 
 /// A named set of per-channel coefficients.

@@ -1,4 +1,4 @@
-//! The projector's capture sequence (method.md section 3): black, fully lit, the
+//! The projector's capture sequence (docs/method.md section 3): black, fully lit, the
 //! stripe sequence, and binary-reflected Gray codes with their inverses for projector
 //! columns and rows; plus the decoding of those codes.
 //!
@@ -160,7 +160,7 @@ impl GrayReading {
 /// significant first. A bit is `pattern > inverse`; it is *certain* when the two differ
 /// by at least `min_contrast` (e.g. a fraction of the fully lit minus black reading):
 /// subsurface scattering blurs the finest bits first, so decoding stops at the first
-/// uncertain bit rather than guessing (method.md section 3).
+/// uncertain bit rather than guessing (docs/method.md section 3).
 ///
 /// At most 32 bits are read (further readings are ignored); a `min_contrast` of 0 or
 /// less counts equal readings as uncertain all the same.

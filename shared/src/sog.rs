@@ -1,5 +1,5 @@
 //! Sum-of-Gaussians approximation of the radial profile for real-time rendering
-//! (d'Eon and Luebke 2007; method.md section 7).
+//! (d'Eon and Luebke 2007; docs/method.md section 7).
 //!
 //! `Rd(r) ~ sum_j w_j G(v_j, r)` with `G(v, r) = exp(-r^2 / (2v)) / (2 pi v)`, each
 //! normalised so that `int G 2 pi r dr = 1`: the weights sum to the reflectance the

@@ -1,4 +1,4 @@
-//! The stripe sequence (method.md section 3).
+//! The stripe sequence (docs/method.md section 3).
 //!
 //! **Convention**, used by every part of the project: image `k` (`k = 0..P-1`)
 //! lights the projector pixels whose coordinate `c` across the stripes satisfies

@@ -1,5 +1,5 @@
 //! A surface point's stripe profile: its reading under each image of the stripe
-//! sequence (method.md section 6.3), in two independent forms.
+//! sequence (docs/method.md section 6.3), in two independent forms.
 //!
 //! For a point at continuous projector coordinate `u` (pixels, across the stripes)
 //! on a flat, homogeneous surface facing the projector, with one projector pixel

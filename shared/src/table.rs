@@ -1,4 +1,4 @@
-//! The lookup table of method.md section 6.3, one per colour channel, over
+//! The lookup table of docs/method.md section 6.3, one per colour channel, over
 //! `rd` x `ld` (linear in `rd`, logarithmic in `ld`).
 //!
 //! **What an entry holds.** Not a profile at one phase but the medium's *shape*
@@ -99,7 +99,7 @@ pub struct TableSpec {
 
 impl TableSpec {
     /// Default table for one channel: `rd` and `ld` ranges cover every Table 2 region
-    /// and Jensen's Skin1/Skin2 for that channel (reference-values.md) with margin
+    /// and Jensen's Skin1/Skin2 for that channel (docs/reference-values.md) with margin
     /// (rd: half the smallest to 1.2 times the largest; ld: 0.3 mm to 2 to 5 times the
     /// largest), for pitches in [`DEFAULT_PITCH_RANGE_MM`].
     pub fn for_channel(channel: Channel, stripes: StripePattern, eta: f64) -> Self {
@@ -420,7 +420,7 @@ impl ScatterTable {
     }
 
     /// The medium (in projector-pixel units) of albedo coordinate `u` and translucency
-    /// `ld_px`: `sigma_t' = 1 / (ld u)`, `sigma_a = u / (3 ld)` (method.md section 2).
+    /// `ld_px`: `sigma_t' = 1 / (ld u)`, `sigma_a = u / (3 ld)` (docs/method.md section 2).
     fn medium_px(&self, u: f64, ld_px: f64) -> Option<Medium> {
         let sigma_t_prime = 1.0 / (ld_px * u);
         let sigma_a = u / (3.0 * ld_px);

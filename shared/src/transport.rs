@@ -1,4 +1,4 @@
-//! Transport models: where a [`Medium`]'s profiles come from (issue 10).
+//! Transport models: where a [`Medium`]'s profiles come from.
 //!
 //! For given `sigma_a`, `sigma_s_prime` and `eta` a model supplies the radial profile
 //! `Rd(r)` (with its slope, curvature and disc integral), the line response `L(x)`, its
@@ -6,7 +6,7 @@
 //! renderers, the sum-of-Gaussians fit) asks the [`Medium`], and the medium asks its
 //! [`Model`]:
 //!
-//! - [`Model::Dipole`]: the closed forms of [`crate::dipole`] (method.md section 2);
+//! - [`Model::Dipole`]: the closed forms of [`crate::dipole`] (docs/method.md section 2);
 //! - [`Model::MonteCarlo`]: an [`McTable`] walked by [`walk`] for the medium's `eta`,
 //!   evaluated with the white Monte Carlo scaling (lengths in `1 / sigma_s'`, absorption
 //!   as `exp(-sigma_a L)`).

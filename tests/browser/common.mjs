@@ -1,6 +1,8 @@
 // What the browser test and the viewer benchmark share: `dipolar view` serving a face,
-// headless Chromium with WebGPU on SwiftShader (flags: ../shared/notes/toolchain.md),
-// and a PNG decoder for screenshots. Run from the repository root.
+// headless Chromium with WebGPU on SwiftShader, and a PNG decoder for screenshots. Run
+// from the repository root. The launch flags (below) are all needed: with fewer, compute
+// works but presenting to the canvas loses the device; the network ones because these
+// machines have none.
 import { spawn } from 'node:child_process';
 import { createRequire } from 'node:module';
 import { inflateSync } from 'node:zlib';

@@ -51,7 +51,7 @@ fn a_fit_over_every_hard_case_at_once_flags_pixels_and_writes_no_nan() {
             56..=63 => 1e-30,
             64..=71 => -0.2,
             72..=79 => {
-                if (row + frame) % 2 == 0 {
+                if (row + frame).is_multiple_of(2) {
                     f32::MAX
                 } else {
                     f32::MIN_POSITIVE

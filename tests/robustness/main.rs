@@ -1,4 +1,4 @@
-//! A corpus of broken inputs against the real `dipolar` binary (issue 9): every file a
+//! A corpus of broken inputs against the real `dipolar` binary (docs/robustness.md): every file a
 //! user or a stranger can hand it (capture manifest and frames, scene, face bundle and
 //! maps, light rig, rig file, capture journal), damaged by class: truncated,
 //! bit-flipped, wrong types, non-finite or negative pixels, absurd header sizes,
@@ -6,6 +6,7 @@
 //! (4 GiB of address space through `prlimit`, 120 s) and must end cleanly: exit 0, or
 //! exit 1 with an `error:` line naming the damaged file; an earlier output it would
 //! replace stays intact. `docs/robustness.md` lists the classes and what held.
+#![expect(clippy::disallowed_methods, reason = "tests write their fixtures (and broken files) directly")]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};

@@ -3,10 +3,11 @@
 //! from the canvas: the ray through a pixel, the aim at a picked point, the stripe
 //! coordinate under it (what dragging a light changes).
 
-use crate::bundle::Bundle;
 use crate::state::{Aim, Orbit, State, Stripes, View};
+use dipolar_core::camera::{Distortion, Pinhole};
+use dipolar_face::Bundle;
 use dipolar_gpu as gpu;
-use glam::DVec3;
+use glam::{DVec2, DVec3};
 
 /// Distance of lights from the face's centre, mm.
 pub const LIGHT_DISTANCE_MM: f64 = 600.0;
@@ -27,7 +28,7 @@ pub struct Frame {
     /// The capture camera's distance from the centre, mm.
     pub distance_mm: f64,
     /// The capture camera.
-    pub camera: gpu::Pinhole,
+    pub camera: Pinhole,
 }
 
 fn f32s(a: DVec3) -> [f32; 3] {
@@ -40,14 +41,14 @@ fn unit(a: DVec3) -> DVec3 {
 
 impl Frame {
     /// The frame of a bundle: the mesh's centroid and the capture camera.
-    pub fn of(bundle: &Bundle, camera: gpu::Pinhole) -> Self {
+    pub fn of(bundle: &Bundle) -> Self {
         let n = bundle.positions_mm.len().max(1) as f64;
         let centre =
             bundle.positions_mm.iter().fold(DVec3::ZERO, |acc, p| acc + DVec3::from(p.map(f64::from))) / n;
-        let c = &bundle.camera;
-        let to_camera = DVec3::from(c.position_mm) - centre;
+        let camera = bundle.pinhole();
+        let to_camera = camera.position_mm - centre;
         let back = unit(to_camera);
-        let up = -DVec3::from(c.world_from_view[1]);
+        let up = -camera.world_from_view_rotation.y_axis;
         Self {
             centre_mm: centre,
             back,
@@ -81,44 +82,30 @@ impl Frame {
         [d.dot(self.right), d.dot(self.up), d.dot(self.back)]
     }
 
-    /// A pinhole at `position` looking at `target`, `width x height`, horizontal field `fov_deg`.
-    fn look(&self, position: DVec3, target: DVec3, width: u32, height: u32, fov_deg: f64) -> gpu::Pinhole {
-        let forward = unit(target - position);
-        // As `Pinhole::from_view` natively: right = forward x up, down = forward x right.
-        let right = unit(forward.cross(self.up));
-        let down = forward.cross(right);
-        gpu::Pinhole {
-            width,
-            height,
-            focal_px: (0.5 * f64::from(width) / (0.5 * fov_deg.to_radians()).tan()) as f32,
-            centre_px: [0.5 * width as f32, 0.5 * height as f32],
-            world_from_view: [f32s(right), f32s(down), f32s(forward)],
-            position_mm: f32s(position),
-        }
-    }
-
     /// The viewing camera of `v` for a canvas of `width x height`: the capture camera
     /// (its field of view across the width, its principal point, square pixels) turned
     /// about the centre by the orbit, moved towards it by the zoom and shifted across the
     /// screen by the pan. The default view (no yaw, pitch or pan, zoom 1) is exactly the
     /// capture camera: the face is where the camera saw it.
-    pub fn view(&self, v: &View, width: u32, height: u32) -> gpu::Pinhole {
+    pub fn view(&self, v: &View, width: u32, height: u32) -> Pinhole {
         let (width, height) = (width.max(1), height.max(1));
         let c = &self.camera;
         let turn = self.turn(v.yaw_deg, v.pitch_deg);
-        let axes = c.world_from_view.map(|a| turn * DVec3::from(a.map(f64::from)));
-        let offset = DVec3::from(c.position_mm.map(f64::from)) - self.centre_mm;
-        let shift = axes[0] * v.pan_mm[0] - axes[1] * v.pan_mm[1];
+        let axes = glam::DMat3::from_quat(turn) * c.world_from_view_rotation;
+        let offset = c.position_mm - self.centre_mm;
+        let shift = axes.x_axis * v.pan_mm[0] - axes.y_axis * v.pan_mm[1];
         let position = self.centre_mm + turn * offset / v.zoom.max(0.25) + shift;
         let k = f64::from(width) / f64::from(c.width.max(1));
-        let centre_y = f64::from(c.centre_px[1]) * k + 0.5 * (f64::from(height) - f64::from(c.height) * k);
-        gpu::Pinhole {
+        let centre_y = c.centre_px.y * k + 0.5 * (f64::from(height) - f64::from(c.height) * k);
+        Pinhole {
             width,
             height,
-            focal_px: (f64::from(c.focal_px) * k) as f32,
-            centre_px: [(f64::from(c.centre_px[0]) * k) as f32, centre_y as f32],
-            world_from_view: axes.map(f32s),
-            position_mm: f32s(position),
+            focal_px: c.focal_px * k,
+            focal_y_px: c.focal_px * k,
+            distortion: Distortion::NONE,
+            centre_px: DVec2::new(c.centre_px.x * k, centre_y),
+            world_from_view_rotation: axes,
+            position_mm: position,
         }
     }
 
@@ -131,9 +118,10 @@ impl Frame {
     }
 
     /// The pinhole of stripe projector `s`.
-    pub fn projector(&self, s: &Stripes) -> gpu::Pinhole {
+    pub fn projector(&self, s: &Stripes) -> Pinhole {
         let (w, h, fov) = PROJECTOR_PX;
-        self.look(self.place(&s.at), self.aim_point(&s.aim_mm), w, h, fov)
+        let (position, target) = (self.place(&s.at), self.aim_point(&s.aim_mm));
+        Pinhole::look_at([w, h], fov, position, target, self.up, Distortion::NONE)
     }
 
     /// The coordinate across `s`'s stripes (projector pixels, before the phase) where
@@ -141,28 +129,14 @@ impl Frame {
     /// behind the projector.
     pub fn stripe_coordinate(&self, s: &Stripes, p: DVec3) -> Option<f64> {
         let pin = self.projector(s);
-        let axes = pin.world_from_view.map(|a| DVec3::from(a.map(f64::from)));
-        let d = p - DVec3::from(pin.position_mm.map(f64::from));
-        let q = DVec3::new(d.dot(axes[0]), d.dot(axes[1]), d.dot(axes[2]));
+        let q = pin.view_from_world(p);
         if q.z <= 1e-6 || !q.is_finite() {
             return None;
         }
-        let f = f64::from(pin.focal_px);
         // Pixel minus the image centre (the shader's `px + 0.5 - size / 2`, continuous).
-        let c = (f * q.x / q.z, f * q.y / q.z);
+        let c = (pin.focal_px * q.x / q.z, pin.focal_px * q.y / q.z);
         let a = s.angle_deg.to_radians();
         Some(c.0 * a.cos() + c.1 * a.sin())
-    }
-
-    /// The ray through canvas pixel `(x, y)` (continuous, top-left origin) of `view`:
-    /// origin and unit direction.
-    pub fn ray(view: &gpu::Pinhole, x_px: f64, y_px: f64) -> (DVec3, DVec3) {
-        let axes = view.world_from_view.map(|a| DVec3::from(a.map(f64::from)));
-        let f = f64::from(view.focal_px).max(1e-9);
-        let d = (x_px - f64::from(view.centre_px[0])) / f * axes[0]
-            + (y_px - f64::from(view.centre_px[1])) / f * axes[1]
-            + axes[2];
-        (DVec3::from(view.position_mm.map(f64::from)), unit(d))
     }
 
     /// The renderer's lights for `state`.
@@ -173,7 +147,7 @@ impl Frame {
                 .stripes
                 .iter()
                 .map(|s| gpu::Projector {
-                    pinhole: self.projector(s),
+                    pinhole: gpu::Pinhole::from(&self.projector(s)),
                     intensity: s.intensity as f32,
                     reference_distance_mm: LIGHT_DISTANCE_MM as f32,
                     pattern: gpu::Pattern::Stripes {
@@ -218,13 +192,15 @@ mod tests {
 
     fn frame() -> Frame {
         // A camera 500 mm in front of the origin, looking along +z (down = +y).
-        let camera = gpu::Pinhole {
+        let camera = Pinhole {
             width: 640,
             height: 480,
             focal_px: 800.0,
-            centre_px: [320.0, 240.0],
-            world_from_view: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-            position_mm: [0.0, 0.0, -500.0],
+            focal_y_px: 800.0,
+            distortion: Distortion::NONE,
+            centre_px: DVec2::new(320.0, 240.0),
+            world_from_view_rotation: glam::DMat3::IDENTITY,
+            position_mm: DVec3::new(0.0, 0.0, -500.0),
         };
         let back = DVec3::NEG_Z;
         let up = DVec3::NEG_Y;
@@ -235,11 +211,11 @@ mod tests {
     fn the_default_view_is_the_capture_camera_and_its_centre_ray_hits_the_centre() {
         let f = frame();
         let v = f.view(&State::default().camera, 640, 480);
-        assert_eq!(v.position_mm, [0.0, 0.0, -500.0]);
-        let (o, d) = Frame::ray(&v, 320.0, 240.0);
+        assert_eq!(v.position_mm, DVec3::new(0.0, 0.0, -500.0));
+        let (o, d) = (v.position_mm, v.ray(DVec2::new(320.0, 240.0)));
         assert!((o + d * 500.0).length() < 1e-6, "{}", o + d * 500.0);
         // A pixel right of the centre looks right of the face (the camera's +x).
-        let (_, d) = Frame::ray(&v, 420.0, 240.0);
+        let d = v.ray(DVec2::new(420.0, 240.0));
         assert!(d.dot(f.right) > 0.1);
     }
 
@@ -248,10 +224,10 @@ mod tests {
         let f = frame();
         for (yaw, pitch) in [(30.0, 0.0), (-50.0, 20.0), (0.0, -60.0), (170.0, 80.0)] {
             let v = f.view(&View { yaw_deg: yaw, pitch_deg: pitch, zoom: 2.0, pan_mm: [0.0; 2] }, 640, 480);
-            let at = DVec3::from(v.position_mm.map(f64::from));
+            let at = v.position_mm;
             let expected = f.centre_mm + f.direction(yaw, pitch) * 250.0;
             assert!((at - expected).length() < 1e-3, "{yaw} {pitch}: {at} vs {expected}");
-            let forward = DVec3::from(v.world_from_view[2].map(f64::from));
+            let forward = v.world_from_view_rotation.z_axis;
             assert!(forward.dot((f.centre_mm - at).normalize()) > 1.0 - 1e-6, "looks at the centre");
         }
     }
@@ -259,10 +235,14 @@ mod tests {
     #[test]
     fn the_default_view_is_the_capture_camera_scaled_to_the_canvas() {
         let mut f = frame();
-        f.camera.centre_px = [300.0, 250.0];
+        f.camera.centre_px = DVec2::new(300.0, 250.0);
         let v = f.view(&State::default().camera, 1280, 1000);
-        assert_eq!((v.focal_px, v.centre_px), (1600.0, [600.0, 500.0 + 20.0]));
-        assert_eq!((v.world_from_view, v.position_mm), (f.camera.world_from_view, f.camera.position_mm));
+        assert_eq!((v.focal_px, v.centre_px), (1600.0, DVec2::new(600.0, 500.0 + 20.0)));
+        assert!(v.is_ideal());
+        assert_eq!(
+            (v.world_from_view_rotation, v.position_mm),
+            (f.camera.world_from_view_rotation, f.camera.position_mm)
+        );
     }
 
     #[test]
@@ -271,10 +251,9 @@ mod tests {
         let mut view = State::default().camera;
         view.pan_mm = [10.0, -5.0];
         let v = f.view(&view, 640, 480);
-        let (o, d) = Frame::ray(&v, 320.0, 240.0);
-        let at = o + d * 500.0;
+        let at = v.position_mm + v.ray(DVec2::new(320.0, 240.0)) * 500.0;
         assert!((at - (f.right * 10.0 - f.up * 5.0)).length() < 1e-4, "{at}");
-        assert_eq!(v.world_from_view[2], [0.0, 0.0, 1.0]);
+        assert_eq!(v.world_from_view_rotation.z_axis, DVec3::Z);
     }
 
     #[test]

@@ -2,7 +2,6 @@
 //!
 //! | module | what |
 //! |---|---|
-//! | [`bundle`] | reads a self-contained face bundle (`face.glb`, `docs/face-format.md`) from untrusted bytes |
 //! | [`texels`] | the bundle as the GPU renderer's input under a parameter mode |
 //! | [`state`] | the share link's state (`dipolar-view/2`, `docs/share-link.md`): parsing and validation |
 //! | [`frame`] | the state as the renderer's camera and lights, and canvas pixels as rays |
@@ -10,10 +9,10 @@
 //! | [`overlay`] | parameter maps and the mask in false colour, and their colour scales |
 //! | `viewer` | (wasm32 only) the page's `Viewer`: the face resident on WebGPU, redrawn on change |
 //!
-//! All but `viewer` build and run natively too, where `tests/cli.rs` reads the bundle
-//! `dipolar fit` writes and `dipolar render --view` renders a share link's state.
+//! The face bundle it loads is `dipolar-face`'s (the same reader `dipolar` uses). All
+//! but `viewer` build and run natively too, where `dipolar render --view` renders a
+//! share link's state.
 
-pub mod bundle;
 pub mod frame;
 pub mod overlay;
 pub mod probe;

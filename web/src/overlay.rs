@@ -3,26 +3,13 @@
 //! texels (so one outlier does not flatten it); the mask shows each reason a texel was
 //! not fitted in its own colour and leaves fitted skin clear.
 
-use crate::bundle::Bundle;
 use crate::state::Overlay;
+use dipolar_face::maps::unit;
+use dipolar_face::{Bundle, Reason};
 use serde::Serialize;
 
-/// Mask codes and their reasons (`docs/face-format.md`, stable).
-pub const MASK_REASONS: [&str; 10] = [
-    "fitted",
-    "undecodable: no skin, or the structured light does not decode",
-    "grazing to the projector",
-    "grazing to the camera",
-    "low signal (no stripe modulation)",
-    "saturated at every exposure",
-    "at a depth discontinuity",
-    "ld or rd at the edge of the lookup table",
-    "the fit found no valid medium",
-    "a frame read NaN or an infinity here",
-];
-
 /// Colours of the mask codes (sRGB), code 0 (fitted) unused: drawn clear.
-const MASK_COLOURS: [[u8; 3]; 10] = [
+const MASK_COLOURS: [[u8; 3]; Reason::ALL.len()] = [
     [0, 0, 0],
     [90, 90, 90],
     [230, 159, 0],
@@ -47,19 +34,6 @@ const VIRIDIS: [[u8; 3]; 9] = [
     [170, 220, 50],
     [253, 231, 37],
 ];
-
-/// The unit of a map's values, as the page labels its scale.
-pub fn unit(map: &str) -> &'static str {
-    match map {
-        "sigma_a" | "sigma_s_prime" => "1/mm",
-        "ld" => "mm",
-        "rd" => "fraction of the light in",
-        "residual" => "relative to the mean reading",
-        "indirect" => "irradiance-normalised exitance",
-        "confidence" => "1 sharp, 0.37 at 5 % uncertainty",
-        _ => "",
-    }
-}
 
 /// What the page draws beside an overlay.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -137,20 +111,20 @@ pub fn render(bundle: &Bundle, overlay: &Overlay) -> Result<(Vec<[f32; 4]>, Lege
     let code = |i: usize| mask.get(i).map_or(1, |m| if m.is_finite() && *m >= 0.0 { *m as u32 } else { 1 });
     let alpha = overlay.opacity as f32;
     if overlay.map == "mask" {
-        let mut counts = [0usize; MASK_REASONS.len()];
+        let mut counts = [0usize; Reason::ALL.len()];
         let colours = (0..values.len())
             .map(|i| {
-                let c = code(i).min(MASK_REASONS.len() as u32 - 1) as usize;
+                let c = code(i).min(Reason::ALL.len() as u32 - 1) as usize;
                 counts[c] += 1;
                 let [r, g, b] = linear(MASK_COLOURS[c]);
                 if c == 0 { [0.0; 4] } else { [r, g, b, alpha] }
             })
             .collect();
-        let items = (0..MASK_REASONS.len())
+        let items = (0..Reason::ALL.len())
             .filter(|&c| counts[c] > 0)
             .map(|c| Category {
                 code: c as u32,
-                reason: MASK_REASONS[c].into(),
+                reason: Reason::ALL[c].sentence().into(),
                 colour: if c == 0 { "transparent".into() } else { css(MASK_COLOURS[c]) },
                 texels: counts[c],
             })

@@ -3,13 +3,11 @@
 //! The viewer aims lights at that point, drags stripes through it and reads the maps'
 //! values there for the page's readout.
 
-use crate::bundle::Bundle;
-use crate::frame::Frame;
-use crate::overlay::MASK_REASONS;
-use crate::state::OVERLAY_MAPS;
 use dipolar_core::bvh::{Bvh, Hit};
-use dipolar_gpu as gpu;
-use glam::DVec3;
+use dipolar_core::camera::Pinhole;
+use dipolar_face::maps::overlays;
+use dipolar_face::{Bundle, Reason};
+use glam::{DVec2, DVec3};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -30,7 +28,7 @@ pub struct Probed {
     pub point_mm: [f64; 3],
     /// The texel (column, row) of the maps.
     pub texel: [u32; 2],
-    /// Map name -> channel -> value there (the maps of [`OVERLAY_MAPS`] the face has).
+    /// Map name -> channel -> value there (the overlay maps the face has).
     pub values: BTreeMap<String, BTreeMap<String, f32>>,
     /// The mask's reason for this texel.
     pub reason: String,
@@ -52,11 +50,11 @@ impl Picker {
 
     /// The nearest face point along the ray through canvas pixel `(x, y)` of `view`,
     /// and its texel; `None` off the face.
-    pub fn pick(&self, view: &gpu::Pinhole, x_px: f64, y_px: f64) -> Option<(DVec3, [u32; 2])> {
+    pub fn pick(&self, view: &Pinhole, x_px: f64, y_px: f64) -> Option<(DVec3, [u32; 2])> {
         if !(x_px.is_finite() && y_px.is_finite()) {
             return None;
         }
-        let (origin, dir) = Frame::ray(view, x_px, y_px);
+        let (origin, dir) = (view.position_mm, view.ray(DVec2::new(x_px, y_px)));
         let Hit { t, triangle } = self.bvh.nearest(origin, dir, f64::INFINITY)?;
         let p = origin + dir * t;
         let w = Hit::barycentric(&self.bvh.triangle(triangle), p);
@@ -70,11 +68,12 @@ impl Picker {
     }
 
     /// [`Picker::pick`] with the maps' values at the texel.
-    pub fn probe(&self, bundle: &Bundle, view: &gpu::Pinhole, x_px: f64, y_px: f64) -> Option<Probed> {
+    pub fn probe(&self, bundle: &Bundle, view: &Pinhole, x_px: f64, y_px: f64) -> Option<Probed> {
         let (p, texel) = self.pick(view, x_px, y_px)?;
         let i = (texel[1] * self.resolution.0 + texel[0]) as usize;
         let mut values = BTreeMap::new();
-        for (map, channels) in OVERLAY_MAPS {
+        for spec in overlays() {
+            let (map, channels) = (spec.name, spec.channels);
             let at: BTreeMap<String, f32> = channels
                 .iter()
                 .filter_map(|c| bundle.channel(map, c).and_then(|v| v.get(i)).map(|v| ((*c).to_string(), *v)))
@@ -84,9 +83,8 @@ impl Picker {
             }
         }
         let code = bundle.channel("mask", "Y").and_then(|m| m.get(i)).copied().unwrap_or(1.0);
-        let reason = MASK_REASONS
-            .get(if code.is_finite() && code >= 0.0 { code as usize } else { usize::MAX })
-            .map_or_else(|| format!("unknown mask code {code}"), |r| (*r).to_string());
+        let reason = Reason::from_sample(code)
+            .map_or_else(|| format!("unknown mask code {code}"), |r| r.sentence().to_string());
         Some(Probed { point_mm: p.to_array(), texel, values, reason })
     }
 }
@@ -94,22 +92,24 @@ impl Picker {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::bundle::{Camera, Map};
+    use crate::frame::Frame;
     use crate::overlay::{Legend, render};
     use crate::state::{Overlay, State};
-    use crate::texels::pinhole;
+    use dipolar_face::{Map, PinholeRecord};
 
     /// A flat 4 x 4-texel face 500 mm in front of a 4 x 4-pixel camera, each texel a
     /// quad; `ld` R counts the texels, the mask marks texel 5 grazing (code 2).
     pub(crate) fn flat_bundle() -> Bundle {
         let n = 4u32;
         let focal = 8.0;
-        let camera = Camera {
+        let camera = PinholeRecord {
             resolution: [n, n],
             focal_px: focal,
             centre_px: [2.0, 2.0],
             world_from_view: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
             position_mm: [0.0, 0.0, -500.0],
+            focal_y_px: None,
+            distortion: None,
         };
         // Corner (i, j) of the texel grid, on the plane z = 0 (500 mm from the camera).
         let corner = |i: u32, j: u32| {
@@ -145,14 +145,23 @@ pub(crate) mod tests {
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
         .collect();
-        Bundle { camera, eta: 1.4, model: dipolar_core::Model::Dipole, maps, positions_mm, uvs, indices }
+        Bundle {
+            camera,
+            eta: 1.4,
+            model: dipolar_core::Model::Dipole,
+            maps,
+            positions_mm,
+            normals: Vec::new(),
+            uvs,
+            indices,
+        }
     }
 
     #[test]
     fn the_probe_finds_the_texel_under_each_pixel_of_the_capture_view() {
         let bundle = flat_bundle();
         let picker = Picker::new(&bundle);
-        let frame = Frame::of(&bundle, pinhole(&bundle));
+        let frame = Frame::of(&bundle);
         let mut view = State::default().camera;
         view.zoom = 1.0;
         // The default view of a 4 x 4 canvas is the capture camera up to its centre:

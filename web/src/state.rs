@@ -9,6 +9,7 @@
 //! reason, and the page falls back to the defaults.
 
 use dipolar_core::relight::Mode;
+use dipolar_face::maps::overlays;
 use dipolar_gpu as gpu;
 use serde::{Deserialize, Serialize};
 
@@ -16,17 +17,6 @@ use serde::{Deserialize, Serialize};
 pub const FORMAT: &str = "dipolar-view/2";
 /// The first version, still read: no pan, aims, split view or overlay.
 pub const FORMAT_V1: &str = "dipolar-view/1";
-/// Maps an overlay can show, and their channels (`docs/face-format.md`).
-pub const OVERLAY_MAPS: [(&str, &[&str]); 8] = [
-    ("sigma_a", &["R", "G", "B"]),
-    ("sigma_s_prime", &["R", "G", "B"]),
-    ("ld", &["R", "G", "B"]),
-    ("rd", &["R", "G", "B"]),
-    ("residual", &["R", "G", "B"]),
-    ("indirect", &["R", "G", "B"]),
-    ("confidence", &["R", "G", "B"]),
-    ("mask", &["Y"]),
-];
 
 /// Everything a share link restores.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -87,7 +77,7 @@ pub struct Split {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Overlay {
-    /// One of [`OVERLAY_MAPS`].
+    /// A map the viewer overlays (`dipolar_face::maps::overlays`).
     pub map: String,
     /// One of its channels.
     pub channel: String,
@@ -263,8 +253,8 @@ impl State {
             range("split.at", split.at, 0.0, 1.0)?;
         }
         if let Some(o) = &self.overlay {
-            let Some((_, channels)) = OVERLAY_MAPS.iter().find(|(m, _)| *m == o.map) else {
-                let names: Vec<&str> = OVERLAY_MAPS.iter().map(|(m, _)| *m).collect();
+            let Some(channels) = overlays().find(|m| m.name == o.map).map(|m| m.channels) else {
+                let names: Vec<&str> = overlays().map(|m| m.name).collect();
                 return Err(format!(
                     "overlay.map \"{}\": one of {}",
                     o.map.escape_default(),
@@ -403,7 +393,8 @@ mod tests {
 
     #[test]
     fn every_overlay_map_and_channel_validates() {
-        for (map, channels) in OVERLAY_MAPS {
+        for spec in overlays() {
+            let (map, channels) = (spec.name, spec.channels);
             for c in channels {
                 let s = State {
                     overlay: Some(Overlay { map: map.into(), channel: (*c).into(), opacity: 0.5 }),

@@ -2,14 +2,14 @@
 //! under a parameter mode (`dipolar_core::relight`, as `dipolar render` chooses them),
 //! per-texel sum-of-Gaussians weights from the core's table.
 
-use crate::bundle::Bundle;
 use dipolar_core::relight::{Mode, ModeError, TexelMaps, texel_weights_into};
 use dipolar_core::sog::SogTable;
+use dipolar_face::Bundle;
 use dipolar_gpu as gpu;
 
 /// Owned data behind a [`gpu::Face`].
 #[derive(Debug, Clone)]
-#[allow(missing_docs)] // the fields of `dipolar_gpu::Face`, owned
+#[expect(missing_docs, reason = "the fields of `dipolar_gpu::Face`, owned: documented there")]
 pub struct GpuFace {
     pub texels: gpu::Pinhole,
     pub depth_mm: Vec<f32>,
@@ -34,19 +34,6 @@ impl GpuFace {
             uvs: &self.uvs,
             indices: &self.indices,
         }
-    }
-}
-
-/// The capture camera as the renderer's pinhole.
-pub fn pinhole(bundle: &Bundle) -> gpu::Pinhole {
-    let c = &bundle.camera;
-    gpu::Pinhole {
-        width: c.resolution[0],
-        height: c.resolution[1],
-        focal_px: c.focal_px as f32,
-        centre_px: c.centre_px.map(|v| v as f32),
-        world_from_view: c.world_from_view.map(|col| col.map(|v| v as f32)),
-        position_mm: c.position_mm.map(|v| v as f32),
     }
 }
 
@@ -83,7 +70,7 @@ pub fn gpu_face(bundle: &Bundle, mode: Mode, table: &SogTable) -> Result<GpuFace
     }
     let depth_mm = depth.iter().zip(&media).map(|(d, m)| if m.is_some() { *d } else { 0.0 }).collect();
     Ok(GpuFace {
-        texels: pinhole(bundle),
+        texels: gpu::Pinhole::from(&bundle.pinhole()),
         depth_mm,
         normals: rgb("normal"),
         weights,

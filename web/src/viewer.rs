@@ -2,12 +2,11 @@
 //! and redraws the canvas when its state changes; `www/main.js` drives it (loading,
 //! input, share links) and reads back nothing but JSON and numbers.
 
-use crate::bundle;
 use crate::frame::Frame;
 use crate::overlay::{self, Legend};
 use crate::probe::Picker;
 use crate::state::State;
-use crate::texels::{gpu_face, pinhole};
+use crate::texels::gpu_face;
 use dipolar_core::relight::Mode;
 use dipolar_core::sog::{GaussianBasis, SogTable};
 use dipolar_gpu::{Gpu, Renderer, Settings, wgpu};
@@ -24,7 +23,7 @@ pub struct Viewer {
     canvas_format: wgpu::TextureFormat,
     format: wgpu::TextureFormat,
     size: (u32, u32),
-    bundle: bundle::Bundle,
+    bundle: dipolar_face::Bundle,
     table: SogTable,
     frame: Frame,
     renderer: Renderer,
@@ -72,7 +71,7 @@ fn now_ms() -> f64 {
 impl Viewer {
     /// Reads `bytes` (a `.glb` bundle), opens WebGPU on `canvas`, uploads the face.
     pub async fn create(canvas: web_sys::HtmlCanvasElement, bytes: Vec<u8>) -> Result<Viewer, JsValue> {
-        let bundle = bundle::parse(&bytes).map_err(js_error)?;
+        let bundle = dipolar_face::bundle::parse(&bytes).map_err(js_error)?;
         let size = (canvas.width().max(1), canvas.height().max(1));
         let (gpu, surface, canvas_format) = Gpu::for_canvas(canvas).await.map_err(js_error)?;
         let format = gpu.configure(&surface, canvas_format, size.0, size.1);
@@ -80,7 +79,7 @@ impl Viewer {
         let state = State::default();
         let face = gpu_face(&bundle, state.mode().map_err(js_error)?, &table).map_err(js_error)?;
         let renderer = gpu.renderer(&face.face(), &Settings::default()).map_err(js_error)?;
-        let frame = Frame::of(&bundle, pinhole(&bundle));
+        let frame = Frame::of(&bundle);
         Ok(Viewer {
             gpu,
             surface,
@@ -285,7 +284,8 @@ impl Viewer {
         let view = texture
             .texture
             .create_view(&wgpu::TextureViewDescriptor { format: Some(self.format), ..Default::default() });
-        let camera = self.frame.view(&self.state.camera, self.size.0, self.size.1);
+        let camera =
+            dipolar_gpu::Pinhole::from(&self.frame.view(&self.state.camera, self.size.0, self.size.1));
         self.renderer.draw(&self.gpu, &camera, lights.colour_matrix, &view, self.format).map_err(js_error)?;
         if let (Some((_, right)), Some(split)) = (&mut self.split, &self.state.split) {
             let divider = (split.at * f64::from(self.size.0)).round() as u32;

@@ -7,6 +7,11 @@
 //! - `cargo xtask report`: regenerates `docs/accuracy.md` (what accuracy costs in time).
 //!
 //! Only `std`: this crate must build before anything else is installed.
+#![expect(
+    clippy::disallowed_macros,
+    clippy::disallowed_methods,
+    reason = "the developers' tool, not the product: it talks to a terminal and writes scratch and generated files (clippy.toml's rules are the product's)"
+)]
 
 mod tidy;
 
@@ -20,6 +25,7 @@ fn main() -> ExitCode {
         Some("demo") => demo(),
         Some("test") => test(),
         Some("setup") => setup(),
+        Some("tidy") => tidy::check(&root()),
         Some("report") => report(),
         Some("web") => web(),
         Some("bench-viewer") => bench_viewer(),
@@ -30,6 +36,7 @@ fn main() -> ExitCode {
                  demo   build dipolar and run the demo on embedded defaults\n  \
                  test   set up (idempotently) and run every check and test\n  \
                  setup  only the set-up step of `test`\n  \
+                 tidy   only the invariants a tool checks (module docs, layering, references)\n  \
                  report measure accuracy against time and write docs/accuracy.md (+ SVG plots)\n  \
                  web    build the web viewer (release wasm, wasm-bindgen, wasm-opt) into www/pkg/\n  \
                  bench-viewer  frame times of the viewer in headless Chromium on the demo face (after `demo`)\n  \
@@ -237,9 +244,11 @@ fn test() -> Result {
     ]);
     run(web, "dipolar-web and dipolar-gpu (WebGPU) for wasm32, clippy -D warnings")?;
     // The fuzz targets still build against the entry points (fuzzing itself: `xtask fuzz`).
+    // Same target directory and dev profile as the workspace: the dependencies clippy
+    // checked are not checked again.
     let mut fuzz_targets = cargo();
     fuzz_targets.args(["check", "--quiet", "--manifest-path"]).arg(root().join("fuzz/Cargo.toml"));
-    fuzz_targets.arg("--target-dir").arg(target_dir().join("fuzz-check"));
+    fuzz_targets.arg("--target-dir").arg(target_dir());
     run(fuzz_targets, "the fuzz targets build (cargo check)")?;
     // The browser test (tests/cli.rs) loads the release viewer from www/pkg.
     self::web()?;

@@ -1,4 +1,4 @@
-//! Rig calibration, the solver (issue 7): camera and projector intrinsics with lens
+//! Rig calibration, the solver: camera and projector intrinsics with lens
 //! distortion from views of a planar board, and the camera-projector pose.
 //!
 //! The usual projector-camera method (Zhang 2000 for each device; Moreno and Taubin
@@ -35,7 +35,7 @@ use anyhow::{Result, bail};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 /// A pinhole with Brown-Conrady distortion (radial `k1, k2, k3`, tangential `p1, p2`,
-/// OpenCV's convention; the model is `scene::lens`, which rigs and captures carry).
+/// OpenCV's convention; the model is `dipolar_core::camera::lens`, which rigs and captures carry).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Intrinsics {
     /// Focal lengths, pixels.
@@ -53,8 +53,11 @@ pub struct Intrinsics {
 impl Intrinsics {
     /// The pixel of the normalised (undistorted) image point `(x, y)`.
     pub fn pixel(&self, x: f64, y: f64) -> [f64; 2] {
-        let d = crate::scene::lens::Distortion(self.distortion).distort(glam::DVec2::new(x, y));
-        [self.fx * d.x + self.cx, self.fy * d.y + self.cy]
+        use glam::DVec2;
+        let lens = dipolar_core::camera::Distortion(self.distortion);
+        let focal = DVec2::new(self.fx, self.fy);
+        dipolar_core::camera::pixel_of(focal, DVec2::new(self.cx, self.cy), &lens, DVec2::new(x, y))
+            .to_array()
     }
 
     /// The camera matrix (no distortion).

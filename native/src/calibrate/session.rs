@@ -69,7 +69,10 @@ fn distortion_px(k: &Intrinsics, (w, h): (u32, u32)) -> f64 {
 
 /// Records `count` views (the operator moves the board between them; the last view is
 /// where the reflectance standard will stand) and solves them.
-#[allow(clippy::too_many_arguments)]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the capture loop's devices and operator plus the board and its views: one call site, each argument named"
+)]
 pub fn run(
     camera: &mut dyn Camera,
     projector: &mut dyn Projector,

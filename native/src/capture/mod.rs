@@ -8,12 +8,21 @@
 //! [`validate`] checks one against this format.
 
 // The capture loop runs with the `camera` feature (and in tests).
-#[cfg_attr(not(feature = "camera"), allow(dead_code))]
+#[cfg_attr(
+    not(feature = "camera"),
+    expect(dead_code, reason = "used by the capture commands, which need the `camera` feature")
+)]
 pub mod journal;
-#[cfg_attr(not(feature = "camera"), allow(dead_code))]
+#[cfg_attr(
+    not(feature = "camera"),
+    expect(dead_code, reason = "used by the capture commands, which need the `camera` feature")
+)]
 pub mod projector;
 pub mod rig;
-#[cfg_attr(not(feature = "camera"), allow(dead_code))]
+#[cfg_attr(
+    not(feature = "camera"),
+    expect(dead_code, reason = "used by the capture commands, which need the `camera` feature")
+)]
 pub mod session;
 #[cfg(feature = "camera")]
 pub mod window;
@@ -81,26 +90,9 @@ pub struct Source {
     pub effects: Vec<String>,
 }
 
-/// A pinhole's calibration. Camera space: x right, y down, z forward; pixel `(u, v)`
-/// covers `[u, u+1) x [v, v+1)`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Pinhole {
-    pub resolution: [u32; 2],
-    /// Horizontal focal length, pixels.
-    pub focal_px: f64,
-    pub centre_px: [f64; 2],
-    /// Columns: the view's right, down and forward axes in world coordinates.
-    pub world_from_view: [[f64; 3]; 3],
-    pub position_mm: [f64; 3],
-    /// Vertical focal length, pixels, where pixels are not square (format 2).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub focal_y_px: Option<f64>,
-    /// Lens distortion `[k1, k2, p1, p2, k3]` (Brown-Conrady, OpenCV's order; format 2;
-    /// none: an ideal lens).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub distortion: Option<[f64; 5]>,
-}
+/// A pinhole's calibration as the manifest and rig files carry it (one schema for
+/// every file: `dipolar_face::PinholeRecord`).
+pub use dipolar_face::PinholeRecord as Pinhole;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -206,35 +198,6 @@ impl Manifest {
             gray_columns: p.gray_columns,
             gray_rows: p.gray_rows,
         })
-    }
-}
-
-/// The rig's pinhole model of a manifest calibration.
-pub fn pinhole_model(p: &Pinhole) -> crate::scene::rig::Pinhole {
-    let [a, b, c] = p.world_from_view;
-    crate::scene::rig::Pinhole {
-        width: p.resolution[0],
-        height: p.resolution[1],
-        focal_px: p.focal_px,
-        focal_y_px: p.focal_y_px.unwrap_or(p.focal_px),
-        distortion: crate::scene::lens::Distortion(p.distortion.unwrap_or_default()),
-        centre_px: glam::DVec2::from(p.centre_px),
-        world_from_view_rotation: glam::DMat3::from_cols(a.into(), b.into(), c.into()),
-        position_mm: p.position_mm.into(),
-    }
-}
-
-/// A pinhole model as a manifest calibration (the lens keys only where it has a lens).
-pub fn pinhole_of_model(p: &crate::scene::rig::Pinhole) -> Pinhole {
-    let m = p.world_from_view_rotation;
-    Pinhole {
-        resolution: [p.width, p.height],
-        focal_px: p.focal_px,
-        centre_px: p.centre_px.to_array(),
-        world_from_view: [m.x_axis.to_array(), m.y_axis.to_array(), m.z_axis.to_array()],
-        position_mm: p.position_mm.to_array(),
-        focal_y_px: (p.focal_y_px != p.focal_px).then_some(p.focal_y_px),
-        distortion: (!p.distortion.is_none()).then_some(p.distortion.0),
     }
 }
 

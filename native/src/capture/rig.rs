@@ -42,7 +42,7 @@ pub fn check_lens(name: &str, p: &super::Pinhole, version_1: bool) -> Result<()>
         }
     }
     if let Some(d) = &p.distortion {
-        let model = super::pinhole_model(&super::Pinhole { distortion: None, ..p.clone() });
+        let model = super::Pinhole { distortion: None, ..p.clone() }.pinhole();
         crate::scene::check_lens(d, model.corner_radius())
             .map_err(|e| anyhow::anyhow!("{name}.distortion {e}"))?;
     }
@@ -53,8 +53,7 @@ impl Rig {
     /// The simulated rig of `scene`: what `dipolar simulate` writes into its manifest.
     pub fn of_scene(scene: &LoadedScene) -> Rig {
         let s = &scene.scene;
-        let pinhole =
-            |view: &crate::scene::View| super::pinhole_of_model(&crate::scene::rig::Pinhole::from_view(view));
+        let pinhole = |view: &crate::scene::View| dipolar_face::PinholeRecord::of(&view.pinhole());
         let look_at = glam::DVec3::from(s.projector.look_at_mm);
         let normal = (glam::DVec3::from(s.projector.position_mm) - look_at).normalize();
         Rig {
@@ -75,7 +74,10 @@ impl Rig {
     }
 
     /// Reads and checks a rig file.
-    #[cfg_attr(not(feature = "camera"), allow(dead_code))]
+    #[cfg_attr(
+        not(feature = "camera"),
+        expect(dead_code, reason = "used by the capture commands, which need the `camera` feature")
+    )]
     pub fn load(path: &Path) -> Result<Rig> {
         let meta = std::fs::metadata(path).with_context(|| format!("reading rig file {}", path.display()))?;
         if meta.len() > 1 << 20 {

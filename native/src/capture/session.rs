@@ -13,7 +13,7 @@ use super::rig::Rig;
 use super::{FORMAT, Frame, FrameEncoding, MANIFEST, Manifest, Patterns, Source, Timing};
 use crate::files::{sha256_hex, write_atomic};
 use crate::imageio::png16_rgb_bytes;
-use crate::sim::run::Progress;
+use crate::progress::Progress;
 use anyhow::{Context, Result, bail};
 use dipolar_core::sequence::PatternImage;
 use std::path::Path;

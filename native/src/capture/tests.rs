@@ -316,7 +316,7 @@ fn calibration_views_through_gige_vision_recover_the_rig() {
     // taller than wide: the rig file must carry both.
     let camera_k =
         Intrinsics { fx: 700.0, fy: 702.0, cx: 322.0, cy: 238.0, distortion: [-0.08, 0.0, 0.0, 0.0, 0.0] };
-    let camera_lens = crate::scene::lens::Distortion(camera_k.distortion);
+    let camera_lens = dipolar_core::camera::Distortion(camera_k.distortion);
     let projector_k = Intrinsics { fx: 1500.0, fy: 1500.0, cx: 512.0, cy: 400.0, distortion: [0.0; 5] };
     // Projector from camera: 100 mm to the right, turned to the board 600 mm ahead.
     let between = Pose {

@@ -5,9 +5,10 @@
 use super::{FORMAT, FileRef, Frame, FrameEncoding, MANIFEST, Manifest, Patterns, Source, Timing};
 use crate::files::{sha256_hex, write_atomic};
 use crate::imageio::{Channels, exr_bytes, png16_rgb_bytes, rgb_channels};
+use crate::progress::Progress;
 use crate::scene::LoadedScene;
 use crate::sim::camera::{self, expose};
-use crate::sim::run::{Progress, Simulation};
+use crate::sim::run::Simulation;
 use anyhow::{Context, Result};
 use rayon::prelude::*;
 use std::collections::BTreeMap;

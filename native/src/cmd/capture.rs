@@ -293,7 +293,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         args.latency_ms.map(Duration::from_millis),
         &bars,
     )?;
-    crate::sim::run::Progress::stage(&bars, "", 0);
+    crate::progress::Progress::stage(&bars, "", 0);
     let m = &summary.manifest;
     eprintln!(
         "captured {} frames ({} patterns x {} exposures + standard; {} recorded now) in {:.1} s",

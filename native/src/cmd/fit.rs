@@ -5,7 +5,7 @@ use crate::fit::truth::NotCompared;
 use crate::fit::{fit_capture, write::write_face};
 use crate::model::ModelKind;
 use crate::progress::Bars;
-use crate::sim::run::Progress;
+use crate::progress::Progress;
 use anyhow::{Result, bail};
 use dipolar_core::{Indirect, MatchDomain};
 use std::path::PathBuf;
@@ -82,7 +82,10 @@ pub enum MatchMode {
 impl Args {
     /// The defaults of the command line: fit `capture` into `out` (dipole, eta 1.3,
     /// every compensation).
-    #[cfg_attr(not(feature = "camera"), allow(dead_code))]
+    #[cfg_attr(
+        not(feature = "camera"),
+        expect(dead_code, reason = "`dipolar scan` fits with the defaults; it needs the `camera` feature")
+    )]
     pub fn defaults(capture: PathBuf, out: PathBuf, quiet: bool) -> Args {
         Args {
             capture,
@@ -140,10 +143,10 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         100.0 * fitted as f64 / total.max(1) as f64
     );
     outln!("pixels per mask reason:");
-    for (reason, name) in Reason::ALL {
+    for reason in Reason::ALL {
         let n = face.mask.iter().filter(|m| **m == reason).count();
         if n > 0 {
-            outln!("  {name:20} {n:>9}");
+            outln!("  {:20} {n:>9}", reason.name());
         }
     }
     outln!("median over fitted pixels (R, G, B):");

@@ -23,7 +23,7 @@ use std::process::ExitCode;
     dipolar profiles --sigma-a 0.1 --sigma-s-prime 1.2 --noise 0.01 --omit-column\n  \
     dipolar profiles --list-presets")]
 pub struct Args {
-    /// A named coefficient set from reference-values.md (see --list-presets).
+    /// A named coefficient set from docs/reference-values.md (see --list-presets).
     #[arg(long, conflicts_with_all = ["sigma_a", "sigma_s_prime"])]
     preset: Option<String>,
     /// Absorption per channel, 1/mm (three values are R, G, B).

@@ -3,11 +3,10 @@
 use crate::files::write_atomic;
 use crate::imageio::exr_bytes;
 use crate::progress::Bars;
+use crate::progress::Progress;
 use crate::render::cpu::{self, Effects};
 use crate::render::lights::Lights;
 use crate::render::{Job, Mode, face, gpu, media, rig};
-use crate::scene::rig::Pinhole;
-use crate::sim::run::Progress;
 use crate::sim::subsurface::Accuracy;
 use anyhow::{Context, Result, bail};
 use dipolar_core::sog::{GaussianBasis, SogTable};
@@ -149,7 +148,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let view = match args.camera.as_str() {
         "capture" => face.camera,
         "rig" => match &loaded.rig.camera {
-            Some(c) => Pinhole::from_view(&c.view()),
+            Some(c) => c.view().pinhole(),
             None => bail!("--camera rig: {} has no [camera]", lights_file.display()),
         },
         other => bail!("--camera {other}: expected capture or rig"),

@@ -3,8 +3,9 @@
 
 use crate::capture;
 use crate::progress::Bars;
+use crate::progress::Progress;
 use crate::scene;
-use crate::sim::run::{Options, Progress, simulate};
+use crate::sim::run::{Options, simulate};
 use crate::sim::subsurface::Accuracy;
 use anyhow::{Result, bail};
 use std::path::PathBuf;

@@ -34,21 +34,21 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         Some(Channels(v)) => GaussianBasis::new(v.clone()).context("--variances")?,
         None => GaussianBasis::skin(),
     };
-    print!("{:>7}", "channel");
+    let mut header = format!("{:>7}", "channel");
     for v in basis.variances_mm2() {
-        print!("  {:>9}", format!("v={v}"));
+        header += &format!("  {:>9}", format!("v={v}"));
     }
-    outln!("  {:>9}  {:>9}", "L2 err", "Rd err");
+    outln!("{header}  {:>9}  {:>9}", "L2 err", "Rd err");
     let n = sigma_a.len();
     for (i, (a, s)) in sigma_a.iter().zip(sigma_s_prime).enumerate() {
         let m = Medium::from_coefficients(*a, *s, args.eta)
             .with_context(|| format!("channel {}", channel_label(i, n)))?;
         let fit = fit_sum_of_gaussians(&m, &basis);
-        print!("{:>7}", channel_label(i, n));
+        let mut line = format!("{:>7}", channel_label(i, n));
         for w in &fit.weights {
-            print!("  {w:>9.5}");
+            line += &format!("  {w:>9.5}");
         }
-        outln!("  {:>8.3}%  {:>+8.3}%", 100.0 * fit.rel_l2_error, 100.0 * fit.total_rel_error);
+        outln!("{line}  {:>8.3}%  {:>+8.3}%", 100.0 * fit.rel_l2_error, 100.0 * fit.total_rel_error);
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -36,7 +36,10 @@ pub struct Args {
 
 impl Args {
     /// Serve `face` with the built-in viewer on the default port.
-    #[cfg_attr(not(feature = "camera"), allow(dead_code))]
+    #[cfg_attr(
+        not(feature = "camera"),
+        expect(dead_code, reason = "`dipolar scan` serves the face; it needs the `camera` feature")
+    )]
     pub fn new(face: PathBuf) -> Args {
         Args { face, port: 8017, www: None, host: std::net::Ipv4Addr::LOCALHOST.into(), share: false }
     }

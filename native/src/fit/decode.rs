@@ -1,7 +1,7 @@
 //! Stage 3 of the fit: structured light. Each pixel's projector column from the Gray
 //! code of the columns (pattern against inverse; decoding stops at the first bit whose
 //! two readings differ by less than a fraction of the pixel's fully lit reading, where
-//! subsurface scattering has blurred the code, method.md section 3), refined to a
+//! subsurface scattering has blurred the code, docs/method.md section 3), refined to a
 //! sub-pixel column by the phase of the stripe sequence, which is a phase-shift
 //! sequence: its first harmonic places the stripe's centre.
 

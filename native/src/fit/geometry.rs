@@ -1,16 +1,16 @@
-//! Stage 4 of the fit: geometry from the decoded projector columns (method.md section
+//! Stage 4 of the fit: geometry from the decoded projector columns (docs/method.md section
 //! 5). Each pixel's camera ray meets the plane of its projector column; the depths
 //! are smoothed (a Gaussian over neighbours on the same surface), normals come from
 //! the smoothed points, and per pixel the fit gets:
 //! - `pitch_mm`: the footprint of one projector pixel across the stripes on the
 //!   surface's tangent plane, so tilt stretches it (angle-aware fitting without a 3-D
-//!   table, method.md section 8);
+//!   table, docs/method.md section 8);
 //! - the irradiance factor `E = cos(theta_projector) / d^2` (the convention of the
 //!   reflectance-standard gain in `hdr`), the cosines to projector and camera, and
 //!   whether the pixel sits at a depth discontinuity.
 
-use crate::scene::rig::Pinhole;
 use dipolar_core::Orientation;
+use dipolar_core::camera::Pinhole;
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 
@@ -240,14 +240,15 @@ mod tests {
     #[test]
     fn a_plane_triangulates_exactly_and_tilt_stretches_the_pitch() {
         let view = |position: [f64; 3], res: [u32; 2]| {
-            Pinhole::from_view(&View {
+            View {
                 resolution: res,
                 fov_deg: 20.0,
                 position_mm: position,
                 look_at_mm: [0.0, 0.0, 0.0],
                 up: [0.0, 1.0, 0.0],
                 distortion: [0.0; 5],
-            })
+            }
+            .pinhole()
         };
         let camera = view([60.0, 0.0, 600.0], [64, 48]);
         let projector = view([0.0, 0.0, 600.0], [1024, 768]);

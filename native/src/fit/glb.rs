@@ -1,5 +1,5 @@
-//! `face.glb`: the face as a binary glTF 2.0 file any viewer opens, and the bundle the
-//! Dipolar viewer loads and users share (`docs/face-format.md`).
+//! `face.glb` of a fitted face: its mesh and base colour from the fit, written by the
+//! face format's own writer (`dipolar_face::bundle::write`, `docs/face-format.md`).
 //!
 //! - The mesh: a grid over the camera's decoded pixels (every `step`-th pixel, so about
 //!   100 k vertices at most), positions in metres (glTF's unit) in the capture's world
@@ -7,51 +7,63 @@
 //!   triangle across a depth discontinuity.
 //! - A base-colour texture: the fitted total diffuse reflectance `rd` in sRGB (the
 //!   median where no fit), so an ordinary glTF viewer shows a plausible face.
-//! - The vendor extension `DIPOLAR_subsurface` on the material (in `extensionsUsed`
-//!   only, so other viewers ignore it): version, units, the capture camera, every
-//!   camera-space map embedded (EXR bytes in a buffer view, so the one file is the whole
-//!   bundle a link shares) with its file name and checksum, mask codes and medians.
 
 use super::Face;
 use super::pixels::Reason;
 use anyhow::{Context, Result};
+use dipolar_face::bundle::write::{EmbeddedMap, Mesh, Parts};
 use image::{ImageEncoder, codecs::png::PngEncoder};
-use serde_json::{Value, json};
+use serde_json::Value;
 
-/// The extension's name.
-pub const EXTENSION: &str = "DIPOLAR_subsurface";
 /// Most grid vertices wanted.
 const MAX_VERTICES: usize = 100_000;
 
-/// The extension's version this build writes.
-pub const EXTENSION_VERSION: u32 = 3;
-
-/// The GLB bytes of `face`; `maps` is the face directory's map list (name -> {file,
-/// sha256}) and `embedded` each map's EXR bytes, in the same order.
+/// The GLB bytes of `face`; `embedded` holds each map's (name, file, sha256, EXR bytes)
+/// in the format's order.
 pub fn face_glb(
     face: &Face,
-    maps: &serde_json::Map<String, Value>,
-    embedded: &[(String, Vec<u8>)],
-    medians: Value,
+    embedded: &[(&str, String, String, Vec<u8>)],
+    medians: &Value,
 ) -> Result<Vec<u8>> {
+    let mesh = grid_mesh(face);
+    let png = base_colour_png(face)?;
+    let maps: Vec<EmbeddedMap> = embedded
+        .iter()
+        .map(|(name, file, sha256, bytes)| EmbeddedMap { name, file, sha256, bytes })
+        .collect();
+    let generator = format!("dipolar {}", env!("CARGO_PKG_VERSION"));
+    let parts = Parts {
+        camera: &face.manifest.camera.pinhole,
+        eta: face.eta,
+        model: &face.model,
+        mesh: &mesh,
+        base_colour_png: &png,
+        maps: &maps,
+        medians,
+        generator: &generator,
+    };
+    dipolar_face::bundle::write::write(&parts).context("encoding face.glb's glTF JSON")
+}
+
+/// The grid mesh over the decoded pixels.
+fn grid_mesh(face: &Face) -> Mesh {
     let (w, h) = (face.width as usize, face.height as usize);
     let decoded = face.geometry.iter().filter(|g| g.is_some()).count().max(1);
     let step = ((decoded as f64 / MAX_VERTICES as f64).sqrt().ceil() as usize).max(1);
     let (gw, gh) = (w.div_ceil(step), h.div_ceil(step));
     let mut index = vec![u32::MAX; gw * gh];
-    let (mut positions, mut normals, mut uvs) = (Vec::new(), Vec::new(), Vec::new());
+    let mut mesh = Mesh::default();
     for gy in 0..gh {
         for gx in 0..gw {
             let (x, y) = (gx * step, gy * step);
             let Some(g) = &face.geometry[y * w + x] else { continue };
-            index[gy * gw + gx] = (positions.len()) as u32;
-            positions.push((g.position_mm / 1000.0).as_vec3().to_array());
-            normals.push(g.normal.as_vec3().normalize_or_zero().to_array());
-            uvs.push([(x as f32 + 0.5) / w as f32, (y as f32 + 0.5) / h as f32]);
+            index[gy * gw + gx] = mesh.positions_m.len() as u32;
+            mesh.positions_m.push((g.position_mm / 1000.0).as_vec3().to_array());
+            mesh.normals.push(g.normal.as_vec3().normalize_or_zero().to_array());
+            mesh.uvs.push([(x as f32 + 0.5) / w as f32, (y as f32 + 0.5) / h as f32]);
         }
     }
     let depth = |gx: usize, gy: usize| face.geometry[gy * step * w + gx * step].as_ref().map(|g| g.depth_mm);
-    let mut indices: Vec<u32> = Vec::new();
     for gy in 0..gh.saturating_sub(1) {
         for gx in 0..gw.saturating_sub(1) {
             let quad = [(gx, gy), (gx + 1, gy), (gx, gy + 1), (gx + 1, gy + 1)];
@@ -67,105 +79,11 @@ pub fn face_glb(
                 continue;
             }
             for tri in [[ids[0], ids[2], ids[1]], [ids[1], ids[2], ids[3]]] {
-                indices.extend(oriented(tri, &positions, &normals));
+                mesh.indices.extend(oriented(tri, &mesh.positions_m, &mesh.normals));
             }
         }
     }
-    let png = base_colour_png(face)?;
-    let mut bin = Vec::new();
-    let mut views = Vec::new();
-    let mut push = |bytes: &[u8], target: Option<u32>| {
-        while bin.len() % 4 != 0 {
-            bin.push(0);
-        }
-        let mut view = json!({ "buffer": 0, "byteOffset": bin.len(), "byteLength": bytes.len() });
-        if let Some(t) = target {
-            view["target"] = json!(t);
-        }
-        bin.extend_from_slice(bytes);
-        views.push(view);
-        views.len() - 1
-    };
-    let floats = |v: &[[f32; 3]]| v.iter().flatten().flat_map(|f| f.to_le_bytes()).collect::<Vec<u8>>();
-    let pos_view = push(&floats(&positions), Some(34962));
-    let normal_view = push(&floats(&normals), Some(34962));
-    let uv_bytes: Vec<u8> = uvs.iter().flatten().flat_map(|f| f.to_le_bytes()).collect();
-    let uv_view = push(&uv_bytes, Some(34962));
-    let index_bytes: Vec<u8> = indices.iter().flat_map(|i| i.to_le_bytes()).collect();
-    let index_view = push(&index_bytes, Some(34963));
-    let png_view = push(&png, None);
-    let mut maps = maps.clone();
-    for (name, bytes) in embedded {
-        let view = push(bytes, None);
-        if let Some(entry) = maps.get_mut(name) {
-            entry["bufferView"] = json!(view);
-        }
-    }
-    while bin.len() % 4 != 0 {
-        bin.push(0);
-    }
-    let (lo, hi) = positions.iter().fold(([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]), |(lo, hi), p| {
-        (
-            [lo[0].min(p[0]), lo[1].min(p[1]), lo[2].min(p[2])],
-            [hi[0].max(p[0]), hi[1].max(p[1]), hi[2].max(p[2])],
-        )
-    });
-    let mask_codes: Vec<Value> =
-        Reason::ALL.iter().map(|(r, n)| json!({ "code": *r as u8, "reason": n })).collect();
-    let gltf = json!({
-        "asset": { "version": "2.0", "generator": format!("dipolar {}", env!("CARGO_PKG_VERSION")) },
-        "extensionsUsed": [EXTENSION],
-        "scene": 0,
-        "scenes": [{ "nodes": [0] }],
-        "nodes": [{ "mesh": 0, "name": "face" }],
-        "meshes": [{ "name": "face", "primitives": [{
-            "attributes": { "POSITION": 0, "NORMAL": 1, "TEXCOORD_0": 2 },
-            "indices": 3, "material": 0, "mode": 4
-        }]}],
-        "materials": [{
-            "name": "skin",
-            "pbrMetallicRoughness": { "baseColorTexture": { "index": 0 }, "metallicFactor": 0.0, "roughnessFactor": 0.6 },
-            "extensions": { EXTENSION: {
-                "version": EXTENSION_VERSION,
-                "space": "camera pixels of the capture; TEXCOORD_0 addresses the maps",
-                "resolution": [face.width, face.height],
-                "camera": face.manifest.camera.pinhole,
-                "units": { "sigma_a": "1/mm", "sigma_s_prime": "1/mm", "ld": "mm", "depth": "mm", "positions": "m" },
-                "eta": face.eta,
-                "model": face.model.name(),
-                "maps": maps,
-                "mask_codes": mask_codes,
-                "medians": medians,
-            }}
-        }],
-        "textures": [{ "source": 0, "sampler": 0 }],
-        "samplers": [{ "magFilter": 9729, "minFilter": 9729, "wrapS": 33071, "wrapT": 33071 }],
-        "images": [{ "bufferView": png_view, "mimeType": "image/png" }],
-        "buffers": [{ "byteLength": bin.len() }],
-        "bufferViews": views,
-        "accessors": [
-            { "bufferView": pos_view, "componentType": 5126, "count": positions.len(), "type": "VEC3", "min": lo, "max": hi },
-            { "bufferView": normal_view, "componentType": 5126, "count": normals.len(), "type": "VEC3" },
-            { "bufferView": uv_view, "componentType": 5126, "count": uvs.len(), "type": "VEC2" },
-            { "bufferView": index_view, "componentType": 5125, "count": indices.len(), "type": "SCALAR" },
-        ],
-    });
-    let mut json_bytes = serde_json::to_vec(&gltf).context("encoding glTF JSON")?;
-    while json_bytes.len() % 4 != 0 {
-        json_bytes.push(b' ');
-    }
-    let total = 12 + 8 + json_bytes.len() + 8 + bin.len();
-    let mut out = Vec::with_capacity(total);
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(json_bytes.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&json_bytes);
-    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&bin);
-    Ok(out)
+    mesh
 }
 
 /// The triangle wound counter-clockwise about its vertices' mean normal.

@@ -1,5 +1,5 @@
 //! Stages 1 and 2 of the fit: load the frames of a validated capture directory and
-//! merge each pattern's exposures into one linear image (method.md section 4).
+//! merge each pattern's exposures into one linear image (docs/method.md section 4).
 //!
 //! Per pixel and channel, each exposure's reading `v` gives `(v - black) / t`; readings
 //! at full scale (saturated) are dropped, the rest weighted by `t` (the inverse
@@ -184,11 +184,11 @@ pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool) -> Result<Merged> {
 /// `rho E_std(x)`, with `E = cos(theta) / d^2` (unit distance; the fit uses the same).
 /// The median, not the mean: a few broken or hot pixels must not rescale every reading.
 fn standard_gain(m: &Manifest, standard: &[[f32; 3]], saturated: &[bool]) -> Result<[f64; 3]> {
-    let cam = crate::capture::pinhole_model(&m.camera.pinhole);
+    let cam = m.camera.pinhole.pinhole();
     let projector = DVec3::from(m.projector.pinhole.position_mm);
     let plane = m.reflectance_standard_plane;
     let (p0, normal) = (DVec3::from(plane.point_mm), DVec3::from(plane.normal));
-    let proj = crate::capture::pinhole_model(&m.projector.pinhole);
+    let proj = m.projector.pinhole.pinhole();
     let mut ratios: [Vec<f64>; 3] = Default::default();
     let mut count = 0usize;
     for (i, reading) in standard.iter().enumerate() {

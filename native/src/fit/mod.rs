@@ -1,5 +1,5 @@
-//! `dipolar fit`: from a capture directory to a face (issue 4), stage by stage
-//! (method.md sections 4 to 6): [`hdr`] loads and merges exposures and calibrates by
+//! `dipolar fit`: from a capture directory to a face, stage by stage
+//! (docs/method.md sections 4 to 6): [`hdr`] loads and merges exposures and calibrates by
 //! the reflectance standard; [`decode`] reads the structured light; [`geometry`]
 //! triangulates; [`pixels`] corrects, fits and masks each pixel; [`mod@write`] writes the
 //! face directory (`docs/face-format.md`).
@@ -14,7 +14,7 @@ pub mod undistort;
 pub mod write;
 
 use crate::capture::{self, Manifest};
-use crate::sim::run::Progress;
+use crate::progress::Progress;
 use anyhow::Result;
 use geometry::PixelGeometry;
 use hdr::Merged;
@@ -71,11 +71,11 @@ pub fn fit_capture(
     lap("load and HDR merge", &mut timings);
     // A camera with a lens: from here on, the ideal pinhole's images (and the face's
     // camera is that pinhole).
-    let lensed = capture::pinhole_model(&manifest.camera.pinhole);
+    let lensed = manifest.camera.pinhole.pinhole();
     if !lensed.is_ideal() {
         progress.stage("undoing the camera's lens distortion", 1);
         merged = undistort::Resample::to_ideal(&lensed).merged(merged);
-        manifest.camera.pinhole = capture::pinhole_of_model(&lensed.ideal());
+        manifest.camera.pinhole = dipolar_face::PinholeRecord::of(&lensed.ideal());
         lap("lens undistortion", &mut timings);
     }
     let sequence = manifest.sequence()?;
@@ -83,8 +83,8 @@ pub fn fit_capture(
     let columns = decode::columns(&merged, &sequence);
     lap("structured light decoding", &mut timings);
     progress.stage("triangulating", 1);
-    let camera = capture::pinhole_model(&manifest.camera.pinhole);
-    let projector = capture::pinhole_model(&manifest.projector.pinhole);
+    let camera = manifest.camera.pinhole.pinhole();
+    let projector = manifest.projector.pinhole.pinhole();
     let geometry = geometry::triangulate(&camera, &projector, sequence.stripes.orientation(), &columns);
     lap("geometry", &mut timings);
     progress.stage("lookup tables", 1);

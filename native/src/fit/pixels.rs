@@ -11,44 +11,8 @@ use rayon::prelude::*;
 /// Smallest cosine to the projector or camera that is fitted (75 degrees).
 pub const MIN_COSINE: f64 = 0.25;
 
-/// Why a pixel has no fitted parameters (`Fitted` = it has). Stable codes: the
-/// `mask.exr` values of `docs/face-format.md`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-#[repr(u8)]
-pub enum Reason {
-    Fitted = 0,
-    /// No skin, or the structured light does not decode (background, occluded).
-    Undecodable = 1,
-    GrazingProjector = 2,
-    GrazingCamera = 3,
-    LowSignal = 4,
-    /// Saturated at every exposure in some image.
-    Saturated = 5,
-    /// At a depth discontinuity (the locally-flat model does not hold).
-    Discontinuity = 6,
-    /// `ld` or `rd` at the edge of the table's range.
-    TableEdge = 7,
-    /// The fit found no valid medium.
-    NoEstimate = 8,
-    /// Some frame read NaN or an infinity at this pixel.
-    NonFinite = 9,
-}
-
-impl Reason {
-    /// Every reason with its stable name.
-    pub const ALL: [(Reason, &'static str); 10] = [
-        (Reason::Fitted, "fitted"),
-        (Reason::Undecodable, "undecodable"),
-        (Reason::GrazingProjector, "grazing_projector"),
-        (Reason::GrazingCamera, "grazing_camera"),
-        (Reason::LowSignal, "low_signal"),
-        (Reason::Saturated, "saturated"),
-        (Reason::Discontinuity, "discontinuity"),
-        (Reason::TableEdge, "table_edge"),
-        (Reason::NoEstimate, "no_estimate"),
-        (Reason::NonFinite, "non_finite"),
-    ];
-}
+/// Why a pixel has no fitted parameters: the face format's mask codes.
+pub use dipolar_face::Reason;
 
 /// What compensations the fit applies (each can be switched off to measure what it buys).
 #[derive(Debug, Clone, Copy, PartialEq)]

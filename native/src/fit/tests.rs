@@ -1,8 +1,8 @@
 //! End-to-end tests of the fit on small simulated captures with ground truth: the
-//! accuracy targets of issue 4 and the recovery of the Table 2 regions.
+//! accuracy targets of the fit and the recovery of the Table 2 regions.
 
 use super::*;
-use crate::scene::{self, LoadedScene, raster::Raster, regions, rig::Pinhole};
+use crate::scene::{self, LoadedScene, raster::Raster, regions};
 use crate::sim::run::{Options, exit_points, simulate};
 use dipolar_core::presets::preset;
 
@@ -95,7 +95,7 @@ fn check_accuracy(run: &Run, bound: f64) {
 fn region_median(run: &Run, subject: regions::Subject, region: &str) -> [[f64; 3]; 3] {
     let s = &run.scene;
     let mesh = s.load_mesh().unwrap();
-    let camera = Pinhole::from_view(&s.scene.camera.view());
+    let camera = s.scene.camera.view().pinhole();
     let seen = Raster::render(&mesh, &camera);
     let exits = exit_points(s, &mesh, &seen, &|_, _| true);
     let (lo, hi) = mesh.bounds();
@@ -232,7 +232,7 @@ fn regions_on_a_plane(who: &str, model: &str) -> LoadedScene {
     scene::parse(&format!("{text}\n[effects]\nsubsurface = true\n"), &dir.join("x.toml")).unwrap()
 }
 
-/// Issue 10: on captures whose profiles come from the Monte Carlo model, its own tables
+/// The Monte Carlo model: on captures whose profiles come from the Monte Carlo model, its own tables
 /// recover every Table 2 region and channel within 3 % (median), while the dipole's
 /// tables carry the bias of the published estimates: `ld` far too low at the low albedos
 /// of the male regions and of blue light, `sigma_a` too high.
@@ -354,7 +354,7 @@ fn lens_distortion_is_undone_before_the_fit() {
         scene.scene.projector.distortion = [0.05, 0.0, 0.0, 0.0, 0.0];
     }
     let (dir, scene, sim) = simulate_capture("lens", scene);
-    let lensed = Pinhole::from_view(&scene.scene.camera.view());
+    let lensed = scene.scene.camera.view().pinhole();
     let resample = undistort::Resample::to_ideal(&lensed);
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("capture.json")).unwrap()).unwrap();
@@ -373,7 +373,7 @@ fn lens_distortion_is_undone_before_the_fit() {
         mask: resample.scalar(&t.mask).iter().map(|m| if *m > 0.9999 { 1.0 } else { 0.0 }).collect(),
     };
     let face = fit_capture(&dir, 1.3, dipolar_core::Model::Dipole, &Compensation::default(), &()).unwrap();
-    let camera = capture::pinhole_model(&face.manifest.camera.pinhole);
+    let camera = face.manifest.camera.pinhole.pinhole();
     assert!(camera.is_ideal(), "the face's camera is the ideal pinhole: {camera:?}");
     assert!((camera.position_mm - lensed.position_mm).length() < 1e-9 && camera.focal_px == lensed.focal_px);
     // The 90th percentile of |depth - truth| (the lens matters most away from the centre).

@@ -1,6 +1,6 @@
 //! A simulated capture carries its ground truth (`truth/`, docs/capture-format.md):
 //! `dipolar fit` then says how far the fit is from it, so anyone can measure what an
-//! option or a compensation costs in accuracy (issue 4's targets are these numbers).
+//! option or a compensation costs in accuracy (the fit's accuracy targets are these numbers).
 
 use super::pixels::{PixelFit, Reason};
 use crate::capture::Manifest;

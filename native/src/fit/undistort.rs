@@ -1,4 +1,4 @@
-//! Stage 1b of the fit, only for a camera with a lens (`scene::lens`) or non-square
+//! Stage 1b of the fit, only for a camera with a lens (`dipolar_core::camera::lens`) or non-square
 //! pixels: the merged images are resampled onto the ideal pinhole with the camera's
 //! pose, principal point and horizontal focal length (`Pinhole::ideal`), so decoding,
 //! geometry, the maps, the bundle and every renderer downstream see a plain pinhole.
@@ -8,7 +8,7 @@
 //! outside the real image it reads black, which no pattern decodes.
 
 use super::hdr::Merged;
-use crate::scene::rig::Pinhole;
+use dipolar_core::camera::Pinhole;
 use glam::DVec2;
 use rayon::prelude::*;
 
@@ -86,7 +86,10 @@ impl Resample {
     }
 
     /// A single-channel image resampled (the tests' truth maps).
-    #[cfg_attr(not(test), allow(dead_code))]
+    #[cfg_attr(
+        not(test),
+        expect(dead_code, reason = "the fit resamples whole images; single maps are the tests' truth")
+    )]
     pub fn scalar(&self, image: &[f32]) -> Vec<f32> {
         self.at
             .par_iter()
@@ -129,18 +132,19 @@ impl Resample {
 mod tests {
     use super::*;
     use crate::scene::View;
-    use crate::scene::lens::Distortion;
+    use dipolar_core::camera::Distortion;
     use glam::DVec3;
 
     fn camera(distortion: [f64; 5]) -> Pinhole {
-        Pinhole::from_view(&View {
+        View {
             resolution: [64, 48],
             fov_deg: 40.0,
             position_mm: [0.0, 0.0, 500.0],
             look_at_mm: [0.0, 0.0, 0.0],
             up: [0.0, 1.0, 0.0],
             distortion,
-        })
+        }
+        .pinhole()
     }
 
     #[test]

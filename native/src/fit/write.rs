@@ -1,5 +1,5 @@
-//! The face directory (`dipolar-face/1`, `docs/face-format.md`): camera-space EXR maps
-//! and `report.json`. Written into a staging directory beside the target and renamed
+//! The face directory (`dipolar_face::FORMAT`, `docs/face-format.md`): camera-space EXR
+//! maps, `face.glb` and `report.json`. Written into a staging directory beside the target and renamed
 //! into place when complete, so a failed fit never leaves a face that looks whole.
 
 use super::Face;
@@ -11,7 +11,7 @@ use serde_json::json;
 use std::path::Path;
 
 /// The format version this build writes.
-pub const FORMAT: &str = "dipolar-face/1";
+pub use dipolar_face::FORMAT;
 
 /// Writes `face` as the directory `out` (replacing an earlier one), with `timings` and
 /// the capture it came from in the report.
@@ -45,33 +45,37 @@ fn write_into(dir: &Path, face: &Face, capture_dir: &Path) -> Result<serde_json:
     let geometry = |f: &dyn Fn(&super::geometry::PixelGeometry) -> [f32; 3]| {
         rgb_channels(&face.geometry.iter().map(|g| g.as_ref().map_or([0.0; 3], f)).collect::<Vec<_>>())
     };
-    let maps: Vec<(&str, Channels)> = vec![
-        ("sigma_a", rgb(&|i| face.fits[i].sigma_a)),
-        ("sigma_s_prime", rgb(&|i| face.fits[i].sigma_s_prime)),
-        ("ld", rgb(&|i| face.fits[i].ld_mm)),
-        ("rd", rgb(&|i| face.fits[i].rd)),
-        ("residual", rgb(&|i| face.fits[i].residual)),
-        ("indirect", rgb(&|i| face.fits[i].indirect)),
-        ("confidence", rgb(&|i| face.fits[i].confidence)),
-        ("mask", vec![("Y", face.mask.iter().map(|r| f32::from(*r as u8)).collect())]),
-        (
-            "depth",
-            vec![(
+    // Every map of the format, in its order (`dipolar_face::maps::MAPS`).
+    let channels_of = |name: &str| -> Channels {
+        match name {
+            "sigma_a" => rgb(&|i| face.fits[i].sigma_a),
+            "sigma_s_prime" => rgb(&|i| face.fits[i].sigma_s_prime),
+            "ld" => rgb(&|i| face.fits[i].ld_mm),
+            "rd" => rgb(&|i| face.fits[i].rd),
+            "residual" => rgb(&|i| face.fits[i].residual),
+            "indirect" => rgb(&|i| face.fits[i].indirect),
+            "confidence" => rgb(&|i| face.fits[i].confidence),
+            "mask" => vec![("Y", face.mask.iter().map(|r| f32::from(r.code())).collect())],
+            "depth" => vec![(
                 "Y",
                 face.geometry.iter().map(|g| g.as_ref().map_or(0.0, |g| g.depth_mm as f32)).collect(),
             )],
-        ),
-        ("normal", geometry(&|g| g.normal.as_vec3().to_array())),
-    ];
+            "normal" => geometry(&|g| g.normal.as_vec3().to_array()),
+            other => unreachable!("the face format's map {other} has no writer"),
+        }
+    };
     let mut files = serde_json::Map::new();
     let mut embedded = Vec::new();
-    for (name, channels) in maps {
+    for spec in &dipolar_face::maps::MAPS {
+        let channels = channels_of(spec.name);
+        debug_assert!(channels.iter().map(|(c, _)| *c).eq(spec.channels.iter().copied()));
         let refs: Vec<(&str, &[f32])> = channels.iter().map(|(c, v)| (*c, v.as_slice())).collect();
         let bytes = exr_bytes(w, h, &refs)?;
-        let file = format!("maps/{name}.exr");
+        let file = format!("maps/{}.exr", spec.name);
         write_atomic(&dir.join(&file), &bytes)?;
-        files.insert(name.into(), json!({ "file": file, "sha256": sha256_hex(&bytes) }));
-        embedded.push((name.to_string(), bytes));
+        let sha256 = sha256_hex(&bytes);
+        files.insert(spec.name.into(), json!({ "file": file, "sha256": sha256 }));
+        embedded.push((spec.name, file, sha256, bytes));
     }
     let report = report(face, capture_dir, files.clone());
     let medians: serde_json::Value = ["sigma_a", "sigma_s_prime", "ld", "rd"]
@@ -83,7 +87,7 @@ fn write_into(dir: &Path, face: &Face, capture_dir: &Path) -> Result<serde_json:
         })
         .collect::<serde_json::Map<_, _>>()
         .into();
-    let glb = super::glb::face_glb(face, &files, &embedded, medians)?;
+    let glb = super::glb::face_glb(face, &embedded, &medians)?;
     write_atomic(&dir.join("face.glb"), &glb)?;
     let text = serde_json::to_string_pretty(&report).context("encoding report.json")?;
     write_atomic(&dir.join("report.json"), format!("{text}\n").as_bytes())?;
@@ -99,7 +103,7 @@ fn report(
 ) -> serde_json::Value {
     let counts: serde_json::Map<String, serde_json::Value> = Reason::ALL
         .iter()
-        .map(|(r, name)| (name.to_string(), json!(face.mask.iter().filter(|m| *m == r).count())))
+        .map(|r| (r.name().to_string(), json!(face.mask.iter().filter(|m| *m == r).count())))
         .collect();
     let fitted: Vec<usize> = (0..face.mask.len()).filter(|&i| face.mask[i] == Reason::Fitted).collect();
     let stats = |f: &dyn Fn(usize) -> [f32; 3]| -> serde_json::Value {
@@ -128,7 +132,7 @@ fn report(
         "camera_gain_from_standard": face.gain,
         "units": { "sigma_a": "1/mm", "sigma_s_prime": "1/mm", "ld": "mm", "depth": "mm" },
         "timings_s": face.timings.iter().map(|(s, t)| json!({ "stage": s, "seconds": t })).collect::<Vec<_>>(),
-        "mask_codes": Reason::ALL.iter().map(|(r, name)| json!({ "code": *r as u8, "reason": name })).collect::<Vec<_>>(),
+        "mask_codes": Reason::codes_json(),
         "pixels": counts,
         "statistics": {
             "sigma_a": stats(&|i| face.fits[i].sigma_a),

@@ -12,11 +12,11 @@
 use super::Job;
 use super::face::{Face, Texel};
 use crate::scene::raster::Raster;
-use crate::scene::rig::Pinhole;
 use crate::sim::light::{LightSamples, Node, Sheet};
 use crate::sim::subsurface::{self, Accuracy, Exit};
 use dipolar_core::Medium;
 use dipolar_core::bvh::Bvh;
+use dipolar_core::camera::Pinhole;
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};

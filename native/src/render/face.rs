@@ -3,11 +3,11 @@
 //! of skin found from its depth and normal; the mesh (`face.glb`) serves shadows and
 //! views other than the capture camera's.
 
-use crate::capture::{self, pinhole_model};
+use crate::capture;
 use crate::imageio::{FloatImage, read_exr};
 use crate::scene::head::Mesh;
-use crate::scene::rig::Pinhole;
 use anyhow::{Context, Result, bail};
+use dipolar_core::camera::Pinhole;
 use glam::{DVec2, DVec3};
 use std::path::Path;
 
@@ -173,7 +173,7 @@ pub fn load(dir: &Path) -> Result<Face> {
             report_path.display()
         )
     })?;
-    let camera = pinhole_model(&camera);
+    let camera = camera.pinhole();
     let eta = report["eta"]
         .as_f64()
         .filter(|e| dipolar_core::fresnel::eta_is_valid(*e))
@@ -222,8 +222,27 @@ pub fn load(dir: &Path) -> Result<Face> {
     let valid = |c: &[f32; 3]| c.iter().all(|v| v.is_finite() && *v > 0.0);
     let fitted: Vec<bool> =
         (0..mask.len()).map(|i| mask[i] == 0.0 && valid(&sigma_a[i]) && valid(&sigma_s_prime[i])).collect();
-    let mesh = crate::scene::mesh_file::load_gltf(&dir.join("face.glb"), 1000.0)?;
+    let mesh = load_mesh(&dir.join("face.glb"))?;
     Ok(Face { camera, eta, model, depth_mm, normal: rgb("normal")?, sigma_a, sigma_s_prime, fitted, mesh })
+}
+
+/// The mesh of a face's `face.glb`, read by the face format's own reader (the viewer's).
+fn load_mesh(path: &Path) -> Result<Mesh> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let m = dipolar_face::bundle::parse_mesh(&bytes).with_context(|| format!("{}", path.display()))?;
+    let f64s = |v: &[f32; 3]| DVec3::from(v.map(f64::from));
+    let mut mesh = Mesh {
+        positions: m.positions_mm.iter().map(f64s).collect(),
+        normals: if m.normals.is_empty() {
+            vec![DVec3::ZERO; m.positions_mm.len()]
+        } else {
+            m.normals.iter().map(f64s).collect()
+        },
+        uvs: m.uvs.iter().map(|uv| uv.map(f64::from)).collect(),
+        triangles: m.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect(),
+    };
+    mesh.fill_missing_normals();
+    Ok(mesh)
 }
 
 /// A face as a perfect fit of the built-in head would give, seen by the default scene's
@@ -236,7 +255,7 @@ pub fn builtin_face(width: u32, height: u32) -> Result<Face> {
     let text = text.replace("resolution = [640, 480]", &format!("resolution = [{width}, {height}]"));
     let scene = crate::scene::parse(&text, &dir.join("default.toml"))?;
     let mesh = scene.load_mesh()?;
-    let camera = Pinhole::from_view(&scene.scene.camera.view());
+    let camera = scene.scene.camera.view().pinhole();
     let raster = crate::scene::raster::Raster::render(&mesh, &camera);
     let preset = |name: &str| dipolar_core::presets::preset(name).context("a built-in preset");
     let (cheek, lips) = (preset("female-cheek")?, preset("male-lips")?);

@@ -5,26 +5,12 @@ use super::Job;
 use super::lights::Lights;
 use super::rig::Pattern;
 use crate::render::cpu::Effects;
-use crate::scene::rig::Pinhole;
 use anyhow::Result;
 use dipolar_core::Medium;
 use dipolar_core::relight::texel_weights_into;
 use dipolar_core::sog::SogTable;
 use dipolar_gpu as gpu;
 use rayon::prelude::*;
-
-/// A pinhole in the GPU's terms.
-pub fn pinhole(p: &Pinhole) -> gpu::Pinhole {
-    let r = p.world_from_view_rotation;
-    gpu::Pinhole {
-        width: p.width,
-        height: p.height,
-        focal_px: p.focal_px as f32,
-        centre_px: p.centre_px.as_vec2().to_array(),
-        world_from_view: [r.x_axis, r.y_axis, r.z_axis].map(|c| c.as_vec3().to_array()),
-        position_mm: p.position_mm.as_vec3().to_array(),
-    }
-}
 
 /// The rig's lights in the GPU's terms.
 pub fn lights(lights: &Lights, effects: Effects) -> gpu::Lights {
@@ -34,7 +20,7 @@ pub fn lights(lights: &Lights, effects: Effects) -> gpu::Lights {
             .projectors
             .iter()
             .map(|p| gpu::Projector {
-                pinhole: pinhole(&p.pinhole),
+                pinhole: gpu::Pinhole::from(&p.pinhole),
                 intensity: p.intensity as f32,
                 reference_distance_mm: p.reference_distance_mm as f32,
                 pattern: match &p.pattern {
@@ -102,7 +88,7 @@ pub fn render(
     let uvs: Vec<[f32; 2]> = face.mesh.uvs.iter().map(|uv| uv.map(|x| x as f32)).collect();
     let indices: Vec<u32> = face.mesh.triangles.iter().flatten().copied().collect();
     let input = gpu::Face {
-        texels: pinhole(&face.camera),
+        texels: gpu::Pinhole::from(&face.camera),
         depth_mm: &depth,
         normals: &face.normal,
         weights: &weights,
@@ -111,5 +97,5 @@ pub fn render(
         uvs: &uvs,
         indices: &indices,
     };
-    Ok(device.render(&input, &lights(rig_lights, effects), settings, &pinhole(view))?)
+    Ok(device.render(&input, &lights(rig_lights, effects), settings, &gpu::Pinhole::from(view))?)
 }

@@ -7,7 +7,7 @@
 //! light's colour; the ambient term adds everywhere.
 
 use super::rig::{LoadedRig, Pattern};
-use crate::scene::rig::Pinhole;
+use dipolar_core::camera::Pinhole;
 use glam::{DVec2, DVec3};
 
 /// A projector ready to evaluate.
@@ -49,7 +49,7 @@ impl Lights {
             .iter()
             .zip(&loaded.images)
             .map(|(p, image)| ProjectorLight {
-                pinhole: Pinhole::from_view(&p.pose.view()),
+                pinhole: p.pose.view().pinhole(),
                 intensity: p.intensity,
                 reference_distance_mm: p.reference_distance_mm,
                 pattern: p.pattern.clone(),

@@ -1,4 +1,4 @@
-//! Relighting a fitted face (issue 5): a light rig ([`rig`]), the face in texture space
+//! Relighting a fitted face: a light rig ([`rig`]), the face in texture space
 //! ([`face`]), the parameters each texel renders with ([`Mode`]), and two renderers:
 //! the f64 CPU reference ([`cpu`], the simulator's subsurface integral over 3-D
 //! distances) and the GPU renderer (`dipolar-gpu`, through [`gpu`]).
@@ -23,7 +23,7 @@ pub struct Job<'a> {
     pub media: &'a [Option<[Medium; 3]>],
     pub lights: &'a lights::Lights,
     pub effects: cpu::Effects,
-    pub view: &'a crate::scene::rig::Pinhole,
+    pub view: &'a dipolar_core::camera::Pinhole,
 }
 
 pub use dipolar_core::relight::Mode;
@@ -43,9 +43,11 @@ pub fn media(face: &Face, mode: Mode) -> Result<Vec<Option<[Medium; 3]>>> {
     maps.media(mode).map_err(|e| anyhow::anyhow!("--mode {}: {e}", mode.name()))
 }
 
-/// Checks that `bytes` are a face bundle the viewer can show (`dipolar-web`'s reader).
+/// Checks that `bytes` are a face bundle the viewer can show (the face format's reader,
+/// the viewer's own).
 pub fn check_bundle(bytes: &[u8]) -> Result<()> {
-    dipolar_web::bundle::parse(bytes).map(|_| ()).map_err(|e| anyhow::anyhow!("{e}"))
+    dipolar_face::bundle::parse(bytes)?;
+    Ok(())
 }
 
 #[cfg(test)]

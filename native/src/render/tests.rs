@@ -5,8 +5,9 @@ use super::cpu::{self, Effects};
 use super::face::{Face, builtin_face};
 use super::lights::Lights;
 use super::{Job, Mode, gpu, media, rig};
-use crate::scene::{self, rig::Pinhole};
+use crate::scene;
 use crate::sim::subsurface::Accuracy;
+use dipolar_core::camera::Pinhole;
 use dipolar_core::presets::preset;
 use dipolar_core::sog::{GaussianBasis, SogTable};
 use std::path::Path;
@@ -142,7 +143,7 @@ fn a_novel_view_agrees_across_backends() {
         )
     });
     let camera = loaded.rig.camera.unwrap();
-    let view = Pinhole::from_view(&camera.view());
+    let view = camera.view().pinhole();
     let both = render_both_from(&loaded, Mode::Varying, &Default::default(), &view);
     let seen = both.cpu.image.iter().filter(|p| p[3] == 1.0).count();
     assert!(seen > 5000, "the face fills the view: {seen} pixels");
@@ -329,10 +330,10 @@ fn the_bundle_the_viewer_reads_renders_as_the_face_directory_does() {
     crate::fit::write::write_face(&face_dir, &fitted, &capture).unwrap();
 
     let bytes = std::fs::read(face_dir.join("face.glb")).unwrap();
-    let bundle = dipolar_web::bundle::parse(&bytes).unwrap();
+    let bundle = dipolar_face::bundle::parse(&bytes).unwrap();
     let from_dir = super::face::load(&face_dir).unwrap();
     assert_eq!(bundle.resolution(), from_dir.size());
-    assert_eq!(super::gpu::pinhole(&from_dir.camera), dipolar_web::texels::pinhole(&bundle));
+    assert_eq!(dipolar_gpu::Pinhole::from(&from_dir.camera), dipolar_gpu::Pinhole::from(&bundle.pinhole()));
     let mode = Mode::Constant(preset("skin1").unwrap());
     let viewer = dipolar_web::texels::gpu_face(&bundle, Mode::Varying, table()).unwrap();
     let media_dir = media(&from_dir, Mode::Varying).unwrap();
@@ -358,14 +359,14 @@ fn the_bundle_the_viewer_reads_renders_as_the_face_directory_does() {
         assert!(a.exitance.iter().any(|e| e[0] > 0.0));
     }
     // Damaged bundles: a reason, never a panic.
-    use dipolar_web::bundle::{BundleError, parse};
+    use dipolar_face::bundle::{BundleError, parse};
     for cut in [0, 11, 100, bytes.len() / 2, bytes.len() - 1] {
         let e = parse(&bytes[..cut]).err();
         assert!(e.is_some(), "truncated at {cut}");
     }
     assert!(matches!(parse(b"<html>not a bundle</html>"), Err(BundleError::NotGlb(_))));
     // Over the size limit: refused by its length, before any parsing.
-    let e = dipolar_web::bundle::parse_within(&bytes, 1000).unwrap_err();
+    let e = dipolar_face::bundle::parse_within(&bytes, 1000).unwrap_err();
     assert!(
         matches!(e, BundleError::TooLarge(n) if n == bytes.len()) && e.to_string().contains("up to"),
         "{e}"

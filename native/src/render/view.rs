@@ -1,16 +1,17 @@
 //! A viewer state (`dipolar-view/2`, a share link's `#state=`) rendered natively through
-//! the web viewer's own path: the bundle read by `dipolar_web::bundle`, its texels and
+//! the web viewer's own path: the bundle read by `dipolar_face::bundle`, its texels and
 //! weights by `dipolar_web::texels`, camera, lights, split and overlay by
 //! `dipolar_web::{frame, overlay}`, drawn by the same `dipolar_gpu` renderer. What the
 //! browser shows for a link, `dipolar render --view` writes; tests compare the two.
 
 use anyhow::{Context, Result, bail};
 use dipolar_core::sog::{GaussianBasis, SogTable};
+use dipolar_face::bundle;
 use dipolar_gpu::{Gpu, Settings};
 use dipolar_web::frame::Frame;
+use dipolar_web::overlay;
 use dipolar_web::state::State;
-use dipolar_web::texels::{gpu_face, pinhole};
-use dipolar_web::{bundle, overlay};
+use dipolar_web::texels::gpu_face;
 
 /// Reads a state from a file of JSON or from a share link (`...#state=ENCODED`).
 pub fn read_state(arg: &str) -> Result<State> {
@@ -49,9 +50,9 @@ pub fn render_state(gpu: &Gpu, glb: &[u8], state: &State, width: u32, height: u3
     }
     let bundle = bundle::parse(glb)?;
     let table = SogTable::new(&GaussianBasis::skin(), bundle.model, bundle.eta)?;
-    let frame = Frame::of(&bundle, pinhole(&bundle));
+    let frame = Frame::of(&bundle);
     let lights = frame.lights(state);
-    let view = frame.view(&state.camera, width, height);
+    let view = dipolar_gpu::Pinhole::from(&frame.view(&state.camera, width, height));
     let resident = |mode| -> Result<dipolar_gpu::Renderer> {
         let face = gpu_face(&bundle, mode, &table)?;
         let mut r = gpu.renderer(&face.face(), &Settings::default())?;

@@ -9,7 +9,7 @@ use super::svg::{Plot, Series};
 use crate::fit::pixels::{Compensation, Reason};
 use crate::fit::{Face, fit_capture};
 use crate::model::{SEED, generate};
-use crate::scene::{self, raster::Raster, regions, rig::Pinhole};
+use crate::scene::{self, raster::Raster, regions};
 use crate::sim::run::{Options, exit_points, simulate};
 use crate::tables;
 use anyhow::{Context, Result};
@@ -22,7 +22,8 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
-/// Issue 10's Monte Carlo totals: (name, sigma_a, sigma_s', Rd_total).
+/// An independent Monte Carlo simulation's totals (docs/reference-values.md): (name,
+/// sigma_a, sigma_s', Rd_total).
 const REFERENCE: [(&str, f64, f64, f64); 4] = [
     ("Skin1 red", 0.032, 0.74, 0.4391),
     ("Skin1 blue", 0.48, 1.01, 0.1155),
@@ -51,7 +52,7 @@ pub fn beyond_the_dipole(r: &mut Report, quick: bool) -> Result<()> {
          `--model mc` replaces the dipole's closed forms by a tabulated white Monte Carlo walk \
          (docs/mc-table-format.md: normal incidence, isotropic scattering after the similarity \
          relation, exact Fresnel boundary at eta 1.3, {} photons, absorption by weighting). \
-         **Totals** (fraction of the light that entered) against issue 10's reference runs:\n\n\
+         **Totals** (fraction of the light that entered) against an independent Monte Carlo simulation's (docs/reference-values.md):\n\n\
          | medium (sigma_a, sigma_s' per mm) | reference Monte Carlo | this table | std err | dipole |\n\
          |---|---|---|---|---|",
         table.photons()
@@ -192,7 +193,7 @@ fn captures(r: &mut Report, mc: Model, quick: bool) -> Result<()> {
         } else {
             (regions::Subject::Male, ["lips", "forehead", "stubble"])
         };
-        let camera = Pinhole::from_view(&s.scene.camera.view());
+        let camera = s.scene.camera.view().pinhole();
         let exits = exit_points(&s, &mesh, &Raster::render(&mesh, &camera), &|_, _| true);
         let (lo, hi) = mesh.bounds();
         let (centre, half) = s.region_frame(lo, hi);

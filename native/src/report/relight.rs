@@ -12,7 +12,6 @@ use crate::render::lights::Lights;
 use crate::render::{Job, Mode, media, rig};
 use crate::scene::LoadedScene;
 use crate::scene::head::Mesh;
-use crate::scene::rig::Pinhole;
 use crate::sim::run::Simulation;
 use crate::sim::subsurface::Accuracy;
 use anyhow::Result;
@@ -22,7 +21,7 @@ use std::path::Path;
 
 /// The ground truth as a face: the simulator's truth maps and the scene's mesh.
 fn truth_face(scene: &LoadedScene, mesh: &Mesh, sim: &Simulation) -> Face {
-    let camera = Pinhole::from_view(&scene.scene.camera.view());
+    let camera = scene.scene.camera.view().pinhole();
     let t = &sim.truth;
     Face {
         camera,

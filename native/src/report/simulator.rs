@@ -4,7 +4,7 @@
 
 use super::Report;
 use super::svg::{Plot, Series};
-use crate::scene::{self, raster::Raster, rig::Pinhole};
+use crate::scene::{self, raster::Raster};
 use crate::sim::emission::Emission;
 use crate::sim::light::LightSamples;
 use crate::sim::run::exit_points;
@@ -22,8 +22,8 @@ pub fn subsurface_sum(r: &mut Report, quick: bool) -> Result<()> {
     let s = scene::load(&path)?;
     let mesh = s.load_mesh()?;
     let images: Vec<PatternImage> = (0..40).map(|index| PatternImage::Stripe { index }).collect();
-    let camera = Pinhole::from_view(&s.scene.camera.view());
-    let projector = Pinhole::from_view(&s.scene.projector.view());
+    let camera = s.scene.camera.view().pinhole();
+    let projector = s.scene.projector.view().pinhole();
     let (d0, pitch) = s.scene.projector.view().distance_and_pixel_mm();
     let light = LightSamples::new(&mesh, &projector, d0, &Emission::new(&s, &images), true);
     let seen = Raster::render(&mesh, &camera);

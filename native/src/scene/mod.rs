@@ -3,14 +3,13 @@
 //! default) and validates every value with its key in the message.
 
 pub mod head;
-pub mod lens;
 pub mod mesh_file;
 pub mod raster;
 pub mod regions;
-pub mod rig;
 pub mod skin_maps;
 
 use anyhow::{Context, Result, bail};
+use dipolar_core::camera::{Distortion, Pinhole};
 use dipolar_core::{Orientation, StripePattern};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -260,11 +259,23 @@ pub struct View {
     pub position_mm: [f64; 3],
     pub look_at_mm: [f64; 3],
     pub up: [f64; 3],
-    /// Lens distortion `[k1, k2, p1, p2, k3]` (`scene::lens`; zero: ideal).
+    /// Lens distortion `[k1, k2, p1, p2, k3]` (`dipolar_core::camera::lens`; zero: ideal).
     pub distortion: [f64; 5],
 }
 
 impl View {
+    /// The pinhole this view describes (validated by [`parse`]).
+    pub fn pinhole(&self) -> Pinhole {
+        Pinhole::look_at(
+            self.resolution,
+            self.fov_deg,
+            self.position_mm.into(),
+            self.look_at_mm.into(),
+            self.up.into(),
+            Distortion(self.distortion),
+        )
+    }
+
     /// Distance to the look-at point, and the footprint of one pixel there (mm) on a
     /// surface facing the view.
     pub fn distance_and_pixel_mm(&self) -> (f64, f64) {
@@ -524,7 +535,7 @@ pub(crate) fn check_view(name: &str, view: View, at: &dyn Fn(&str) -> String) ->
     if d.normalize().cross(glam::DVec3::from(up)).length() < 1e-6 {
         bail!("{}: up is parallel to the viewing direction (or zero)", at(&format!("{name}.up")));
     }
-    check_lens(&distortion, rig::Pinhole::from_view(&view).corner_radius())
+    check_lens(&distortion, view.pinhole().corner_radius())
         .map_err(|e| anyhow::anyhow!("{}: {e}", at(&format!("{name}.distortion"))))
 }
 
@@ -534,7 +545,7 @@ pub(crate) fn check_lens(distortion: &[f64; 5], corner_radius: f64) -> std::resu
     if distortion.iter().any(|k| !(k.is_finite() && k.abs() <= 10.0)) {
         return Err(format!("{distortion:?}: each coefficient finite, -10 to 10"));
     }
-    if !lens::Distortion(*distortion).is_invertible_within(corner_radius * 1.05) {
+    if !Distortion(*distortion).is_invertible_within(corner_radius * 1.05) {
         return Err(format!(
             "{distortion:?}: this lens folds over inside the image (no unique ray per pixel)"
         ));

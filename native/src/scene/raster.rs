@@ -6,7 +6,7 @@
 //! is: camera and projector stand in front of the head).
 
 use super::head::Mesh;
-use super::rig::Pinhole;
+use dipolar_core::camera::Pinhole;
 use glam::{DVec2, DVec3};
 
 /// Marks a pixel that sees no surface.
@@ -146,14 +146,15 @@ mod tests {
     use crate::scene::head::{builtin_head, builtin_plane};
 
     fn view(position: [f64; 3], res: [u32; 2]) -> Pinhole {
-        Pinhole::from_view(&View {
+        View {
             resolution: res,
             fov_deg: 30.0,
             position_mm: position,
             look_at_mm: [0.0, 0.0, 0.0],
             up: [0.0, 1.0, 0.0],
             distortion: [0.0; 5],
-        })
+        }
+        .pinhole()
     }
 
     #[test]

@@ -100,16 +100,12 @@ fn mesh_paths_are_relative_to_the_scene() {
     assert!(e.contains("/data/scenes/meshes/head.glb"), "{e}");
 }
 
-/// The scanned head of ../shared/data loads when it is there (it is not part of the
-/// repository; the project runs without it).
+/// The scanned head (`examples/data/lps-head`) loads as the scan describes it.
 #[test]
-fn scanned_head_loads_when_present() {
+fn the_scanned_head_loads() {
     let scene = load(&examples().join("lps-head.toml")).unwrap();
     let MeshSource::File(path) = &scene.mesh else { panic!("a file mesh") };
-    if !path.exists() {
-        eprintln!("skipped: {} not present", path.display());
-        return;
-    }
+    assert!(path.exists(), "{} is part of the repository", path.display());
     let mesh = scene.load_mesh().unwrap();
     assert_eq!(mesh.positions.len(), 9279);
     assert_eq!(mesh.triangles.len(), 17684);
@@ -157,7 +153,7 @@ mod hostile {
             if let Ok(scene) = parse(&text, Path::new("fuzz.toml")) {
                 // Whatever parses is valid: the rig can be built from it.
                 let _ = scene.scene.camera.view().distance_and_pixel_mm();
-                let _ = rig::Pinhole::from_view(&scene.scene.projector.view());
+                let _ = scene.scene.projector.view().pinhole();
             }
         }
     }

@@ -1,5 +1,5 @@
 //! Camera formation: from radiance on the sensor to the frame the camera delivers, for
-//! one exposure (method.md section 4).
+//! one exposure (docs/method.md section 4).
 //!
 //! Values are fractions of full scale. The signal is `radiance x exposure x
 //! exposure_gain` of the full well, on top of the camera's black level (always there:

@@ -18,7 +18,6 @@
 use crate::scene::LoadedScene;
 use crate::scene::head::Mesh;
 use crate::scene::raster::Raster;
-use crate::scene::rig::Pinhole;
 use crate::sim::emission::Emission;
 use dipolar_core::sequence::PatternImage;
 use glam::DVec2;
@@ -72,8 +71,8 @@ pub fn direct_irradiance(
     counters: &Counters,
 ) -> DirectIrradiance {
     let s = &scene.scene;
-    let camera = Pinhole::from_view(&s.camera.view());
-    let projector = Pinhole::from_view(&s.projector.view());
+    let camera = s.camera.view().pinhole();
+    let projector = s.projector.view().pinhole();
     let seen = Raster::render(mesh, &camera);
     let shadow_map = s.effects.shadows.then(|| Raster::render(mesh, &projector));
     let d0 = s.projector.view().distance_and_pixel_mm().0;

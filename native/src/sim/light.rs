@@ -7,7 +7,7 @@
 //! `|J_u x J_v|`, and its power for a white pixel, `E A` with `E = cos(theta)
 //! (d0/d)^2` (the units of `irradiance`). Image `k` puts `P_k = E A e_k` into it, `e_k`
 //! the pixel's emission ([`Emission`]). Stripe edges are thus exact at projector-pixel
-//! resolution, as in the lookup table's model (method.md section 6.3).
+//! resolution, as in the lookup table's model (docs/method.md section 6.3).
 //!
 //! A node of the pyramid keeps, per image, the power `P_k` of its samples and its first
 //! moments `m_k = sum P_k,j (uv_j - uv)` (projector pixels about the node's power
@@ -22,8 +22,8 @@
 
 use crate::scene::head::Mesh;
 use crate::scene::raster::Raster;
-use crate::scene::rig::Pinhole;
 use crate::sim::emission::Emission;
+use dipolar_core::camera::Pinhole;
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 

@@ -1,4 +1,4 @@
-//! The simulator (issue 3): what a camera records of a head under the projector's
+//! The simulator: what a camera records of a head under the projector's
 //! patterns, with ground truth beside it. [`run::simulate`] is the pipeline; each
 //! module is one stage or effect, computed only when the scene declares it.
 

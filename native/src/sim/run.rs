@@ -9,10 +9,10 @@
 //! camera `defocus` -> the reflectance standard's reading. Camera formation (exposure,
 //! black level, noise, saturation) happens per frame when the capture is written.
 
+use crate::progress::Progress;
 use crate::scene::LoadedScene;
 use crate::scene::head::Mesh;
 use crate::scene::raster::Raster;
-use crate::scene::rig::Pinhole;
 use crate::sim::emission::{Emission, gaussian_blur};
 use crate::sim::irradiance::{self, DirectIrradiance, direct_irradiance};
 use crate::sim::light::LightSamples;
@@ -20,6 +20,7 @@ use crate::sim::subsurface::{self, Accuracy, Exit, Exitance};
 use crate::sim::{indirect, skin, specular};
 use dipolar_core::Medium;
 use dipolar_core::bvh::Bvh;
+use dipolar_core::camera::Pinhole;
 use dipolar_core::sequence::PatternImage;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -38,18 +39,6 @@ impl Default for Options {
     fn default() -> Self {
         Self { supersample: 4, accuracy: Accuracy::default() }
     }
-}
-
-/// Reports progress: a stage with `total` steps begins, then steps are done.
-pub trait Progress: Sync {
-    fn stage(&self, name: &str, total: u64);
-    fn advance(&self, steps: u64);
-}
-
-/// No progress reports.
-impl Progress for () {
-    fn stage(&self, _: &str, _: u64) {}
-    fn advance(&self, _: u64) {}
 }
 
 /// Camera-space ground truth, row-major per pixel.
@@ -89,8 +78,8 @@ pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &
     let s = &scene.scene;
     let effects = s.effects;
     let images = scene.sequence().images();
-    let camera = Pinhole::from_view(&s.camera.view());
-    let projector = Pinhole::from_view(&s.projector.view());
+    let camera = s.camera.view().pinhole();
+    let projector = s.projector.view().pinhole();
     let (w, h) = (camera.width, camera.height);
     let n = (w * h) as usize;
     let mut timings = Vec::new();

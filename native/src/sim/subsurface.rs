@@ -1,4 +1,4 @@
-//! The subsurface integral (method.md section 2) over the 3-D surface:
+//! The subsurface integral (docs/method.md section 2) over the 3-D surface:
 //! `M(x_o) = sum_i Rd_o(|x_o - x_i|) P(x_i)`, with each exit point's own `Rd_o` (its
 //! own `sigma_a`, `sigma_s'` per channel) and true 3-D distances to every patch of
 //! light entering the skin ([`LightSamples`]). Nothing of the lookup table's

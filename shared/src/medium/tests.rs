@@ -3,7 +3,7 @@ use super::*;
 use crate::test_support::*;
 use proptest::prelude::*;
 
-/// reference-values.md: Jensen's Skin1 and Skin2 at eta = 1.3.
+/// docs/reference-values.md: Jensen's Skin1 and Skin2 at eta = 1.3.
 #[test]
 fn jensen_skin_derived_values() {
     #[rustfmt::skip]
@@ -32,7 +32,7 @@ fn jensen_skin_derived_values() {
 /// A Table 2 row: name, sigma_a, sigma_s', printed ld (R, G, B).
 type Region = (&'static str, [f64; 3], [f64; 3], [f64; 3]);
 
-/// reference-values.md, Table 2 of Tariq et al.: every region's `ld` follows from its
+/// docs/reference-values.md, Table 2 of Tariq et al.: every region's `ld` follows from its
 /// coefficients to the printed digits. The coefficients are themselves printed to four
 /// decimals, so the check is that the printed `ld` (+- half its last digit) overlaps the
 /// range of `ld` over coefficients within half a last digit of the printed ones.

@@ -127,7 +127,7 @@ fn node_ld(i: usize) -> f64 {
 }
 
 /// The medium with `u` and `ld`: `sigma_t' = 1 / (u ld)`, `sigma_a = u / (3 ld)`
-/// (method.md section 2, as in [`Medium::from_rd_ld`]).
+/// (docs/method.md section 2, as in [`Medium::from_rd_ld`]).
 fn medium_from_u_ld(model: Model, u: f64, ld_mm: f64, eta: f64) -> Result<Medium, crate::MediumError> {
     let sigma_t_prime = 1.0 / (u * ld_mm);
     let sigma_a = u / (3.0 * ld_mm);

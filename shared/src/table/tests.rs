@@ -104,7 +104,7 @@ fn default_ranges_cover_the_reference_skins() {
     let stripes = StripePattern::new(8, 32, Orientation::Vertical).unwrap();
     for (c, channel) in [Channel::R, Channel::G, Channel::B].into_iter().enumerate() {
         let spec = TableSpec::for_channel(channel, stripes, 1.3);
-        // Skin1 and the male stubble: the extremes of reference-values.md.
+        // Skin1 and the male stubble: the extremes of docs/reference-values.md.
         for (sa, ss) in
             [([0.032, 0.17, 0.48], [0.74, 0.88, 1.01]), ([0.4056, 0.6024, 0.6707], [0.9237, 0.8621, 0.6648])]
         {

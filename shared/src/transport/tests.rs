@@ -23,7 +23,8 @@ fn small_walk(spec: WalkSpec, seed: u64, photons: u64) -> McTable {
     McTable::from_tally(spec, seed, &tally)
 }
 
-/// Issue 10's Monte Carlo totals (fraction of the light that entered, eta 1.3), against
+/// An independent Monte Carlo simulation's totals (fraction of the light that entered,
+/// eta 1.3; docs/reference-values.md), against
 /// the shipped table (4 million photons). The reference's own noise is not stated; we
 /// allow three standard errors of ours combined with an equal one of theirs.
 #[test]

@@ -1,4 +1,4 @@
-//! The white Monte Carlo random walk behind [`super::McTable`] (issue 10; the design
+//! The white Monte Carlo random walk behind [`super::McTable`] (the design
 //! follows MCML, Wang, Jacques and Zheng 1995, without absorption).
 //!
 //! A photon enters a semi-infinite slab at the origin, heading straight down (the

@@ -83,8 +83,8 @@ fn gray_codes_decode_to_the_geometric_correspondence() {
         3,
         &Counters::default(),
     );
-    let camera = Pinhole::from_view(&s.scene.camera.view());
-    let projector = Pinhole::from_view(&s.scene.projector.view());
+    let camera = s.scene.camera.view().pinhole();
+    let projector = s.scene.projector.view().pinhole();
     let seen = Raster::render(&mesh, &camera);
     let full = e.of(PatternImage::FullyLit).unwrap();
     let bits = gray_bits(512);

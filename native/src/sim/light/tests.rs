@@ -12,7 +12,7 @@ fn slab(extra_effects: &str) -> LoadedScene {
 }
 
 fn samples(scene: &LoadedScene, images: &[PatternImage], shadows: bool) -> LightSamples {
-    let projector = Pinhole::from_view(&scene.scene.projector.view());
+    let projector = scene.scene.projector.view().pinhole();
     let d0 = scene.scene.projector.view().distance_and_pixel_mm().0;
     LightSamples::new(&scene.load_mesh().unwrap(), &projector, d0, &Emission::new(scene, images), shadows)
 }

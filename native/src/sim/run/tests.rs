@@ -131,9 +131,9 @@ fn each_effect_changes_only_what_it_should() {
     assert!((0..pixels).any(|i| (at(&df, i, 0, stripe) - at(&base, i, 0, stripe)).abs() > 1e-3));
 }
 
-/// The scanned head of `../shared/data/lps-head` simulates, when it is there.
+/// The scanned head (`examples/data/lps-head`) simulates.
 #[test]
-fn the_scanned_head_simulates_when_present() {
+fn the_scanned_head_simulates() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
     let text = std::fs::read_to_string(dir.join("lps-head.toml")).unwrap();
     let s = scene::parse(
@@ -143,10 +143,7 @@ fn the_scanned_head_simulates_when_present() {
         &dir.join("lps-head.toml"),
     )
     .unwrap();
-    let Ok(mesh) = s.load_mesh() else {
-        eprintln!("skipped: ../shared/data/lps-head is not here");
-        return;
-    };
+    let mesh = s.load_mesh().unwrap();
     let sim = simulate(&s, &mesh, &Options::default(), &());
     let seen = sim.truth.mask.iter().filter(|&&m| m == 1.0).count();
     assert!(seen > 64 * 48 / 4, "the head fills the view: {seen}");

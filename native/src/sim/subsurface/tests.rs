@@ -2,7 +2,6 @@
 
 use super::*;
 use crate::scene::raster::Raster;
-use crate::scene::rig::Pinhole;
 use crate::scene::{self, LoadedScene};
 use crate::sim::emission::Emission;
 use dipolar_core::sequence::PatternImage;
@@ -22,8 +21,8 @@ fn setup(
     radius: u32,
 ) -> (LightSamples, Vec<Option<Exit>>, (u32, u32)) {
     let mesh = s.load_mesh().unwrap();
-    let camera = Pinhole::from_view(&s.scene.camera.view());
-    let projector = Pinhole::from_view(&s.scene.projector.view());
+    let camera = s.scene.camera.view().pinhole();
+    let projector = s.scene.projector.view().pinhole();
     let d0 = s.scene.projector.view().distance_and_pixel_mm().0;
     let light = LightSamples::new(&mesh, &projector, d0, &Emission::new(s, images), true);
     let seen = Raster::render(&mesh, &camera);
@@ -52,7 +51,7 @@ fn flat_slab_reproduces_the_synthesised_profiles() {
     let s = slab();
     let images: Vec<PatternImage> = (0..40).map(|index| PatternImage::Stripe { index }).collect();
     let (e, exits) = centre_exitance(&s, &images, 3, Accuracy::default());
-    let projector = Pinhole::from_view(&s.scene.projector.view());
+    let projector = s.scene.projector.view().pinhole();
     let pitch = s.scene.projector.view().distance_and_pixel_mm().1;
     let mut worst: f64 = 0.0;
     for (pixel, exit) in exits.iter().enumerate() {

@@ -28,7 +28,7 @@ impl Dft {
     /// For `p` readings; `rows`: the table's `dft_rows` (`p` rows of `2 (p / 2)`).
     pub(super) fn new(p: usize, rows: &[f64]) -> Self {
         let width = 2 * (p / 2);
-        let used = if p % 2 == 0 { p / 4 + 1 } else { p / 2 + 1 };
+        let used = if p.is_multiple_of(2) { p / 4 + 1 } else { p / 2 + 1 };
         let row = |k: usize| &rows[k * width..(k + 1) * width];
         let split = width / 4 * 4;
         let blocks = (0..split / 4)
@@ -47,7 +47,7 @@ impl Dft {
         let p = raw.len();
         for (k, lane) in self.lanes.iter_mut().enumerate() {
             let (e, o) = fold_mirror(raw, k);
-            *lane = if p % 2 == 0 {
+            *lane = if p.is_multiple_of(2) {
                 let partner = p / 2 - k;
                 let (e2, o2) = if partner == k { (0.0, 0.0) } else { fold_mirror(raw, partner) };
                 // Bin j odd takes (e - e2, o + o2), bin j + 1 even (e + e2, o - o2).

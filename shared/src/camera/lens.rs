@@ -7,7 +7,7 @@
 //!
 //! `dipolar calibrate` estimates it, the rig and capture files carry it
 //! (`docs/capture-format.md`), the simulator renders through it and the fit resamples
-//! a distorted camera's images to an ideal pinhole (`fit/undistort.rs`).
+//! a distorted camera's images to an ideal pinhole.
 
 use glam::{DMat2, DVec2};
 
@@ -89,8 +89,8 @@ impl Distortion {
         (0..=steps).all(|i| {
             (0..16).all(|a| {
                 let r = r_max * f64::from(i) / f64::from(steps);
-                let angle = f64::from(a) * std::f64::consts::TAU / 16.0;
-                self.jacobian(DVec2::new(r * angle.cos(), r * angle.sin())).determinant() > 1e-3
+                let angle = f64::from(a) * core::f64::consts::TAU / 16.0;
+                self.jacobian(DVec2::new(r * libm::cos(angle), r * libm::sin(angle))).determinant() > 1e-3
             })
         })
     }

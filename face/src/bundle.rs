@@ -1,30 +1,21 @@
 //! A face bundle from bytes: the mesh, the capture camera and the camera-space maps
-//! embedded in `face.glb` (`DIPOLAR_subsurface` versions 2 and 3). Untrusted input: every size,
-//! index and map is checked, and failures say what is wrong in words a page can show.
+//! embedded in `face.glb` (`DIPOLAR_subsurface` versions [`MIN_VERSION`] to [`VERSION`]).
+//! Untrusted input: every size, index and map is checked, and failures say what is wrong
+//! in words a page can show. [`write`] makes the bytes this reads.
 
+pub mod write;
+
+use crate::camera::PinholeRecord;
+use crate::{EXTENSION, MIN_VERSION, VERSION};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::fmt;
 
-/// The extension's name.
-pub const EXTENSION: &str = "DIPOLAR_subsurface";
-/// The newest extension version this build reads (3 adds `model`).
-pub const VERSION: u64 = 3;
-/// The oldest version this build reads (2: no `model`, so the dipole).
-pub const MIN_VERSION: u64 = 2;
 /// Largest side of the maps.
 const MAX_SIDE: u32 = 8192;
 /// Largest bundle read, bytes (1 GiB; a 2700 x 1700 face is about 600 MB). The page
 /// refuses larger ones before reading them (`www/main.js`); this guards other callers.
 pub const MAX_BUNDLE_BYTES: usize = 1 << 30;
-/// Maps the viewer needs, and their channels.
-pub const REQUIRED: [(&str, &[&str]); 5] = [
-    ("sigma_a", &["R", "G", "B"]),
-    ("sigma_s_prime", &["R", "G", "B"]),
-    ("depth", &["Y"]),
-    ("normal", &["R", "G", "B"]),
-    ("mask", &["Y"]),
-];
 
 /// Why bytes are not a face bundle this build can show.
 #[derive(Debug, Clone, PartialEq)]
@@ -67,21 +58,6 @@ impl fmt::Display for BundleError {
 
 impl std::error::Error for BundleError {}
 
-/// The capture camera (as `camera.pinhole` in `capture.json`).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-pub struct Camera {
-    /// Image size, pixels.
-    pub resolution: [u32; 2],
-    /// Focal length, pixels.
-    pub focal_px: f64,
-    /// Principal point, pixels.
-    pub centre_px: [f64; 2],
-    /// Columns: right, down, forward in world coordinates.
-    pub world_from_view: [[f64; 3]; 3],
-    /// Position, mm.
-    pub position_mm: [f64; 3],
-}
-
 /// One decoded map: `channels[name]` row-major at the bundle's resolution.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Map {
@@ -92,16 +68,19 @@ pub struct Map {
 /// A face bundle's content.
 #[derive(Debug, Clone)]
 pub struct Bundle {
-    /// The capture camera: its pixels are the maps' texels.
-    pub camera: Camera,
+    /// The capture camera (an ideal pinhole: the fit undoes a lens): its pixels are the
+    /// maps' texels.
+    pub camera: PinholeRecord,
     /// Relative index of refraction the fit assumed.
     pub eta: f64,
     /// The transport model the fitted parameters belong to (and the viewer renders with).
     pub model: dipolar_core::Model,
-    /// Every embedded map by name (at least [`REQUIRED`]).
+    /// Every embedded map by name (at least the [`crate::maps::required`] ones).
     pub maps: BTreeMap<String, Map>,
     /// Mesh vertices in mm (the file stores metres), texture coordinates, triangles.
     pub positions_mm: Vec<[f32; 3]>,
+    /// Unit normals per vertex (empty where the file has none).
+    pub normals: Vec<[f32; 3]>,
     /// Texture coordinates per vertex.
     pub uvs: Vec<[f32; 2]>,
     /// Triangles, three indices each.
@@ -114,7 +93,12 @@ impl Bundle {
         (self.camera.resolution[0], self.camera.resolution[1])
     }
 
-    /// Samples of `map`'s `channel` (checked present when parsed, for [`REQUIRED`]).
+    /// The capture camera as the model.
+    pub fn pinhole(&self) -> dipolar_core::camera::Pinhole {
+        self.camera.pinhole()
+    }
+
+    /// Samples of `map`'s `channel` (checked present when parsed, for the required maps).
     pub fn channel(&self, map: &str, channel: &str) -> Option<&[f32]> {
         self.maps.get(map)?.channels.get(channel).map(Vec::as_slice)
     }
@@ -167,56 +151,16 @@ fn positions_in_range(bytes: &[u8]) -> Result<(), BundleError> {
     Ok(())
 }
 
-/// Reads a bundle from the bytes of a `.glb`.
-pub fn parse(bytes: &[u8]) -> Result<Bundle, BundleError> {
-    parse_within(bytes, MAX_BUNDLE_BYTES)
-}
-
-/// [`parse`] with a size limit of `max_bytes`.
-pub fn parse_within(bytes: &[u8], max_bytes: usize) -> Result<Bundle, BundleError> {
+/// The glTF of `bytes` with every buffer view inside the binary chunk and every
+/// accessor inside its view (the glTF reader slices without checking).
+fn open(bytes: &[u8], max_bytes: usize) -> Result<gltf::Gltf, BundleError> {
     if bytes.len() > max_bytes {
         return Err(BundleError::TooLarge(bytes.len()));
     }
     positions_in_range(bytes)?;
     let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| BundleError::NotGlb(e.to_string()))?;
     let blob = gltf.blob.as_deref().ok_or_else(|| BundleError::NotGlb("no binary chunk".into()))?;
-    let ext =
-        gltf.materials().find_map(|m| m.extension_value(EXTENSION).cloned()).ok_or(BundleError::NotAFace)?;
-    let version = ext["version"].as_u64().unwrap_or(0);
-    if !(MIN_VERSION..=VERSION).contains(&version) {
-        return Err(BundleError::Version(version));
-    }
-    let camera: Camera = serde_json::from_value(ext["camera"].clone())
-        .map_err(|e| BundleError::Malformed(format!("camera: {e}")))?;
-    let [w, h] = camera.resolution;
-    if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
-        return malformed(format!("camera resolution {w}x{h}"));
-    }
-    let numbers = [camera.focal_px, camera.centre_px[0], camera.centre_px[1]]
-        .into_iter()
-        .chain(camera.world_from_view.iter().flatten().copied())
-        .chain(camera.position_mm);
-    if numbers.into_iter().any(|v| !v.is_finite()) || camera.focal_px <= 0.0 {
-        return malformed("camera: non-finite values or focal length <= 0");
-    }
-    let eta = ext["eta"].as_f64().filter(|e| dipolar_core::fresnel::eta_is_valid(*e));
-    let eta = eta.ok_or_else(|| BundleError::Malformed("eta missing or outside [1, 3]".into()))?;
-    let model = match ext["model"].as_str().unwrap_or("dipole") {
-        "dipole" => dipolar_core::Model::Dipole,
-        "mc" if (eta - dipolar_core::transport::SHIPPED_MC_ETA).abs() <= 1e-9 => {
-            dipolar_core::Model::monte_carlo()
-        }
-        "mc" => {
-            return malformed(format!(
-                "model mc at eta {eta}: this build has the Monte Carlo table for eta 1.3 only"
-            ));
-        }
-        other => return malformed(format!("model {other:?}: expected \"dipole\" or \"mc\"")),
-    };
-    let views: Vec<gltf::buffer::View> = gltf.views().collect();
-    // Every view within the binary chunk, every accessor within its view: the glTF
-    // reader slices without checking.
-    for (i, v) in views.iter().enumerate() {
+    for (i, v) in gltf.views().enumerate() {
         if v.offset().checked_add(v.length()).is_none_or(|end| end > blob.len()) {
             return malformed(format!("buffer view {i} runs past the binary chunk"));
         }
@@ -233,6 +177,59 @@ pub fn parse_within(bytes: &[u8], max_bytes: usize) -> Result<Bundle, BundleErro
             return malformed(format!("accessor {} runs past its buffer view", a.index()));
         }
     }
+    Ok(gltf)
+}
+
+/// The mesh of the bytes of a `.glb` (the first triangle primitive: positions in mm,
+/// normals where the file has them, texture coordinates, triangles), without decoding
+/// the maps: what `dipolar render` needs beside a face directory's map files.
+pub fn parse_mesh(bytes: &[u8]) -> Result<MeshData, BundleError> {
+    let gltf = open(bytes, MAX_BUNDLE_BYTES)?;
+    mesh(&gltf, gltf.blob.as_deref().unwrap_or_default())
+}
+
+/// Reads a bundle from the bytes of a `.glb`.
+pub fn parse(bytes: &[u8]) -> Result<Bundle, BundleError> {
+    parse_within(bytes, MAX_BUNDLE_BYTES)
+}
+
+/// [`parse`] with a size limit of `max_bytes`.
+pub fn parse_within(bytes: &[u8], max_bytes: usize) -> Result<Bundle, BundleError> {
+    let gltf = open(bytes, max_bytes)?;
+    let blob = gltf.blob.as_deref().unwrap_or_default();
+    let ext =
+        gltf.materials().find_map(|m| m.extension_value(EXTENSION).cloned()).ok_or(BundleError::NotAFace)?;
+    let version = ext["version"].as_u64().unwrap_or(0);
+    if !(MIN_VERSION..=VERSION).contains(&version) {
+        return Err(BundleError::Version(version));
+    }
+    let camera: PinholeRecord = serde_json::from_value(ext["camera"].clone())
+        .map_err(|e| BundleError::Malformed(format!("camera: {e}")))?;
+    let [w, h] = camera.resolution;
+    if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
+        return malformed(format!("camera resolution {w}x{h}"));
+    }
+    if camera.numbers().any(|v| !v.is_finite()) || camera.focal_px <= 0.0 {
+        return malformed("camera: non-finite values or focal length <= 0");
+    }
+    if !camera.pinhole().is_ideal() {
+        return malformed("camera: a lens or non-square pixels (a face's camera is the ideal pinhole)");
+    }
+    let eta = ext["eta"].as_f64().filter(|e| dipolar_core::fresnel::eta_is_valid(*e));
+    let eta = eta.ok_or_else(|| BundleError::Malformed("eta missing or outside [1, 3]".into()))?;
+    let model = match ext["model"].as_str().unwrap_or("dipole") {
+        "dipole" => dipolar_core::Model::Dipole,
+        "mc" if (eta - dipolar_core::transport::SHIPPED_MC_ETA).abs() <= 1e-9 => {
+            dipolar_core::Model::monte_carlo()
+        }
+        "mc" => {
+            return malformed(format!(
+                "model mc at eta {eta}: this build has the Monte Carlo table for eta 1.3 only"
+            ));
+        }
+        other => return malformed(format!("model {other:?}: expected \"dipole\" or \"mc\"")),
+    };
+    let views: Vec<gltf::buffer::View> = gltf.views().collect();
     let slice = |index: usize| -> Result<&[u8], BundleError> {
         let view = views.get(index).ok_or_else(|| BundleError::Malformed(format!("buffer view {index}")))?;
         let (start, len) = (view.offset(), view.length());
@@ -245,63 +242,35 @@ pub fn parse_within(bytes: &[u8], max_bytes: usize) -> Result<Bundle, BundleErro
         let index = entry["bufferView"]
             .as_u64()
             .ok_or_else(|| BundleError::Malformed(format!("map {name}: not embedded")))?;
-        let map = decode_exr(slice(index as usize)?, w, h)
+        let image = crate::exr::decode(slice(index as usize)?, crate::exr::Limit::Size(w, h))
             .map_err(|e| BundleError::Malformed(format!("map {name}: {e}")))?;
-        maps.insert(name.clone(), map);
+        maps.insert(name.clone(), Map { channels: image.channels.into_iter().collect() });
     }
-    for (name, channels) in REQUIRED {
+    for spec in crate::maps::required() {
+        let name = spec.name;
         let map = maps.get(name).ok_or_else(|| BundleError::Malformed(format!("no {name} map")))?;
-        if let Some(c) = channels.iter().find(|c| !map.channels.contains_key(**c)) {
+        if let Some(c) = spec.channels.iter().find(|c| !map.channels.contains_key(**c)) {
             return malformed(format!("map {name} has no channel {c}"));
         }
     }
-    let (positions_mm, uvs, indices) = mesh(&gltf, blob)?;
-    Ok(Bundle { camera, eta, model, maps, positions_mm, uvs, indices })
+    let MeshData { positions_mm, normals, uvs, indices } = mesh(&gltf, blob)?;
+    Ok(Bundle { camera, eta, model, maps, positions_mm, normals, uvs, indices })
 }
 
-fn decode_exr(bytes: &[u8], w: u32, h: u32) -> Result<Map, String> {
-    use exr::prelude::{FlatSamples, ReadChannels, ReadLayers};
-    // The headers first: an embedded EXR may declare any size, and decoding allocates it
-    // (found by fuzzing: a 2^31-pixel header aborted the reader; docs/robustness.md).
-    let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false)
-        .map_err(|e| e.to_string())?;
-    for header in &meta.headers {
-        let size = header.layer_size;
-        if (size.0, size.1) != (w as usize, h as usize) {
-            return Err(format!("{}x{}, but the camera has {w}x{h}", size.0, size.1));
-        }
-        if header.channels.list.len() > 16 {
-            return Err(format!("{} channels (a map has at most 3)", header.channels.list.len()));
-        }
-    }
-    let image = exr::prelude::read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .all_channels()
-        .first_valid_layer()
-        .all_attributes()
-        .non_parallel()
-        .from_buffered(std::io::Cursor::new(bytes))
-        .map_err(|e| e.to_string())?;
-    let size = image.layer_data.size;
-    if (size.0, size.1) != (w as usize, h as usize) {
-        return Err(format!("{}x{}, but the camera has {w}x{h}", size.0, size.1));
-    }
-    let mut channels = BTreeMap::new();
-    for c in &image.layer_data.channel_data.list {
-        let samples: Vec<f32> = match &c.sample_data {
-            FlatSamples::F32(v) => v.clone(),
-            FlatSamples::F16(v) => v.iter().map(|x| x.to_f32()).collect(),
-            FlatSamples::U32(v) => v.iter().map(|x| *x as f32).collect(),
-        };
-        channels.insert(c.name.to_string(), samples);
-    }
-    Ok(Map { channels })
+/// A bundle's mesh.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeshData {
+    /// Vertices, mm (the file stores metres).
+    pub positions_mm: Vec<[f32; 3]>,
+    /// Unit normals per vertex, or empty where the file has none.
+    pub normals: Vec<[f32; 3]>,
+    /// Texture coordinates per vertex.
+    pub uvs: Vec<[f32; 2]>,
+    /// Triangles, three indices each.
+    pub indices: Vec<u32>,
 }
 
-type MeshData = (Vec<[f32; 3]>, Vec<[f32; 2]>, Vec<u32>);
-
-/// The first triangle primitive: positions (to mm), texture coordinates, indices.
+/// The first triangle primitive: positions (to mm), normals, texture coordinates, indices.
 fn mesh(gltf: &gltf::Gltf, blob: &[u8]) -> Result<MeshData, BundleError> {
     let primitive = gltf
         .meshes()
@@ -322,6 +291,7 @@ fn mesh(gltf: &gltf::Gltf, blob: &[u8]) -> Result<MeshData, BundleError> {
         .ok_or_else(|| BundleError::Malformed("mesh without TEXCOORD_0".into()))?
         .into_f32()
         .collect();
+    let normals: Vec<[f32; 3]> = reader.read_normals().map_or_else(Vec::new, Iterator::collect);
     let indices: Vec<u32> = match reader.read_indices() {
         Some(i) => i.into_u32().collect(),
         None => (0..positions.len() as u32).collect(),
@@ -329,11 +299,18 @@ fn mesh(gltf: &gltf::Gltf, blob: &[u8]) -> Result<MeshData, BundleError> {
     if uvs.len() != positions.len() || !indices.len().is_multiple_of(3) {
         return malformed("mesh: texture coordinates per vertex and whole triangles");
     }
+    if !(normals.is_empty() || normals.len() == positions.len()) {
+        return malformed("mesh: normals for some vertices only");
+    }
     if indices.iter().any(|&i| i as usize >= positions.len()) {
         return malformed("mesh: an index past the last vertex");
     }
-    if positions.iter().flatten().chain(uvs.iter().flatten()).any(|v| !v.is_finite()) {
+    let coordinates = positions.iter().flatten().chain(normals.iter().flatten()).chain(uvs.iter().flatten());
+    if coordinates.into_iter().any(|v| !v.is_finite()) {
         return malformed("mesh: non-finite coordinates");
     }
-    Ok((positions, uvs, indices))
+    Ok(MeshData { positions_mm: positions, normals, uvs, indices })
 }
+
+#[cfg(test)]
+mod tests;

@@ -1,19 +1,25 @@
-//! Pinhole models of the camera and the projector, from a scene's `View`.
+//! The camera model: a calibrated pinhole with a lens, for the capture camera, the
+//! projector, the viewer's cameras and the renderers' texels alike (`docs/method.md`,
+//! "Conventions"). The one place rays are cast and points projected.
 //!
-//! Camera space follows the computer-vision convention: x right, y down, z forward.
-//! Pixel `(u, v)` covers `[u, u+1) x [v, v+1)`, so the optical axis passes through the
-//! image centre `(W/2, H/2)`; square pixels, `f = (W/2) / tan(fov/2)`. A calibrated
-//! pinhole may have its own vertical focal length and lens distortion
-//! ([`Distortion`]): pixel = centre + (fx, fy) * distort(X/Z, Y/Z).
+//! View space follows the computer-vision convention: x right, y down, z forward.
+//! Pixel `(u, v)` covers `[u, u+1) x [v, v+1)`, so the optical axis of a pinhole built
+//! by [`Pinhole::look_at`] passes through the image centre `(W/2, H/2)`; square pixels,
+//! `f = (W/2) / tan(fov/2)`. A calibrated pinhole may have its own vertical focal length
+//! and lens distortion ([`Distortion`]): pixel = centre + (fx, fy) * distort(X/Z, Y/Z).
 
-use super::View;
-use super::lens::Distortion;
+pub mod lens;
+
+pub use lens::Distortion;
+
 use glam::{DMat3, DVec2, DVec3};
 
 /// A calibrated pinhole: intrinsics and pose (`world_from_view`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pinhole {
+    /// Image width, pixels.
     pub width: u32,
+    /// Image height, pixels.
     pub height: u32,
     /// Horizontal focal length in pixels.
     pub focal_px: f64,
@@ -30,20 +36,32 @@ pub struct Pinhole {
 }
 
 impl Pinhole {
-    /// The pinhole a scene's view describes (validated by `scene::parse`).
-    pub fn from_view(view: &View) -> Self {
-        let position = DVec3::from(view.position_mm);
-        let forward = (DVec3::from(view.look_at_mm) - position).normalize();
-        let right = forward.cross(DVec3::from(view.up)).normalize();
+    /// A pinhole of `resolution` at `position_mm` looking at `look_at_mm` with `up` up
+    /// (right = forward x up, down = forward x right), `fov_deg` across the width, the
+    /// principal point at the image centre, square pixels, and `distortion`. Degenerate
+    /// input stays finite: `up` along the view direction takes some perpendicular as
+    /// right, and `look_at_mm` at the position looks along +z (a scene file's views are
+    /// refused before that by `scene::parse`).
+    pub fn look_at(
+        resolution: [u32; 2],
+        fov_deg: f64,
+        position_mm: DVec3,
+        look_at_mm: DVec3,
+        up: DVec3,
+        distortion: Distortion,
+    ) -> Self {
+        let position = position_mm;
+        let forward = (look_at_mm - position).try_normalize().unwrap_or(DVec3::Z);
+        let right = forward.cross(up).try_normalize().unwrap_or_else(|| forward.any_orthonormal_vector());
         let down = forward.cross(right);
-        let [w, h] = view.resolution;
-        let focal = 0.5 * f64::from(w) / (0.5 * view.fov_deg.to_radians()).tan();
+        let [w, h] = resolution;
+        let focal = 0.5 * f64::from(w) / libm::tan(0.5 * fov_deg.to_radians());
         Self {
             width: w,
             height: h,
             focal_px: focal,
             focal_y_px: focal,
-            distortion: Distortion(view.distortion),
+            distortion,
             centre_px: DVec2::new(0.5 * f64::from(w), 0.5 * f64::from(h)),
             world_from_view_rotation: DMat3::from_cols(right, down, forward),
             position_mm: position,
@@ -61,7 +79,7 @@ impl Pinhole {
         [(0.0, 0.0), (w, 0.0), (0.0, h), (w, h)]
             .iter()
             .map(|&(u, v)| {
-                ((u - self.centre_px.x) / self.focal_px).hypot((v - self.centre_px.y) / self.focal_y_px)
+                libm::hypot((u - self.centre_px.x) / self.focal_px, (v - self.centre_px.y) / self.focal_y_px)
             })
             .fold(0.0, f64::max)
     }
@@ -86,7 +104,7 @@ impl Pinhole {
         if self.is_ideal() {
             return Some(self.centre_px + self.focal_px * n);
         }
-        Some(self.centre_px + DVec2::new(self.focal_px, self.focal_y_px) * self.distortion.distort(n))
+        Some(pixel_of(DVec2::new(self.focal_px, self.focal_y_px), self.centre_px, &self.distortion, n))
     }
 
     /// Continuous pixel coordinates of a world point, if in front.
@@ -120,24 +138,31 @@ impl Pinhole {
     }
 }
 
+/// The pixel of normalised image coordinates `n = (X/Z, Y/Z)` through a lens and
+/// intrinsics: `centre + focal * distort(n)` (the calibration refines these numbers
+/// without a pose, so the formula stands alone).
+pub fn pixel_of(focal_px: DVec2, centre_px: DVec2, distortion: &Distortion, n: DVec2) -> DVec2 {
+    centre_px + focal_px * distortion.distort(n)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn view() -> View {
-        View {
-            resolution: [640, 480],
-            fov_deg: 30.0,
-            position_mm: [70.0, 20.0, 600.0],
-            look_at_mm: [0.0, -10.0, 0.0],
-            up: [0.0, 1.0, 0.0],
-            distortion: [0.0; 5],
-        }
+    fn pinhole() -> Pinhole {
+        Pinhole::look_at(
+            [640, 480],
+            30.0,
+            DVec3::new(70.0, 20.0, 600.0),
+            DVec3::new(0.0, -10.0, 0.0),
+            DVec3::Y,
+            Distortion::NONE,
+        )
     }
 
     #[test]
     fn a_distorted_lens_projects_and_casts_rays_consistently() {
-        let mut p = Pinhole::from_view(&view());
+        let mut p = pinhole();
         p.distortion = Distortion([-0.3, 0.1, 0.001, -0.002, 0.0]);
         p.focal_y_px = p.focal_px * 1.01;
         assert!(!p.is_ideal() && p.ideal().is_ideal());
@@ -158,7 +183,7 @@ mod tests {
 
     #[test]
     fn the_look_at_point_is_the_image_centre_and_up_is_up() {
-        let p = Pinhole::from_view(&view());
+        let p = pinhole();
         let c = p.project(DVec3::new(0.0, -10.0, 0.0)).unwrap();
         assert!((c - DVec2::new(320.0, 240.0)).length() < 1e-9);
         // A point above the look-at point is higher in the image (smaller v).
@@ -172,8 +197,23 @@ mod tests {
     }
 
     #[test]
+    fn degenerate_look_ats_stay_finite_and_orthonormal() {
+        for (position, target, up) in [
+            (DVec3::new(0.0, 0.0, 500.0), DVec3::ZERO, DVec3::Z),
+            (DVec3::ZERO, DVec3::ZERO, DVec3::Y),
+            (DVec3::new(1.0, 2.0, 3.0), DVec3::new(1.0, 2.0, 3.0), DVec3::ZERO),
+        ] {
+            let p = Pinhole::look_at([64, 48], 30.0, position, target, up, Distortion::NONE);
+            let r = p.world_from_view_rotation;
+            assert!(r.is_finite(), "{position} {target} {up}: {r}");
+            assert!((r.transpose() * r - DMat3::IDENTITY).abs_diff_eq(DMat3::ZERO, 1e-12), "{r}");
+            assert!(p.ray(DVec2::new(10.0, 10.0)).is_finite());
+        }
+    }
+
+    #[test]
     fn the_field_of_view_spans_the_image_width() {
-        let p = Pinhole::from_view(&view());
+        let p = pinhole();
         let left = p.ray(DVec2::new(0.0, 240.0));
         let right = p.ray(DVec2::new(640.0, 240.0));
         assert!((left.angle_between(right).to_degrees() - 30.0).abs() < 1e-9);
