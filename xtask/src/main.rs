@@ -75,6 +75,11 @@ fn release_binary() -> PathBuf {
 fn cargo() -> Command {
     let mut c = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
     c.current_dir(root());
+    // A CI machine builds once from nothing: incremental compilation's bookkeeping
+    // would only cost it time (and disk).
+    if std::env::var_os("CI").is_some() {
+        c.env("CARGO_INCREMENTAL", "0");
+    }
     c
 }
 
@@ -574,12 +579,16 @@ fn wasm_bindgen() -> PathBuf {
     home.join("bin/wasm-bindgen")
 }
 
-/// Installs the wasm-bindgen CLI at the viewer's version (about 4 minutes on 2 cores).
+/// Installs the wasm-bindgen CLI at the viewer's version: only its `wasm-bindgen` binary,
+/// without the TLS stack of its default features (the test runner's downloads), which
+/// was much of its build. (Not `--locked`: its lock file names a `webpki-roots` the
+/// registry no longer serves.)
 fn setup_web() -> Result {
     let version = output(Command::new(wasm_bindgen()).arg("--version")).unwrap_or_default();
     if !version.contains(WASM_BINDGEN) {
         let mut install = cargo();
         install.args(["install", "wasm-bindgen-cli", "--version", WASM_BINDGEN]);
+        install.args(["--no-default-features", "--bin", "wasm-bindgen"]);
         run(install, "cargo install wasm-bindgen-cli (matching the viewer's wasm-bindgen)")?;
     }
     Ok(())
