@@ -201,10 +201,10 @@ pub(crate) fn check_lights(lights: &Lights) -> Result<(), GpuError> {
         return bad(format!("at most {MAX_LIGHTS} projectors and {MAX_LIGHTS} spotlights"));
     }
     for p in &lights.projectors {
-        if let Pattern::Image(pixels) = &p.pattern {
-            if pixels.len() != p.pinhole.width as usize * p.pinhole.height as usize {
-                return bad("an image pattern's size differs from its projector's".into());
-            }
+        if let Pattern::Image(pixels) = &p.pattern
+            && pixels.len() != p.pinhole.width as usize * p.pinhole.height as usize
+        {
+            return bad("an image pattern's size differs from its projector's".into());
         }
     }
     Ok(())

@@ -144,12 +144,13 @@ impl Bvh {
             }
             if node.count > 0 {
                 for &t in &self.order[node.start as usize..(node.start + node.count) as usize] {
-                    if let Some(at) = hit(&self.triangles[t as usize], o, dir) {
-                        if at > t_min && at < t_max {
-                            match on_hit(t as usize, at) {
-                                Some(far) => t_max = far,
-                                None => return,
-                            }
+                    if let Some(at) = hit(&self.triangles[t as usize], o, dir)
+                        && at > t_min
+                        && at < t_max
+                    {
+                        match on_hit(t as usize, at) {
+                            Some(far) => t_max = far,
+                            None => return,
                         }
                     }
                 }

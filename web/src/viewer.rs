@@ -309,11 +309,11 @@ impl Viewer {
     }
 
     fn poll(&mut self) {
-        if let Some(start) = self.started_ms {
-            if self.done.load(Ordering::Acquire) {
-                self.last_ms = now_ms() - start;
-                self.started_ms = None;
-            }
+        if let Some(start) = self.started_ms
+            && self.done.load(Ordering::Acquire)
+        {
+            self.last_ms = now_ms() - start;
+            self.started_ms = None;
         }
     }
 

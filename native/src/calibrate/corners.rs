@@ -148,12 +148,12 @@ pub fn find(image: &Grey<'_>, cols: usize, rows: usize) -> Option<Vec<[f64; 2]>>
             if lattice.contains_key(&key) {
                 continue;
             }
-            if let Some((k, _)) = nearest(here + step, 0.3 * step.norm()) {
-                if !used[k] {
-                    used[k] = true;
-                    lattice.insert(key, k);
-                    frontier.push(key);
-                }
+            if let Some((k, _)) = nearest(here + step, 0.3 * step.norm())
+                && !used[k]
+            {
+                used[k] = true;
+                lattice.insert(key, k);
+                frontier.push(key);
             }
         }
     }

@@ -36,10 +36,10 @@ pub fn check_lens(name: &str, p: &super::Pinhole, version_1: bool) -> Result<()>
     if version_1 && (p.focal_y_px.is_some() || p.distortion.is_some()) {
         bail!("{name}: focal_y_px and distortion are {RIG_FORMAT} keys; this file says {RIG_FORMAT_V1}");
     }
-    if let Some(fy) = p.focal_y_px {
-        if !(fy.is_finite() && fy > 0.0 && (fy / p.focal_px - 1.0).abs() < 0.5) {
-            bail!("{name}.focal_y_px {fy}: finite, > 0 and within 50 % of focal_px");
-        }
+    if let Some(fy) = p.focal_y_px
+        && !(fy.is_finite() && fy > 0.0 && (fy / p.focal_px - 1.0).abs() < 0.5)
+    {
+        bail!("{name}.focal_y_px {fy}: finite, > 0 and within 50 % of focal_px");
     }
     if let Some(d) = &p.distortion {
         let model = super::Pinhole { distortion: None, ..p.clone() }.pinhole();

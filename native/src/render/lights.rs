@@ -87,17 +87,17 @@ impl Lights {
     pub fn irradiance(&self, p: DVec3, n: DVec3, visible: &mut dyn FnMut(usize) -> bool) -> [f64; 3] {
         let mut e = self.ambient;
         for (i, pr) in self.projectors.iter().enumerate() {
-            if let Some((value, falloff)) = pr.at(p, n) {
-                if visible(i) {
-                    (0..3).for_each(|c| e[c] += value[c] * falloff);
-                }
+            if let Some((value, falloff)) = pr.at(p, n)
+                && visible(i)
+            {
+                (0..3).for_each(|c| e[c] += value[c] * falloff);
             }
         }
         for (i, s) in self.spots.iter().enumerate() {
-            if let Some(falloff) = s.at(p, n) {
-                if visible(self.projectors.len() + i) {
-                    (0..3).for_each(|c| e[c] += s.colour[c] * falloff);
-                }
+            if let Some(falloff) = s.at(p, n)
+                && visible(self.projectors.len() + i)
+            {
+                (0..3).for_each(|c| e[c] += s.colour[c] * falloff);
             }
         }
         e

@@ -153,10 +153,10 @@ fn check_accessor(a: &gltf::Accessor, name: &str, shape: Option<(Dimensions, Dat
     if a.view().is_none() {
         bail!("{name}: sparse or view-less accessors are not read");
     }
-    if let Some((dims, ty)) = shape {
-        if a.dimensions() != dims || a.data_type() != ty {
-            bail!("{name}: {:?} of {:?}, expected {dims:?} of {ty:?}", a.dimensions(), a.data_type());
-        }
+    if let Some((dims, ty)) = shape
+        && (a.dimensions() != dims || a.data_type() != ty)
+    {
+        bail!("{name}: {:?} of {:?}, expected {dims:?} of {ty:?}", a.dimensions(), a.data_type());
     }
     Ok(())
 }

@@ -461,15 +461,15 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
             at("skin")
         ),
     };
-    if let Some(c) = scene.skin.region_centre_mm {
-        if c.iter().any(|v| !v.is_finite() || v.abs() > 1e9) {
-            bail!("{}: {c:?}: finite, within 1e9 mm", at("skin.region_centre_mm"));
-        }
+    if let Some(c) = scene.skin.region_centre_mm
+        && c.iter().any(|v| !v.is_finite() || v.abs() > 1e9)
+    {
+        bail!("{}: {c:?}: finite, within 1e9 mm", at("skin.region_centre_mm"));
     }
-    if let Some(h) = scene.skin.region_half_axes_mm {
-        if h.iter().any(|v| v.is_nan() || *v <= 0.0 || *v > 1e9) {
-            bail!("{}: {h:?}: each > 0 and within 1e9 mm", at("skin.region_half_axes_mm"));
-        }
+    if let Some(h) = scene.skin.region_half_axes_mm
+        && h.iter().any(|v| v.is_nan() || *v <= 0.0 || *v > 1e9)
+    {
+        bail!("{}: {h:?}: each > 0 and within 1e9 mm", at("skin.region_half_axes_mm"));
     }
     if !dipolar_core::fresnel::eta_is_valid(scene.skin.eta) {
         bail!("{}: {} outside [1, 3]", at("skin.eta"), scene.skin.eta);

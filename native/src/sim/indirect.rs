@@ -205,10 +205,10 @@ fn interpolate(
     let mut best: Option<(&Vec<f32>, f64)> = None;
     for j in j0.saturating_sub(1)..j0 + 3 {
         for i in i0.saturating_sub(1)..i0 + 3 {
-            if let Some((e, d)) = receiver(i, j) {
-                if best.is_none_or(|b| d < b.1) {
-                    best = Some((e, d));
-                }
+            if let Some((e, d)) = receiver(i, j)
+                && best.is_none_or(|b| d < b.1)
+            {
+                best = Some((e, d));
             }
         }
     }

@@ -106,14 +106,13 @@ pub fn direct_irradiance(
                     );
                     // On the tangent plane at p.
                     let Some(q) = camera.ray_on_plane(sub, p, normal) else { continue };
-                    if let Some(px) = projector.project(q) {
-                        if px.x >= 0.0
-                            && px.y >= 0.0
-                            && px.x < f64::from(projector.width)
-                            && px.y < f64::from(projector.height)
-                        {
-                            samples.push((px.x as u32, px.y as u32));
-                        }
+                    if let Some(px) = projector.project(q)
+                        && px.x >= 0.0
+                        && px.y >= 0.0
+                        && px.x < f64::from(projector.width)
+                        && px.y < f64::from(projector.height)
+                    {
+                        samples.push((px.x as u32, px.y as u32));
                     }
                 }
             }

@@ -48,17 +48,17 @@ pub fn build_cached(spec: TableSpec, dir: &Path) -> Result<ScatterTable> {
         }
     })
     .context("building the lookup table")?;
-    if kept.is_none() {
-        if let Some(bytes) = file.into_inner().unwrap_or_else(|e| e.into_inner()).finish() {
-            // A cache that cannot be written costs the next fit its time, nothing more.
-            let written = std::fs::create_dir_all(dir)
-                .with_context(|| format!("creating {}", dir.display()))
-                .and_then(|()| write_atomic(&path, &bytes));
-            if let Err(e) = written {
-                eprintln!("note: lookup table not cached ({e:#})");
-            }
-            prune(dir, &path);
+    if kept.is_none()
+        && let Some(bytes) = file.into_inner().unwrap_or_else(|e| e.into_inner()).finish()
+    {
+        // A cache that cannot be written costs the next fit its time, nothing more.
+        let written = std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating {}", dir.display()))
+            .and_then(|()| write_atomic(&path, &bytes));
+        if let Err(e) = written {
+            eprintln!("note: lookup table not cached ({e:#})");
         }
+        prune(dir, &path);
     }
     Ok(table)
 }
