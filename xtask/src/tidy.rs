@@ -5,7 +5,8 @@
 //!   wgpu, aravis, rayon, serde, files);
 //! - the top-level modules of `native/` import each other without a circle;
 //! - the repository stands alone and speaks of the product: no text points outside it
-//!   (`../shared/`) or at the tracker's issue numbers.
+//!   (the resources folder beside a checkout, which a clone lacks) or at the tracker's
+//!   issue numbers.
 //!
 //! (What clippy can check is in `clippy.toml`: printing only through `outln!`, no
 //! `std::process::exit`, writes only through `files::write_atomic`.)
@@ -162,12 +163,16 @@ fn outside_references(root: &Path) -> Vec<String> {
         let is_text =
             path.extension().is_some_and(|e| texts.iter().any(|t| e == *t)) || file.starts_with(".ci/");
         let Ok(text) = std::fs::read_to_string(root.join(path)) else { continue };
-        if !is_text || file.ends_with("tidy.rs") {
+        if !is_text {
             continue;
         }
         for (n, line) in text.lines().enumerate() {
             if line.contains(concat!("..", "/shared")) {
-                problems.push(format!("{file}:{}: points outside the repository (../shared)", n + 1));
+                problems.push(format!(
+                    "{file}:{}: points outside the repository ({}): a clone has no such folder",
+                    n + 1,
+                    concat!("..", "/shared")
+                ));
             }
             if let Some(issue) = issue_number(line) {
                 problems.push(format!(
@@ -180,7 +185,7 @@ fn outside_references(root: &Path) -> Vec<String> {
     problems
 }
 
-/// "issue 7" / "issues 3, 7" / "Issue 10's" in `line`, if any.
+/// A tracker reference in `line` ("issue", "issues" or "Issue", a space, a digit), if any.
 fn issue_number(line: &str) -> Option<String> {
     let lower = line.to_lowercase();
     for (at, _) in lower.match_indices("issue") {
