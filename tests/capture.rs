@@ -55,6 +55,8 @@ fn s(p: &Path) -> &str {
 
 #[test]
 fn cameras_and_capture_work_over_gige_vision_with_a_separate_fake_camera() {
+    // Port 3956 is shared with every other fake camera on this machine.
+    let _port = dipolar_camera::PortLock::acquire().expect("the fake camera's port lock");
     let fake = FakeCamera::start();
     // Discovery: the camera appears within a few seconds.
     let start = Instant::now();

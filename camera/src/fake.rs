@@ -25,8 +25,29 @@ pub struct FillRequest<'a> {
 /// What renders each frame.
 pub type FillFn = Box<dyn Fn(FillRequest<'_>) + Send + Sync>;
 
+/// Exclusive use of the fake camera's port (3956 on 127.0.0.1) by this thread, against
+/// every other thread and process that asks for it (an advisory lock on a file in the
+/// temporary directory, released when dropped). Tests that start fake cameras, in
+/// process or as `arv-fake-gv-camera-0.8`, hold it for their whole run: test binaries
+/// run side by side (`cargo xtask test`), and two fake cameras on one port answer in
+/// turn.
+#[derive(Debug)]
+pub struct PortLock {
+    _file: std::fs::File,
+}
+
+impl PortLock {
+    /// Waits until no one else holds the port, then holds it.
+    pub fn acquire() -> std::io::Result<Self> {
+        let path = std::env::temp_dir().join("dipolar-gige-fake-camera-port-3956.lock");
+        let file = std::fs::File::options().create(true).truncate(false).write(true).open(path)?;
+        file.lock()?;
+        Ok(Self { _file: file })
+    }
+}
+
 /// A fake GigE Vision camera listening on 127.0.0.1 (port 3956, so one at a time per
-/// machine). Open it with [`crate::Camera::open`]`(Some("127.0.0.1"))`.
+/// machine: hold a [`PortLock`]). Open it with [`crate::Camera::open`]`(Some("127.0.0.1"))`.
 pub struct FakeGvCamera {
     // Field order matters: the camera (and its threads) goes before the callback.
     camera: Option<aravis::GvFakeCamera>,

@@ -23,7 +23,7 @@ pub mod pixels;
 
 pub use device::{Camera, Configured, Settings, Trigger, devices};
 pub use error::CameraError;
-pub use fake::{FakeGvCamera, FillRequest};
+pub use fake::{FakeGvCamera, FillRequest, PortLock};
 pub use pixels::Frame;
 
 /// A GenICam device as aravis lists it.

@@ -7,6 +7,8 @@ use std::time::Duration;
 
 #[test]
 fn frames_rendered_by_the_fake_camera_arrive_exposure_scaled_and_intact() {
+    // Port 3956 is shared with every other fake camera on this machine.
+    let _port = dipolar_camera::PortLock::acquire().expect("the fake camera's port lock");
     // Each frame: pixel i reads (i mod 100) / 100 of full scale per ms of exposure.
     let mut fake = FakeGvCamera::start("DIPOLAR1", |r| {
         let Some(format) = r.format else { return };

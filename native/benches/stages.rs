@@ -59,15 +59,26 @@ fn stages(c: &mut Criterion) {
     g.bench_function("triangulate", |b| {
         b.iter(|| triangulate(&camera, &projector, sequence.stripes.orientation(), black_box(&cols)))
     });
+    let sharp = vec![0.0; geometry.len()];
     g.bench_function("fit_pixels", |b| {
-        b.iter(|| fit_pixels(&merged, black_box(&geometry), &tables, &Compensation::default(), &|_| {}))
+        b.iter(|| {
+            fit_pixels(&merged, black_box(&geometry), &sharp, &tables, &Compensation::default(), &|_| {})
+        })
+    });
+    // The same through a modelled blur of 1.2 projector pixels: the model built harmonic
+    // by harmonic instead of from the stored forms (what modelling the optics costs).
+    let blurred = vec![1.2; geometry.len()];
+    g.bench_function("fit_pixels_blur_modelled", |b| {
+        b.iter(|| {
+            fit_pixels(&merged, black_box(&geometry), &blurred, &tables, &Compensation::default(), &|_| {})
+        })
     });
     let ratio = Compensation {
         options: FitOptions { domain: MatchDomain::HarmonicRatio, ..FitOptions::default() },
         ..Compensation::default()
     };
     g.bench_function("fit_pixels_match_ratio", |b| {
-        b.iter(|| fit_pixels(&merged, black_box(&geometry), &tables, &ratio, &|_| {}))
+        b.iter(|| fit_pixels(&merged, black_box(&geometry), &sharp, &tables, &ratio, &|_| {}))
     });
     // The per-pixel stage's floor: its input read once (the stage's target: "within a small factor").
     let period = sequence.stripes.period_px();

@@ -122,6 +122,7 @@ fn matching(c: &mut Criterion) {
                             pitch_mm: 0.3,
                             profile: p,
                             column_px: known.then_some(*u),
+                            blur_px: 0.0,
                         };
                         black_box(fitter.fit(&input, &options).unwrap());
                     }

@@ -8,8 +8,10 @@
 //! `f = (W/2) / tan(fov/2)`. A calibrated pinhole may have its own vertical focal length
 //! and lens distortion ([`Distortion`]): pixel = centre + (fx, fy) * distort(X/Z, Y/Z).
 
+pub mod defocus;
 pub mod lens;
 
+pub use defocus::Defocus;
 pub use lens::Distortion;
 
 use glam::{DMat3, DVec2, DVec3};

@@ -33,6 +33,11 @@ pub struct ProfileInput<'a> {
     pub profile: &'a [f64],
     /// The point's continuous projector coordinate `u` across the stripes, if known.
     pub column_px: Option<f64>,
+    /// The optics' line spread across the stripes at this pixel: a Gaussian's standard
+    /// deviation in projector pixels (projector and camera defocus together, see
+    /// [`crate::camera::defocus`]); 0 for sharp optics. The model profile is the
+    /// skin's times the blur's transfer, harmonic by harmonic.
+    pub blur_px: f64,
 }
 
 /// Tuning of the search.
@@ -188,6 +193,9 @@ const FLAT_MODULATION: f64 = 1e-6;
 /// Smallest fraction of the readings' sum that the matched stripe shape must explain
 /// when the offset is free; below it the offset "dominates".
 const MIN_MODULATED_FRACTION: f64 = 0.05;
+/// Smallest transfer of the stripes' first harmonic through the optics' blur that is
+/// fitted: below it (a blur wider than about 0.4 periods) the stripes are washed out.
+const MIN_BLUR_TRANSFER: f64 = 0.05;
 /// Most alternations of column refinement and `ld` search when the column is estimated.
 const PHASE_ROUNDS: usize = 6;
 
@@ -233,6 +241,14 @@ impl<'t> ProfileFitter<'t> {
         if input.pitch_mm <= 0.0 {
             return Ok(ProfileFit::failed(FitFlags::INVALID_PITCH));
         }
+        if !(input.blur_px >= 0.0 && input.blur_px.is_finite()) {
+            return Ok(ProfileFit::failed(FitFlags::INVALID_BLUR));
+        }
+        let first = crate::camera::defocus::gaussian_transfer(input.blur_px, 1.0 / p as f64);
+        if first < MIN_BLUR_TRANSFER {
+            return Ok(ProfileFit::failed(FitFlags::BLURRED_OUT));
+        }
+        self.matcher.set_blur(input.blur_px);
         // Work on readings scaled to a largest magnitude in [0.5, 2): no sum or DFT can
         // overflow. The scale is a power of two, so scaling is exact (and a product).
         let (lowest, highest) = lanes::min_max(input.profile);

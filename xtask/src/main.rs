@@ -13,6 +13,7 @@
     reason = "the developers' tool, not the product: it talks to a terminal and writes scratch and generated files (clippy.toml's rules are the product's)"
 )]
 
+mod testrun;
 mod tidy;
 
 use std::path::{Path, PathBuf};
@@ -272,15 +273,14 @@ fn test() -> Result {
     ])
     .env("RUSTDOCFLAGS", "-D warnings");
     run(doc, "cargo doc -D warnings")?;
-    let mut tests = cargo();
-    tests.args(["test", "--workspace"]);
     // CI gates a landing: there the property tests draw a fixed set of cases (any
     // failure is then reproducible); elsewhere each run explores new ones.
+    let mut env = Vec::new();
     if std::env::var_os("CI").is_some() && std::env::var_os("PROPTEST_RNG_SEED").is_none() {
-        tests.env("PROPTEST_RNG_SEED", "20261213");
+        env.push(("PROPTEST_RNG_SEED", "20261213"));
         eprintln!("    (CI: PROPTEST_RNG_SEED=20261213)");
     }
-    run(tests, "cargo test --workspace")?;
+    testrun::workspace(&env)?;
     eprintln!("\nall checks passed in {:.0} s", start.elapsed().as_secs_f64());
     Ok(())
 }

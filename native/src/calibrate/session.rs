@@ -1,5 +1,5 @@
 //! A calibration session: views of the board, recorded through the capture loop's
-//! camera and projector, solved into a rig file (`dipolar-rig/2`).
+//! camera and projector, solved into a rig file (`dipolar-rig/3`).
 
 use super::views::{self, View};
 use super::{Calibration, Intrinsics, Pose, calibrate, relative_pose};
@@ -163,10 +163,13 @@ pub fn solve(
             bit_depth,
             black_level: 0.0,
             channels: vec!["R".into(), "G".into(), "B".into()],
+            // Calibration does not measure blur (yet): a rig file may be given one by hand.
+            defocus: None,
         },
         projector: ProjectorCalibration {
             pinhole: pinhole(&projector.intrinsics, projector_size, columns, projector_position),
             black_level: 0.0,
+            defocus: None,
         },
         reflectance_standard,
         reflectance_standard_plane: Plane {

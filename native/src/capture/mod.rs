@@ -1,4 +1,4 @@
-//! The capture directory (`dipolar-capture/2`, `docs/capture-format.md`): what a
+//! The capture directory (`dipolar-capture/3`, `docs/capture-format.md`): what a
 //! capture, real or simulated, leaves for the fit. A manifest (`capture.json`) with the
 //! rig's calibration, the pattern sequence, exposures, black levels and a checksum per
 //! file, and the frames: linear, one file per pattern and exposure. The simulator adds
@@ -39,7 +39,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The format version this build writes (and reads).
-pub const FORMAT: &str = "dipolar-capture/2";
+pub const FORMAT: &str = "dipolar-capture/3";
+/// The second version, still read: lenses, no defocus.
+pub const FORMAT_V2: &str = "dipolar-capture/2";
 /// The first version, still read: pinholes without a lens.
 pub const FORMAT_V1: &str = "dipolar-capture/1";
 /// The manifest's file name.
@@ -104,6 +106,9 @@ pub struct CameraCalibration {
     pub black_level: f64,
     /// Channel order of the frames.
     pub channels: Vec<String>,
+    /// The lens's blur (version 3; none: sharp, or not known).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub defocus: Option<DefocusRecord>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -113,6 +118,40 @@ pub struct ProjectorCalibration {
     pub pinhole: Pinhole,
     /// Light of a black pixel as a fraction of a white one.
     pub black_level: f64,
+    /// The lens's blur (version 3; none: sharp, or not known).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub defocus: Option<DefocusRecord>,
+}
+
+/// A lens's blur as the capture and rig files record it: the thin-lens model of
+/// `dipolar_core::camera::defocus` (standard deviations in the image's own pixels).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DefocusRecord {
+    /// Blur at the focal plane (or everywhere, without an aperture), pixels.
+    pub floor_px: f64,
+    /// Distance along the optical axis in focus, mm.
+    #[serde(default)]
+    pub focus_mm: f64,
+    /// Entrance pupil diameter, mm (0: no depth of field).
+    #[serde(default)]
+    pub aperture_mm: f64,
+}
+
+impl DefocusRecord {
+    /// The record of `d`.
+    pub fn of(d: dipolar_core::camera::Defocus) -> Self {
+        Self { floor_px: d.floor_px, focus_mm: d.focus_mm, aperture_mm: d.aperture_mm }
+    }
+
+    /// The model it records.
+    pub fn defocus(&self) -> dipolar_core::camera::Defocus {
+        dipolar_core::camera::Defocus {
+            floor_px: self.floor_px,
+            focus_mm: self.focus_mm,
+            aperture_mm: self.aperture_mm,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -227,10 +266,11 @@ pub fn validate_with(dir: &Path, contents: Contents) -> Result<Manifest> {
     let version: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
     match version.get("format").and_then(|f| f.as_str()) {
-        Some(FORMAT | FORMAT_V1) => {}
-        Some(other) => {
-            bail!("{}: format \"{other}\": this build reads \"{FORMAT}\" and \"{FORMAT_V1}\"", path.display())
-        }
+        Some(FORMAT | FORMAT_V2 | FORMAT_V1) => {}
+        Some(other) => bail!(
+            "{}: format \"{other}\": this build reads \"{FORMAT}\", \"{FORMAT_V2}\" and \"{FORMAT_V1}\"",
+            path.display()
+        ),
         None => bail!("{}: no \"format\" field", path.display()),
     }
     let m: Manifest = serde_json::from_value(version)
@@ -242,11 +282,14 @@ pub fn validate_with(dir: &Path, contents: Contents) -> Result<Manifest> {
                 bail!(
                     "{}",
                     at(&format!(
-                        "{name}: focal_y_px and distortion are {FORMAT} keys; this manifest says {FORMAT_V1}"
+                        "{name}: focal_y_px and distortion are {FORMAT_V2} keys; this manifest says {FORMAT_V1}"
                     ))
                 );
             }
         }
+    }
+    if m.format != FORMAT && (m.camera.defocus.is_some() || m.projector.defocus.is_some()) {
+        bail!("{}", at(&format!("defocus is a {FORMAT} key; this manifest says {}", m.format)));
     }
     // The calibration is a rig file's: one set of checks for both.
     let rig = rig::Rig {

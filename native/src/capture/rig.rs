@@ -1,4 +1,4 @@
-//! The rig file (`dipolar-rig/2`, reading `dipolar-rig/1`; `docs/capture-format.md`): a camera-projector rig's
+//! The rig file (`dipolar-rig/3`, reading `dipolar-rig/2` and `dipolar-rig/1`; `docs/capture-format.md`): a camera-projector rig's
 //! calibration, exactly the fields a capture manifest embeds. `dipolar calibrate`
 //! writes one for a real rig; `dipolar scene FILE --rig OUT` writes a simulated rig's;
 //! `dipolar capture --rig FILE` reads one.
@@ -10,7 +10,9 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The rig format version.
-pub const RIG_FORMAT: &str = "dipolar-rig/2";
+pub const RIG_FORMAT: &str = "dipolar-rig/3";
+/// The second version, still read: lenses, no defocus.
+pub const RIG_FORMAT_V2: &str = "dipolar-rig/2";
 /// The first version, still read: pinholes without a lens.
 pub const RIG_FORMAT_V1: &str = "dipolar-rig/1";
 
@@ -18,7 +20,7 @@ pub const RIG_FORMAT_V1: &str = "dipolar-rig/1";
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Rig {
-    /// `dipolar-rig/2`.
+    /// `dipolar-rig/3`.
     pub format: String,
     /// The camera (its `bit_depth` is replaced by the pixel format's at capture).
     pub camera: CameraCalibration,
@@ -34,7 +36,7 @@ pub struct Rig {
 /// is one-to-one over the image.
 pub fn check_lens(name: &str, p: &super::Pinhole, version_1: bool) -> Result<()> {
     if version_1 && (p.focal_y_px.is_some() || p.distortion.is_some()) {
-        bail!("{name}: focal_y_px and distortion are {RIG_FORMAT} keys; this file says {RIG_FORMAT_V1}");
+        bail!("{name}: focal_y_px and distortion are {RIG_FORMAT_V2} keys; this file says {RIG_FORMAT_V1}");
     }
     if let Some(fy) = p.focal_y_px
         && !(fy.is_finite() && fy > 0.0 && (fy / p.focal_px - 1.0).abs() < 0.5)
@@ -54,6 +56,11 @@ impl Rig {
     pub fn of_scene(scene: &LoadedScene) -> Rig {
         let s = &scene.scene;
         let pinhole = |view: &crate::scene::View| dipolar_face::PinholeRecord::of(&view.pinhole());
+        // The simulated lenses' blur, as a calibrated rig would carry it (only when the
+        // scene renders it).
+        let lens = |d: dipolar_core::camera::Defocus| {
+            (s.effects.defocus && !d.is_sharp()).then(|| super::DefocusRecord::of(d))
+        };
         let look_at = glam::DVec3::from(s.projector.look_at_mm);
         let normal = (glam::DVec3::from(s.projector.position_mm) - look_at).normalize();
         Rig {
@@ -63,10 +70,12 @@ impl Rig {
                 bit_depth: s.camera.bit_depth,
                 black_level: s.camera.black_level,
                 channels: vec!["R".into(), "G".into(), "B".into()],
+                defocus: lens(s.camera.defocus()),
             },
             projector: ProjectorCalibration {
                 pinhole: pinhole(&s.projector.view()),
                 black_level: if s.effects.projector_black { s.projector.black_level } else { 0.0 },
+                defocus: lens(s.projector.defocus()),
             },
             reflectance_standard: s.capture.reflectance_standard,
             reflectance_standard_plane: Plane { point_mm: look_at.to_array(), normal: normal.to_array() },
@@ -94,8 +103,27 @@ impl Rig {
 
     /// What every reader relies on.
     pub fn check(&self) -> Result<()> {
-        if self.format != RIG_FORMAT && self.format != RIG_FORMAT_V1 {
-            bail!("format \"{}\": this build reads {RIG_FORMAT} and {RIG_FORMAT_V1}", self.format);
+        if ![RIG_FORMAT, RIG_FORMAT_V2, RIG_FORMAT_V1].contains(&self.format.as_str()) {
+            bail!(
+                "format \"{}\": this build reads {RIG_FORMAT}, {RIG_FORMAT_V2} and {RIG_FORMAT_V1}",
+                self.format
+            );
+        }
+        for (name, d) in [("camera", &self.camera.defocus), ("projector", &self.projector.defocus)] {
+            let Some(d) = d else { continue };
+            if self.format != RIG_FORMAT {
+                bail!("{name}.defocus is a {RIG_FORMAT} key; this file says {}", self.format);
+            }
+            let model = d.defocus();
+            if !(model.is_valid()
+                && model.floor_px <= 50.0
+                && model.aperture_mm <= 100.0
+                && model.focus_mm <= 1e5)
+            {
+                bail!(
+                    "{name}.defocus {d:?}: floor_px 0 to 50, aperture_mm 0 to 100, and with an aperture focus_mm > 0 (at most 100000)"
+                );
+            }
         }
         for (name, p) in [("camera", &self.camera.pinhole), ("projector", &self.projector.pinhole)] {
             check_lens(name, p, self.format == RIG_FORMAT_V1)?;

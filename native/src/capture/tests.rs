@@ -16,13 +16,15 @@ use crate::scene::{self, LoadedScene};
 use crate::sim::camera::{Counters, expose};
 use crate::sim::run::{Options, Simulation, simulate};
 use anyhow::Result;
-use dipolar_camera::{FakeGvCamera, Settings};
+use dipolar_camera::{FakeGvCamera, PortLock, Settings};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-/// Port 3956 is shared: one fake camera at a time in this test binary.
-static PORT: Mutex<()> = Mutex::new(());
+/// Port 3956 is shared: one fake camera at a time on this machine.
+fn port() -> PortLock {
+    PortLock::acquire().expect("the fake camera's port lock")
+}
 
 /// What the projector shows now: the image's index in the sequence (`None`: the
 /// reflectance standard under the fully lit image) and the primary's channel.
@@ -126,7 +128,7 @@ fn temp(name: &str) -> PathBuf {
 
 #[test]
 fn a_capture_through_gige_vision_survives_an_unplugged_camera_and_fits_like_a_simulated_one() {
-    let _port = PORT.lock().unwrap_or_else(|p| p.into_inner());
+    let _port = port();
     let loaded = scene();
     let mesh = loaded.load_mesh().unwrap();
     let mut direct = simulate(&loaded, &mesh, &Options::default(), &());
@@ -221,7 +223,7 @@ fn tmpfs(dir: &Path, kib: u32) -> std::result::Result<(), String> {
 
 #[test]
 fn a_full_disk_stops_the_capture_and_loses_nothing_already_written() {
-    let _port = PORT.lock().unwrap_or_else(|p| p.into_inner());
+    let _port = port();
     let root = temp("full-disk");
     let dir = root.join("capture");
     if let Err(e) = tmpfs(&root, 384) {
@@ -311,7 +313,7 @@ fn calibration_views_through_gige_vision_recover_the_rig() {
     use crate::calibrate::{Intrinsics, Pose};
     use dipolar_core::sequence::{PatternImage, SequenceSpec};
     use nalgebra::{Rotation3, Vector3};
-    let _port = PORT.lock().unwrap_or_else(|p| p.into_inner());
+    let _port = port();
     // A camera with a mild barrel lens (up to ~4 px at the corners) and pixels 0.3 %
     // taller than wide: the rig file must carry both.
     let camera_k =

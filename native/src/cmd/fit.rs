@@ -56,6 +56,10 @@ pub struct Args {
     /// Use only the first exposure of each pattern (no HDR merge; saturated pixels are masked).
     #[arg(long)]
     no_hdr: bool,
+    /// Take the stripes as sharp: ignore the lens blur the capture records (v3 manifests'
+    /// `defocus`), to measure what modelling it buys.
+    #[arg(long)]
+    no_optics: bool,
     /// What each pixel's stripe profile is matched on: "profile" (every reading, least
     /// squares: the most accurate), "magnitudes" (the first --harmonics harmonic
     /// magnitudes), "ratio" (the ratio of the two lowest harmonics, no search: ~2.5x
@@ -96,6 +100,7 @@ impl Args {
             no_cosine: false,
             no_angle_aware_pitch: false,
             no_hdr: false,
+            no_optics: false,
             match_mode: MatchMode::Profile,
             harmonics: 8,
             quiet,
@@ -115,6 +120,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         cosine: !args.no_cosine,
         angle_aware_pitch: !args.no_angle_aware_pitch,
         hdr: !args.no_hdr,
+        optics: !args.no_optics,
         ..Compensation::default()
     };
     if args.no_indirect {

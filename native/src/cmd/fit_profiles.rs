@@ -28,7 +28,7 @@ use std::sync::OnceLock;
     dipolar profiles --preset skin1 --points 3 | dipolar fit-profiles\n  \
     dipolar profiles --preset male-stubble --noise 0.01 | dipolar fit-profiles --format table\n\n\
     Flags: non_finite_input, rd_out_of_range, invalid_pitch, low_signal, no_modulation, \
-    no_estimate (no estimate); negative_samples, phase_estimated, rd_beyond_table, ld_at_table_min, \
+    no_estimate, invalid_blur, blurred_out (no estimate); negative_samples, phase_estimated, rd_beyond_table, ld_at_table_min, \
     ld_at_table_max, flat_minimum, model_truncated, indirect_dominates (qualify it).")]
 pub struct Args {
     /// Relative index of refraction.
@@ -207,8 +207,13 @@ pub(crate) fn fit_line(
             Err(e) => anyhow::bail!("{e:#}"),
         },
     };
-    let input =
-        ProfileInput { rd: line.rd, pitch_mm: line.pitch_mm, profile: &line.profile, column_px: line.column };
+    let input = ProfileInput {
+        rd: line.rd,
+        pitch_mm: line.pitch_mm,
+        profile: &line.profile,
+        column_px: line.column,
+        blur_px: 0.0,
+    };
     Ok(fit_profile(table, &input, options).map(|fit| (line, fit)).map_err(|e| e.to_string()))
 }
 

@@ -1,13 +1,14 @@
 //! `dipolar fit`: from a capture directory to a face, stage by stage
 //! (docs/method.md sections 4 to 6): [`hdr`] loads and merges exposures and calibrates by
 //! the reflectance standard; [`decode`] reads the structured light; [`geometry`]
-//! triangulates; [`pixels`] corrects, fits and masks each pixel; [`mod@write`] writes the
+//! triangulates; [`optics`] finds each pixel's blur across the stripes; [`pixels`] corrects, fits and masks each pixel; [`mod@write`] writes the
 //! face directory (`docs/face-format.md`).
 
 pub mod decode;
 pub mod geometry;
 pub mod glb;
 pub mod hdr;
+pub mod optics;
 pub mod pixels;
 pub mod truth;
 pub mod undistort;
@@ -90,9 +91,16 @@ pub fn fit_capture(
     progress.stage("lookup tables", 1);
     let tables = crate::tables::build_channels_cached(sequence.stripes, eta, model)?;
     lap("lookup tables (3 channels)", &mut timings);
+    let blur_px = optics::line_spread(
+        &camera,
+        &projector,
+        manifest.camera.defocus.map(|d| d.defocus()),
+        manifest.projector.defocus.map(|d| d.defocus()),
+        &geometry,
+    );
     progress.stage("fitting pixels", geometry.len() as u64);
     let (fits, mask) =
-        pixels::fit_pixels(&merged, &geometry, &tables, compensation, &|n| progress.advance(n));
+        pixels::fit_pixels(&merged, &geometry, &blur_px, &tables, compensation, &|n| progress.advance(n));
     lap("per-pixel fit", &mut timings);
     let stream_input_s = pixels::stream_input_seconds(&merged, &geometry, sequence.stripes.period_px());
     let truth = truth::compare(&manifest, dir, !lensed.is_ideal(), &fits, &mask)?;

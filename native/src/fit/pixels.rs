@@ -23,13 +23,21 @@ pub struct Compensation {
     pub angle_aware_pitch: bool,
     /// Merge all exposures (off: the first exposure only).
     pub hdr: bool,
+    /// Model the optics' blur the capture records (off: stripes taken as sharp).
+    pub optics: bool,
     /// The core's fit options (indirect handling among them).
     pub options: FitOptions,
 }
 
 impl Default for Compensation {
     fn default() -> Self {
-        Self { cosine: true, angle_aware_pitch: true, hdr: true, options: FitOptions::default() }
+        Self {
+            cosine: true,
+            angle_aware_pitch: true,
+            hdr: true,
+            optics: true,
+            options: FitOptions::default(),
+        }
     }
 }
 
@@ -45,10 +53,12 @@ pub struct PixelFit {
     pub confidence: [f32; 3],
 }
 
-/// Fits every pixel; returns the fits and the mask.
+/// Fits every pixel; returns the fits and the mask. `blur_px`: each pixel's optics line
+/// spread across the stripes (`fit/optics.rs`).
 pub fn fit_pixels(
     merged: &Merged,
     geometry: &[Option<PixelGeometry>],
+    blur_px: &[f64],
     tables: &[ScatterTable; 3],
     compensation: &Compensation,
     progress: &(dyn Fn(u64) + Sync),
@@ -56,7 +66,7 @@ pub fn fit_pixels(
     let p = tables[0].spec().stripes.period_px();
     let (full, stripes) = stage_images(merged, p);
     let images: Vec<&[[f32; 3]]> = std::iter::once(full).chain(stripes).collect();
-    let inputs = Inputs { merged, images: &images, compensation };
+    let inputs = Inputs { merged, images: &images, blur_px, compensation };
     let width = (merged.width as usize).max(1);
     // Row by row into the output, allocated once: each thread keeps its fitters'
     // buffers, the progress bar moves per row.
@@ -91,6 +101,8 @@ struct Inputs<'a> {
     merged: &'a Merged,
     /// The fully lit image, then the `P` stripe images.
     images: &'a [&'a [[f32; 3]]],
+    /// Per pixel, the optics' line spread, projector pixels.
+    blur_px: &'a [f64],
     compensation: &'a Compensation,
 }
 
@@ -139,7 +151,7 @@ fn fit_one(
     inputs: &Inputs<'_>,
     scratch: &mut Scratch<'_>,
 ) -> (PixelFit, Reason) {
-    let Inputs { merged, images, compensation } = *inputs;
+    let Inputs { merged, images, blur_px, compensation } = *inputs;
     if merged.non_finite[i] {
         return (PixelFit::default(), Reason::NonFinite);
     }
@@ -162,6 +174,7 @@ fn fit_one(
     let (full, stripes) = images.split_first().expect("the fully lit image and the stripes");
     let (fitters, profile) = (&mut scratch.fitters, &mut scratch.profile);
     let per_irradiance = 1.0 / irradiance;
+    let blur_px = if compensation.optics { blur_px.get(i).copied().unwrap_or(0.0) } else { 0.0 };
     for c in 0..3 {
         let rd = f64::from(full[i][c]) * per_irradiance;
         for (v, s) in profile.iter_mut().zip(stripes) {
@@ -169,7 +182,7 @@ fn fit_one(
         }
         // The decoded column fixes the phase: 3x faster than estimating it per channel,
         // at the same accuracy (measured on the default capture).
-        let input = ProfileInput { rd, pitch_mm: pitch, profile, column_px: Some(g.column_px) };
+        let input = ProfileInput { rd, pitch_mm: pitch, profile, column_px: Some(g.column_px), blur_px };
         let Ok(result) = fitters[c].fit(&input, &compensation.options) else {
             return (PixelFit::default(), Reason::NoEstimate);
         };

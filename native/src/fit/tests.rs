@@ -358,7 +358,7 @@ fn lens_distortion_is_undone_before_the_fit() {
     let resample = undistort::Resample::to_ideal(&lensed);
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("capture.json")).unwrap()).unwrap();
-    assert_eq!(manifest["format"], "dipolar-capture/2");
+    assert_eq!(manifest["format"], "dipolar-capture/3");
     assert!(manifest["camera"]["distortion"].is_array() && manifest["projector"]["distortion"].is_array());
     // Truth on the ideal camera's grid (skin where every pixel read is skin).
     let t = &sim.truth;
@@ -415,4 +415,60 @@ fn lens_distortion_is_undone_before_the_fit() {
         undone < 1.25 * baseline + 0.02 && wrong > 2.0 * baseline,
         "undone {undone} mm, ignored {wrong} mm, no lenses {baseline} mm"
     );
+}
+
+#[test]
+fn a_thin_lens_blur_the_capture_records_is_modelled_and_old_captures_fit_as_sharp() {
+    // Both lenses: the floor of default.toml (projector 1 px, camera 0.7 px) at 600 mm
+    // and a 10 mm pupil, so the blur varies across the head (about 1 to 1.6 projector px).
+    let lenses = || {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
+        let text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
+        let text = text
+            .split("[effects]")
+            .next()
+            .unwrap()
+            .replace("resolution = [640, 480]", "resolution = [320, 240]");
+        let mut text = text;
+        for anchor in ["exposure_gain = 2.0", "black_level = 0.002"] {
+            assert!(text.contains(anchor), "default.toml says {anchor}");
+            text = text.replacen(anchor, &format!("{anchor}\nfocus_mm = 600.0\naperture_mm = 10.0"), 1);
+        }
+        scene::parse(&format!("{text}\n[effects]\nsubsurface = true\ndefocus = true\n"), &dir.join("x.toml"))
+            .unwrap()
+    };
+    let sharp =
+        simulate_and_fit("sharp", scene_with("subsurface = true", "female"), &Compensation::default());
+    let blurred = lenses();
+    assert!(blurred.scene.camera.defocus().aperture_mm > 0.0);
+    let (dir, scene, sim) = simulate_capture("thin-lens", blurred);
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("capture.json")).unwrap()).unwrap();
+    assert_eq!(manifest["projector"]["defocus"]["aperture_mm"], 10.0, "the capture records the lens");
+    let fit = |optics: bool| {
+        let compensation = Compensation { optics, ..Compensation::default() };
+        let face = fit_capture(&dir, 1.3, dipolar_core::Model::Dipole, &compensation, &()).unwrap();
+        Run { scene: scene.clone(), sim: sim.clone(), face }
+    };
+    let (modelled, ignored) = (fit(true), fit(false));
+    let ld = |run: &Run| median_errors(run, |f| f.ld_mm, &run.sim.truth.ld_mm);
+    let sigma_a = |run: &Run| median_errors(run, |f| f.sigma_a, &run.sim.truth.sigma_a);
+    let (base, with, without) = (ld(&sharp), ld(&modelled), ld(&ignored));
+    let (base_a, with_a) = (sigma_a(&sharp), sigma_a(&modelled));
+    eprintln!("median ld error: sharp {base:.4?}, blur modelled {with:.4?}, not modelled {without:.4?}");
+    for c in 0..3 {
+        assert!(without[c] > 0.2, "channel {c}: an unmodelled blur lengthens ld: {:.3}", without[c]);
+        assert!(
+            with[c] < 1.6 * base[c] + 0.003,
+            "channel {c}: ld {:.4} modelled vs {:.4} sharp",
+            with[c],
+            base[c]
+        );
+        assert!(
+            with_a[c] < 1.6 * base_a[c] + 0.005,
+            "channel {c}: sigma_a {:.4} vs {:.4}",
+            with_a[c],
+            base_a[c]
+        );
+    }
 }

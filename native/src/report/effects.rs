@@ -15,7 +15,7 @@ use std::time::Instant;
 
 /// The effects of the default scene, each switched off in turn (and two it leaves off,
 /// switched on).
-const VARIANTS: [(&str, &str, &str); 8] = [
+const VARIANTS: [(&str, &str, &str); 9] = [
     ("every effect of default.toml", "", ""),
     ("without indirect light", "indirect = true", "indirect = false"),
     ("without shadows", "shadows = true", "shadows = false"),
@@ -24,6 +24,11 @@ const VARIANTS: [(&str, &str, &str); 8] = [
     ("without projector black level", "projector_black = true", "projector_black = false"),
     ("with specular leak (5 %)", "specular_leak = 0.0", "specular_leak = 0.05"),
     ("with defocus", "defocus = false", "defocus = true"),
+    (
+        "with defocus and depth of field (10 mm pupils, in focus at 600 mm)",
+        "defocus = false",
+        "defocus = true",
+    ),
 ];
 
 pub fn leaving_effects_out(r: &mut Report, quick: bool) -> Result<()> {
@@ -42,19 +47,41 @@ pub fn leaving_effects_out(r: &mut Report, quick: bool) -> Result<()> {
          error over fitted skin pixels against the simulator's ground truth, R / G / B. An \
          effect whose absence lowers the error is one the fit has to cope with: a scene \
          testing that part of the fit must call for it; one that changes nothing can be \
-         left out of tests of the rest. (Defocus is not compensated by the fit, and the \
-         camera's blur is in camera pixels: 0.7 px is {} mm on the face at this size.)\n\n\
-         | scene | simulation | its stages | median ld | median sigma_a | fitted pixels |\n\
-         |---|---|---|---|---|---|",
+         left out of tests of the rest. Defocus (projector 1 px, camera 0.7 px; the camera's \
+         blur is in camera pixels: 0.7 px is {} mm on the face at this size) is recorded in \
+         the capture (`defocus`, `docs/capture-format.md`) and modelled by the fit, harmonic \
+         by harmonic; each blurred capture is fitted again with the stripes taken as sharp \
+         (`--no-optics`), what the fit did before it modelled the optics. **Fit**: the whole \
+         `dipolar fit`.\n\n\
+         | scene | simulation | its stages | fit | median ld | median sigma_a | median sigma_s' | fitted pixels |\n\
+         |---|---|---|---|---|---|---|---|",
         rayon::current_num_threads(),
         if quick { "1.2" } else { "0.6" }
     );
     let mut baseline: Vec<(String, f64)> = Vec::new();
-    for (name, from, to) in VARIANTS {
+    // Quick (the CLI test's smoke run): the baseline and two variants, enough to show
+    // every column is computed.
+    let variants = VARIANTS.iter().filter(|(name, ..)| {
+        !quick || name.starts_with("every") || name.contains("indirect") || name.contains("defocus")
+    });
+    for &(name, from, to) in variants {
         if !text.contains(from) {
             anyhow::bail!("default.toml no longer says {from:?}: update report/effects.rs");
         }
-        let scene_text = if from.is_empty() { text.clone() } else { text.replace(from, to) };
+        let mut scene_text = if from.is_empty() { text.clone() } else { text.replace(from, to) };
+        if name.contains("depth of field") {
+            // Both lenses: a 10 mm pupil in focus at the look-at distance.
+            for anchor in ["exposure_gain = 2.0", "black_level = 0.002"] {
+                if !scene_text.contains(anchor) {
+                    anyhow::bail!("default.toml no longer says {anchor:?}: update report/effects.rs");
+                }
+                scene_text = scene_text.replacen(
+                    anchor,
+                    &format!("{anchor}\nfocus_mm = 600.0\naperture_mm = 10.0"),
+                    1,
+                );
+            }
+        }
         let s = scene::parse(&scene_text, &dir.join("default.toml"))?;
         let mesh = s.load_mesh()?;
         let start = Instant::now();
@@ -77,15 +104,29 @@ pub fn leaving_effects_out(r: &mut Report, quick: bool) -> Result<()> {
         };
         let capture = std::env::temp_dir().join(format!("dipolar-report-effects-{}", std::process::id()));
         crate::capture::write::write_simulated(&capture, &dir.join("default.toml"), &s, &mut sim, &())?;
-        let face = fit_capture(&capture, 1.3, dipolar_core::Model::Dipole, &Compensation::default(), &());
+        // Blurred captures are also fitted as if the stripes were sharp: what modelling
+        // the optics buys.
+        let blurred = name.contains("defocus");
+        let fits = [(name.to_string(), true)]
+            .into_iter()
+            .chain(blurred.then(|| (format!("{name}, blur not modelled (`--no-optics`)"), false)));
+        for (row, optics) in fits {
+            let compensation = Compensation { optics, ..Compensation::default() };
+            let start = Instant::now();
+            let face = fit_capture(&capture, 1.3, dipolar_core::Model::Dipole, &compensation, &())?;
+            let fit_s = start.elapsed().as_secs_f64();
+            let t = &sim.truth;
+            let cell = |e: [f64; 3]| e.map(|v| format!("{:.2}", 100.0 * v)).join(" / ") + " %";
+            let ld = cell(median_error(&face, &sim, |i| (face.fits[i].ld_mm, t.ld_mm[i])));
+            let sa = cell(median_error(&face, &sim, |i| (face.fits[i].sigma_a, t.sigma_a[i])));
+            let sp = cell(median_error(&face, &sim, |i| (face.fits[i].sigma_s_prime, t.sigma_s_prime[i])));
+            let fitted = face.mask.iter().filter(|m| **m == Reason::Fitted).count();
+            let _ = writeln!(
+                r.md,
+                "| {row} | {seconds:.1} s | {stages} | {fit_s:.1} s | {ld} | {sa} | {sp} | {fitted} |"
+            );
+        }
         let _ = std::fs::remove_dir_all(&capture);
-        let face = face?;
-        let t = &sim.truth;
-        let cell = |e: [f64; 3]| e.map(|v| format!("{:.2}", 100.0 * v)).join(" / ") + " %";
-        let ld = cell(median_error(&face, &sim, |i| (face.fits[i].ld_mm, t.ld_mm[i])));
-        let sa = cell(median_error(&face, &sim, |i| (face.fits[i].sigma_a, t.sigma_a[i])));
-        let fitted = face.mask.iter().filter(|m| **m == Reason::Fitted).count();
-        let _ = writeln!(r.md, "| {name} | {seconds:.1} s | {stages} | {ld} | {sa} | {fitted} |");
     }
     Ok(())
 }

@@ -129,6 +129,7 @@ pub fn evaluate(
                     pitch_mm,
                     profile,
                     column_px: config.column_known.then_some(case.column),
+                    blur_px: 0.0,
                 };
                 fit_profile(&tables[*c], &input, &config.options).expect("lengths match")
             })

@@ -84,7 +84,13 @@ fn phase_median(truth: &Medium, table: &dipolar_core::ScatterTable, pitch_mm: f6
     for phase in 0..4 {
         let column = (f64::from(phase) + 0.3) * f64::from(stripes.period_px()) / 4.0;
         let profile = synthesize_profile(truth, &stripes, column, pitch_mm)?;
-        let input = ProfileInput { rd: truth.rd(), pitch_mm, profile: &profile, column_px: Some(column) };
+        let input = ProfileInput {
+            rd: truth.rd(),
+            pitch_mm,
+            profile: &profile,
+            column_px: Some(column),
+            blur_px: 0.0,
+        };
         if let Some(e) = fit_profile(table, &input, &FitOptions::default())?.estimate {
             per_phase[0].push(e.ld_mm / truth.ld_mm() - 1.0);
             per_phase[1].push(e.sigma_a / truth.sigma_a() - 1.0);
@@ -168,7 +174,8 @@ fn captures(r: &mut Report, mc: Model, quick: bool) -> Result<()> {
          pixels against its coefficients, R / G / B; time is the fit's per-pixel stage.\n\n\
          | region | tables | ld | sigma_a | sigma_s' | per-pixel stage |\n|---|---|---|---|---|---|"
     );
-    for who in ["female", "male"] {
+    for who in if quick { &["female"][..] } else { &["female", "male"] } {
+        let who = *who;
         let body = text
             .split("[effects]")
             .next()

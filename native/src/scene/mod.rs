@@ -9,7 +9,7 @@ pub mod regions;
 pub mod skin_maps;
 
 use anyhow::{Context, Result, bail};
-use dipolar_core::camera::{Distortion, Pinhole};
+use dipolar_core::camera::{Defocus, Distortion, Pinhole};
 use dipolar_core::{Orientation, StripePattern};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -99,9 +99,18 @@ pub struct Camera {
     /// projector at its look-at point, fully lit) reaches at exposure 1.
     #[serde(default = "exposure_gain")]
     pub exposure_gain: f64,
-    /// Defocus blur, standard deviation in camera pixels (used when `effects.defocus`).
+    /// Defocus blur, standard deviation in camera pixels (used when `effects.defocus`):
+    /// everywhere without an aperture, else at the focal plane (the lens's floor).
     #[serde(default = "camera_blur")]
     pub blur_px: f64,
+    /// Distance along the optical axis in focus, mm (with `aperture_mm`).
+    #[serde(default)]
+    pub focus_mm: f64,
+    /// Entrance pupil diameter, mm (default 0: no depth of field, `blur_px` everywhere).
+    /// With it, blur grows away from `focus_mm` as a thin lens's does
+    /// (`dipolar_core::camera::defocus`).
+    #[serde(default)]
+    pub aperture_mm: f64,
     /// Lens distortion `[k1, k2, p1, p2, k3]` (Brown-Conrady, OpenCV's order; default
     /// none): the simulator renders through it, the fit undoes it.
     #[serde(default)]
@@ -121,9 +130,16 @@ pub struct Projector {
     /// Light of a black pixel as a fraction of a white one (1 / contrast).
     #[serde(default)]
     pub black_level: f64,
-    /// Defocus blur, standard deviation in projector pixels (used when `effects.defocus`).
+    /// Defocus blur, standard deviation in projector pixels (used when `effects.defocus`):
+    /// everywhere without an aperture, else at the focal plane (the lens's floor).
     #[serde(default = "projector_blur")]
     pub blur_px: f64,
+    /// Distance along the optical axis in focus, mm (with `aperture_mm`).
+    #[serde(default)]
+    pub focus_mm: f64,
+    /// Entrance pupil diameter, mm (default 0: no depth of field, `blur_px` everywhere).
+    #[serde(default)]
+    pub aperture_mm: f64,
     /// Lens distortion `[k1, k2, p1, p2, k3]` (Brown-Conrady, OpenCV's order; default
     /// none): the simulator renders through it, the fit undoes it.
     #[serde(default)]
@@ -285,6 +301,11 @@ impl View {
 }
 
 impl Camera {
+    /// The lens's defocus, as declared (whether the scene uses it: `effects.defocus`).
+    pub fn defocus(&self) -> Defocus {
+        Defocus { floor_px: self.blur_px, focus_mm: self.focus_mm, aperture_mm: self.aperture_mm }
+    }
+
     /// The camera's pinhole.
     pub fn view(&self) -> View {
         View {
@@ -299,6 +320,11 @@ impl Camera {
 }
 
 impl Projector {
+    /// The lens's defocus, as declared (whether the scene uses it: `effects.defocus`).
+    pub fn defocus(&self) -> Defocus {
+        Defocus { floor_px: self.blur_px, focus_mm: self.focus_mm, aperture_mm: self.aperture_mm }
+    }
+
     /// The projector's pinhole.
     pub fn view(&self) -> View {
         View {
@@ -488,6 +514,22 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
     for (v, key) in [(c.blur_px, "camera.blur_px"), (scene.projector.blur_px, "projector.blur_px")] {
         if !(0.0..=50.0).contains(&v) {
             bail!("{}: {v}: blur sigma in pixels, 0 to 50", at(key));
+        }
+    }
+    for (d, name) in [(c.defocus(), "camera"), (scene.projector.defocus(), "projector")] {
+        if !(0.0..=100.0).contains(&d.aperture_mm) {
+            bail!(
+                "{}: {}: a lens's entrance pupil in mm, 0 to 100",
+                at(&format!("{name}.aperture_mm")),
+                d.aperture_mm
+            );
+        }
+        if d.aperture_mm > 0.0 && !(10.0..=1e5).contains(&d.focus_mm) {
+            bail!(
+                "{}: {}: with an aperture, the distance in focus in mm, 10 to 100000",
+                at(&format!("{name}.focus_mm")),
+                d.focus_mm
+            );
         }
     }
     let orientation = match scene.patterns.orientation.as_str() {

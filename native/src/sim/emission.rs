@@ -1,20 +1,34 @@
 //! What each projector pixel emits for each image of the sequence, as a fraction of a
 //! white pixel: the pattern, plus, only when the scene declares them, the projector's
 //! black level (`projector_black`: dark pixels give `black_level`) and its defocus
-//! (`defocus`: the image blurred by a Gaussian of `projector.blur_px`).
+//! (`defocus`: the image blurred by a Gaussian of `projector.blur_px`, or, with an
+//! `aperture_mm`, of the thin lens's blur at the lit point's distance,
+//! `dipolar_core::camera::defocus`).
 //!
 //! Every image of the sequence is a function of one projector coordinate (stripes and
 //! Gray codes vary along one axis; black and fully lit along none), so each image is a
-//! 1-D table and the blur a 1-D convolution: exact, and cheap.
+//! 1-D table and the blur a 1-D convolution: exact, and cheap. A blur that varies with
+//! distance keeps one table per [`LEVEL_STEP_PX`] of blur and interpolates between the
+//! two around a point's.
 
 use crate::scene::LoadedScene;
 use dipolar_core::Orientation;
+use dipolar_core::camera::Defocus;
 use dipolar_core::sequence::{Axis, PatternImage};
+use glam::DVec3;
+
+/// Spacing of the blur levels of a depth-dependent defocus, projector pixels (a linear
+/// interpolation between Gaussians 0.05 px apart is within 1e-3 of the Gaussian between).
+pub const LEVEL_STEP_PX: f64 = 0.05;
 
 /// Per image: the axis it varies along and its emission along that axis.
 #[derive(Debug, Clone)]
 pub struct Emission {
-    images: Vec<(Option<Axis>, Vec<f32>)>,
+    /// Per image: its axis, and its line at each blur level.
+    images: Vec<(Option<Axis>, Vec<Vec<f32>>)>,
+    /// A blur that varies with distance: the lens, the projector's focal length
+    /// (pixels), position and forward axis, and the blur of level 0.
+    depth: Option<DepthOfField>,
     /// Table entries of dark pixels that emit the black level (0 unless `projector_black`).
     pub black_texels: u64,
     /// Table entries the blur changed (0 unless `defocus`).
@@ -27,7 +41,16 @@ impl Emission {
         let s = &scene.scene;
         let sequence = scene.sequence();
         let black = if s.effects.projector_black { s.projector.black_level } else { 0.0 };
+        let defocus = s.projector.defocus();
+        let depth = (s.effects.defocus && defocus.aperture_mm > 0.0).then(|| {
+            let pinhole = s.projector.view().pinhole();
+            DepthOfField::new(defocus, &pinhole, scene)
+        });
         let blur = s.effects.defocus.then_some(s.projector.blur_px).filter(|b| *b > 0.0);
+        let levels: Vec<f64> = match &depth {
+            Some(d) => (0..d.levels).map(|l| d.floor_px + l as f64 * LEVEL_STEP_PX).collect(),
+            None => vec![blur.unwrap_or(0.0)],
+        };
         let (mut black_texels, mut blurred_texels) = (0, 0);
         let images = images
             .iter()
@@ -49,15 +72,24 @@ impl Emission {
                         }
                     })
                     .collect();
-                if let (Some(sigma), true) = (blur, n > 1) {
-                    let before = line.clone();
-                    line = gaussian_blur(&line, sigma);
-                    blurred_texels += before.iter().zip(&line).filter(|(a, b)| a != b).count() as u64;
-                }
-                (axis, line)
+                let lines = levels
+                    .iter()
+                    .map(|&sigma| {
+                        if sigma > 0.0 && n > 1 {
+                            let blurred = gaussian_blur(&line, sigma);
+                            blurred_texels +=
+                                line.iter().zip(&blurred).filter(|(a, b)| a != b).count() as u64;
+                            blurred
+                        } else {
+                            line.clone()
+                        }
+                    })
+                    .collect();
+                line.clear();
+                (axis, lines)
             })
             .collect();
-        Self { images, black_texels, blurred_texels }
+        Self { images, depth, black_texels, blurred_texels }
     }
 
     /// Number of images.
@@ -65,14 +97,77 @@ impl Emission {
         self.images.len()
     }
 
-    /// Emission of image number `k` at projector pixel (`column`, `row`).
+    /// Emission of image number `k` at projector pixel (`column`, `row`), blurred as at
+    /// the focal plane (or everywhere, without a depth of field).
     pub fn value(&self, k: usize, column: u32, row: u32) -> f32 {
-        let (axis, line) = &self.images[k];
+        self.at_level(k, column, row, 0)
+    }
+
+    /// Emission of image number `k` at projector pixel (`column`, `row`) as it lands on
+    /// the point `point_mm`: blurred as at that point's distance.
+    pub fn value_at(&self, k: usize, column: u32, row: u32, point_mm: DVec3) -> f32 {
+        let Some(depth) = &self.depth else { return self.value(k, column, row) };
+        let level = depth.level(point_mm);
+        let (l0, f) = (level.floor() as usize, level.fract() as f32);
+        let a = self.at_level(k, column, row, l0);
+        if f == 0.0 {
+            return a;
+        }
+        a + f * (self.at_level(k, column, row, l0 + 1) - a)
+    }
+
+    fn at_level(&self, k: usize, column: u32, row: u32, level: usize) -> f32 {
+        let (axis, lines) = &self.images[k];
+        let line = &lines[level.min(lines.len() - 1)];
         match axis {
             None => line[0],
             Some(Axis::Column) => line[column as usize],
             Some(Axis::Row) => line[row as usize],
         }
+    }
+}
+
+/// A projector blur that grows away from the focal plane.
+#[derive(Debug, Clone)]
+struct DepthOfField {
+    defocus: Defocus,
+    focal_px: f64,
+    position_mm: DVec3,
+    forward: DVec3,
+    floor_px: f64,
+    /// Blur levels kept: level `l` is `floor_px + l LEVEL_STEP_PX`.
+    levels: usize,
+}
+
+impl DepthOfField {
+    /// Levels up to the widest blur between half and one and a half times the distance
+    /// to the projector's look-at point (a head is far thinner; points beyond take the
+    /// nearest level), at most 50 px.
+    fn new(defocus: Defocus, projector: &dipolar_core::camera::Pinhole, scene: &LoadedScene) -> Self {
+        let forward = projector.world_from_view_rotation.col(2);
+        let look_at = DVec3::from(scene.scene.projector.look_at_mm);
+        let d0 = (look_at - projector.position_mm).dot(forward).max(1.0);
+        let widest = [0.5, 1.5]
+            .map(|f| defocus.sigma_px(f * d0, projector.focal_px))
+            .into_iter()
+            .fold(defocus.floor_px, f64::max);
+        let widest = widest.min(50.0);
+        let levels = ((widest - defocus.floor_px) / LEVEL_STEP_PX).ceil() as usize + 2;
+        Self {
+            defocus,
+            focal_px: projector.focal_px,
+            position_mm: projector.position_mm,
+            forward,
+            floor_px: defocus.floor_px,
+            levels,
+        }
+    }
+
+    /// The continuous level of the blur at `point_mm`.
+    fn level(&self, point_mm: DVec3) -> f64 {
+        let distance = (point_mm - self.position_mm).dot(self.forward);
+        let sigma = self.defocus.sigma_px(distance, self.focal_px);
+        ((sigma - self.floor_px) / LEVEL_STEP_PX).clamp(0.0, (self.levels - 1) as f64)
     }
 }
 

@@ -20,7 +20,7 @@ use crate::scene::head::Mesh;
 use crate::scene::raster::Raster;
 use crate::sim::emission::Emission;
 use dipolar_core::sequence::PatternImage;
-use glam::DVec2;
+use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -58,6 +58,8 @@ struct Footprint {
     taken: u32,
     /// `cos(theta) (d0/d)^2`, or 0 where the projector cannot light the point.
     scale: f64,
+    /// The point lit (its distance sets a depth-dependent projector blur).
+    point_mm: DVec3,
 }
 
 /// Computes the direct irradiance of `images` for `scene` on `mesh`, with
@@ -87,14 +89,14 @@ pub fn direct_irradiance(
             let d = to_projector.length();
             let cosine = normal.dot(to_projector / d);
             if cosine <= 0.0 {
-                return Some(Footprint { samples: Vec::new(), taken: 1, scale: 0.0 });
+                return Some(Footprint { samples: Vec::new(), taken: 1, scale: 0.0, point_mm: p });
             }
             if let Some(map) = &shadow_map {
                 counters.shadow_tests.fetch_add(1, Ordering::Relaxed);
                 // Slope-scaled tolerance: a projector pixel spans more depth at grazing angles.
                 let footprint_mm = projector.view_from_world(p).z / projector.focal_px;
                 if !map.sees(&projector, p, 1.0 + 2.0 * footprint_mm / cosine.max(0.05)) {
-                    return Some(Footprint { samples: Vec::new(), taken: 1, scale: 0.0 });
+                    return Some(Footprint { samples: Vec::new(), taken: 1, scale: 0.0, point_mm: p });
                 }
             }
             let mut samples = Vec::with_capacity((n * n) as usize);
@@ -116,7 +118,7 @@ pub fn direct_irradiance(
                     }
                 }
             }
-            Some(Footprint { samples, taken: n * n, scale: cosine * (d0 / d) * (d0 / d) })
+            Some(Footprint { samples, taken: n * n, scale: cosine * (d0 / d) * (d0 / d), point_mm: p })
         })
         .collect();
     let irradiance = (0..images.len())
@@ -129,8 +131,11 @@ pub fn direct_irradiance(
                     if f.scale == 0.0 {
                         return 0.0;
                     }
-                    let emitted: f64 =
-                        f.samples.iter().map(|&(c, r)| f64::from(emission.value(k, c, r))).sum();
+                    let emitted: f64 = f
+                        .samples
+                        .iter()
+                        .map(|&(c, r)| f64::from(emission.value_at(k, c, r, f.point_mm)))
+                        .sum();
                     f.scale * emitted / f64::from(f.taken)
                 })
                 .collect()

@@ -209,8 +209,9 @@ impl Sheet {
                     cov_uv_px2: [1.0 / 12.0, 0.0, 1.0 / 12.0],
                     cell: (u, v),
                 };
-                let powers =
-                    (0..k_images).map(|k| (power * f64::from(emission.value(k, u, v))) as f32).collect();
+                let powers = (0..k_images)
+                    .map(|k| (power * f64::from(emission.value_at(k, u, v, p))) as f32)
+                    .collect();
                 Some((node, powers))
             })
             .collect();

@@ -188,15 +188,23 @@ pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &
     }
 
     let mut standard = standard_reading(scene, &camera, &projector);
-    if effects.defocus && s.camera.blur_px > 0.0 {
+    let lens = s.camera.defocus();
+    if effects.defocus && !lens.is_sharp() {
         progress.stage("camera defocus", 1);
         let k = radiance.images;
-        let sigma = s.camera.blur_px;
+        // Each pixel's blur from the distance of what it sees (the floor where it sees
+        // nothing); without an aperture, one blur everywhere.
+        let sigmas: Option<Vec<f64>> = (lens.aperture_mm > 0.0)
+            .then(|| truth.depth_mm.iter().map(|&z| lens.sigma_px(f64::from(z), camera.focal_px)).collect());
+        let blur = |plane: &[f32]| match &sigmas {
+            Some(sigmas) => blur_image_varying(plane, w, h, sigmas),
+            None => blur_image(plane, w, h, lens.floor_px),
+        };
         let planes: Vec<Vec<f32>> = (0..3 * k)
             .into_par_iter()
             .map(|ck| {
                 let plane: Vec<f32> = (0..n).map(|i| radiance.data[i * 3 * k + ck]).collect();
-                blur_image(&plane, w, h, sigma)
+                blur(&plane)
             })
             .collect();
         for (ck, plane) in planes.iter().enumerate() {
@@ -204,7 +212,13 @@ pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &
                 radiance.data[i * 3 * k + ck] = *v;
             }
         }
-        standard = blur_image(&standard, w, h, sigma);
+        // The standard stands at the projector's look-at point.
+        let look_at = DVec3::from(s.projector.look_at_mm);
+        let standard_depth = camera.view_from_world(look_at).z;
+        let sigma = lens.sigma_px(standard_depth, camera.focal_px);
+        if sigma > 0.0 {
+            standard = blur_image(&standard, w, h, sigma);
+        }
         work.push(("defocus: camera planes blurred".into(), planes.len() as u64));
         lap("camera defocus", &mut timings);
     }
@@ -309,6 +323,51 @@ fn blur_image(plane: &[f32], w: u32, h: u32, sigma: f64) -> Vec<f32> {
     for x in 0..w {
         let column: Vec<f32> = (0..h).map(|y| rows[y * w + x]).collect();
         for (y, v) in gaussian_blur(&column, sigma).into_iter().enumerate() {
+            out[y * w + x] = v;
+        }
+    }
+    out
+}
+
+/// A `w x h` image through a blur that varies from pixel to pixel: each pixel's light
+/// spread by a Gaussian of its own `sigmas[i]` (defocus blurs what a point sends, so
+/// the spread is the source's), separably: along rows, then along columns with the
+/// sigma of the pixel the light reached. Light spread past the border is lost (the
+/// sensor ends there); a pixel's weights are normalised over its whole kernel.
+pub fn blur_image_varying(plane: &[f32], w: u32, h: u32, sigmas: &[f64]) -> Vec<f32> {
+    let (w, h) = (w as usize, h as usize);
+    let spread = |values: &mut dyn Iterator<Item = (f32, f64)>, len: usize| -> Vec<f32> {
+        let mut out = vec![0.0f64; len];
+        for (i, (v, sigma)) in values.enumerate() {
+            if v == 0.0 {
+                continue;
+            }
+            if sigma.is_nan() || sigma <= 0.0 {
+                out[i] += f64::from(v);
+                continue;
+            }
+            let reach = (4.0 * sigma).ceil() as i64;
+            let weights: Vec<f64> =
+                (-reach..=reach).map(|d| (-0.5 * (d as f64 / sigma).powi(2)).exp()).collect();
+            let total: f64 = weights.iter().sum();
+            for (d, wgt) in (-reach..=reach).zip(&weights) {
+                let j = i as i64 + d;
+                if (0..len as i64).contains(&j) {
+                    out[j as usize] += f64::from(v) * wgt / total;
+                }
+            }
+        }
+        out.into_iter().map(|v| v as f32).collect()
+    };
+    let mut rows = vec![0.0f32; w * h];
+    for y in 0..h {
+        let row = spread(&mut (0..w).map(|x| (plane[y * w + x], sigmas[y * w + x])), w);
+        rows[y * w..(y + 1) * w].copy_from_slice(&row);
+    }
+    let mut out = vec![0.0f32; w * h];
+    for x in 0..w {
+        let column = spread(&mut (0..h).map(|y| (rows[y * w + x], sigmas[y * w + x])), h);
+        for (y, v) in column.into_iter().enumerate() {
             out[y * w + x] = v;
         }
     }

@@ -206,8 +206,13 @@ mod tests {
             let medium =
                 Medium::from_rd_ld(0.2 + 0.02 * f64::from(k), 0.6 + 0.1 * f64::from(k), 1.3).unwrap();
             let profile = synthesize_profile(&medium, &StripePattern::default(), 3.0, 0.3).unwrap();
-            let input =
-                ProfileInput { rd: medium.rd(), pitch_mm: 0.3, profile: &profile, column_px: Some(3.0) };
+            let input = ProfileInput {
+                rd: medium.rd(),
+                pitch_mm: 0.3,
+                profile: &profile,
+                column_px: Some(3.0),
+                blur_px: 0.0,
+            };
             let fit = |t: &ScatterTable| format!("{:?}", fit_profile(t, &input, &FitOptions::default()));
             fit(a) == fit(b)
         });

@@ -47,6 +47,11 @@ flags! {
     INDIRECT_DOMINATES = 12, "indirect_dominates";
     /// The matched parameters do not form a valid medium (no estimate).
     NO_ESTIMATE = 13, "no_estimate";
+    /// `blur_px` negative or not finite (no estimate).
+    INVALID_BLUR = 14, "invalid_blur";
+    /// The optics' blur leaves under 5 % of the stripes' first harmonic: no shape left
+    /// to match (no estimate).
+    BLURRED_OUT = 15, "blurred_out";
 }
 
 impl FitFlags {

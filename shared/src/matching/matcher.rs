@@ -62,6 +62,10 @@ pub(super) struct Matcher<'t> {
     stamp: u32,
     /// The off-grid model's state.
     exact: exact::Exact,
+    /// The optics' transfer of harmonic `n` at index `n - 1` (all 1 when sharp).
+    transfer: Vec<f64>,
+    /// The optics' blur, projector pixels (0: sharp; the grid's stored forms then apply).
+    blur_px: f64,
 }
 
 impl<'t> Matcher<'t> {
@@ -87,7 +91,30 @@ impl<'t> Matcher<'t> {
             cache: vec![Column::default(); spec.ld_steps],
             stamp: 0,
             exact: exact::Exact::new(spec.harmonics, bins),
+            transfer: vec![1.0; spec.harmonics],
+            blur_px: 0.0,
         }
+    }
+
+    /// The optics' line spread for the next profile (Gaussian, `sigma_px` projector
+    /// pixels): every model harmonic `n` is multiplied by its transfer. A blurred model
+    /// is built harmonic by harmonic ([`exact`]): the stored forms hold the sharp one.
+    pub(super) fn set_blur(&mut self, sigma_px: f64) {
+        if sigma_px == self.blur_px {
+            return;
+        }
+        self.blur_px = sigma_px;
+        let per_period = 1.0 / f64::from(self.table.spec().stripes.period_px());
+        for (n, t) in self.transfer.iter_mut().enumerate() {
+            *t = crate::camera::defocus::gaussian_transfer(sigma_px, (n + 1) as f64 * per_period);
+        }
+        self.exact.invalidate();
+        self.invalidate_sums();
+    }
+
+    /// Whether the model is blurred (and so built harmonic by harmonic).
+    fn blurred(&self) -> bool {
+        self.blur_px > 0.0
     }
 
     /// Starts a profile: its row by `rd`, its readings, its projector coordinate
@@ -205,7 +232,13 @@ impl<'t> Matcher<'t> {
         if sums_stamp == self.stamp {
             return (dd, mm, md);
         }
-        let (mm, md) = if self.magnitudes > 0 { self.magnitude_sums(j as f64) } else { self.grid_sums(j) };
+        let (mm, md) = if self.magnitudes > 0 {
+            self.magnitude_sums(j as f64)
+        } else if self.blurred() {
+            self.exact_sums(j as f64)
+        } else {
+            self.grid_sums(j)
+        };
         (self.cache[j].sums, self.cache[j].sums_stamp) = ((mm, md), self.stamp);
         (dd, mm, md)
     }
@@ -256,7 +289,9 @@ impl<'t> Matcher<'t> {
     /// lower harmonic is empty or the pattern lacks two low harmonics.
     fn ratio_guess(&self) -> Option<f64> {
         let (a, b) = self.table.low_harmonics()?;
-        self.ratio_column(magnitude(self.data[a]), magnitude(self.data[b]))
+        // The table's ratio is the sharp model's: undo the blur's share of the data's.
+        let (ta, tb) = (self.transfer[a], self.transfer[b]);
+        self.ratio_column(magnitude(self.data[a]) / ta, magnitude(self.data[b]) / tb)
     }
 
     /// [`MatchDomain::HarmonicRatio`](super::MatchDomain::HarmonicRatio): the row of
@@ -275,7 +310,8 @@ impl<'t> Matcher<'t> {
             da = (da.0 + even * row[2 * a], da.1 + odd * row[2 * a + 1]);
             db = (db.0 + even * row[2 * b], db.1 + odd * row[2 * b + 1]);
         }
-        let (da, db) = (magnitude(da) / sum, magnitude(db) / sum);
+        // The table's ratio is the sharp model's: undo the blur's share of the data's.
+        let (da, db) = (magnitude(da) / sum / self.transfer[a], magnitude(db) / sum / self.transfer[b]);
         let x = self.ratio_column(da, db)?;
         // tau_a at (row, x), bilinear like every entry.
         let (i0, i1, f) = self.rows;

@@ -28,7 +28,7 @@ fn fit_with(
     column: Option<f64>,
     options: &FitOptions,
 ) -> ProfileFit {
-    let input = ProfileInput { rd, pitch_mm, profile, column_px: column };
+    let input = ProfileInput { rd, pitch_mm, profile, column_px: column, blur_px: 0.0 };
     fit_profile(table(channel), &input, options).unwrap()
 }
 
@@ -80,7 +80,7 @@ proptest! {
         let peak = profile.iter().cloned().fold(0.0, f64::max);
         let mut rng = XorShift::new(seed);
         profile.iter_mut().for_each(|v| *v += 0.02 * peak * rng.gaussian());
-        let input = ProfileInput { rd, pitch_mm: 0.3, profile: &profile, column_px: Some(u) };
+        let input = ProfileInput { rd, pitch_mm: 0.3, profile: &profile, column_px: Some(u), blur_px: 0.0 };
         let fast = fit_profile(table(channel), &input, &FitOptions::default()).unwrap();
         let exhaustive = FitOptions { coarse_step: 1, start: SearchStart::CoarseScan, ..FitOptions::default() };
         let full = fit_profile(table(channel), &input, &exhaustive).unwrap();
@@ -213,7 +213,7 @@ fn median_errors_with(noise_rel: f64, indirect_rel: f64, options: FitOptions) ->
         for v in &mut profile {
             *v += indirect_rel * mean + noise_rel * peak * rng.gaussian();
         }
-        let input = ProfileInput { rd, pitch_mm: 0.3, profile: &profile, column_px: Some(u) };
+        let input = ProfileInput { rd, pitch_mm: 0.3, profile: &profile, column_px: Some(u), blur_px: 0.0 };
         let e = fit_profile(table(channel), &input, &options).unwrap().estimate.unwrap();
         errs[0].push(rel(e.ld_mm, ld));
         errs[1].push(rel(e.sigma_a, truth.sigma_a()));
@@ -354,11 +354,11 @@ fn hard_cases_give_flags_not_numbers() {
     // profile is equally well explained by a smaller ld plus constant light: the
     // ambiguity is real, and shows in the estimated indirect light.
     let no_indirect = FitOptions { indirect: Indirect::Off, ..FitOptions::default() };
-    let input = ProfileInput { rd: 0.4, pitch_mm: 0.3, profile: &far, column_px: None };
+    let input = ProfileInput { rd: 0.4, pitch_mm: 0.3, profile: &far, column_px: None, blur_px: 0.0 };
     let f = fit_profile(table(Channel::R), &input, &no_indirect).unwrap();
     assert!(f.flags.contains(FitFlags::LD_AT_TABLE_MAX), "{f:?}");
     // Wrong length is the one error.
-    let short = ProfileInput { rd: 0.4, pitch_mm: 0.3, profile: &good[..39], column_px: None };
+    let short = ProfileInput { rd: 0.4, pitch_mm: 0.3, profile: &good[..39], column_px: None, blur_px: 0.0 };
     assert_eq!(
         fit_profile(table(Channel::R), &short, &FitOptions::default()),
         Err(WrongLength { expected: 40, got: 39 })
@@ -471,7 +471,8 @@ fn odd_and_even_periods_fit_back() {
         let truth = Medium::from_rd_ld(0.3, 1.2, 1.3).unwrap();
         for u in [0.0, 3.7, p as f64 - 0.4] {
             let profile = synthesize_profile(&truth, &stripes, u, 0.3).unwrap();
-            let input = ProfileInput { rd: 0.3, pitch_mm: 0.3, profile: &profile, column_px: Some(u) };
+            let input =
+                ProfileInput { rd: 0.3, pitch_mm: 0.3, profile: &profile, column_px: Some(u), blur_px: 0.0 };
             for options in [FitOptions::default(), RATIO] {
                 let f = fit_profile(&t, &input, &options).unwrap();
                 let ld = f.estimate.unwrap().ld_mm;
@@ -514,5 +515,92 @@ fn fits_do_not_depend_on_the_readings_scale() {
             assert_eq!(f.indirect, libm::ldexp(base.indirect, k), "2^{k}");
             assert_eq!((f.residual, f.confidence, f.flags), (base.residual, base.confidence, base.flags));
         }
+    }
+}
+
+/// A profile through a Gaussian blur of `sigma` projector pixels, in real space: the
+/// blurred pattern lights the point as the sharp one lights points `delta` away, so the
+/// reading is the sharp profile averaged over column offsets with the Gaussian's weights
+/// (Simpson's rule over +-5 sigma, steps of sigma / 4). Independent of the transfer the matcher uses.
+fn blurred_profile(truth: &Medium, u: f64, pitch: f64, sigma: f64) -> Vec<f64> {
+    let stripes = StripePattern::default();
+    if sigma == 0.0 {
+        return synthesize_profile(truth, &stripes, u, pitch).unwrap();
+    }
+    let steps = 40;
+    let h = 10.0 * sigma / f64::from(steps);
+    let mut out = vec![0.0; stripes.period_px() as usize];
+    let mut total = 0.0;
+    for i in 0..=steps {
+        let delta = -5.0 * sigma + f64::from(i) * h;
+        let simpson = if i == 0 || i == steps {
+            1.0
+        } else if i % 2 == 1 {
+            4.0
+        } else {
+            2.0
+        };
+        let w = simpson * libm::exp(-0.5 * (delta / sigma) * (delta / sigma));
+        let p = synthesize_profile(truth, &stripes, u + delta, pitch).unwrap();
+        out.iter_mut().zip(&p).for_each(|(o, v)| *o += w * v);
+        total += w;
+    }
+    out.iter_mut().for_each(|o| *o /= total);
+    out
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(12))]
+
+    /// Through a blur of up to 3 projector pixels, given its width, the fit recovers the
+    /// skin within 1.5 % in ld and 3 % in sigma_a (every domain and start that models
+    /// the blur: the whole profile with a known or estimated column, the magnitudes).
+    #[test]
+    fn recovers_skin_through_a_known_blur((channel, rd, ld) in skin_medium(), pitch in 0.2f64..0.5,
+                                          u in 0.0f64..40.0, sigma in 0.0f64..3.0, known in any::<bool>()) {
+        let truth = Medium::from_rd_ld(rd, ld, 1.3).unwrap();
+        let profile = blurred_profile(&truth, u, pitch, sigma);
+        let input = ProfileInput { rd, pitch_mm: pitch, profile: &profile, column_px: known.then_some(u), blur_px: sigma };
+        let f = fit_profile(table(channel), &input, &FitOptions::default()).unwrap();
+        let e = f.estimate.expect("an estimate");
+        prop_assert!(rel(e.ld_mm, ld) < 0.015, "ld {} vs {ld}, flags {:?}", e.ld_mm, f.flags);
+        prop_assert!(rel(e.sigma_a, truth.sigma_a()) < 0.03, "sigma_a {} vs {}", e.sigma_a, truth.sigma_a());
+        prop_assert!(f.indirect < 2e-3 * profile.iter().sum::<f64>() / 40.0, "indirect {}", f.indirect);
+    }
+}
+
+#[test]
+fn a_blur_the_fit_is_not_told_of_reads_as_translucency_and_the_told_one_does_not() {
+    // Skin1 green at the default rig's pitch, through 1.5 projector pixels of blur.
+    let truth = Medium::from_rd_ld(0.23, 1.37, 1.3).unwrap();
+    let profile = blurred_profile(&truth, 7.3, 0.3, 1.5);
+    let at = |blur_px: f64, options: &FitOptions| {
+        let input =
+            ProfileInput { rd: 0.23, pitch_mm: 0.3, profile: &profile, column_px: Some(7.3), blur_px };
+        fit_profile(table(Channel::G), &input, options).unwrap().estimate.unwrap().ld_mm
+    };
+    let magnitudes = FitOptions { domain: MatchDomain::Magnitudes { harmonics: 6 }, ..FitOptions::default() };
+    let minimum = FitOptions { indirect: Indirect::Minimum { rounds: 3 }, ..FitOptions::default() };
+    let ignored = at(0.0, &FitOptions::default());
+    assert!(ignored > 1.1 * 1.37, "an untold blur lengthens ld: {ignored}");
+    for options in [FitOptions::default(), magnitudes, minimum, RATIO] {
+        let told = at(1.5, &options);
+        assert!(rel(told, 1.37) < 0.02, "{:?}: {told}", options.domain);
+    }
+}
+
+#[test]
+fn blur_that_washes_out_the_stripes_or_is_not_a_width_is_flagged() {
+    let truth = Medium::from_rd_ld(0.3, 1.0, 1.3).unwrap();
+    let profile = synthesize_profile(&truth, &StripePattern::default(), 3.0, 0.3).unwrap();
+    for (blur_px, flag) in [
+        (20.0, FitFlags::BLURRED_OUT),
+        (f64::INFINITY, FitFlags::INVALID_BLUR),
+        (f64::NAN, FitFlags::INVALID_BLUR),
+        (-0.5, FitFlags::INVALID_BLUR),
+    ] {
+        let input = ProfileInput { rd: 0.3, pitch_mm: 0.3, profile: &profile, column_px: Some(3.0), blur_px };
+        let f = fit_profile(table(Channel::G), &input, &FitOptions::default()).unwrap();
+        assert!(f.estimate.is_none() && f.flags.contains(flag), "{blur_px}: {:?}", f.flags);
     }
 }

@@ -74,7 +74,8 @@ impl Matcher<'_> {
         for n in 1..=spec.harmonics {
             (rot_re, rot_im) = (rot_re * step_re - rot_im * step_im, rot_re * step_im + rot_im * step_re);
             let r = n % p;
-            let c = self.table.box_weights()[n - 1];
+            // The stripes' box weight, through the optics' blur.
+            let c = self.table.box_weights()[n - 1] * self.transfer[n - 1];
             if r == 0 || c == 0.0 {
                 continue; // a_n = 0 at multiples of P/gcd(P, w)
             }
@@ -193,9 +194,10 @@ impl Matcher<'_> {
         let p = self.table.spec().stripes.period_px() as usize;
         let weights = self.table.box_weights();
         let (mut mm, mut md) = (0.0, 0.0);
-        let terms = weights.iter().zip(&self.exact.tau).zip(&self.data_magnitude).take(count);
-        for (j, ((box_weight, tau), &d)) in terms.enumerate() {
-            let m = box_weight.abs() * tau;
+        let terms =
+            weights.iter().zip(&self.transfer).zip(&self.exact.tau).zip(&self.data_magnitude).take(count);
+        for (j, (((box_weight, transfer), tau), &d)) in terms.enumerate() {
+            let m = box_weight.abs() * transfer * tau;
             mm += bin_weight(j, p) * m * m;
             md += bin_weight(j, p) * m * d;
         }
@@ -207,12 +209,12 @@ impl Matcher<'_> {
         self.load_tau(found.x);
         let spec = *self.table.spec();
         let mut out = vec![0.0; spec.stripes.period_px() as usize];
-        let tau = &self.exact.tau;
+        let (tau, transfer) = (&self.exact.tau, &self.transfer);
         profile_from_transfer(
             &spec.stripes,
             self.column,
             spec.harmonics,
-            |n| if n == 0 { 1.0 } else { tau[n - 1] },
+            |n| if n == 0 { 1.0 } else { tau[n - 1] * transfer[n - 1] },
             &mut out,
         );
         let w = f64::from(spec.stripes.width_px());

@@ -1,0 +1,111 @@
+//! The optics' line spread at every pixel (docs/method.md section 4, "Defocus"): what the
+//! projector's and the camera's blur do to the stripes a pixel records, as one Gaussian
+//! across the stripes in projector pixels, which the matcher multiplies into the model
+//! harmonic by harmonic.
+//!
+//! The projector blurs the pattern it throws, by `sigma_p(d)` projector pixels at the
+//! lit point's distance `d` along its axis. The camera blurs the image it records, by
+//! `sigma_c(z)` camera pixels at depth `z`; across the stripes that is
+//! `sigma_c |grad u|` projector pixels, `grad u` the decoded projector coordinate's
+//! gradient over camera pixels (a 2-D Gaussian of `f(u(x))`, `u` locally linear, is a
+//! 1-D Gaussian in `u`). Gaussians add in variance:
+//! `sigma_u^2 = sigma_p(d)^2 + (sigma_c(z) |grad u|)^2`.
+
+use super::geometry::PixelGeometry;
+use dipolar_core::camera::{Defocus, Pinhole};
+
+/// The line spread across the stripes of every pixel with geometry, projector pixels
+/// (0 elsewhere, and everywhere when neither lens is known to blur).
+pub fn line_spread(
+    camera: &Pinhole,
+    projector: &Pinhole,
+    camera_lens: Option<Defocus>,
+    projector_lens: Option<Defocus>,
+    geometry: &[Option<PixelGeometry>],
+) -> Vec<f64> {
+    let (w, h) = (camera.width as usize, camera.height as usize);
+    if camera_lens.is_none() && projector_lens.is_none() {
+        return vec![0.0; geometry.len()];
+    }
+    let forward = projector.world_from_view_rotation.col(2);
+    let column = |x: usize, y: usize| geometry[y * w + x].as_ref().map(|g| g.column_px);
+    // |grad u| by central differences, one-sided at an edge of the decoded region.
+    let gradient = |x: usize, y: usize| -> Option<f64> {
+        let here = column(x, y)?;
+        let along = |back: Option<f64>, ahead: Option<f64>| match (back, ahead) {
+            (Some(b), Some(a)) => Some(0.5 * (a - b)),
+            (Some(b), None) => Some(here - b),
+            (None, Some(a)) => Some(a - here),
+            (None, None) => None,
+        };
+        let gx = along(
+            x.checked_sub(1).and_then(|x| column(x, y)),
+            (x + 1 < w).then(|| column(x + 1, y)).flatten(),
+        );
+        let gy = along(
+            y.checked_sub(1).and_then(|y| column(x, y)),
+            (y + 1 < h).then(|| column(x, y + 1)).flatten(),
+        );
+        let g = gx.unwrap_or(0.0).hypot(gy.unwrap_or(0.0));
+        (g.is_finite() && (gx.is_some() || gy.is_some())).then_some(g)
+    };
+    (0..geometry.len())
+        .map(|i| {
+            let Some(g) = &geometry[i] else { return 0.0 };
+            let projector_px = projector_lens.map_or(0.0, |lens| {
+                let distance = (g.position_mm - projector.position_mm).dot(forward);
+                lens.sigma_px(distance, projector.focal_px)
+            });
+            let camera_px = camera_lens.map_or(0.0, |lens| {
+                let across = gradient(i % w, i / w).unwrap_or(0.0);
+                lens.sigma_px(g.depth_mm, camera.focal_px) * across
+            });
+            let sigma = projector_px.hypot(camera_px);
+            if sigma.is_finite() { sigma } else { 0.0 }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec3;
+
+    fn geometry_of_plane(w: usize, h: usize, scale: f64) -> Vec<Option<PixelGeometry>> {
+        (0..w * h)
+            .map(|i| {
+                Some(PixelGeometry {
+                    position_mm: DVec3::new(0.0, 0.0, 600.0),
+                    normal: DVec3::NEG_Z,
+                    depth_mm: 600.0,
+                    pitch_mm: 0.3,
+                    irradiance: 1.0,
+                    cos_projector: 1.0,
+                    cos_camera: 1.0,
+                    discontinuity: false,
+                    column_px: scale * (i % w) as f64,
+                    facing_pitch_mm: 0.3,
+                })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn spreads_add_in_variance_and_the_camera_counts_in_projector_pixels() {
+        let camera =
+            Pinhole::look_at([8, 6], 30.0, DVec3::ZERO, DVec3::Z * 600.0, DVec3::NEG_Y, Default::default());
+        let projector = camera;
+        let g = geometry_of_plane(8, 6, 1.6);
+        let none = line_spread(&camera, &projector, None, None, &g);
+        assert!(none.iter().all(|s| *s == 0.0));
+        let both =
+            line_spread(&camera, &projector, Some(Defocus::constant(0.7)), Some(Defocus::constant(1.0)), &g);
+        // 1.6 projector pixels per camera pixel: 0.7 camera px is 1.12 projector px.
+        let want = 1.0f64.hypot(0.7 * 1.6);
+        assert!(both.iter().all(|s| (s - want).abs() < 1e-12), "{both:?}");
+        // A thin lens in focus at 600 mm adds nothing there.
+        let lens = Defocus { floor_px: 1.0, focus_mm: 600.0, aperture_mm: 20.0 };
+        let focused = line_spread(&camera, &projector, None, Some(lens), &g);
+        assert!(focused.iter().all(|s| (s - 1.0).abs() < 1e-12));
+    }
+}

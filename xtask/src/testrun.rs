@@ -1,0 +1,173 @@
+//! `cargo test --workspace`, with the test binaries run side by side.
+//!
+//! `cargo test` runs one test binary after another, and each binary's run is as long as
+//! its slowest test: the native library's (GigE Vision captures, serialised on one
+//! port) and the CLI's (the quick report, headless Chromium) are each about two minutes
+//! on two cores, mostly one long test beside idle threads. Run together they overlap
+//! (measured in docs/performance.md, "CI from nothing"). cargo-nextest does this and
+//! more, but building it from source would cost CI more than it saves; this is the
+//! part of it we need: build with cargo, then run every test binary as cargo would
+//! (in its package's directory), `JOBS` at a time, each one's output printed whole
+//! when it ends, and every failure named at the end. The doc tests run after, by cargo.
+
+use super::{Result, cargo, run};
+use std::path::PathBuf;
+use std::process::{Command, Output, Stdio};
+use std::sync::mpsc;
+use std::time::Instant;
+
+/// Test binaries run at once (each runs its tests on every core).
+const JOBS: usize = 2;
+
+/// A test binary cargo built, and the package directory it runs in.
+struct Binary {
+    executable: PathBuf,
+    package_dir: PathBuf,
+}
+
+/// Builds the workspace's tests, runs every test binary, then the doc tests. `env`:
+/// variables the tests see.
+pub fn workspace(env: &[(&str, &str)]) -> Result {
+    let mut build = cargo();
+    build.args(["test", "--workspace", "--no-run", "--message-format=json-render-diagnostics"]);
+    build.stdout(Stdio::piped()).stderr(Stdio::inherit());
+    let start = Instant::now();
+    eprintln!("\n==> cargo test --workspace --no-run");
+    let out = build.output().map_err(|e| format!("cargo test --no-run: cannot start: {e}"))?;
+    if !out.status.success() {
+        return Err(format!("building the tests failed ({})", out.status));
+    }
+    let binaries = binaries(&String::from_utf8_lossy(&out.stdout));
+    if binaries.is_empty() {
+        return Err("cargo test --no-run reported no test binaries".into());
+    }
+    eprintln!("    (built {} test binaries in {:.1} s)", binaries.len(), start.elapsed().as_secs_f64());
+    run_all(binaries, env)?;
+    let mut doc = cargo();
+    doc.args(["test", "--workspace", "--doc"]);
+    for (k, v) in env {
+        doc.env(k, v);
+    }
+    run(doc, "cargo test --workspace --doc")
+}
+
+/// The test executables of cargo's JSON messages (`compiler-artifact` with an
+/// `executable` and `"test":true` in its profile), largest first: the largest hold the
+/// most tests and start first.
+fn binaries(messages: &str) -> Vec<Binary> {
+    let mut found: Vec<(u64, Binary)> = messages
+        .lines()
+        .filter(|l| l.contains("\"reason\":\"compiler-artifact\"") && profile_is_test(l))
+        .filter_map(|l| {
+            let executable = PathBuf::from(string_field(l, "executable")?);
+            let manifest = PathBuf::from(string_field(l, "manifest_path")?);
+            let package_dir = manifest.parent()?.to_path_buf();
+            let size = std::fs::metadata(&executable).map(|m| m.len()).unwrap_or(0);
+            Some((size, Binary { executable, package_dir }))
+        })
+        .collect();
+    found.sort_by_key(|b| std::cmp::Reverse(b.0));
+    found.dedup_by(|a, b| a.1.executable == b.1.executable);
+    found.into_iter().map(|(_, b)| b).collect()
+}
+
+/// Whether the artifact was compiled as a test harness: `"test":true` in its `profile`
+/// object (its `target` has a `"test"` key of its own, whether tests are enabled).
+fn profile_is_test(line: &str) -> bool {
+    let Some(start) = line.find("\"profile\":{") else { return false };
+    let profile = &line[start..];
+    let profile = &profile[..profile.find('}').unwrap_or(profile.len())];
+    profile.contains("\"test\":true")
+}
+
+/// The string value of `"key":"..."` in one JSON line (cargo escapes only `"` and `\`
+/// in paths, which ours do not contain; a line with them is skipped).
+fn string_field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
+    let tag = format!("\"{key}\":\"");
+    let start = line.find(&tag)? + tag.len();
+    let rest = &line[start..];
+    let end = rest.find('"')?;
+    let value = &rest[..end];
+    (!value.contains('\\')).then_some(value)
+}
+
+/// Runs every binary, `JOBS` at a time; prints each one's output when it ends.
+fn run_all(binaries: Vec<Binary>, env: &[(&str, &str)]) -> Result {
+    let start = Instant::now();
+    let total = binaries.len();
+    eprintln!("\n==> {total} test binaries, {JOBS} at a time");
+    let (tx, rx) = mpsc::channel::<(String, f64, std::io::Result<Output>)>();
+    let mut queue = binaries.into_iter();
+    let mut running = 0;
+    let mut failed = Vec::new();
+    let spawn = |b: Binary, tx: mpsc::Sender<_>| {
+        let env: Vec<(String, String)> = env.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+        std::thread::spawn(move || {
+            let name = format!(
+                "{} ({})",
+                b.executable.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+                b.package_dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
+            );
+            let began = Instant::now();
+            let mut cmd = Command::new(&b.executable);
+            cmd.current_dir(&b.package_dir).envs(env);
+            let out = cmd.output();
+            let _ = tx.send((name, began.elapsed().as_secs_f64(), out));
+        });
+    };
+    for b in queue.by_ref().take(JOBS) {
+        spawn(b, tx.clone());
+        running += 1;
+    }
+    while running > 0 {
+        let (name, seconds, out) = rx.recv().map_err(|e| format!("test runner: {e}"))?;
+        running -= 1;
+        match out {
+            Ok(o) => {
+                let stdout = String::from_utf8_lossy(&o.stdout);
+                // The whole output of a failure; the summary line of a success.
+                if o.status.success() {
+                    let summary = stdout.lines().rfind(|l| l.starts_with("test result:")).unwrap_or("");
+                    eprintln!("    {name}: {summary} ({seconds:.1} s)");
+                } else {
+                    eprintln!("\n---- {name} FAILED ({}, {seconds:.1} s) ----", o.status);
+                    eprintln!("{stdout}{}", String::from_utf8_lossy(&o.stderr));
+                    failed.push(name);
+                }
+            }
+            Err(e) => {
+                eprintln!("    {name}: cannot start: {e}");
+                failed.push(name);
+            }
+        }
+        if let Some(b) = queue.next() {
+            spawn(b, tx.clone());
+            running += 1;
+        }
+    }
+    eprintln!("    ({total} test binaries: {:.1} s)", start.elapsed().as_secs_f64());
+    if failed.is_empty() { Ok(()) } else { Err(format!("tests failed in: {}", failed.join(", "))) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn test_executables_are_read_from_cargo_messages() {
+        let messages = concat!(
+            r#"{"reason":"compiler-artifact","package_id":"a","manifest_path":"/w/native/Cargo.toml","target":{"kind":["lib"]},"profile":{"opt_level":"2","test":true},"executable":"/w/target/debug/deps/dipolar-1"}"#,
+            "\n",
+            r#"{"reason":"compiler-artifact","manifest_path":"/w/native/Cargo.toml","target":{"kind":["bin"],"test":true},"profile":{"opt_level":"2","test":false},"executable":"/w/target/debug/dipolar"}"#,
+            "\n",
+            r#"{"reason":"compiler-artifact","manifest_path":"/w/shared/Cargo.toml","profile":{"test":true},"executable":null}"#,
+            "\n",
+            r#"{"reason":"build-finished","success":true}"#,
+        );
+        let found = binaries(messages);
+        assert_eq!(found.len(), 1, "only test executables");
+        assert_eq!(found[0].executable, PathBuf::from("/w/target/debug/deps/dipolar-1"));
+        assert_eq!(found[0].package_dir, PathBuf::from("/w/native"));
+        assert_eq!(string_field(r#"{"a":"x\"y"}"#, "a"), None, "escaped values are not guessed at");
+    }
+}
