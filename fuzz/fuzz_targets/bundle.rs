@@ -1,6 +1,4 @@
-//! Fuzz target: bundle (docs/robustness.md).
+//! Fuzz target: bundle (docs/robustness.md; the body is `dipolar_fuzz::bundle`).
 #![no_main]
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| {
-    let _ = dipolar_face::bundle::parse(data);
-});
+libfuzzer_sys::fuzz_target!(|data: &[u8]| dipolar_fuzz::bundle(data));

@@ -1,8 +1,4 @@
-//! Fuzz target: lights (docs/robustness.md).
+//! Fuzz target: lights (docs/robustness.md; the body is `dipolar_fuzz::lights`).
 #![no_main]
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| {
-    if let Ok(text) = std::str::from_utf8(data) {
-        let _ = dipolar::fuzz::lights(text);
-    }
-});
+libfuzzer_sys::fuzz_target!(|data: &[u8]| dipolar_fuzz::lights(data));

@@ -1,6 +1,4 @@
-//! Fuzz target: manifest (docs/robustness.md).
+//! Fuzz target: manifest (docs/robustness.md; the body is `dipolar_fuzz::manifest`).
 #![no_main]
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| {
-    let _ = dipolar::fuzz::manifest(data);
-});
+libfuzzer_sys::fuzz_target!(|data: &[u8]| dipolar_fuzz::manifest(data));

@@ -1,8 +1,4 @@
-//! Fuzz target: profile_line (docs/robustness.md).
+//! Fuzz target: profile_line (docs/robustness.md; the body is `dipolar_fuzz::profile_line`).
 #![no_main]
 
-libfuzzer_sys::fuzz_target!(init: { dipolar::fuzz::prepare_profile_line(); }, |data: &[u8]| {
-    if let Ok(text) = std::str::from_utf8(data) {
-        let _ = dipolar::fuzz::profile_line(text);
-    }
-});
+libfuzzer_sys::fuzz_target!(init: { dipolar_fuzz::prepare_profile_line(); }, |data: &[u8]| dipolar_fuzz::profile_line(data));

@@ -1,8 +1,4 @@
-//! Fuzz target: scene (docs/robustness.md).
+//! Fuzz target: scene (docs/robustness.md; the body is `dipolar_fuzz::scene`).
 #![no_main]
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| {
-    if let Ok(text) = std::str::from_utf8(data) {
-        let _ = dipolar::fuzz::scene(text);
-    }
-});
+libfuzzer_sys::fuzz_target!(|data: &[u8]| dipolar_fuzz::scene(data));

@@ -1,8 +1,4 @@
-//! Fuzz target: state (docs/robustness.md).
+//! Fuzz target: state (docs/robustness.md; the body is `dipolar_fuzz::state`).
 #![no_main]
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| {
-    if let Ok(text) = std::str::from_utf8(data) {
-        let _ = dipolar_web::state::State::parse(text);
-    }
-});
+libfuzzer_sys::fuzz_target!(|data: &[u8]| dipolar_fuzz::state(data));

@@ -127,11 +127,6 @@ fn setup() -> Result {
         }
     }
     ensure_capture_tools()?;
-    // The fuzz targets' libFuzzer (libfuzzer-sys) is C++, built even by `cargo check`.
-    let cxx = Command::new("c++").arg("--version").stdout(Stdio::null()).stderr(Stdio::null()).status();
-    if !cxx.is_ok_and(|s| s.success()) {
-        apt_install(&["g++"], "the fuzz targets' libFuzzer is C++")?;
-    }
     node_tools()
 }
 
@@ -249,13 +244,8 @@ fn test() -> Result {
         "warnings",
     ]);
     run(web, "dipolar-web and dipolar-gpu (WebGPU) for wasm32, clippy -D warnings")?;
-    // The fuzz targets still build against the entry points (fuzzing itself: `xtask fuzz`).
-    // Same target directory and dev profile as the workspace: the dependencies clippy
-    // checked are not checked again.
-    let mut fuzz_targets = cargo();
-    fuzz_targets.args(["check", "--quiet", "--manifest-path"]).arg(root().join("fuzz/Cargo.toml"));
-    fuzz_targets.arg("--target-dir").arg(target_dir());
-    run(fuzz_targets, "the fuzz targets build (cargo check)")?;
+    // The fuzz targets' bodies (`fuzz/src/lib.rs`) are a workspace crate: clippy above
+    // checked them, the tests run them (fuzzing itself: `xtask fuzz`).
     // The browser test (tests/cli.rs) loads the release viewer from www/pkg.
     self::web()?;
     let mut doc = cargo();
@@ -327,6 +317,11 @@ const FUZZ_TARGETS: [&str; 6] = ["bundle", "state", "scene", "lights", "manifest
 fn fuzz(seconds: Option<&str>, only: &[String]) -> Result {
     let seconds: u32 =
         seconds.unwrap_or("60").parse().map_err(|_| "fuzz SECONDS: a whole number".to_string())?;
+    // libFuzzer (libfuzzer-sys) is C++.
+    let cxx = Command::new("c++").arg("--version").stdout(Stdio::null()).stderr(Stdio::null()).status();
+    if !cxx.is_ok_and(|s| s.success()) {
+        apt_install(&["g++"], "the fuzz targets' libFuzzer is C++")?;
+    }
     if output(Command::new("cargo").args(["fuzz", "--version"])).is_none() {
         let mut install = Command::new("cargo");
         install.args(["install", "cargo-fuzz", "--locked"]);
@@ -347,7 +342,17 @@ fn fuzz(seconds: Option<&str>, only: &[String]) -> Result {
         let mut cmd = Command::new("cargo");
         cmd.current_dir(&fuzz_dir)
             .env("RUSTC_BOOTSTRAP", "1")
-            .args(["fuzz", "run", target, "--sanitizer", "none", "--release", "--"])
+            .args([
+                "fuzz",
+                "run",
+                target,
+                "--features",
+                "libfuzzer",
+                "--sanitizer",
+                "none",
+                "--release",
+                "--",
+            ])
             .arg(format!("-max_total_time={seconds}"))
             .arg(format!("-max_len={max_len}"))
             .args(["-print_final_stats=1", "-rss_limit_mb=4096", "-timeout=10"])
