@@ -41,7 +41,7 @@ fn stages(c: &mut Criterion) {
     let dir = capture();
     let manifest = validate(&dir).expect("a valid capture");
     let sequence = manifest.sequence().expect("its sequence");
-    let merged = load_and_merge(&dir, &manifest, true).expect("merge");
+    let merged = load_and_merge(&dir, &manifest, true, true).expect("merge");
     let cols = columns(&merged, &sequence);
     let camera = manifest.camera.pinhole.pinhole();
     let projector = manifest.projector.pinhole.pinhole();
@@ -53,7 +53,7 @@ fn stages(c: &mut Criterion) {
     g.sample_size(10);
     g.throughput(Throughput::Elements(pixels));
     g.bench_function("load_and_hdr_merge", |b| {
-        b.iter(|| load_and_merge(black_box(&dir), &manifest, true).unwrap())
+        b.iter(|| load_and_merge(black_box(&dir), &manifest, true, true).unwrap())
     });
     g.bench_function("decode_structured_light", |b| b.iter(|| columns(black_box(&merged), &sequence)));
     g.bench_function("triangulate", |b| {

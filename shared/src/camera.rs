@@ -9,9 +9,11 @@
 //! and lens distortion ([`Distortion`]): pixel = centre + (fx, fy) * distort(X/Z, Y/Z).
 
 pub mod defocus;
+pub mod falloff;
 pub mod lens;
 
 pub use defocus::Defocus;
+pub use falloff::Falloff;
 pub use lens::Distortion;
 
 use glam::{DMat3, DVec2, DVec3};

@@ -163,13 +163,16 @@ pub fn solve(
             bit_depth,
             black_level: 0.0,
             channels: vec!["R".into(), "G".into(), "B".into()],
-            // Calibration does not measure blur (yet): a rig file may be given one by hand.
+            // Calibration measures neither blur nor brightness falloff (yet): a rig file
+            // may be given them by hand.
             defocus: None,
+            falloff: None,
         },
         projector: ProjectorCalibration {
             pinhole: pinhole(&projector.intrinsics, projector_size, columns, projector_position),
             black_level: 0.0,
             defocus: None,
+            falloff: None,
         },
         reflectance_standard,
         reflectance_standard_plane: Plane {

@@ -109,6 +109,9 @@ pub struct CameraCalibration {
     /// The lens's blur (version 3; none: sharp, or not known).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub defocus: Option<DefocusRecord>,
+    /// Brightness across the image (version 3; none: uniform, or not known).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub falloff: Option<FalloffRecord>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -121,6 +124,9 @@ pub struct ProjectorCalibration {
     /// The lens's blur (version 3; none: sharp, or not known).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub defocus: Option<DefocusRecord>,
+    /// Brightness across the image (version 3; none: uniform, or not known).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub falloff: Option<FalloffRecord>,
 }
 
 /// A lens's blur as the capture and rig files record it: the thin-lens model of
@@ -151,6 +157,30 @@ impl DefocusRecord {
             focus_mm: self.focus_mm,
             aperture_mm: self.aperture_mm,
         }
+    }
+}
+
+/// Brightness across an image as the capture and rig files record it: the radial model
+/// of `dipolar_core::camera::falloff` (a projector's falloff, a camera's vignetting).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FalloffRecord {
+    /// Fraction of the light lost at the image's farthest corner, 0 to 0.95.
+    pub corner: f64,
+    /// With the natural `cos^4` falloff on top (a camera lens).
+    #[serde(default)]
+    pub natural: bool,
+}
+
+impl FalloffRecord {
+    /// The record of `f`.
+    pub fn of(f: dipolar_core::camera::Falloff) -> Self {
+        Self { corner: f.corner, natural: f.natural }
+    }
+
+    /// The model it records.
+    pub fn falloff(&self) -> dipolar_core::camera::Falloff {
+        dipolar_core::camera::Falloff { corner: self.corner, natural: self.natural }
     }
 }
 
@@ -288,8 +318,12 @@ pub fn validate_with(dir: &Path, contents: Contents) -> Result<Manifest> {
             }
         }
     }
-    if m.format != FORMAT && (m.camera.defocus.is_some() || m.projector.defocus.is_some()) {
-        bail!("{}", at(&format!("defocus is a {FORMAT} key; this manifest says {}", m.format)));
+    let optics = [m.camera.defocus.is_some(), m.projector.defocus.is_some()]
+        .into_iter()
+        .chain([m.camera.falloff.is_some(), m.projector.falloff.is_some()])
+        .any(|present| present);
+    if m.format != FORMAT && optics {
+        bail!("{}", at(&format!("defocus and falloff are {FORMAT} keys; this manifest says {}", m.format)));
     }
     // The calibration is a rig file's: one set of checks for both.
     let rig = rig::Rig {

@@ -71,11 +71,14 @@ impl Rig {
                 black_level: s.camera.black_level,
                 channels: vec!["R".into(), "G".into(), "B".into()],
                 defocus: lens(s.camera.defocus()),
+                falloff: (s.effects.vignetting).then(|| super::FalloffRecord::of(s.camera.vignetting())),
             },
             projector: ProjectorCalibration {
                 pinhole: pinhole(&s.projector.view()),
                 black_level: if s.effects.projector_black { s.projector.black_level } else { 0.0 },
                 defocus: lens(s.projector.defocus()),
+                falloff: (s.effects.falloff && !s.projector.falloff().is_flat())
+                    .then(|| super::FalloffRecord::of(s.projector.falloff())),
             },
             reflectance_standard: s.capture.reflectance_standard,
             reflectance_standard_plane: Plane { point_mm: look_at.to_array(), normal: normal.to_array() },
@@ -108,6 +111,18 @@ impl Rig {
                 "format \"{}\": this build reads {RIG_FORMAT}, {RIG_FORMAT_V2} and {RIG_FORMAT_V1}",
                 self.format
             );
+        }
+        for (name, f) in [("camera", &self.camera.falloff), ("projector", &self.projector.falloff)] {
+            let Some(f) = f else { continue };
+            if self.format != RIG_FORMAT {
+                bail!("{name}.falloff is a {RIG_FORMAT} key; this file says {}", self.format);
+            }
+            if !f.falloff().is_valid() {
+                bail!(
+                    "{name}.falloff.corner {}: the fraction of light lost at the corners, 0 to 0.95",
+                    f.corner
+                );
+            }
         }
         for (name, d) in [("camera", &self.camera.defocus), ("projector", &self.projector.defocus)] {
             let Some(d) = d else { continue };

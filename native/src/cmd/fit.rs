@@ -56,8 +56,8 @@ pub struct Args {
     /// Use only the first exposure of each pattern (no HDR merge; saturated pixels are masked).
     #[arg(long)]
     no_hdr: bool,
-    /// Take the stripes as sharp: ignore the lens blur the capture records (v3 manifests'
-    /// `defocus`), to measure what modelling it buys.
+    /// Ignore the optics the capture records (v3 manifests' `defocus` and `falloff`):
+    /// stripes taken as sharp and light as uniform, to measure what modelling them buys.
     #[arg(long)]
     no_optics: bool,
     /// What each pixel's stripe profile is matched on: "profile" (every reading, least

@@ -128,8 +128,11 @@ fn merge_exposures(dir: &Path, m: &Manifest, files: &[&str]) -> Result<MergedPat
 
 /// Loads and merges every pattern of the capture in `dir` (validated manifest `m`);
 /// with `hdr` off only the first exposure of each pattern is used (to measure what
-/// merging buys; the reflectance standard is merged regardless).
-pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool) -> Result<Merged> {
+/// merging buys; the reflectance standard is merged regardless). With `flat_field`,
+/// the brightness falloff the capture records is divided out: the camera's vignetting
+/// from every image and the standard, the projector's from the irradiance the standard
+/// received (the fit's geometry divides the face's by it).
+pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool, flat_field: bool) -> Result<Merged> {
     let [w, h] = m.camera.pinhole.resolution;
     let n = (w * h) as usize;
     let images = m.sequence()?.images();
@@ -145,7 +148,7 @@ pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool) -> Result<Merged> {
         .collect::<Result<_>>()?;
     // The standard is a calibration: always merged (at the long exposure alone it clips).
     let standard_files: Vec<&str> = m.standard_frames.iter().map(|f| f.file.as_str()).collect();
-    let standard = merge_exposures(dir, m, &standard_files)?;
+    let mut standard = merge_exposures(dir, m, &standard_files)?;
     // Unreadable standard pixels: left out of the gain like saturated ones.
     let mut standard_saturated = vec![false; n];
     for &i in standard.saturated.iter().chain(&standard.non_finite) {
@@ -159,7 +162,21 @@ pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool) -> Result<Merged> {
         pattern.non_finite.iter().for_each(|&i| non_finite[i as usize] = true);
         data.push(pattern.image);
     }
-    let gain = standard_gain(m, &standard.image, &standard_saturated)?;
+    // The camera's vignetting, per pixel (1 without a recorded one).
+    let vignetting: Option<Vec<f32>> = m.camera.falloff.filter(|_| flat_field).map(|f| {
+        let (falloff, cam) = (f.falloff(), m.camera.pinhole.pinhole());
+        (0..n)
+            .map(|i| {
+                let px = glam::DVec2::new(f64::from(i as u32 % w) + 0.5, f64::from(i as u32 / w) + 0.5);
+                falloff.relative(&cam, px) as f32
+            })
+            .collect()
+    });
+    if let Some(v) = &vignetting {
+        standard.image.iter_mut().zip(v).for_each(|(p, v)| p.iter_mut().for_each(|x| *x /= v));
+    }
+    let projector_falloff = m.projector.falloff.filter(|_| flat_field).map(|f| f.falloff());
+    let gain = standard_gain(m, &standard.image, &standard_saturated, projector_falloff)?;
     // Less the projector's black image (its light where it shows black, over the share
     // `1 - b` of its range the patterns modulate), over the camera's gain: one pass per
     // image, the images in parallel.
@@ -175,6 +192,9 @@ pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool) -> Result<Merged> {
                 };
                 p[c] = (f64::from(v) * per_gain[c]) as f32;
             }
+            if let Some(vignetting) = &vignetting {
+                p.iter_mut().for_each(|x| *x /= vignetting[i]);
+            }
         }
     });
     Ok(Merged { width: w, height: h, images, data, saturated, non_finite, gain })
@@ -183,7 +203,13 @@ pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool) -> Result<Merged> {
 /// The camera's gain per channel: median over the standard's pixels of its reading over
 /// `rho E_std(x)`, with `E = cos(theta) / d^2` (unit distance; the fit uses the same).
 /// The median, not the mean: a few broken or hot pixels must not rescale every reading.
-fn standard_gain(m: &Manifest, standard: &[[f32; 3]], saturated: &[bool]) -> Result<[f64; 3]> {
+/// `falloff`: the projector's brightness across its image, which lit the standard too.
+fn standard_gain(
+    m: &Manifest,
+    standard: &[[f32; 3]],
+    saturated: &[bool],
+    falloff: Option<dipolar_core::camera::Falloff>,
+) -> Result<[f64; 3]> {
     let cam = m.camera.pinhole.pinhole();
     let projector = DVec3::from(m.projector.pinhole.position_mm);
     let plane = m.reflectance_standard_plane;
@@ -205,7 +231,8 @@ fn standard_gain(m: &Manifest, standard: &[[f32; 3]], saturated: &[bool]) -> Res
         }
         let to_projector = projector - p;
         let d2 = to_projector.length_squared();
-        let e = normal.dot(to_projector / d2.sqrt()).max(0.0) / d2;
+        let brightness = falloff.map_or(1.0, |f| f.relative(&proj, q));
+        let e = brightness * normal.dot(to_projector / d2.sqrt()).max(0.0) / d2;
         if e <= 0.0 || reading.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
             continue;
         }

@@ -68,7 +68,7 @@ pub fn fit_capture(
     lap("verify (checksums, sizes, order)", &mut timings);
     progress.stage("loading and merging exposures", 1);
     let mut manifest = manifest;
-    let mut merged: Merged = hdr::load_and_merge(dir, &manifest, compensation.hdr)?;
+    let mut merged: Merged = hdr::load_and_merge(dir, &manifest, compensation.hdr, compensation.optics)?;
     lap("load and HDR merge", &mut timings);
     // A camera with a lens: from here on, the ideal pinhole's images (and the face's
     // camera is that pinhole).
@@ -86,7 +86,11 @@ pub fn fit_capture(
     progress.stage("triangulating", 1);
     let camera = manifest.camera.pinhole.pinhole();
     let projector = manifest.projector.pinhole.pinhole();
-    let geometry = geometry::triangulate(&camera, &projector, sequence.stripes.orientation(), &columns);
+    let mut geometry = geometry::triangulate(&camera, &projector, sequence.stripes.orientation(), &columns);
+    if let (true, Some(falloff)) = (compensation.optics, manifest.projector.falloff) {
+        // The projector's falloff where it lit each point: part of the irradiance.
+        optics::dim_by_falloff(&mut geometry, &projector, falloff.falloff());
+    }
     lap("geometry", &mut timings);
     progress.stage("lookup tables", 1);
     let tables = crate::tables::build_channels_cached(sequence.stripes, eta, model)?;

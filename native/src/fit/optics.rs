@@ -10,9 +10,13 @@
 //! gradient over camera pixels (a 2-D Gaussian of `f(u(x))`, `u` locally linear, is a
 //! 1-D Gaussian in `u`). Gaussians add in variance:
 //! `sigma_u^2 = sigma_p(d)^2 + (sigma_c(z) |grad u|)^2`.
+//!
+//! And the projector's brightness falloff where it lit each point, which is part of the
+//! irradiance the fit divides by ([`dim_by_falloff`]); the camera's vignetting is divided
+//! out of the images when they are merged (`hdr.rs`).
 
 use super::geometry::PixelGeometry;
-use dipolar_core::camera::{Defocus, Pinhole};
+use dipolar_core::camera::{Defocus, Falloff, Pinhole};
 
 /// The line spread across the stripes of every pixel with geometry, projector pixels
 /// (0 elsewhere, and everywhere when neither lens is known to blur).
@@ -64,6 +68,17 @@ pub fn line_spread(
             if sigma.is_finite() { sigma } else { 0.0 }
         })
         .collect()
+}
+
+/// Multiplies each pixel's irradiance by the projector's relative brightness where it
+/// lit the pixel's point (the point projected into the projector; unchanged where it
+/// projects nowhere).
+pub fn dim_by_falloff(geometry: &mut [Option<PixelGeometry>], projector: &Pinhole, falloff: Falloff) {
+    for g in geometry.iter_mut().flatten() {
+        if let Some(q) = projector.project(g.position_mm) {
+            g.irradiance *= falloff.relative(projector, q);
+        }
+    }
 }
 
 #[cfg(test)]

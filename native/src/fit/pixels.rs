@@ -23,7 +23,8 @@ pub struct Compensation {
     pub angle_aware_pitch: bool,
     /// Merge all exposures (off: the first exposure only).
     pub hdr: bool,
-    /// Model the optics' blur the capture records (off: stripes taken as sharp).
+    /// Model the optics the capture records: blur, projector falloff, vignetting (off:
+    /// sharp stripes and uniform light, as before captures recorded them).
     pub optics: bool,
     /// The core's fit options (indirect handling among them).
     pub options: FitOptions,

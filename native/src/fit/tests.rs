@@ -417,58 +417,74 @@ fn lens_distortion_is_undone_before_the_fit() {
     );
 }
 
+/// The default rig at 320 x 240 with subsurface and `effects`, `camera` and `projector`
+/// keys added after `exposure_gain` and the projector's `black_level`.
+fn scene_with_optics(effects: &str, camera: &str, projector: &str) -> LoadedScene {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
+    let text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
+    let mut text =
+        text.split("[effects]").next().unwrap().replace("resolution = [640, 480]", "resolution = [320, 240]");
+    for (anchor, keys) in [("exposure_gain = 2.0", camera), ("black_level = 0.002", projector)] {
+        assert!(text.contains(anchor), "default.toml says {anchor}");
+        text = text.replacen(anchor, &format!("{anchor}\n{keys}"), 1);
+    }
+    scene::parse(&format!("{text}\n[effects]\nsubsurface = true\n{effects}\n"), &dir.join("x.toml")).unwrap()
+}
+
 #[test]
-fn a_thin_lens_blur_the_capture_records_is_modelled_and_old_captures_fit_as_sharp() {
-    // Both lenses: the floor of default.toml (projector 1 px, camera 0.7 px) at 600 mm
-    // and a 10 mm pupil, so the blur varies across the head (about 1 to 1.6 projector px).
-    let lenses = || {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
-        let text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
-        let text = text
-            .split("[effects]")
-            .next()
-            .unwrap()
-            .replace("resolution = [640, 480]", "resolution = [320, 240]");
-        let mut text = text;
-        for anchor in ["exposure_gain = 2.0", "black_level = 0.002"] {
-            assert!(text.contains(anchor), "default.toml says {anchor}");
-            text = text.replacen(anchor, &format!("{anchor}\nfocus_mm = 600.0\naperture_mm = 10.0"), 1);
-        }
-        scene::parse(&format!("{text}\n[effects]\nsubsurface = true\ndefocus = true\n"), &dir.join("x.toml"))
-            .unwrap()
-    };
+fn optics_the_capture_records_are_modelled_and_ignoring_them_costs_what_it_did() {
     let sharp =
         simulate_and_fit("sharp", scene_with("subsurface = true", "female"), &Compensation::default());
-    let blurred = lenses();
-    assert!(blurred.scene.camera.defocus().aperture_mm > 0.0);
-    let (dir, scene, sim) = simulate_capture("thin-lens", blurred);
-    let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("capture.json")).unwrap()).unwrap();
-    assert_eq!(manifest["projector"]["defocus"]["aperture_mm"], 10.0, "the capture records the lens");
-    let fit = |optics: bool| {
-        let compensation = Compensation { optics, ..Compensation::default() };
-        let face = fit_capture(&dir, 1.3, dipolar_core::Model::Dipole, &compensation, &()).unwrap();
-        Run { scene: scene.clone(), sim: sim.clone(), face }
-    };
-    let (modelled, ignored) = (fit(true), fit(false));
     let ld = |run: &Run| median_errors(run, |f| f.ld_mm, &run.sim.truth.ld_mm);
     let sigma_a = |run: &Run| median_errors(run, |f| f.sigma_a, &run.sim.truth.sigma_a);
-    let (base, with, without) = (ld(&sharp), ld(&modelled), ld(&ignored));
-    let (base_a, with_a) = (sigma_a(&sharp), sigma_a(&modelled));
-    eprintln!("median ld error: sharp {base:.4?}, blur modelled {with:.4?}, not modelled {without:.4?}");
-    for c in 0..3 {
-        assert!(without[c] > 0.2, "channel {c}: an unmodelled blur lengthens ld: {:.3}", without[c]);
-        assert!(
-            with[c] < 1.6 * base[c] + 0.003,
-            "channel {c}: ld {:.4} modelled vs {:.4} sharp",
-            with[c],
-            base[c]
+    let (base, base_a) = (ld(&sharp), sigma_a(&sharp));
+    // Both lenses blurred as default.toml's floors (projector 1 px, camera 0.7 px) at
+    // 600 mm with 10 mm pupils: 1 to 1.6 projector px across the head. Then a projector
+    // 30 % dimmer at its corners and a camera vignetting (cos^4 and 20 %).
+    let lens = "focus_mm = 600.0\naperture_mm = 10.0";
+    for (name, scene, key, unmodelled) in [
+        ("thin-lens", scene_with_optics("defocus = true", lens, lens), "defocus", 0.2),
+        (
+            "flat-field",
+            scene_with_optics(
+                "falloff = true\nvignetting = true",
+                "vignetting_corner = 0.2",
+                "falloff_corner = 0.3",
+            ),
+            "falloff",
+            0.02,
+        ),
+    ] {
+        let (dir, scene, sim) = simulate_capture(name, scene);
+        let manifest: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("capture.json")).unwrap()).unwrap();
+        assert!(manifest["projector"][key].is_object(), "{name}: the capture records the projector's {key}");
+        let fit = |optics: bool| {
+            let compensation = Compensation { optics, ..Compensation::default() };
+            let face = fit_capture(&dir, 1.3, dipolar_core::Model::Dipole, &compensation, &()).unwrap();
+            Run { scene: scene.clone(), sim: sim.clone(), face }
+        };
+        let (modelled, ignored) = (fit(true), fit(false));
+        let (with, without, with_a, without_a) =
+            (ld(&modelled), ld(&ignored), sigma_a(&modelled), sigma_a(&ignored));
+        eprintln!(
+            "{name}: median ld error sharp {base:.4?}, modelled {with:.4?}, not {without:.4?}; sigma_a {base_a:.4?}, {with_a:.4?}, {without_a:.4?}"
         );
-        assert!(
-            with_a[c] < 1.6 * base_a[c] + 0.005,
-            "channel {c}: sigma_a {:.4} vs {:.4}",
-            with_a[c],
-            base_a[c]
-        );
+        for c in 0..3 {
+            let worst = without[c].max(without_a[c]);
+            assert!(worst > unmodelled, "{name} channel {c}: unmodelled optics cost {worst:.3}");
+            assert!(
+                with[c] < 1.6 * base[c] + 0.003,
+                "{name} channel {c}: ld {:.4} vs {:.4} sharp",
+                with[c],
+                base[c]
+            );
+            assert!(
+                with_a[c] < 1.6 * base_a[c] + 0.005,
+                "{name} channel {c}: sigma_a {:.4} vs {:.4}",
+                with_a[c],
+                base_a[c]
+            );
+        }
     }
 }

@@ -13,21 +13,31 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
-/// The effects of the default scene, each switched off in turn (and two it leaves off,
-/// switched on).
-const VARIANTS: [(&str, &str, &str); 9] = [
-    ("every effect of default.toml", "", ""),
-    ("without indirect light", "indirect = true", "indirect = false"),
-    ("without shadows", "shadows = true", "shadows = false"),
-    ("without noise", "noise = true", "noise = false"),
-    ("without saturation", "saturation = true", "saturation = false"),
-    ("without projector black level", "projector_black = true", "projector_black = false"),
-    ("with specular leak (5 %)", "specular_leak = 0.0", "specular_leak = 0.05"),
-    ("with defocus", "defocus = false", "defocus = true"),
+/// The effects of the default scene, each switched off in turn (and those it leaves off,
+/// switched on): name, the text replaced, its replacement, and keys added to the camera
+/// and the projector.
+const VARIANTS: [(&str, &str, &str, &str, &str); 10] = [
+    ("every effect of default.toml", "", "", "", ""),
+    ("without indirect light", "indirect = true", "indirect = false", "", ""),
+    ("without shadows", "shadows = true", "shadows = false", "", ""),
+    ("without noise", "noise = true", "noise = false", "", ""),
+    ("without saturation", "saturation = true", "saturation = false", "", ""),
+    ("without projector black level", "projector_black = true", "projector_black = false", "", ""),
+    ("with specular leak (5 %)", "specular_leak = 0.0", "specular_leak = 0.05", "", ""),
+    ("with defocus", "defocus = false", "defocus = true", "", ""),
     (
         "with defocus and depth of field (10 mm pupils, in focus at 600 mm)",
         "defocus = false",
         "defocus = true",
+        "focus_mm = 600.0\naperture_mm = 10.0",
+        "focus_mm = 600.0\naperture_mm = 10.0",
+    ),
+    (
+        "with projector falloff (30 % at the corners) and camera vignetting (cos^4 and 20 %)",
+        "defocus = false",
+        "defocus = false\nfalloff = true\nvignetting = true",
+        "vignetting_corner = 0.2",
+        "falloff_corner = 0.3",
     ),
 ];
 
@@ -50,9 +60,10 @@ pub fn leaving_effects_out(r: &mut Report, quick: bool) -> Result<()> {
          left out of tests of the rest. Defocus (projector 1 px, camera 0.7 px; the camera's \
          blur is in camera pixels: 0.7 px is {} mm on the face at this size) is recorded in \
          the capture (`defocus`, `docs/capture-format.md`) and modelled by the fit, harmonic \
-         by harmonic; each blurred capture is fitted again with the stripes taken as sharp \
-         (`--no-optics`), what the fit did before it modelled the optics. **Fit**: the whole \
-         `dipolar fit`.\n\n\
+         by harmonic; so are the projector's falloff and the camera's vignetting (`falloff`), \
+         divided out of the irradiance and the images. Each such capture is fitted again \
+         with the optics ignored (`--no-optics`), what the fit did before it modelled them. \
+         **Fit**: the whole `dipolar fit`.\n\n\
          | scene | simulation | its stages | fit | median ld | median sigma_a | median sigma_s' | fitted pixels |\n\
          |---|---|---|---|---|---|---|---|",
         rayon::current_num_threads(),
@@ -62,25 +73,25 @@ pub fn leaving_effects_out(r: &mut Report, quick: bool) -> Result<()> {
     // Quick (the CLI test's smoke run): the baseline and two variants, enough to show
     // every column is computed.
     let variants = VARIANTS.iter().filter(|(name, ..)| {
-        !quick || name.starts_with("every") || name.contains("indirect") || name.contains("defocus")
+        !quick
+            || name.starts_with("every")
+            || name.contains("indirect")
+            || name.starts_with("with defocus and")
     });
-    for &(name, from, to) in variants {
+    for &(name, from, to, camera_keys, projector_keys) in variants {
         if !text.contains(from) {
             anyhow::bail!("default.toml no longer says {from:?}: update report/effects.rs");
         }
         let mut scene_text = if from.is_empty() { text.clone() } else { text.replace(from, to) };
-        if name.contains("depth of field") {
-            // Both lenses: a 10 mm pupil in focus at the look-at distance.
-            for anchor in ["exposure_gain = 2.0", "black_level = 0.002"] {
-                if !scene_text.contains(anchor) {
-                    anyhow::bail!("default.toml no longer says {anchor:?}: update report/effects.rs");
-                }
-                scene_text = scene_text.replacen(
-                    anchor,
-                    &format!("{anchor}\nfocus_mm = 600.0\naperture_mm = 10.0"),
-                    1,
-                );
+        for (anchor, keys) in [("exposure_gain = 2.0", camera_keys), ("black_level = 0.002", projector_keys)]
+        {
+            if keys.is_empty() {
+                continue;
             }
+            if !scene_text.contains(anchor) {
+                anyhow::bail!("default.toml no longer says {anchor:?}: update report/effects.rs");
+            }
+            scene_text = scene_text.replacen(anchor, &format!("{anchor}\n{keys}"), 1);
         }
         let s = scene::parse(&scene_text, &dir.join("default.toml"))?;
         let mesh = s.load_mesh()?;
@@ -99,17 +110,18 @@ pub fn leaving_effects_out(r: &mut Report, quick: bool) -> Result<()> {
             n if n.contains("shadows") => "visibility is traced either way; off peels depth layers".into(),
             n if n.contains("specular") => format!("specular leak {:.2} s", stage(&sim.timings, "specular")),
             n if n.contains("defocus") => format!("defocus {:.2} s", stage(&sim.timings, "defocus")),
+            n if n.contains("falloff") => format!("vignetting {:.2} s", stage(&sim.timings, "vignetting")),
             n if n.contains("every") => format!("subsurface {:.2} s", stage(&sim.timings, "subsurface")),
             _ => "inside camera formation and frames".into(),
         };
         let capture = std::env::temp_dir().join(format!("dipolar-report-effects-{}", std::process::id()));
         crate::capture::write::write_simulated(&capture, &dir.join("default.toml"), &s, &mut sim, &())?;
-        // Blurred captures are also fitted as if the stripes were sharp: what modelling
-        // the optics buys.
-        let blurred = name.contains("defocus");
+        // Captures with optics are also fitted as if the stripes were sharp and the light
+        // uniform: what modelling the optics buys.
+        let optics = name.contains("defocus") || name.contains("falloff");
         let fits = [(name.to_string(), true)]
             .into_iter()
-            .chain(blurred.then(|| (format!("{name}, blur not modelled (`--no-optics`)"), false)));
+            .chain(optics.then(|| (format!("{name}, not modelled (`--no-optics`)"), false)));
         for (row, optics) in fits {
             let compensation = Compensation { optics, ..Compensation::default() };
             let start = Instant::now();

@@ -9,7 +9,7 @@ pub mod regions;
 pub mod skin_maps;
 
 use anyhow::{Context, Result, bail};
-use dipolar_core::camera::{Defocus, Distortion, Pinhole};
+use dipolar_core::camera::{Defocus, Distortion, Falloff, Pinhole};
 use dipolar_core::{Orientation, StripePattern};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -111,6 +111,10 @@ pub struct Camera {
     /// (`dipolar_core::camera::defocus`).
     #[serde(default)]
     pub aperture_mm: f64,
+    /// Fraction of the light the lens loses at the image's corners beyond the natural
+    /// `cos^4` (used when `effects.vignetting`; `dipolar_core::camera::falloff`).
+    #[serde(default)]
+    pub vignetting_corner: f64,
     /// Lens distortion `[k1, k2, p1, p2, k3]` (Brown-Conrady, OpenCV's order; default
     /// none): the simulator renders through it, the fit undoes it.
     #[serde(default)]
@@ -140,6 +144,10 @@ pub struct Projector {
     /// Entrance pupil diameter, mm (default 0: no depth of field, `blur_px` everywhere).
     #[serde(default)]
     pub aperture_mm: f64,
+    /// Fraction of its brightness the projector loses at its image's corners (used when
+    /// `effects.falloff`; `dipolar_core::camera::falloff`).
+    #[serde(default)]
+    pub falloff_corner: f64,
     /// Lens distortion `[k1, k2, p1, p2, k3]` (Brown-Conrady, OpenCV's order; default
     /// none): the simulator renders through it, the fit undoes it.
     #[serde(default)]
@@ -205,11 +213,17 @@ pub struct Effects {
     pub specular_leak: f64,
     #[serde(default)]
     pub defocus: bool,
+    /// The projector's brightness falls towards its corners (`projector.falloff_corner`).
+    #[serde(default)]
+    pub falloff: bool,
+    /// The camera vignettes: natural `cos^4` and `camera.vignetting_corner`.
+    #[serde(default)]
+    pub vignetting: bool,
 }
 
 impl Effects {
     /// `(name, on)` of every effect, in a fixed order.
-    pub fn list(&self) -> [(&'static str, bool); 8] {
+    pub fn list(&self) -> [(&'static str, bool); 10] {
         [
             ("subsurface", self.subsurface),
             ("indirect", self.indirect),
@@ -219,6 +233,8 @@ impl Effects {
             ("projector_black", self.projector_black),
             ("specular_leak", self.specular_leak > 0.0),
             ("defocus", self.defocus),
+            ("falloff", self.falloff),
+            ("vignetting", self.vignetting),
         ]
     }
 }
@@ -301,6 +317,11 @@ impl View {
 }
 
 impl Camera {
+    /// The lens's vignetting, as declared (whether the scene uses it: `effects.vignetting`).
+    pub fn vignetting(&self) -> Falloff {
+        Falloff { corner: self.vignetting_corner, natural: true }
+    }
+
     /// The lens's defocus, as declared (whether the scene uses it: `effects.defocus`).
     pub fn defocus(&self) -> Defocus {
         Defocus { floor_px: self.blur_px, focus_mm: self.focus_mm, aperture_mm: self.aperture_mm }
@@ -320,6 +341,11 @@ impl Camera {
 }
 
 impl Projector {
+    /// The brightness falloff, as declared (whether the scene uses it: `effects.falloff`).
+    pub fn falloff(&self) -> Falloff {
+        Falloff { corner: self.falloff_corner, natural: false }
+    }
+
     /// The lens's defocus, as declared (whether the scene uses it: `effects.defocus`).
     pub fn defocus(&self) -> Defocus {
         Defocus { floor_px: self.blur_px, focus_mm: self.focus_mm, aperture_mm: self.aperture_mm }
@@ -514,6 +540,14 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
     for (v, key) in [(c.blur_px, "camera.blur_px"), (scene.projector.blur_px, "projector.blur_px")] {
         if !(0.0..=50.0).contains(&v) {
             bail!("{}: {v}: blur sigma in pixels, 0 to 50", at(key));
+        }
+    }
+    for (f, key) in [
+        (c.vignetting(), "camera.vignetting_corner"),
+        (scene.projector.falloff(), "projector.falloff_corner"),
+    ] {
+        if !f.is_valid() {
+            bail!("{}: {}: the fraction of light lost at the corners, 0 to 0.95", at(key), f.corner);
         }
     }
     for (d, name) in [(c.defocus(), "camera"), (scene.projector.defocus(), "projector")] {

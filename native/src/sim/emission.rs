@@ -3,7 +3,8 @@
 //! black level (`projector_black`: dark pixels give `black_level`) and its defocus
 //! (`defocus`: the image blurred by a Gaussian of `projector.blur_px`, or, with an
 //! `aperture_mm`, of the thin lens's blur at the lit point's distance,
-//! `dipolar_core::camera::defocus`).
+//! `dipolar_core::camera::defocus`), and its brightness falloff towards the corners
+//! (`falloff`: `projector.falloff_corner`, `dipolar_core::camera::falloff`).
 //!
 //! Every image of the sequence is a function of one projector coordinate (stripes and
 //! Gray codes vary along one axis; black and fully lit along none), so each image is a
@@ -29,6 +30,9 @@ pub struct Emission {
     /// A blur that varies with distance: the lens, the projector's focal length
     /// (pixels), position and forward axis, and the blur of level 0.
     depth: Option<DepthOfField>,
+    /// With `falloff`: each projector pixel's relative brightness (row-major), and the
+    /// image width.
+    brightness: Option<(Vec<f32>, u32)>,
     /// Table entries of dark pixels that emit the black level (0 unless `projector_black`).
     pub black_texels: u64,
     /// Table entries the blur changed (0 unless `defocus`).
@@ -89,7 +93,19 @@ impl Emission {
                 (axis, lines)
             })
             .collect();
-        Self { images, depth, black_texels, blurred_texels }
+        let brightness = (s.effects.falloff && !s.projector.falloff().is_flat()).then(|| {
+            let pinhole = s.projector.view().pinhole();
+            let falloff = s.projector.falloff();
+            let [w, h] = s.projector.resolution;
+            let map = (0..w * h)
+                .map(|i| {
+                    let px = glam::DVec2::new(f64::from(i % w) + 0.5, f64::from(i / w) + 0.5);
+                    falloff.relative(&pinhole, px) as f32
+                })
+                .collect();
+            (map, w)
+        });
+        Self { images, depth, brightness, black_texels, blurred_texels }
     }
 
     /// Number of images.
@@ -100,7 +116,15 @@ impl Emission {
     /// Emission of image number `k` at projector pixel (`column`, `row`), blurred as at
     /// the focal plane (or everywhere, without a depth of field).
     pub fn value(&self, k: usize, column: u32, row: u32) -> f32 {
-        self.at_level(k, column, row, 0)
+        self.at_level(k, column, row, 0) * self.brightness(column, row)
+    }
+
+    /// The projector pixel's relative brightness (1 without `falloff`).
+    fn brightness(&self, column: u32, row: u32) -> f32 {
+        match &self.brightness {
+            Some((map, w)) => map.get((row * w + column) as usize).copied().unwrap_or(1.0),
+            None => 1.0,
+        }
     }
 
     /// Emission of image number `k` at projector pixel (`column`, `row`) as it lands on
@@ -110,10 +134,11 @@ impl Emission {
         let level = depth.level(point_mm);
         let (l0, f) = (level.floor() as usize, level.fract() as f32);
         let a = self.at_level(k, column, row, l0);
+        let b = self.brightness(column, row);
         if f == 0.0 {
-            return a;
+            return a * b;
         }
-        a + f * (self.at_level(k, column, row, l0 + 1) - a)
+        (a + f * (self.at_level(k, column, row, l0 + 1) - a)) * b
     }
 
     fn at_level(&self, k: usize, column: u32, row: u32, level: usize) -> f32 {

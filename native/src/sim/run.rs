@@ -188,6 +188,25 @@ pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &
     }
 
     let mut standard = standard_reading(scene, &camera, &projector);
+    if effects.vignetting {
+        // The lens passes less light towards the image's corners: every frame and the
+        // standard's alike.
+        progress.stage("camera vignetting", 1);
+        let vignetting = s.camera.vignetting();
+        let relative: Vec<f32> = (0..n)
+            .map(|i| {
+                let px = glam::DVec2::new(f64::from(i as u32 % w) + 0.5, f64::from(i as u32 / w) + 0.5);
+                vignetting.relative(&camera, px) as f32
+            })
+            .collect();
+        let k = radiance.images;
+        radiance.data.par_chunks_mut(3 * k).zip(&relative).for_each(|(pixel, v)| {
+            pixel.iter_mut().for_each(|x| *x *= v);
+        });
+        standard.iter_mut().zip(&relative).for_each(|(x, v)| *x *= v);
+        work.push(("vignetting: pixels dimmed".into(), n as u64));
+        lap("camera vignetting", &mut timings);
+    }
     let lens = s.camera.defocus();
     if effects.defocus && !lens.is_sharp() {
         progress.stage("camera defocus", 1);
@@ -310,7 +329,10 @@ fn standard_reading(scene: &LoadedScene, camera: &Pinhole, projector: &Pinhole) 
             }
             let to_projector = projector.position_mm - p;
             let d = to_projector.length();
-            (rho * normal.dot(to_projector / d).max(0.0) * (d0 / d).powi(2)) as f32
+            // The projector's own falloff lights the standard too.
+            let brightness =
+                if s.effects.falloff { s.projector.falloff().relative(projector, q) } else { 1.0 };
+            (rho * brightness * normal.dot(to_projector / d).max(0.0) * (d0 / d).powi(2)) as f32
         })
         .collect()
 }
