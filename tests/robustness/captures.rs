@@ -70,7 +70,7 @@ fn a_corpus_of_broken_captures_ends_cleanly_and_keeps_earlier_faces() {
         );
     }
     type Edit<'a> = &'a dyn Fn(&mut serde_json::Value);
-    let edits: [(&str, Edit, &str); 9] = [
+    let edits: [(&str, Edit, &str); 13] = [
         ("exposures of the wrong type", &|m| m["exposures"] = "one".into(), "capture.json"),
         ("unknown field", &|m| m["colour"] = "blue".into(), "capture.json"),
         (
@@ -101,6 +101,29 @@ fn a_corpus_of_broken_captures_ends_cleanly_and_keeps_earlier_faces() {
             "capture",
         ),
         ("zero exposures", &|m| m["exposures"] = serde_json::json!([]), "capture"),
+        (
+            "lens blur of a negative width",
+            &|m| m["projector"]["defocus"] = serde_json::json!({"floor_px": -1.0}),
+            "defocus",
+        ),
+        (
+            "lens with a pupil and no focus",
+            &|m| m["camera"]["defocus"] = serde_json::json!({"floor_px": 0.5, "aperture_mm": 8.0}),
+            "defocus",
+        ),
+        (
+            "falloff losing more than all the light",
+            &|m| m["projector"]["falloff"] = serde_json::json!({"corner": 2.0}),
+            "falloff",
+        ),
+        (
+            "optics in a version 2 manifest",
+            &|m| {
+                m["format"] = "dipolar-capture/2".into();
+                m["camera"]["defocus"] = serde_json::json!({"floor_px": 0.5});
+            },
+            "dipolar-capture/3",
+        ),
     ];
     for (name, edit, names) in edits {
         case(
