@@ -1,14 +1,16 @@
-//! `cargo test --workspace`, with the test binaries run side by side.
+//! `cargo test --workspace`, its test binaries run by this runner.
 //!
 //! `cargo test` runs one test binary after another, and each binary's run is as long as
 //! its slowest test: the native library's (GigE Vision captures, serialised on one
 //! port) and the CLI's (the quick report, headless Chromium) are each about two minutes
-//! on two cores, mostly one long test beside idle threads. Run together they overlap
-//! (measured in docs/performance.md, "CI from nothing"). cargo-nextest does this and
-//! more, but building it from source would cost CI more than it saves; this is the
-//! part of it we need: build with cargo, then run every test binary as cargo would
-//! (in its package's directory), `JOBS` at a time, each one's output printed whole
-//! when it ends, and every failure named at the end. The doc tests run after, by cargo.
+//! on two cores, mostly one long test beside idle threads. Run side by side they overlap
+//! (about 70 s saved, docs/performance.md "CI from nothing"), but timing-sensitive tests
+//! (fake GigE cameras streaming) then see twice the load, and one failed so: by default
+//! [`JOBS`] = 1, as cargo; `XTASK_TEST_JOBS=2` for side by side. cargo-nextest does this
+//! and more, but building it from source would cost CI more than it saves. Here: build
+//! with cargo, run every test binary as cargo would (in its package's directory), each
+//! one's output printed whole when it ends with its time, every failure named at the
+//! end; the doc tests after, by cargo.
 
 use super::{Result, cargo, run};
 use std::path::PathBuf;
@@ -16,8 +18,15 @@ use std::process::{Command, Output, Stdio};
 use std::sync::mpsc;
 use std::time::Instant;
 
-/// Test binaries run at once (each runs its tests on every core).
-const JOBS: usize = 2;
+/// Test binaries run at once by default (each runs its tests on every core): one, as
+/// cargo does. Two at a time saved about 70 s on 2 cores, but the GigE Vision
+/// calibration test (a fake camera streaming at 200 Hz) then once read a stale frame
+/// under the doubled load and failed; `XTASK_TEST_JOBS=2` runs them side by side.
+const JOBS: usize = 1;
+
+fn jobs() -> usize {
+    std::env::var("XTASK_TEST_JOBS").ok().and_then(|j| j.parse().ok()).filter(|&j| j >= 1).unwrap_or(JOBS)
+}
 
 /// A test binary cargo built, and the package directory it runs in.
 struct Binary {
@@ -95,7 +104,8 @@ fn string_field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
 fn run_all(binaries: Vec<Binary>, env: &[(&str, &str)]) -> Result {
     let start = Instant::now();
     let total = binaries.len();
-    eprintln!("\n==> {total} test binaries, {JOBS} at a time");
+    let jobs = jobs();
+    eprintln!("\n==> {total} test binaries, {jobs} at a time");
     let (tx, rx) = mpsc::channel::<(String, f64, std::io::Result<Output>)>();
     let mut queue = binaries.into_iter();
     let mut running = 0;
@@ -115,7 +125,7 @@ fn run_all(binaries: Vec<Binary>, env: &[(&str, &str)]) -> Result {
             let _ = tx.send((name, began.elapsed().as_secs_f64(), out));
         });
     };
-    for b in queue.by_ref().take(JOBS) {
+    for b in queue.by_ref().take(jobs) {
         spawn(b, tx.clone());
         running += 1;
     }
