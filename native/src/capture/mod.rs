@@ -318,10 +318,10 @@ pub fn validate_with(dir: &Path, contents: Contents) -> Result<Manifest> {
             }
         }
     }
-    let optics = [m.camera.defocus.is_some(), m.projector.defocus.is_some()]
-        .into_iter()
-        .chain([m.camera.falloff.is_some(), m.projector.falloff.is_some()])
-        .any(|present| present);
+    let optics = m.camera.defocus.is_some()
+        || m.projector.defocus.is_some()
+        || m.camera.falloff.is_some()
+        || m.projector.falloff.is_some();
     if m.format != FORMAT && optics {
         bail!("{}", at(&format!("defocus and falloff are {FORMAT} keys; this manifest says {}", m.format)));
     }

@@ -112,32 +112,33 @@ impl Rig {
                 self.format
             );
         }
-        for (name, f) in [("camera", &self.camera.falloff), ("projector", &self.projector.falloff)] {
-            let Some(f) = f else { continue };
-            if self.format != RIG_FORMAT {
-                bail!("{name}.falloff is a {RIG_FORMAT} key; this file says {}", self.format);
+        let optics = [
+            ("camera", &self.camera.defocus, &self.camera.falloff),
+            ("projector", &self.projector.defocus, &self.projector.falloff),
+        ];
+        for (name, defocus, falloff) in optics {
+            if (defocus.is_some() || falloff.is_some()) && self.format != RIG_FORMAT {
+                bail!("{name}: defocus and falloff are {RIG_FORMAT} keys; this file says {}", self.format);
             }
-            if !f.falloff().is_valid() {
+            if let Some(f) = falloff
+                && !f.falloff().is_valid()
+            {
                 bail!(
                     "{name}.falloff.corner {}: the fraction of light lost at the corners, 0 to 0.95",
                     f.corner
                 );
             }
-        }
-        for (name, d) in [("camera", &self.camera.defocus), ("projector", &self.projector.defocus)] {
-            let Some(d) = d else { continue };
-            if self.format != RIG_FORMAT {
-                bail!("{name}.defocus is a {RIG_FORMAT} key; this file says {}", self.format);
-            }
-            let model = d.defocus();
-            if !(model.is_valid()
-                && model.floor_px <= 50.0
-                && model.aperture_mm <= 100.0
-                && model.focus_mm <= 1e5)
-            {
-                bail!(
-                    "{name}.defocus {d:?}: floor_px 0 to 50, aperture_mm 0 to 100, and with an aperture focus_mm > 0 (at most 100000)"
-                );
+            if let Some(d) = defocus {
+                let model = d.defocus();
+                if !(model.is_valid()
+                    && model.floor_px <= 50.0
+                    && model.aperture_mm <= 100.0
+                    && model.focus_mm <= 1e5)
+                {
+                    bail!(
+                        "{name}.defocus {d:?}: floor_px 0 to 50, aperture_mm 0 to 100, and with an aperture focus_mm > 0 (at most 100000)"
+                    );
+                }
             }
         }
         for (name, p) in [("camera", &self.camera.pinhole), ("projector", &self.projector.pinhole)] {

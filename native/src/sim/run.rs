@@ -213,10 +213,13 @@ pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &
         let k = radiance.images;
         // Each pixel's blur from the distance of what it sees (the floor where it sees
         // nothing); without an aperture, one blur everywhere.
-        let sigmas: Option<Vec<f64>> = (lens.aperture_mm > 0.0)
-            .then(|| truth.depth_mm.iter().map(|&z| lens.sigma_px(f64::from(z), camera.focal_px)).collect());
-        let blur = |plane: &[f32]| match &sigmas {
-            Some(sigmas) => blur_image_varying(plane, w, h, sigmas),
+        let varying = (lens.aperture_mm > 0.0).then(|| {
+            let sigmas: Vec<f64> =
+                truth.depth_mm.iter().map(|&z| lens.sigma_px(f64::from(z), camera.focal_px)).collect();
+            VaryingBlur::new(w, h, &sigmas)
+        });
+        let blur = |plane: &[f32]| match &varying {
+            Some(varying) => varying.apply(plane),
             None => blur_image(plane, w, h, lens.floor_px),
         };
         let planes: Vec<Vec<f32>> = (0..3 * k)
@@ -351,49 +354,75 @@ fn blur_image(plane: &[f32], w: u32, h: u32, sigma: f64) -> Vec<f32> {
     out
 }
 
-/// A `w x h` image through a blur that varies from pixel to pixel: each pixel's light
-/// spread by a Gaussian of its own `sigmas[i]` (defocus blurs what a point sends, so
-/// the spread is the source's), separably: along rows, then along columns with the
-/// sigma of the pixel the light reached. Light spread past the border is lost (the
-/// sensor ends there); a pixel's weights are normalised over its whole kernel.
-pub fn blur_image_varying(plane: &[f32], w: u32, h: u32, sigmas: &[f64]) -> Vec<f32> {
-    let (w, h) = (w as usize, h as usize);
-    let spread = |values: &mut dyn Iterator<Item = (f32, f64)>, len: usize| -> Vec<f32> {
-        let mut out = vec![0.0f64; len];
-        for (i, (v, sigma)) in values.enumerate() {
-            if v == 0.0 {
-                continue;
-            }
-            if sigma.is_nan() || sigma <= 0.0 {
-                out[i] += f64::from(v);
-                continue;
-            }
-            let reach = (4.0 * sigma).ceil() as i64;
-            let weights: Vec<f64> =
-                (-reach..=reach).map(|d| (-0.5 * (d as f64 / sigma).powi(2)).exp()).collect();
-            let total: f64 = weights.iter().sum();
-            for (d, wgt) in (-reach..=reach).zip(&weights) {
-                let j = i as i64 + d;
-                if (0..len as i64).contains(&j) {
-                    out[j as usize] += f64::from(v) * wgt / total;
+/// A blur that varies from pixel to pixel over a `w x h` image: each pixel's light
+/// spread by a Gaussian of its own sigma (defocus blurs what a point sends, so the
+/// spread is the source's), separably: along rows, then along columns with the kernel
+/// of the pixel the light reached. Light spread past the border is lost (the sensor
+/// ends there); each kernel is normalised over its whole reach. The kernels are built
+/// once and applied to every plane.
+pub struct VaryingBlur {
+    width: usize,
+    height: usize,
+    /// Per pixel, its normalised weights at offsets `-r..=r` (empty: no blur).
+    kernels: Vec<Vec<f64>>,
+}
+
+impl VaryingBlur {
+    /// The kernels of `sigmas` (row-major, pixels; non-positive or NaN: no blur).
+    pub fn new(w: u32, h: u32, sigmas: &[f64]) -> Self {
+        let kernels = sigmas
+            .iter()
+            .map(|&sigma| {
+                if sigma.is_nan() || sigma <= 0.0 {
+                    return Vec::new();
+                }
+                let reach = (4.0 * sigma).ceil() as i64;
+                let weights: Vec<f64> =
+                    (-reach..=reach).map(|d| (-0.5 * (d as f64 / sigma).powi(2)).exp()).collect();
+                let total: f64 = weights.iter().sum();
+                weights.into_iter().map(|w| w / total).collect()
+            })
+            .collect();
+        Self { width: w as usize, height: h as usize, kernels }
+    }
+
+    /// `plane` through the blur.
+    pub fn apply(&self, plane: &[f32]) -> Vec<f32> {
+        let (w, h) = (self.width, self.height);
+        let spread = |values: &mut dyn Iterator<Item = (f32, &Vec<f64>)>, len: usize| -> Vec<f32> {
+            let mut out = vec![0.0f64; len];
+            for (i, (v, kernel)) in values.enumerate() {
+                if v == 0.0 {
+                    continue;
+                }
+                if kernel.is_empty() {
+                    out[i] += f64::from(v);
+                    continue;
+                }
+                let reach = (kernel.len() / 2) as i64;
+                for (d, weight) in (-reach..=reach).zip(kernel) {
+                    let j = i as i64 + d;
+                    if (0..len as i64).contains(&j) {
+                        out[j as usize] += f64::from(v) * weight;
+                    }
                 }
             }
+            out.into_iter().map(|v| v as f32).collect()
+        };
+        let mut rows = vec![0.0f32; w * h];
+        for y in 0..h {
+            let row = spread(&mut (0..w).map(|x| (plane[y * w + x], &self.kernels[y * w + x])), w);
+            rows[y * w..(y + 1) * w].copy_from_slice(&row);
         }
-        out.into_iter().map(|v| v as f32).collect()
-    };
-    let mut rows = vec![0.0f32; w * h];
-    for y in 0..h {
-        let row = spread(&mut (0..w).map(|x| (plane[y * w + x], sigmas[y * w + x])), w);
-        rows[y * w..(y + 1) * w].copy_from_slice(&row);
-    }
-    let mut out = vec![0.0f32; w * h];
-    for x in 0..w {
-        let column = spread(&mut (0..h).map(|y| (rows[y * w + x], sigmas[y * w + x])), h);
-        for (y, v) in column.into_iter().enumerate() {
-            out[y * w + x] = v;
+        let mut out = vec![0.0f32; w * h];
+        for x in 0..w {
+            let column = spread(&mut (0..h).map(|y| (rows[y * w + x], &self.kernels[y * w + x])), h);
+            for (y, v) in column.into_iter().enumerate() {
+                out[y * w + x] = v;
+            }
         }
+        out
     }
-    out
 }
 
 #[cfg(test)]
