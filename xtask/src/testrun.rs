@@ -8,9 +8,9 @@
 //! (fake GigE cameras streaming) then see twice the load, and one failed so: by default
 //! [`JOBS`] = 1, as cargo; `XTASK_TEST_JOBS=2` for side by side. cargo-nextest does this
 //! and more, but building it from source would cost CI more than it saves. Here: build
-//! with cargo, run every test binary as cargo would (in its package's directory), each
-//! one's output printed whole when it ends with its time, every failure named at the
-//! end; the doc tests after, by cargo.
+//! with cargo, run every test binary as cargo would (in its package's directory), with
+//! its own output as cargo test prints it and its time, every failure named at the end;
+//! the doc tests after, by cargo.
 
 use super::{Result, cargo, run};
 use std::path::PathBuf;
@@ -100,7 +100,9 @@ fn string_field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
     (!value.contains('\\')).then_some(value)
 }
 
-/// Runs every binary, `JOBS` at a time; prints each one's output when it ends.
+/// Runs every binary, `JOBS` at a time. Each one's output is cargo test's own (`running N
+/// tests`, a line per test, `test result: ...`), under cargo's `Running` header: streamed
+/// as it comes when one runs at a time, printed whole when it ends otherwise.
 fn run_all(binaries: Vec<Binary>, env: &[(&str, &str)]) -> Result {
     let start = Instant::now();
     let total = binaries.len();
@@ -118,10 +120,16 @@ fn run_all(binaries: Vec<Binary>, env: &[(&str, &str)]) -> Result {
                 b.executable.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
                 b.package_dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
             );
-            let began = Instant::now();
             let mut cmd = Command::new(&b.executable);
             cmd.current_dir(&b.package_dir).envs(env);
-            let out = cmd.output();
+            let began = Instant::now();
+            let out = if jobs == 1 {
+                println!("     Running {}", b.executable.display());
+                cmd.stdout(Stdio::inherit()).stderr(Stdio::inherit());
+                cmd.status().map(|status| Output { status, stdout: Vec::new(), stderr: Vec::new() })
+            } else {
+                cmd.output()
+            };
             let _ = tx.send((name, began.elapsed().as_secs_f64(), out));
         });
     };
@@ -134,14 +142,15 @@ fn run_all(binaries: Vec<Binary>, env: &[(&str, &str)]) -> Result {
         running -= 1;
         match out {
             Ok(o) => {
-                let stdout = String::from_utf8_lossy(&o.stdout);
-                // The whole output of a failure; the summary line of a success.
+                if jobs > 1 {
+                    println!("     Running {name}");
+                    print!("{}", String::from_utf8_lossy(&o.stdout));
+                    eprint!("{}", String::from_utf8_lossy(&o.stderr));
+                }
                 if o.status.success() {
-                    let summary = stdout.lines().rfind(|l| l.starts_with("test result:")).unwrap_or("");
-                    eprintln!("    {name}: {summary} ({seconds:.1} s)");
+                    eprintln!("    ({name}: {seconds:.1} s)");
                 } else {
-                    eprintln!("\n---- {name} FAILED ({}, {seconds:.1} s) ----", o.status);
-                    eprintln!("{stdout}{}", String::from_utf8_lossy(&o.stderr));
+                    eprintln!("    ({name}: FAILED, {}, {seconds:.1} s)", o.status);
                     failed.push(name);
                 }
             }
