@@ -21,9 +21,25 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-/// Port 3956 is shared: one fake camera at a time on this machine.
-fn port() -> PortLock {
-    PortLock::acquire().expect("the fake camera's port lock")
+/// The fake cameras listen on GigE Vision's one control port (3956 on 127.0.0.1), so one
+/// at a time on this machine: the three captures run in turn inside one test, holding the
+/// port's lock (`PortLock`, also held by the camera crate's own test). As three tests,
+/// libtest's threads waited on the lock instead of running the CPU-bound tests beside them.
+#[test]
+fn through_gige_vision_one_fake_camera_at_a_time() {
+    let _port = PortLock::acquire().expect("the fake camera's port lock");
+    for (name, run) in [
+        (
+            "an unplugged camera, resumed, fits like a simulated capture",
+            unplugged_camera_resumes_and_fits as fn(),
+        ),
+        ("a full disk stops the capture and loses nothing", full_disk_stops_the_capture_and_loses_nothing),
+        ("calibration views recover the rig", calibration_views_recover_the_rig),
+    ] {
+        let start = std::time::Instant::now();
+        run();
+        eprintln!("through GigE Vision: {name}: ok ({:.1} s)", start.elapsed().as_secs_f64());
+    }
 }
 
 /// What the projector shows now: the image's index in the sequence (`None`: the
@@ -126,9 +142,9 @@ fn temp(name: &str) -> PathBuf {
     dir
 }
 
-#[test]
-fn a_capture_through_gige_vision_survives_an_unplugged_camera_and_fits_like_a_simulated_one() {
-    let _port = port();
+/// A capture through GigE Vision survives an unplugged camera (`--resume`) and fits like
+/// a simulated one.
+fn unplugged_camera_resumes_and_fits() {
     let loaded = scene();
     let mesh = loaded.load_mesh().unwrap();
     let mut direct = simulate(&loaded, &mesh, &Options::default(), &());
@@ -221,9 +237,9 @@ fn tmpfs(dir: &Path, kib: u32) -> std::result::Result<(), String> {
     if o.status.success() { Ok(()) } else { Err(String::from_utf8_lossy(&o.stderr).into_owned()) }
 }
 
-#[test]
-fn a_full_disk_stops_the_capture_and_loses_nothing_already_written() {
-    let _port = port();
+/// A full disk stops the capture and loses nothing already written; with more room the
+/// capture resumes.
+fn full_disk_stops_the_capture_and_loses_nothing() {
     let root = temp("full-disk");
     let dir = root.join("capture");
     if let Err(e) = tmpfs(&root, 384) {
@@ -307,13 +323,12 @@ fn a_full_disk_stops_the_capture_and_loses_nothing_already_written() {
     super::validate(&dir).unwrap();
 }
 
-#[test]
-fn calibration_views_through_gige_vision_recover_the_rig() {
+/// Calibration views of a board through GigE Vision recover the rig.
+fn calibration_views_recover_the_rig() {
     use crate::calibrate::session::{self as calibration, Board};
     use crate::calibrate::{Intrinsics, Pose};
     use dipolar_core::sequence::{PatternImage, SequenceSpec};
     use nalgebra::{Rotation3, Vector3};
-    let _port = port();
     // A camera with a mild barrel lens (up to ~4 px at the corners) and pixels 0.3 %
     // taller than wide: the rig file must carry both.
     let camera_k =
@@ -352,43 +367,66 @@ fn calibration_views_through_gige_vision_recover_the_rig() {
     let state: Arc<Mutex<(usize, PatternImage)>> = Arc::new(Mutex::new((0, PatternImage::Black)));
     let fill_state = state.clone();
     let fill_poses = poses.clone();
+    // What each of a view's 4 samples per pixel sees (albedo, projector pixel if any),
+    // traced once per view: the frames of a view differ only in the pattern.
+    type Samples = Vec<(f64, Option<(u32, u32)>)>;
+    let traced: Mutex<Option<(usize, usize, Samples)>> = Mutex::new(None);
     let fake = FakeGvCamera::start("DIPOLARCAL", move |r| {
         let Some(format) = r.format else { return };
         let (view, image) = *fill_state.lock().unwrap();
-        let pose = fill_poses[view.min(fill_poses.len() - 1)];
-        let n = pose.rotation * Vector3::z();
         let (w, h) = (r.width as usize, r.height as usize);
-        let mut readings = vec![0f32; w * h];
-        for y in 0..h {
-            for x in 0..w {
-                let mut sum = 0.0;
-                for s in 0..4 {
-                    let (u, v) =
-                        (x as f64 + 0.25 + 0.5 * f64::from(s % 2), y as f64 + 0.25 + 0.5 * f64::from(s / 2));
-                    let seen =
-                        glam::DVec2::new((u - camera_k.cx) / camera_k.fx, (v - camera_k.cy) / camera_k.fy);
-                    let ideal = camera_lens.undistort(seen).unwrap();
-                    let d = Vector3::new(ideal.x, ideal.y, 1.0);
-                    let t = n.dot(&pose.translation) / n.dot(&d);
-                    let world = t * d;
-                    let b = pose.rotation.inverse() * (world - pose.translation);
-                    let (a, c) = ((b.x / 25.0).floor() as i64 + 1, (b.y / 25.0).floor() as i64 + 1);
-                    let albedo = if !((0..=9).contains(&a) && (0..=6).contains(&c)) {
-                        0.5
-                    } else if (a + c) % 2 == 0 {
-                        0.1
-                    } else {
-                        0.9
-                    };
-                    let q = between.rotation * world + between.translation;
-                    let p = projector_k.pixel(q.x / q.z, q.y / q.z);
-                    let inside = p[0] >= 0.0 && p[1] >= 0.0 && p[0] < 1024.0 && p[1] < 768.0;
-                    let lit = inside && sequence.is_lit(image, p[0] as u32, p[1] as u32);
-                    sum += albedo * if lit { 0.8 } else { 0.02 } + 0.01;
+        let mut traced = traced.lock().unwrap();
+        if !matches!(&*traced, Some((v, n, _)) if *v == view && *n == w * h) {
+            let pose = fill_poses[view.min(fill_poses.len() - 1)];
+            let n = pose.rotation * Vector3::z();
+            let mut samples = Vec::with_capacity(w * h * 4);
+            for y in 0..h {
+                for x in 0..w {
+                    for s in 0..4 {
+                        let (u, v) = (
+                            x as f64 + 0.25 + 0.5 * f64::from(s % 2),
+                            y as f64 + 0.25 + 0.5 * f64::from(s / 2),
+                        );
+                        let seen = glam::DVec2::new(
+                            (u - camera_k.cx) / camera_k.fx,
+                            (v - camera_k.cy) / camera_k.fy,
+                        );
+                        let ideal = camera_lens.undistort(seen).unwrap();
+                        let d = Vector3::new(ideal.x, ideal.y, 1.0);
+                        let t = n.dot(&pose.translation) / n.dot(&d);
+                        let world = t * d;
+                        let b = pose.rotation.inverse() * (world - pose.translation);
+                        let (a, c) = ((b.x / 25.0).floor() as i64 + 1, (b.y / 25.0).floor() as i64 + 1);
+                        let albedo = if !((0..=9).contains(&a) && (0..=6).contains(&c)) {
+                            0.5
+                        } else if (a + c) % 2 == 0 {
+                            0.1
+                        } else {
+                            0.9
+                        };
+                        let q = between.rotation * world + between.translation;
+                        let p = projector_k.pixel(q.x / q.z, q.y / q.z);
+                        let inside = p[0] >= 0.0 && p[1] >= 0.0 && p[0] < 1024.0 && p[1] < 768.0;
+                        samples.push((albedo, inside.then(|| (p[0] as u32, p[1] as u32))));
+                    }
                 }
-                readings[y * w + x] = sum as f32 / 4.0;
             }
+            *traced = Some((view, w * h, samples));
         }
+        let samples = &traced.as_ref().unwrap().2;
+        let readings: Vec<f32> = samples
+            .chunks_exact(4)
+            .map(|pixel| {
+                let sum: f64 = pixel
+                    .iter()
+                    .map(|&(albedo, p)| {
+                        let lit = p.is_some_and(|(px, py)| sequence.is_lit(image, px, py));
+                        albedo * if lit { 0.8 } else { 0.02 } + 0.01
+                    })
+                    .sum();
+                sum as f32 / 4.0
+            })
+            .collect();
         format.encode(&readings, r.data);
     })
     .unwrap();
