@@ -1,7 +1,8 @@
 //! Stage 4 of the fit: geometry from the decoded projector columns (docs/method.md section
 //! 5). Each pixel's camera ray meets the plane of its projector column; the depths
-//! are smoothed (a Gaussian over neighbours on the same surface), normals come from
-//! the smoothed points, and per pixel the fit gets:
+//! are smoothed (a Gaussian over neighbours on the same surface; where some are
+//! missing, the Gaussian-weighted plane through the rest), normals come from the
+//! smoothed points of neighbours on the same surface, and per pixel the fit gets:
 //! - `pitch_mm`: the footprint of one projector pixel across the stripes on the
 //!   surface's tangent plane, so tilt stretches it (angle-aware fitting without a 3-D
 //!   table, docs/method.md section 8);
@@ -104,7 +105,6 @@ pub fn triangulate(
         .into_par_iter()
         .map(|i| {
             let t0 = raw[i]?;
-            let tolerance = SAME_SURFACE * t0 * pixel_angle;
             let (x, y) = ((i % w) as i64, (i / w) as i64);
             let at = |dx: i64, dy: i64| -> Option<f64> {
                 let (nx, ny) = (x + dx, y + dy);
@@ -112,17 +112,33 @@ pub fn triangulate(
                     return None;
                 }
                 raw[ny as usize * w + nx as usize]
-                    .filter(|t| (t - t0).abs() < tolerance * (1.0 + (dx.abs().max(dy.abs()) as f64)))
+                    .filter(|&t| same_surface(t0, t, dx.abs().max(dy.abs()), pixel_angle))
             };
             let broken = (-1..=1).any(|dy| (-1..=1).any(|dx| at(dx, dy).is_none()));
-            let (mut sum, mut total) = (0.0, 0.0);
+            let (mut sum, mut total, mut taps) = (0.0, 0.0, 0);
             for &((dx, dy), g) in &kernel {
                 if let Some(t) = at(dx, dy) {
                     sum += g * t;
                     total += g;
+                    taps += 1;
                 }
             }
-            Some((sum / total, broken))
+            // All taps present: the kernel is symmetric, so its mean is the local plane's
+            // value here. Where some are missing (an edge, a hole, a step), the mean of the
+            // rest is biased by the depth's slope; the plane fitted to them is not (a second
+            // pass, for those pixels only).
+            let t = if taps == kernel.len() {
+                sum / total
+            } else {
+                let mut local = LocalPlane::default();
+                for &((dx, dy), g) in &kernel {
+                    if let Some(t) = at(dx, dy) {
+                        local.add(dx as f64, dy as f64, t - t0, g);
+                    }
+                }
+                local.value_at_centre().map_or(sum / total, |d| t0 + d)
+            };
+            Some((t, broken))
         })
         .collect();
     let point = |i: usize| -> Option<DVec3> {
@@ -132,16 +148,21 @@ pub fn triangulate(
     (0..w * h)
         .into_par_iter()
         .map(|i| {
-            let (_, broken) = smoothed[i]?;
+            let (t0, broken) = smoothed[i]?;
             let p = point(i)?;
             let (x, y) = (i % w, i / w);
+            // A neighbour on another surface (across a depth step) is no neighbour: the
+            // difference to it would tilt the normal towards the step.
+            let neighbour =
+                |j: usize| smoothed[j].filter(|&(t, _)| same_surface(t0, t, 1, pixel_angle)).and(point(j));
             // Central differences where both sides exist, else one-sided.
-            let along = |a: Option<usize>, b: Option<usize>| match (a.and_then(point), b.and_then(point)) {
-                (Some(pa), Some(pb)) => Some(pb - pa),
-                (Some(pa), None) => Some(p - pa),
-                (None, Some(pb)) => Some(pb - p),
-                (None, None) => None,
-            };
+            let along =
+                |a: Option<usize>, b: Option<usize>| match (a.and_then(neighbour), b.and_then(neighbour)) {
+                    (Some(pa), Some(pb)) => Some(pb - pa),
+                    (Some(pa), None) => Some(p - pa),
+                    (None, Some(pb)) => Some(pb - p),
+                    (None, None) => None,
+                };
             let dx = along((x > 0).then(|| i - 1), (x + 1 < w).then(|| i + 1))?;
             let dy = along((y > 0).then(|| i - w), (y + 1 < h).then(|| i + w))?;
             let mut normal = dx.cross(dy).normalize_or_zero();
@@ -171,6 +192,52 @@ pub fn triangulate(
             })
         })
         .collect()
+}
+
+/// A weighted least-squares plane `t = a + b x + c y` through depth samples around a pixel
+/// (offsets in pixels, depths relative to the pixel's own): local linear smoothing.
+#[derive(Default)]
+struct LocalPlane {
+    /// Weighted sums of 1, x, y, xx, xy, yy and of t, tx, ty.
+    w: [f64; 6],
+    wt: [f64; 3],
+}
+
+impl LocalPlane {
+    fn add(&mut self, x: f64, y: f64, t: f64, g: f64) {
+        for (s, v) in self.w.iter_mut().zip([1.0, x, y, x * x, x * y, y * y]) {
+            *s += g * v;
+        }
+        for (s, v) in self.wt.iter_mut().zip([t, t * x, t * y]) {
+            *s += g * v;
+        }
+    }
+
+    /// `a`, the plane at the centre, by Cramer's rule on the 3 x 3 normal equations; `None`
+    /// where the taps do not span a plane (all on a line).
+    fn value_at_centre(&self) -> Option<f64> {
+        let [s, x, y, xx, xy, yy] = self.w;
+        let det3 = |m: [[f64; 3]; 3]| {
+            m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+        };
+        let normal = [[s, x, y], [x, xx, xy], [y, xy, yy]];
+        let det = det3(normal);
+        // Relative to the weights' scale: a line of taps gives a zero up to rounding.
+        if det.is_nan() || det.abs() <= 1e-9 * s * xx.max(1.0) * yy.max(1.0) {
+            return None;
+        }
+        let [t, tx, ty] = self.wt;
+        let a = det3([[t, x, y], [tx, xx, xy], [ty, xy, yy]]) / det;
+        a.is_finite().then_some(a)
+    }
+}
+
+/// Whether depth `t` (mm along its ray), `steps` pixels from a pixel at depth `t0`, is on
+/// the same surface: within [`SAME_SURFACE`] pixel footprints per step, plus one.
+fn same_surface(t0: f64, t: f64, steps: i64, pixel_angle: f64) -> bool {
+    (t - t0).abs() < SAME_SURFACE * t0 * pixel_angle * (1.0 + steps as f64)
 }
 
 /// Normal of the plane through the projector's pinhole holding its column `u`
@@ -237,19 +304,21 @@ mod tests {
     use super::*;
     use crate::scene::View;
 
+    /// An ideal pinhole at `position` looking at the origin, 20 degrees wide.
+    fn view(position: [f64; 3], res: [u32; 2]) -> Pinhole {
+        View {
+            resolution: res,
+            fov_deg: 20.0,
+            position_mm: position,
+            look_at_mm: [0.0, 0.0, 0.0],
+            up: [0.0, 1.0, 0.0],
+            distortion: [0.0; 5],
+        }
+        .pinhole()
+    }
+
     #[test]
     fn a_plane_triangulates_exactly_and_tilt_stretches_the_pitch() {
-        let view = |position: [f64; 3], res: [u32; 2]| {
-            View {
-                resolution: res,
-                fov_deg: 20.0,
-                position_mm: position,
-                look_at_mm: [0.0, 0.0, 0.0],
-                up: [0.0, 1.0, 0.0],
-                distortion: [0.0; 5],
-            }
-            .pinhole()
-        };
         let camera = view([60.0, 0.0, 600.0], [64, 48]);
         let projector = view([0.0, 0.0, 600.0], [1024, 768]);
         // The plane z = 0 tilted by 30 degrees about y: n = (sin 30, 0, cos 30).
@@ -298,5 +367,53 @@ mod tests {
         let edge = g[0].unwrap();
         assert!(edge.discontinuity, "the image border has no neighbour");
         assert!(g.iter().all(|p| p.is_some()));
+    }
+
+    #[test]
+    fn the_local_plane_is_exact_for_a_slope_and_refuses_a_line() {
+        // Taps on one side only of a sloped depth: the plane's value at the centre is the
+        // depth there, where the mean of the taps is off by the slope times their offset.
+        let mut one_sided = LocalPlane::default();
+        for (x, y) in [(0, -1), (0, 0), (0, 1), (-1, -1), (-1, 0), (-1, 1), (-2, 0)] {
+            let g = (-0.5 * f64::from(x * x + y * y)).exp();
+            one_sided.add(f64::from(x), f64::from(y), 3.0 + 0.7 * f64::from(x) - 0.2 * f64::from(y), g);
+        }
+        assert!((one_sided.value_at_centre().unwrap() - 3.0).abs() < 1e-12);
+        let mut line = LocalPlane::default();
+        for x in -2..=2 {
+            line.add(f64::from(x), 0.0, f64::from(x), 1.0);
+        }
+        assert_eq!(line.value_at_centre(), None, "taps on a line span no plane");
+        assert_eq!(LocalPlane::default().value_at_centre(), None);
+    }
+
+    #[test]
+    fn normals_beside_a_depth_step_come_from_their_own_surface() {
+        let camera = view([60.0, 0.0, 600.0], [64, 48]);
+        let projector = view([0.0, 0.0, 600.0], [1024, 768]);
+        // Two planes facing the camera's axis: z = 0 left of column 32, z = -300 mm right
+        // of it (a step of about 90 pixel footprints, 3.3 mm each here: the same-surface
+        // test allows six per pixel of offset, plus one, so the kernel's farthest taps, 5
+        // pixels off, would take a step of 150 mm for a slope).
+        let depth_of = |x: usize| if x < 32 { 0.0 } else { -300.0 };
+        let columns: Vec<Option<f64>> = (0..64 * 48)
+            .map(|i| {
+                let ray = camera.ray(DVec2::new((i % 64) as f64 + 0.5, (i / 64) as f64 + 0.5));
+                let t = (depth_of(i % 64) - camera.position_mm.z) / ray.z;
+                Some(projector.project(camera.position_mm + ray * t)?.x)
+            })
+            .collect();
+        let g = triangulate(&camera, &projector, Orientation::Vertical, &columns);
+        for x in [31, 32] {
+            let p = g[24 * 64 + x].unwrap();
+            assert!(p.discontinuity, "column {x} is beside the step");
+            assert!((p.position_mm.z - depth_of(x)).abs() < 0.1, "column {x}: {:?}", p.position_mm);
+            // One-sided differences of a depth that is not linear in the pixels: 0.26
+            // degrees off here; across the step (the neighbour on the other plane) the
+            // normal would be tilted by about 85 degrees.
+            assert!((p.normal - DVec3::Z).length() < 1e-2, "column {x}: normal {:?}", p.normal);
+            assert!(p.normal.is_finite() && p.pitch_mm.is_finite() && p.irradiance.is_finite());
+        }
+        assert!(!g[24 * 64 + 16].unwrap().discontinuity);
     }
 }
