@@ -302,19 +302,11 @@ fn footprint_across(projector: &Pinhole, orientation: Orientation, p: DVec3, nor
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::View;
+    use dipolar_core::camera::Distortion;
 
     /// An ideal pinhole at `position` looking at the origin, 20 degrees wide.
     fn view(position: [f64; 3], res: [u32; 2]) -> Pinhole {
-        View {
-            resolution: res,
-            fov_deg: 20.0,
-            position_mm: position,
-            look_at_mm: [0.0, 0.0, 0.0],
-            up: [0.0, 1.0, 0.0],
-            distortion: [0.0; 5],
-        }
-        .pinhole()
+        Pinhole::look_at(res, 20.0, position.into(), DVec3::ZERO, DVec3::Y, Distortion([0.0; 5]))
     }
 
     #[test]
