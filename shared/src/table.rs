@@ -49,6 +49,26 @@ pub enum Channel {
 /// for: from a close, fine rig (0.1 mm) to a coarse one (1 mm).
 pub const DEFAULT_PITCH_RANGE_MM: (f64, f64) = (0.1, 1.0);
 
+/// The smallest and largest dipole total diffuse reflectance `Rd = alpha'/2 (1 +
+/// e^{-4/3 A u}) e^{-u}` (Jensen et al. 2001) of the reference skins (Skin1, Skin2 and
+/// Tariq et al.'s regions, [`crate::presets`]) in `channel` at index `eta`: the
+/// boundary's reflection `A(eta)` lowers it, so an index-matched skin reflects more.
+pub fn reference_rd_range(channel: Channel, eta: f64) -> (f64, f64) {
+    let a = crate::fresnel::a_term(eta);
+    let c = match channel {
+        Channel::R => 0,
+        Channel::G => 1,
+        Channel::B => 2,
+    };
+    crate::presets::PRESETS
+        .iter()
+        .filter(|p| {
+            p.name.starts_with("skin") || p.name.starts_with("female-") || p.name.starts_with("male-")
+        })
+        .map(|p| crate::medium::rd_total(p.sigma_s_prime[c] / (p.sigma_a[c] + p.sigma_s_prime[c]), a))
+        .fold((f64::INFINITY, 0.0), |(lo, hi), rd| (lo.min(rd), hi.max(rd)))
+}
+
 /// Defaults: rows over `rd`, columns over `ld`, harmonics per stripe period.
 pub const DEFAULT_RD_STEPS: usize = 200;
 /// Default number of `ld` columns.
@@ -99,23 +119,29 @@ pub struct TableSpec {
 
 impl TableSpec {
     /// Default table for one channel: `rd` and `ld` ranges cover every Table 2 region
-    /// and Jensen's Skin1/Skin2 for that channel (docs/reference-values.md) with margin
-    /// (rd: half the smallest to 1.2 times the largest; ld: 0.3 mm to 2 to 5 times the
-    /// largest), for pitches in [`DEFAULT_PITCH_RANGE_MM`].
+    /// and Jensen's Skin1/Skin2 for that channel (docs/reference-values.md) with margin.
+    /// `rd` follows the index: the reference skins' total diffuse reflectance at `eta`
+    /// ([`reference_rd_range`]: at 1.3 red 0.138..0.623, at 1.0 up to 0.737), from half
+    /// the smallest to 1.3 times the largest, but never past halfway to 1 (the physical
+    /// maximum, a medium that does not absorb). `ld`: 0.3 mm to 2 to 5 times the
+    /// largest (red 0.66..4.82 mm, green 0.61..1.69, blue 0.61..1.09), for pitches in
+    /// [`DEFAULT_PITCH_RANGE_MM`].
     pub fn for_channel(channel: Channel, stripes: StripePattern, eta: f64) -> Self {
-        // Ranges over the reference skins: rd R 0.138..0.623, G 0.075..0.433,
-        // B 0.059..0.343; ld R 0.66..4.82 mm, G 0.61..1.69, B 0.61..1.09.
-        let (rd_min, rd_max, ld_max_mm) = match channel {
-            Channel::R => (0.07, 0.75, 10.0),
-            Channel::G => (0.035, 0.55, 4.0),
-            Channel::B => (0.03, 0.45, 2.5),
+        let ld_max_mm = match channel {
+            Channel::R => 10.0,
+            Channel::G => 4.0,
+            Channel::B => 2.5,
         };
-        Self::with_ranges(stripes, eta, (rd_min, rd_max), (0.3, ld_max_mm))
+        let (lo, hi) = reference_rd_range(channel, eta);
+        Self::with_ranges(stripes, eta, (0.5 * lo, (1.3 * hi).min(0.5 * (1.0 + hi))), (0.3, ld_max_mm))
     }
 
     /// Default table spanning every channel's range (for profiles of unknown channel).
     pub fn all_channels(stripes: StripePattern, eta: f64) -> Self {
-        Self::with_ranges(stripes, eta, (0.03, 0.75), (0.3, 10.0))
+        let [r, g, b] = [Channel::R, Channel::G, Channel::B].map(|c| Self::for_channel(c, stripes, eta));
+        let rd_min = r.rd_min.min(g.rd_min).min(b.rd_min);
+        let rd_max = r.rd_max.max(g.rd_max).max(b.rd_max);
+        Self::with_ranges(stripes, eta, (rd_min, rd_max), (0.3, 10.0))
     }
 
     /// Default resolution over the given `rd` range and `ld` range in mm, converted to

@@ -152,3 +152,32 @@ fn u_near_is_one_newton_step_from_the_inverse() {
         }
     }
 }
+
+/// The default `rd` rows follow the index: every reference skin is inside with margin at
+/// any skin index and index-matched (eta 1.0: Skin2 red reflects 0.737, past the 0.75 of
+/// a range fixed at eta 1.3 with noise), and the rows stay below the physical maximum 1.
+#[test]
+fn default_rd_rows_cover_the_reference_skins_at_every_index() {
+    for eta in [1.0, 1.2, 1.3, 1.4, 1.45, 1.6, 2.0] {
+        for channel in [Channel::R, Channel::G, Channel::B] {
+            let spec = TableSpec::for_channel(channel, StripePattern::default(), eta);
+            let (lo, hi) = reference_rd_range(channel, eta);
+            assert!(lo > 0.0 && hi < 1.0 && lo < hi, "{channel:?} at {eta}: {lo}..{hi}");
+            assert!(spec.rd_min <= 0.5 * lo + 1e-12, "{channel:?} at {eta}: {} vs {lo}", spec.rd_min);
+            assert!(
+                spec.rd_max >= 1.1 * hi && spec.rd_max < 1.0,
+                "{channel:?} at {eta}: {} vs {hi}",
+                spec.rd_max
+            );
+            assert!(ScatterTable::build(TableSpec { rd_steps: 3, ld_steps: 3, ..spec }).is_ok());
+            let all = TableSpec::all_channels(StripePattern::default(), eta);
+            assert!(all.rd_min <= spec.rd_min && all.rd_max >= spec.rd_max);
+        }
+    }
+    // Skin2 red index-matched: the dipole says 0.728, a path tracer measured 0.737.
+    let skin2 = crate::presets::preset("skin2").unwrap();
+    let alpha = skin2.sigma_s_prime[0] / (skin2.sigma_a[0] + skin2.sigma_s_prime[0]);
+    let rd = crate::medium::rd_total(alpha, crate::fresnel::a_term(1.0));
+    assert!((rd - 0.728).abs() < 0.001, "{rd}");
+    assert!(TableSpec::for_channel(Channel::R, StripePattern::default(), 1.0).rd_max > 1.15 * 0.737);
+}
