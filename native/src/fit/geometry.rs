@@ -235,7 +235,7 @@ impl LocalPlane {
 }
 
 /// Whether depth `t` (mm along its ray), `steps` pixels from a pixel at depth `t0`, is on
-/// the same surface: within [`SAME_SURFACE`] pixel footprints per step, plus one.
+/// the same surface: within `(1 + steps)` times [`SAME_SURFACE`] pixel footprints.
 fn same_surface(t0: f64, t: f64, steps: i64, pixel_angle: f64) -> bool {
     (t - t0).abs() < SAME_SURFACE * t0 * pixel_angle * (1.0 + steps as f64)
 }
