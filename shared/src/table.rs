@@ -121,7 +121,7 @@ impl TableSpec {
     /// Default table for one channel: `rd` and `ld` ranges cover every Table 2 region
     /// and Jensen's Skin1/Skin2 for that channel (docs/reference-values.md) with margin.
     /// `rd` follows the index: the reference skins' total diffuse reflectance at `eta`
-    /// ([`reference_rd_range`]: at 1.3 red 0.138..0.623, at 1.0 up to 0.737), from half
+    /// ([`reference_rd_range`]: at 1.3 red 0.138..0.623, at 1.0 up to 0.728), from half
     /// the smallest to 1.3 times the largest, but never past halfway to 1 (the physical
     /// maximum, a medium that does not absorb). `ld`: 0.3 mm to 2 to 5 times the
     /// largest (red 0.66..4.82 mm, green 0.61..1.69, blue 0.61..1.09), for pitches in
