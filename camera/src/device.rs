@@ -63,6 +63,11 @@ pub struct Camera {
     trigger: Trigger,
     frame_timeout: Duration,
     payload: usize,
+    /// Software triggers sent whose frames have not come back yet: a frame given up on
+    /// (timeout) and asked for again may still arrive, after its pattern is gone.
+    unanswered: u32,
+    /// The camera stopped answering: stopping it would only wait out more timeouts.
+    lost: bool,
 }
 
 impl Camera {
@@ -96,6 +101,8 @@ impl Camera {
             trigger: Trigger::Software,
             frame_timeout: Duration::from_secs(2),
             payload: 0,
+            unanswered: 0,
+            lost: false,
         })
     }
 
@@ -168,6 +175,11 @@ impl Camera {
 
     /// Sets pixel format, region, gain and trigger, and starts the stream.
     pub fn configure(&mut self, settings: &Settings) -> Result<Configured, CameraError> {
+        let result = self.configure_unwatched(settings);
+        self.watch(result)
+    }
+
+    fn configure_unwatched(&mut self, settings: &Settings) -> Result<Configured, CameraError> {
         self.stop();
         let c = &self.camera;
         // Pixel format: the one asked for, or the best the camera offers.
@@ -290,16 +302,32 @@ impl Camera {
         Ok(())
     }
 
-    /// Stops acquisition (idempotent).
+    /// Stops acquisition (idempotent). A camera that stopped answering is not asked to
+    /// (each unanswered command waits out aravis' retries: 7 s on the fake camera).
     pub fn stop(&mut self) {
-        if self.stream.take().is_some() {
+        if self.stream.take().is_some() && !self.lost {
             let _ = self.camera.stop_acquisition();
         }
+        self.unanswered = 0;
     }
 
-    /// One frame at `exposure_us`: sets the exposure, discards frames already queued,
-    /// triggers (software trigger) or waits for the line, and decodes the frame.
+    /// Notes a camera that stopped answering (see [`Camera::stop`]).
+    fn watch<T>(&mut self, result: Result<T, CameraError>) -> Result<T, CameraError> {
+        if matches!(result, Err(CameraError::Lost { .. })) {
+            self.lost = true;
+        }
+        result
+    }
+
+    /// One frame at `exposure_us`: sets the exposure, discards frames already queued
+    /// (and, after a timeout, the late frames of triggers given up on), triggers
+    /// (software trigger) or waits for the line, and decodes the frame.
     pub fn grab(&mut self, exposure_us: f64) -> Result<Frame, CameraError> {
+        let result = self.grab_unwatched(exposure_us);
+        self.watch(result)
+    }
+
+    fn grab_unwatched(&mut self, exposure_us: f64) -> Result<Frame, CameraError> {
         let configured = self.configured.clone().ok_or_else(|| CameraError::Aravis {
             doing: "grabbing a frame".into(),
             message: "the camera is not configured".into(),
@@ -323,15 +351,31 @@ impl Camera {
         // Frames from before this pattern: back to the pool.
         while let Some(stale) = stream.try_pop_buffer() {
             stream.push_buffer(stale);
+            self.unanswered = self.unanswered.saturating_sub(1);
+        }
+        // A frame given up on earlier and still on its way would be read as this
+        // pattern's: wait for it (once more the timeout; if it never comes, it is lost).
+        let wait = self.frame_timeout + Duration::from_micros(exposure_us as u64);
+        while self.unanswered > 0 {
+            match stream.timeout_pop_buffer(wait.as_micros() as u64) {
+                Some(late) => {
+                    stream.push_buffer(late);
+                    self.unanswered -= 1;
+                }
+                None => self.unanswered = 0,
+            }
         }
         if self.trigger == Trigger::Software {
             self.camera.software_trigger().map_err(CameraError::aravis("sending the software trigger"))?;
+            self.unanswered += 1;
         }
-        let wait = self.frame_timeout + Duration::from_micros(exposure_us as u64);
         let start = Instant::now();
         let buffer = stream
             .timeout_pop_buffer(wait.as_micros() as u64)
             .ok_or(CameraError::Timeout { waited_ms: start.elapsed().as_millis() as u64 })?;
+        if self.trigger == Trigger::Software {
+            self.unanswered -= 1;
+        }
         let status = buffer.status();
         let frame = if status == aravis::BufferStatus::Success {
             let bytes = ffi::buffer_bytes(&buffer);

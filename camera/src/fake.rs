@@ -46,6 +46,9 @@ impl PortLock {
     }
 }
 
+/// How often the fake camera looks for a software trigger, Hz.
+const TRIGGER_TICK_HZ: f64 = 1000.0;
+
 /// A fake GigE Vision camera listening on 127.0.0.1 (port 3956, so one at a time per
 /// machine: hold a [`PortLock`]). Open it with [`crate::Camera::open`]`(Some("127.0.0.1"))`.
 pub struct FakeGvCamera {
@@ -67,6 +70,13 @@ impl FakeGvCamera {
                 doing: "starting the GigE Vision fake camera on 127.0.0.1".into(),
                 message: "it is not listening (is port 3956 taken by another fake camera?)".into(),
             });
+        }
+        // aravis' fake camera looks for a software trigger only once per tick of its
+        // "trigger frequency", 25 Hz unless set: 20 ms on average before each triggered
+        // frame, most of a capture's time. A real camera answers within its exposure and
+        // read-out; ticking at 1 kHz keeps the fake's answer under a millisecond.
+        if let Some(fake) = camera.fake_camera() {
+            fake.set_trigger_frequency(TRIGGER_TICK_HZ);
         }
         let fill: Box<FillFn> = Box::new(Box::new(fill));
         ffi::set_fill_pattern(&camera, &fill);
