@@ -540,9 +540,9 @@ const WASM_BINDGEN: &str = "0.2.130";
 fn web() -> Result {
     setup_web()?;
     let mut build = cargo();
-    build.args(["build", "--release", "-p", "dipolar-web", "--target", "wasm32-unknown-unknown"]);
+    build.args(["build", "--profile", "web", "-p", "dipolar-web", "--target", "wasm32-unknown-unknown"]);
     run(build, "dipolar-web (release, wasm32)")?;
-    let wasm = target_dir().join("wasm32-unknown-unknown/release/dipolar_web.wasm");
+    let wasm = target_dir().join("wasm32-unknown-unknown/web/dipolar_web.wasm");
     let pkg = root().join("www/pkg");
     let mut bindgen = Command::new(wasm_bindgen());
     bindgen.args(["--target", "web", "--no-typescript", "--out-dir"]).arg(&pkg).arg(&wasm);
@@ -550,9 +550,11 @@ fn web() -> Result {
     let out = pkg.join("dipolar_web_bg.wasm");
     let opt = root().join("tools/node_modules/.bin/wasm-opt");
     if opt.is_file() {
+        // -O1, not -O2: on this viewer (2026-12-18, 2 cores) -O2 took 35 s for 1.34 MB
+        // (548 KB gzipped), -O1 12 s for 1.37 MB (532 KB gzipped: what a link sends).
         let mut o = Command::new(&opt);
         o.args([
-            "-O2",
+            "-O1",
             "--enable-bulk-memory",
             "--enable-nontrapping-float-to-int",
             "--enable-sign-ext",
@@ -561,7 +563,7 @@ fn web() -> Result {
         ])
         .arg(&out)
         .arg(&out);
-        run(o, "wasm-opt -O2")?;
+        run(o, "wasm-opt -O1")?;
     }
     let bytes = std::fs::read(&out).map_err(|e| format!("{}: {e}", out.display()))?;
     let gz = Command::new("sh")
