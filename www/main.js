@@ -12,6 +12,7 @@ const statusEl = document.getElementById('status');
 const progress = document.getElementById('progress');
 const notice = document.getElementById('notice');
 const drop = document.getElementById('drop');
+const stage = document.getElementById('stage');
 let viewer = null;
 let faceUrl = null;
 // Largest bundle the page reads (1 GiB; a 2700 x 1700 face is about 600 MB): larger ones
@@ -39,43 +40,58 @@ function safeUrl(text) {
   } catch { return null; }
 }
 
+// fetch() says only "Failed to fetch" both for a server that refuses this page (CORS)
+// and for one that is not there: an opaque request tells them apart.
+async function request(url) {
+  try {
+    return await fetch(url, { mode: 'cors' });
+  } catch (e) {
+    const origin = new URL(url).origin;
+    if (origin !== location.origin) {
+      const answered = await fetch(url, { mode: 'no-cors' }).then(() => true, () => false);
+      if (answered) {
+        throw new Error(`${origin} answered but does not let this page read the face: it must send Access-Control-Allow-Origin (CORS), or serve the face beside the viewer`);
+      }
+    }
+    throw new Error(`could not reach ${origin} (is the server running, and the address right?): ${url}`);
+  }
+}
+
 async function fetchBundle(url) {
-  const response = await fetch(url, { mode: 'cors' });
+  setStatus('loading', 'Downloading the face…');
+  const response = await request(url);
   if (!response.ok) throw new Error(`could not fetch the face (${response.status} ${response.statusText}): ${url}`);
-  const total = Number(response.headers.get('Content-Length')) || 0;
-  if (total > maxBundleBytes) { response.body?.cancel(); throw tooLarge(total); }
+  // Content-Length counts the bytes sent: compressed ones under Content-Encoding (a
+  // header CORS may hide), so it bounds nothing; the limit is on the bytes read.
+  const announced = Number(response.headers.get('Content-Length')) || 0;
+  const encoded = (response.headers.get('Content-Encoding') || 'identity') !== 'identity';
+  if (!encoded && announced > maxBundleBytes) { response.body?.cancel(); throw tooLarge(announced); }
   if (!response.body) return new Uint8Array(await response.arrayBuffer());
-  if (!total) {
-    // No announced size: count while reading, stop at the limit.
-    const chunks = [];
-    let received = 0;
-    const reader = response.body.getReader();
+  progress.hidden = false;
+  if (announced) progress.value = 0; else progress.removeAttribute('value');
+  // Read into one buffer of the announced size while the bytes fit it, else in chunks.
+  let whole = announced && !encoded ? new Uint8Array(announced) : null;
+  const chunks = [];
+  let received = 0;
+  const reader = response.body.getReader();
+  try {
     for (;;) {
       const { done, value } = await reader.read();
       if (done) break;
+      if (received + value.length > maxBundleBytes) { reader.cancel(); throw tooLarge(received + value.length); }
+      if (whole && received + value.length > whole.length) { chunks.push(whole.subarray(0, received)); whole = null; }
+      if (whole) whole.set(value, received); else chunks.push(value);
       received += value.length;
-      if (received > maxBundleBytes) { reader.cancel(); throw tooLarge(received); }
-      chunks.push(value);
+      if (announced) progress.value = Math.min(1, received / announced);
     }
-    const bytes = new Uint8Array(received);
-    let at = 0;
-    for (const c of chunks) { bytes.set(c, at); at += c.length; }
-    return bytes;
+  } finally {
+    progress.hidden = true;
   }
-  progress.hidden = false;
-  const reader = response.body.getReader();
-  const bytes = new Uint8Array(total);
-  let received = 0;
-  for (;;) {
-    const { done, value } = await reader.read();
-    if (done) break;
-    if (received + value.length > total) throw new Error('the server sent more than it announced');
-    bytes.set(value, received);
-    received += value.length;
-    progress.value = received / total;
-  }
-  progress.hidden = true;
-  return bytes.subarray(0, received);
+  if (whole) return whole.subarray(0, received);
+  const bytes = new Uint8Array(received);
+  let at = 0;
+  for (const c of chunks) { bytes.set(c, at); at += c.length; }
+  return bytes;
 }
 
 function fragmentState() {
@@ -88,37 +104,92 @@ function fragmentState() {
 // devices were lost.
 let bundleBytes = null;
 let losses = [];
+// The view a face opens with (what "reset view" returns to).
+let initialCamera = null;
+let looping = false;
 
+// Opens a face. A face that cannot be opened while another is shown leaves that one
+// shown (and working), with the reason in the notice.
 async function open(bytes, keptState = null) {
-  setStatus('loading', 'Preparing the face…');
+  const previous = viewer;
+  const previousStatus = statusEl.textContent;
+  setStatus('loading', `Preparing the face (${megabytes(bytes.length)})…`);
   drop.hidden = true;
-  bundleBytes = bytes;
+  let created;
   try {
-    viewer = await Viewer.create(canvas, bytes);
+    created = await Viewer.create(canvas, bytes);
   } catch (e) {
+    if (previous) {
+      // The new face may have taken the canvas's context: give it back.
+      previous.resize(canvas.width, canvas.height);
+      setStatus('ready', previousStatus);
+      showNotice(`That face could not be opened (${e}); still showing the previous one.`);
+      return;
+    }
     viewer = null;
+    panel.enable(false);
     drop.hidden = false;
     setStatus('error', String(e));
     return;
   }
+  if (previous) { try { previous.free(); } catch { /* gone with its device */ } }
+  viewer = created;
+  bundleBytes = bytes;
+  const [w, h] = viewer.resolution();
+  aspect = h / w;
+  fitCanvas();
+  initialCamera = JSON.parse(viewer.getState()).camera;
   const linked = keptState ?? fragmentState();
   if (keptState !== null) viewer.setState(keptState);
-  else if (linked !== null) {
-    try { viewer.setState(linked); showNotice(''); }
-    catch (e) { showNotice(`The link's view could not be restored (${e}); showing the default view.`); }
-  }
+  else if (linked !== null) applyLinked(linked);
+  else showNotice('');
+  panel.enable(true);
   syncControls();
   setStatus('ready', `${viewer.describe()} on ${viewer.adapter()}`);
-  requestAnimationFrame(loop);
+  if (!looping) { looping = true; requestAnimationFrame(loop); }
 }
 
+// A state from a link (the fragment), or the default view with a notice.
+function applyLinked(text) {
+  try { viewer.setState(text); showNotice(''); }
+  catch (e) { showNotice(`The link's view could not be restored (${e}); showing the default view.`); }
+}
+
+// The canvas fills the stage's width at the face's aspect (all of the stage in full
+// screen), in whole CSS pixels (a fractional size would be resampled on screen), and its
+// pixels follow that size times the screen's pixel ratio.
+let aspect = 3 / 4;
+function fitCanvas() {
+  const ratio = window.devicePixelRatio || 1;
+  const full = document.fullscreenElement === stage;
+  const cssW = Math.max(1, Math.floor(stage.clientWidth));
+  const cssH = Math.max(1, full ? Math.floor(stage.clientHeight) : Math.round(cssW * aspect));
+  canvas.style.width = `${cssW}px`;
+  canvas.style.height = `${cssH}px`;
+  const w = Math.round(cssW * ratio), h = Math.round(cssH * ratio);
+  if (w === canvas.width && h === canvas.height) return;
+  canvas.width = w;
+  canvas.height = h;
+  if (viewer) { viewer.resize(w, h); panel.placeDivider(state()); }
+}
+new ResizeObserver(() => fitCanvas()).observe(stage);
+// A new pixel ratio (the window moved to another screen, or zoomed) without a new size.
+matchMedia(`(resolution: ${window.devicePixelRatio || 1}dppx)`).addEventListener?.('change', () => fitCanvas());
+
+// A new #state in an open tab (pasted, or a link to the same face): the view follows.
+window.addEventListener('hashchange', () => {
+  const linked = fragmentState();
+  if (viewer && linked !== null) { applyLinked(linked); syncControls(); }
+});
+
 function loop() {
-  if (!viewer) return;
+  if (!viewer) { looping = false; return; }
   try {
     viewer.frame();
     const ms = viewer.frameTimeMs();
     if (ms > 0) document.getElementById('frame-time').textContent = `last frame ${ms.toFixed(1)} ms`;
   } catch (e) {
+    looping = false;
     if (/device was lost/.test(String(e)) && bundleBytes) recover(String(e));
     else setStatus('error', String(e));
     return;
@@ -202,12 +273,14 @@ function shareUrl() {
 }
 
 document.getElementById('share').addEventListener('click', async () => {
+  if (!viewer) return;
   const link = shareUrl();
   history.replaceState(null, '', link);
   try { await navigator.clipboard.writeText(link); showNotice('Link copied.'); }
   catch { showNotice(`Copy this link: ${link}`); }
 });
 document.getElementById('screenshot').addEventListener('click', () => {
+  if (!viewer) return;
   viewer.frame();
   canvas.toBlob((blob) => {
     const a = document.createElement('a');
@@ -217,15 +290,36 @@ document.getElementById('screenshot').addEventListener('click', () => {
   });
 });
 
+document.getElementById('reset-view').addEventListener('click', () => {
+  if (!viewer || !initialCamera) return;
+  update((s) => { s.camera = structuredClone(initialCamera); });
+  syncControls();
+});
+document.getElementById('fullscreen').addEventListener('click', () => {
+  if (document.fullscreenElement) document.exitFullscreen();
+  else stage.requestFullscreen?.().catch((e) => showNotice(`Full screen was refused (${e.message || e}).`));
+});
+
 async function openFile(file) {
   if (!file) return;
   faceUrl = null;
-  if (file.size > maxBundleBytes) { drop.hidden = false; setStatus('error', tooLarge(file.size).message); return; }
+  if (file.size > maxBundleBytes) {
+    if (viewer) { showNotice(`That face could not be opened (${tooLarge(file.size).message}); still showing the previous one.`); return; }
+    drop.hidden = false; setStatus('error', tooLarge(file.size).message); return;
+  }
   await open(new Uint8Array(await file.arrayBuffer()));
 }
-document.getElementById('file').addEventListener('change', (e) => openFile(e.target.files[0]));
-canvas.addEventListener('dragover', (e) => e.preventDefault());
-canvas.addEventListener('drop', (e) => { e.preventDefault(); openFile(e.dataTransfer.files[0]); });
+document.getElementById('file').addEventListener('change', (e) => { openFile(e.target.files[0]); e.target.value = ''; });
+// A file dropped anywhere on the page opens (the drop box, the canvas, the panel).
+const carriesFiles = (e) => [...(e.dataTransfer?.types || [])].includes('Files');
+document.addEventListener('dragover', (e) => { if (carriesFiles(e)) { e.preventDefault(); drop.classList.add('over'); } });
+document.addEventListener('dragleave', (e) => { if (!e.relatedTarget) drop.classList.remove('over'); });
+document.addEventListener('drop', (e) => {
+  if (!carriesFiles(e)) return;
+  e.preventDefault();
+  drop.classList.remove('over');
+  openFile(e.dataTransfer.files[0]);
+});
 
 window.dipolarViewer = {
   getState: () => (viewer ? state() : null),
@@ -264,6 +358,7 @@ async function start() {
     setStatus('error', 'This browser has no WebGPU. Use a current Chrome, Edge or Safari (or enable WebGPU in its settings), then reload.');
     return;
   }
+  setStatus('loading', 'Starting the viewer…');
   await init();
   const asked = new URLSearchParams(location.search).get('face');
   if (asked === null) {

@@ -15,6 +15,21 @@ export function bindPanel(ctx) {
   const divider = document.getElementById('divider');
   const readout = document.getElementById('readout');
   let selected = { kind: 'stripes', index: 0 };
+  // Each slider shows its value and unit beside it (data-unit in index.html).
+  const sliders = [...form.querySelectorAll('input[type=range]')].map((input) => {
+    const out = document.createElement('output');
+    input.after(out);
+    return { input, out };
+  });
+  const showValues = () => {
+    for (const { input, out } of sliders) {
+      const v = Number(input.value), unit = input.dataset.unit ?? '';
+      const digits = Number(input.step) < 1 ? (Number(input.step) < 0.1 ? 2 : 1) : 0;
+      out.textContent = unit === 'stops' ? `${v > 0 ? '+' : ''}${v.toFixed(1)} stops`
+        : unit === '' ? `${Math.round(v * 100)} %`
+          : `${v.toFixed(digits)}${unit === '°' || unit === '×' ? '' : ' '}${unit}`;
+    }
+  };
 
   const selection = () => {
     const s = ctx.state();
@@ -58,11 +73,16 @@ export function bindPanel(ctx) {
     }
     placeDivider(s);
     showLegend();
+    showValues();
   }
 
+  // Over the canvas only, however the page is laid out.
   function placeDivider(s) {
     divider.hidden = !s.split;
-    if (s.split) divider.style.left = `${s.split.at * ctx.canvas.getBoundingClientRect().width}px`;
+    if (!s.split) return;
+    const r = ctx.canvas.getBoundingClientRect();
+    divider.style.left = `${s.split.at * r.width}px`;
+    divider.style.height = `${r.height}px`;
   }
 
   function showLegend() {
@@ -176,6 +196,10 @@ export function bindPanel(ctx) {
     if (light?.kind === 'spot') { ctx.update((s) => { s.spots[light.index].aim_mm = [0, 0, 0]; }); sync(); }
   });
   window.addEventListener('resize', () => ctx.viewer && placeDivider(ctx.state()));
+  form.addEventListener('input', showValues);
 
-  return { sync, selection, showProbe, dragMovesLight: () => f.drag.value === 'light' };
+  // The panel works only with a face loaded.
+  const enable = (on) => { for (const fs of form.querySelectorAll('fieldset')) fs.disabled = !on; };
+
+  return { sync, selection, showProbe, enable, placeDivider, dragMovesLight: () => f.drag.value === 'light' };
 }

@@ -3,7 +3,8 @@
 //     a spotlight aims where the pointer is, stripes follow it across the face;
 //   right button or Shift: pan; wheel, or two fingers pinching: zoom; two fingers
 //   moving together: pan; arrows orbit, + and - zoom;
-//   hovering reads the parameters under the pointer into the readout.
+//   hovering (or a tap, on a touch screen) reads the parameters under the pointer into
+//   the readout.
 // Positions are canvas pixels (what the wasm Viewer's picking takes).
 
 export function bindPointer(ctx) {
@@ -55,7 +56,17 @@ export function bindPointer(ctx) {
       s.camera.pan_mm = [c.pan_mm[0] - (now.x - pinch.x) * k, c.pan_mm[1] + (now.y - pinch.y) * k].map((v) => clamp(v, -1000, 1000));
     });
   };
+  // A tap: one finger down and up again without moving (touch screens have no hover).
+  let tap = null;
+  canvas.addEventListener('pointerdown', (e) => {
+    tap = e.pointerType !== 'mouse' && pointers.size === 1 ? { id: e.pointerId, x: e.clientX, y: e.clientY } : null;
+  });
   const release = (e) => {
+    if (e.type === 'pointerup' && tap?.id === e.pointerId && Math.hypot(e.clientX - tap.x, e.clientY - tap.y) < 8 && ctx.viewer) {
+      hover = canvasXY(e);
+      readout();
+    }
+    tap = null;
     pointers.delete(e.pointerId);
     if (action === 'light') ctx.viewer?.endDrag();
     if (pointers.size === 0) action = null;

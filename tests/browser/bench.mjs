@@ -28,6 +28,11 @@ try {
   if (state !== 'ready') throw new Error(await page.evaluate(() => document.documentElement.dataset.viewerError));
   await page.evaluate(() => window.dipolarViewer.settled());
   out.first_frame_ms = Date.now() - start;
+  // The canvas follows the page's layout: fixed at 800 CSS pixels wide (at pixel ratio 1)
+  // so that runs compare.
+  await page.addStyleTag({ content: '#stage { flex: 0 0 800px !important; }' });
+  await page.waitForFunction(() => document.getElementById('view').width === 800);
+  out.canvas = await page.evaluate(() => [document.getElementById('view').width, document.getElementById('view').height]);
   out.face = await page.locator('#status').textContent();
   const base = await page.evaluate(() => window.dipolarViewer.getState());
   // Median frame time over `repeats` changes made by `change(state, k)`.

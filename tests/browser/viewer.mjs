@@ -2,14 +2,19 @@
 // playwright-core, against `dipolar view` serving a fitted face: loading, stripes and
 // their bleeding, frame times, the canvas against `dipolar render --view` of the same
 // state, dragging lights with the mouse, the lights list, the split view and its
-// divider, overlays and the readout, pinch zoom by touch, share links, hostile input,
-// size limits and a lost device.
+// divider, overlays and the readout, pinch zoom and taps by touch, share links, hostile
+// input, size limits, a lost device, and the page itself (the panel before a face, drops,
+// the file picker by keyboard, a bad file over a good face, the canvas following the
+// window and the pixel ratio, links changed in an open tab, resetting the view, slider
+// values, fetch errors told apart, compressed bundles).
 //
 //   node tests/browser/viewer.mjs DIPOLAR_BINARY FACE_DIR WWW_DIR
 //
 // Prints one JSON line of measurements; exits 1 with the failed check on stderr.
 import { spawnSync } from 'node:child_process';
 import { mkdtempSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
+import http from 'node:http';
+import zlib from 'node:zlib';
 import os from 'node:os';
 import path from 'node:path';
 import { decodePng, launch, serve } from './common.mjs';
@@ -26,7 +31,7 @@ const base = link.replace(/\?.*$/, '');
 const browser = await launch().catch((e) => { server.kill(); throw e; });
 const results = {};
 try {
-  const page = await browser.newPage({ viewport: { width: 1300, height: 900 } });
+  const page = await browser.newPage({ viewport: { width: 1100, height: 850 } });
   const errors = [];
   page.on('pageerror', (e) => errors.push(String(e)));
   const settle = async (p) => {
@@ -245,6 +250,7 @@ try {
   await page.evaluate((s) => window.dipolarViewer.setState(s), over);
   const reasons = await page.locator('#legend-items li').allTextContents();
   check(reasons.some((r) => /^0: fitted/.test(r)), `the mask overlay lists its reasons (${reasons.join('; ')})`);
+  check(!(await page.locator('#legend-ends').isVisible()) && !(await page.locator('#legend-bar').isVisible()), "the mask's legend shows no colour scale's numbers");
   const bad = structuredClone(state); bad.overlay = { map: 'sigma_a', channel: 'Y', opacity: 1 };
   const refused = await page.evaluate((s) => { try { window.dipolarViewer.setState(s); return ''; } catch (e) { return String(e); } }, bad);
   check(/overlay.channel/.test(refused), `a bad overlay is refused with its reason (${refused})`);
@@ -255,12 +261,16 @@ try {
   check(readout.includes(Number(probed.values.ld.R).toPrecision(3)) && readout.includes(probed.reason), `the readout shows the values under the pointer (${readout})`);
 
   step('touch: pinch to zoom');
-  const touch = await browser.newPage({ viewport: { width: 1300, height: 900 }, hasTouch: true });
+  const touch = await browser.newPage({ viewport: { width: 1100, height: 850 }, hasTouch: true });
   await touch.goto(link);
   check((await settle(touch)).state === 'ready', 'a touch page loads');
   const tbox = await touch.locator('#view').boundingBox();
   const cx = tbox.x + tbox.width / 2, cy = tbox.y + tbox.height / 2;
   const cdp = await touch.context().newCDPSession(touch);
+  // A tap reads the parameters there (no hover on a touch screen).
+  await cdp.send('Input.dispatchTouchEvent', { type: 'touchStart', touchPoints: [{ x: cx, y: cy, id: 3 }] });
+  await cdp.send('Input.dispatchTouchEvent', { type: 'touchEnd', touchPoints: [] });
+  await touch.waitForFunction(() => /ld\s/.test(document.getElementById('readout').textContent), null, { timeout: 10000 });
   const fingers = (d) => [{ x: cx - d, y: cy, id: 1 }, { x: cx + d, y: cy, id: 2 }];
   await cdp.send('Input.dispatchTouchEvent', { type: 'touchStart', touchPoints: fingers(40) });
   for (const d of [60, 80]) await cdp.send('Input.dispatchTouchEvent', { type: 'touchMove', touchPoints: fingers(d) });
@@ -340,10 +350,123 @@ try {
   const lost = await loseOnce();
   check(lost.state === 'error' && /device was lost.*4 times/.test(lost.error), `a device lost over and over is reported (${lost.state}: ${lost.error})`);
   await p5.close();
+  await thePage(errors);
   check(errors.length === 0, `no uncaught page errors (${errors.join('; ')})`);
   rmSync(tmp, { recursive: true, force: true }); // kept on failure, for a look
   console.log(JSON.stringify(results));
 } finally {
   await browser.close();
   server.kill();
+}
+
+// The page around the canvas.
+async function thePage(errors) {
+  step('the page before a face: disabled panel, the file picker by keyboard, a drop on the box');
+  const p = await browser.newPage({ viewport: { width: 900, height: 800 } });
+  p.on('pageerror', (e) => errors.push(String(e)));
+  const settled = async () => {
+    await p.waitForFunction(() => ['ready', 'error'].includes(document.documentElement.dataset.viewerState) && !/…$/.test(document.getElementById('status').textContent), null, { timeout: 240000 });
+    return p.evaluate(() => document.documentElement.dataset.viewerState);
+  };
+  await p.goto(base);
+  await p.waitForFunction(() => /^No face yet/.test(document.getElementById('status').textContent));
+  for (const control of ['#share', '#screenshot', '#reset-view', 'select[name=mode]']) {
+    check(await p.locator(control).isDisabled(), `${control} is disabled until a face loads`);
+  }
+  let reached = false;
+  for (let k = 0; k < 30 && !reached; k++) {
+    await p.keyboard.press('Tab');
+    reached = await p.evaluate(() => document.activeElement?.id === 'file');
+  }
+  check(reached, 'Tab reaches the "choose one" file picker');
+  const dropped = await p.evaluateHandle(async () => {
+    const bytes = await (await fetch('/face.glb')).arrayBuffer();
+    const dt = new DataTransfer();
+    dt.items.add(new File([bytes], 'face.glb', { type: 'model/gltf-binary' }));
+    return dt;
+  });
+  await p.dispatchEvent('#drop', 'drop', { dataTransfer: dropped });
+  check(await settled() === 'ready', 'a face dropped on the drop box opens');
+  check(!(await p.locator('#share').isDisabled()), 'the panel is enabled once a face is open');
+
+  step('a bad file over a good face; the canvas follows the window and the pixel ratio');
+  const initial = await p.evaluate(() => window.dipolarViewer.getState());
+  await p.setInputFiles('#file', { name: 'bad.glb', mimeType: 'model/gltf-binary', buffer: Buffer.from('not a face bundle') });
+  await p.waitForFunction(() => /could not be opened/.test(document.getElementById('notice').textContent));
+  check(await p.evaluate(() => document.documentElement.dataset.viewerState) === 'ready', 'a bad file leaves the open face open');
+  const turned = structuredClone(initial); turned.camera.yaw_deg = 10;
+  await p.evaluate((s) => window.dipolarViewer.setState(s), turned);
+  await p.evaluate(() => window.dipolarViewer.settled());
+  check((await decodePng(await p.locator('#view').screenshot())).rgba.some((v, i) => i % 4 === 0 && v > 40), 'the open face still draws after a bad file');
+  const sizes = [];
+  for (const width of [700, 1250]) {
+    const was = await p.evaluate(() => document.getElementById('view').width);
+    await p.setViewportSize({ width, height: 800 });
+    await p.waitForFunction((was) => { const c = document.getElementById('view'); return c.width !== was && Math.abs(c.width - c.getBoundingClientRect().width) < 1.5; }, was);
+    await p.evaluate(() => window.dipolarViewer.settled());
+    const [w, h] = await p.evaluate(() => [document.getElementById('view').width, document.getElementById('view').height]);
+    sizes.push(`${w}x${h}`);
+    check(await p.evaluate(([x, y]) => window.dipolarViewer.probe(x, y) !== null, [w / 2, h / 2]), `at ${w}x${h} the face is under the canvas centre`);
+  }
+  check(sizes[0] !== sizes[1], `the canvas's pixels follow its size on screen (${sizes.join(', ')})`);
+  results.canvas_sizes = sizes;
+  const split = structuredClone(initial); split.split = { mode: 'average', at: 0.5 };
+  await p.evaluate((s) => window.dipolarViewer.setState(s), split);
+  const [db, cb] = [await p.locator('#divider').boundingBox(), await p.locator('#view').boundingBox()];
+  check(Math.abs(db.height - cb.height) < 1.5 && db.y >= cb.y - 0.5, `the divider spans the canvas, no more (${db.height} vs ${cb.height})`);
+
+  step('links in an open tab, reset view, slider values');
+  const linked = structuredClone(initial); linked.camera.yaw_deg = 21; linked.camera.zoom = 1.5;
+  await p.evaluate((s) => { location.hash = 'state=' + encodeURIComponent(JSON.stringify(s)); }, linked);
+  await p.waitForFunction(() => window.dipolarViewer.getState().camera.yaw_deg === 21);
+  await p.click('#reset-view');
+  const reset = await p.evaluate(() => window.dipolarViewer.getState().camera);
+  check(JSON.stringify(reset) === JSON.stringify(initial.camera), `reset view returns to the face's first view (${JSON.stringify(reset)})`);
+  const exposure = await p.locator('input[name=exposure] + output').textContent();
+  check(/stops$/.test(exposure), `sliders show their value and unit (exposure: ${exposure})`);
+  await p.close();
+
+  step('the canvas at device pixel ratio 2');
+  const hi = await browser.newPage({ viewport: { width: 900, height: 800 }, deviceScaleFactor: 2 });
+  hi.on('pageerror', (e) => errors.push(String(e)));
+  await hi.goto(link);
+  await hi.waitForFunction(() => document.documentElement.dataset.viewerState === 'ready', null, { timeout: 240000 });
+  const ratio = await hi.evaluate(() => { const c = document.getElementById('view'); return c.width / c.getBoundingClientRect().width; });
+  check(Math.abs(ratio - 2) < 0.01, `at pixel ratio 2 the canvas has two pixels per CSS pixel (${ratio})`);
+  await hi.close();
+
+  step('fetch errors told apart; a compressed bundle');
+  const glb = readFileSync(path.join(face, 'face.glb'));
+  const gz = zlib.gzipSync(glb, { level: 1 });
+  const other = http.createServer((req, res) => {
+    if (req.url.startsWith('/no-cors')) {
+      res.writeHead(200, { 'Content-Type': 'model/gltf-binary', 'Content-Length': glb.length });
+      res.end(glb);
+    } else {
+      res.writeHead(200, { 'Access-Control-Allow-Origin': '*', 'Content-Type': 'model/gltf-binary', 'Content-Encoding': 'gzip', 'Content-Length': gz.length });
+      res.end(gz);
+    }
+  });
+  await new Promise((r) => other.listen(0, '127.0.0.1', r));
+  const closed = http.createServer();
+  await new Promise((r) => closed.listen(0, '127.0.0.1', r));
+  const closedPort = closed.address().port;
+  await new Promise((r) => closed.close(r));
+  const otherBase = `http://127.0.0.1:${other.address().port}`;
+  try {
+    for (const [url, want, says] of [
+      [`${otherBase}/no-cors/face.glb`, 'error', 'Access-Control-Allow-Origin'],
+      [`http://127.0.0.1:${closedPort}/face.glb`, 'error', 'could not reach'],
+      [`${otherBase}/gzip/face.glb`, 'ready', ''],
+    ]) {
+      const q = await browser.newPage();
+      await q.goto(`${base}?face=${encodeURIComponent(url)}`);
+      await q.waitForFunction(() => ['ready', 'error'].includes(document.documentElement.dataset.viewerState), null, { timeout: 240000 });
+      const r = await q.evaluate(() => ({ state: document.documentElement.dataset.viewerState, error: document.documentElement.dataset.viewerError || '' }));
+      check(r.state === want && r.error.includes(says), `face=${url}: ${want} ${says} (${r.state}: ${r.error})`);
+      await q.close();
+    }
+  } finally {
+    other.close();
+  }
 }

@@ -330,6 +330,12 @@ impl Viewer {
         if name.is_empty() { "WebGPU".into() } else { self.gpu.adapter.clone() }
     }
 
+    /// The face's texel grid, `[width, height]` (the canvas takes its aspect).
+    pub fn resolution(&self) -> Vec<u32> {
+        let (w, h) = self.bundle.resolution();
+        vec![w, h]
+    }
+
     /// Texels and triangles of the face.
     pub fn describe(&self) -> String {
         let (w, h) = self.bundle.resolution();
