@@ -26,11 +26,13 @@ pub enum Reason {
     NoEstimate = 8,
     /// Some frame read NaN or an infinity at this pixel.
     NonFinite = 9,
+    /// The lenses' blur there leaves the stripes too little contrast to fit.
+    BlurredOut = 10,
 }
 
 impl Reason {
     /// Every reason, in code order.
-    pub const ALL: [Reason; 10] = [
+    pub const ALL: [Reason; 11] = [
         Reason::Fitted,
         Reason::Undecodable,
         Reason::GrazingProjector,
@@ -41,6 +43,7 @@ impl Reason {
         Reason::TableEdge,
         Reason::NoEstimate,
         Reason::NonFinite,
+        Reason::BlurredOut,
     ];
 
     /// The stable code (the value in `mask.exr`).
@@ -73,6 +76,7 @@ impl Reason {
             Self::TableEdge => "table_edge",
             Self::NoEstimate => "no_estimate",
             Self::NonFinite => "non_finite",
+            Self::BlurredOut => "blurred_out",
         }
     }
 
@@ -89,6 +93,7 @@ impl Reason {
             Self::TableEdge => "ld or rd at the edge of the lookup table",
             Self::NoEstimate => "the fit found no valid medium",
             Self::NonFinite => "a frame read NaN or an infinity here",
+            Self::BlurredOut => "the lenses blur the stripes out here (focus them, or use wider stripes)",
         }
     }
 
@@ -110,8 +115,8 @@ mod tests {
             assert_eq!(Reason::from_sample(f32::from(r.code())), Some(*r));
             assert!(Reason::ALL.iter().filter(|o| o.name() == r.name()).count() == 1);
         }
-        assert_eq!(Reason::from_code(10), None);
-        for bad in [f32::NAN, -1.0, 0.5, 10.0, f32::INFINITY, 1e9] {
+        assert_eq!(Reason::from_code(Reason::ALL.len() as u8), None);
+        for bad in [f32::NAN, -1.0, 0.5, Reason::ALL.len() as f32, f32::INFINITY, 1e9] {
             assert_eq!(Reason::from_sample(bad), None, "{bad}");
         }
     }

@@ -104,3 +104,40 @@ fn a_camera_with_a_lens_and_old_or_new_versions_are_refused_with_reasons() {
         Err(BundleError::NotGlb(_) | BundleError::Malformed(_))
     ));
 }
+
+/// Other viewers see the face as its camera saw it, upright: the node's rotation takes
+/// the camera's right, up and backward to +X, +Y, +Z and its translation the mesh's
+/// centre to the origin, for a calibrated rig's world (the camera's own, y down) and a
+/// scene's (y up, where it is no rotation at all).
+#[test]
+fn the_node_stands_the_face_upright_as_the_camera_saw_it() {
+    use dipolar_core::camera::{Distortion, Pinhole};
+    use glam::{DQuat, DVec3};
+    let scene_camera = PinholeRecord::of(&Pinhole::look_at(
+        [2, 2],
+        40.0,
+        DVec3::new(0.0, 0.0, 500.0),
+        DVec3::ZERO,
+        DVec3::Y,
+        Distortion([0.0; 5]),
+    ));
+    for (record, identity) in [(camera(), false), (scene_camera, true)] {
+        let pinhole = record.pinhole();
+        let [right, down, forward] = [0, 1, 2].map(|k| pinhole.world_from_view_rotation.col(k));
+        let centre = DVec3::new(0.1, -0.2, 0.6);
+        let (q, t) = super::write::upright(&pinhole, centre);
+        let (q, t) = (DQuat::from_array(q), DVec3::from_array(t));
+        for (from, to) in [(right, DVec3::X), (-down, DVec3::Y), (-forward, DVec3::Z)] {
+            assert!((q * from - to).length() < 1e-12, "{from} -> {} (want {to})", q * from);
+        }
+        assert!((q * centre + t).length() < 1e-12, "the centre goes to the origin");
+        assert_eq!(q.abs_diff_eq(DQuat::IDENTITY, 1e-12), identity, "{q}");
+        // What the file's node says is that transform (the test mesh is centred on 0).
+        let bytes = bundle_bytes(&record, &dipolar_core::Model::Dipole);
+        let gltf = gltf::Gltf::from_slice(&bytes).unwrap();
+        let (translation, rotation, scale) = gltf.nodes().next().unwrap().transform().decomposed();
+        let file_q = DQuat::from_array(rotation.map(f64::from));
+        assert!(file_q.abs_diff_eq(q, 1e-6) || file_q.abs_diff_eq(-q, 1e-6), "{file_q} vs {q}");
+        assert_eq!((translation, scale), ([0.0; 3], [1.0; 3]));
+    }
+}

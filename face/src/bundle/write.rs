@@ -5,6 +5,11 @@
 //!   into the camera-space maps.
 //! - A base-colour texture (the caller's PNG: the fitted `rd` in sRGB), so an ordinary
 //!   glTF viewer shows a plausible face.
+//! - The node's rotation and translation stand the face upright for other viewers: the
+//!   capture camera's right, up and backward become glTF's +X, +Y, +Z, the mesh's centre
+//!   the origin. (A calibrated rig's world is the camera's own, y down; a simulated
+//!   scene's is y up: both look as the camera saw them.) Dipolar's readers take the
+//!   positions as stored, in the world frame, and ignore the node.
 //! - The vendor extension [`crate::EXTENSION`] on the material, listed in
 //!   `extensionsUsed` only (so other viewers ignore it): version, units, the capture
 //!   camera, every map embedded (EXR bytes in a buffer view, so the one file is the whole
@@ -100,12 +105,18 @@ pub fn write(parts: &Parts) -> Result<Vec<u8>, serde_json::Error> {
                 [hi[0].max(p[0]), hi[1].max(p[1]), hi[2].max(p[2])],
             )
         });
+    let centre = if mesh.positions_m.is_empty() {
+        glam::DVec3::ZERO
+    } else {
+        (glam::Vec3::from(lo) + glam::Vec3::from(hi)).as_dvec3() * 0.5
+    };
+    let (rotation, translation) = upright(&parts.camera.pinhole(), centre);
     let gltf = json!({
         "asset": { "version": "2.0", "generator": parts.generator },
         "extensionsUsed": [EXTENSION],
         "scene": 0,
         "scenes": [{ "nodes": [0] }],
-        "nodes": [{ "mesh": 0, "name": "face" }],
+        "nodes": [{ "mesh": 0, "name": "face", "rotation": rotation, "translation": translation }],
         "meshes": [{ "name": "face", "primitives": [{
             "attributes": { "POSITION": 0, "NORMAL": 1, "TEXCOORD_0": 2 },
             "indices": 3, "material": 0, "mode": 4
@@ -152,6 +163,20 @@ pub fn write(parts: &Parts) -> Result<Vec<u8>, serde_json::Error> {
     out.extend_from_slice(b"BIN\0");
     out.extend_from_slice(&bin);
     Ok(out)
+}
+
+/// The node transform that shows the face as `camera` saw it, upright, centred on
+/// `centre_m` (world, metres): the rotation taking the camera's right, up (-down) and
+/// backward (-forward) to +X, +Y, +Z (glTF's up is +Y, and viewers look toward -Z),
+/// as a unit quaternion `[x, y, z, w]`, and the translation, metres.
+pub fn upright(camera: &dipolar_core::camera::Pinhole, centre_m: glam::DVec3) -> ([f64; 4], [f64; 3]) {
+    let view_from_world = camera.world_from_view_rotation.transpose();
+    let display_from_world = glam::DMat3::from_diagonal(glam::DVec3::new(1.0, -1.0, -1.0)) * view_from_world;
+    let q = glam::DQuat::from_mat3(&display_from_world).normalize();
+    let q = if q.is_finite() { q } else { glam::DQuat::IDENTITY };
+    let t = -(q * centre_m);
+    let t = if t.is_finite() { t } else { glam::DVec3::ZERO };
+    (q.to_array(), t.to_array())
 }
 
 /// Pads `bytes` with `fill` to a multiple of 4 (glTF's chunk and view alignment).

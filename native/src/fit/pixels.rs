@@ -188,7 +188,9 @@ fn fit_one(
             return (PixelFit::default(), Reason::NoEstimate);
         };
         let Some(e) = result.estimate else {
-            let why = if result.flags.contains(FitFlags::LOW_SIGNAL)
+            let why = if result.flags.contains(FitFlags::BLURRED_OUT) {
+                Reason::BlurredOut
+            } else if result.flags.contains(FitFlags::LOW_SIGNAL)
                 || result.flags.contains(FitFlags::NO_MODULATION)
             {
                 Reason::LowSignal

@@ -22,6 +22,19 @@ struct Run {
     face: Face,
 }
 
+/// The default rig at 320 x 240, female, subsurface only, simulated and fitted (default
+/// compensation) once for the tests that start from it (three did the same work each).
+fn female_subsurface() -> &'static Run {
+    static RUN: std::sync::OnceLock<Run> = std::sync::OnceLock::new();
+    RUN.get_or_init(|| {
+        simulate_and_fit(
+            "female-subsurface",
+            scene_with("subsurface = true", "female"),
+            &Compensation::default(),
+        )
+    })
+}
+
 fn simulate_and_fit(name: &str, scene: LoadedScene, compensation: &Compensation) -> Run {
     let (dir, scene, sim) = simulate_capture(name, scene);
     let face = fit_capture(&dir, 1.3, dipolar_core::Model::Dipole, compensation, &()).unwrap();
@@ -156,25 +169,21 @@ fn check_region(
 
 #[test]
 fn subsurface_only_recovers_the_female_regions_within_targets() {
-    let run = simulate_and_fit(
-        "female-subsurface",
-        scene_with("subsurface = true", "female"),
-        &Compensation::default(),
-    );
-    check_accuracy(&run, 0.03);
+    let run = female_subsurface();
+    check_accuracy(run, 0.03);
     let within = |_: usize, _: usize| 0.10;
-    let forehead = check_region(&run, regions::Subject::Female, "forehead", "female", within);
-    check_region(&run, regions::Subject::Female, "cheek", "female", within);
+    let forehead = check_region(run, regions::Subject::Female, "forehead", "female", within);
+    check_region(run, regions::Subject::Female, "cheek", "female", within);
     // The built-in head's lips are a tight ridge with a crease, 16 mm tall: the locally
     // flat model breaks there and the result depends on how the geometry is smoothed
     // across the crease (measured: red sigma_a -21 %, sigma_s' up to +10 %; with less
     // smoothing +19 % and -1 %). The same regions on a plane come back within 1 % (next
     // test), so the 25 % bound here is the model's limit on this geometry, not the fit's.
-    let lips = check_region(&run, regions::Subject::Female, "lips", "female", |_, _| 0.25);
+    let lips = check_region(run, regions::Subject::Female, "lips", "female", |_, _| 0.25);
     let _ = (lips, forehead);
     // Lips are more translucent than the forehead in red (22 % in Table 2) and blue
     // (9 %); in green by 1.3 % only, under the lips' curvature bias.
-    check_order(&run, regions::Subject::Female, "female", ("lips", "forehead"), 0.05, 2);
+    check_order(run, regions::Subject::Female, "female", ("lips", "forehead"), 0.05, 2);
 }
 
 /// Wherever Table 2 tells regions `a` and `b` apart by more than `threshold` (relative,
@@ -396,14 +405,10 @@ fn lens_distortion_is_undone_before_the_fit() {
     // Its pixels are the lensed camera's: against the truth there.
     let wrong = depth_error(&ignored, &sim.truth);
     // The same scene without lenses.
-    let (plain_dir, _, plain_sim) = simulate_capture("no-lens", scene_with("subsurface = true", "female"));
-    let no_lens =
-        fit_capture(&plain_dir, 1.3, dipolar_core::Model::Dipole, &Compensation::default(), &()).unwrap();
-    let baseline = depth_error(&no_lens, &plain_sim.truth);
-    let plain_run = Run { scene: scene_with("subsurface = true", "female"), sim: plain_sim, face: no_lens };
+    let plain_run = female_subsurface();
+    let baseline = depth_error(&plain_run.face, &plain_run.sim.truth);
     eprintln!("without lenses:");
-    check_accuracy(&plain_run, 0.03);
-    drop(plain_dir);
+    check_accuracy(plain_run, 0.03);
     eprintln!(
         "90th percentile depth error: lenses undone {undone:.3} mm, ignored {wrong:.3} mm, no lenses {baseline:.3} mm"
     );
@@ -419,6 +424,30 @@ fn lens_distortion_is_undone_before_the_fit() {
 
 /// The default rig at 320 x 240 with subsurface and `effects`, `camera` and `projector`
 /// keys added after `exposure_gain` and the projector's `black_level`.
+/// The same capture with its projector's blur floor at 40 px (the stripes' period is 40):
+/// every pixel the sharper fit fitted is masked `blurred_out`, its maps zero, no NaN.
+fn blur_wider_than_the_stripes_is_a_reason_not_a_nan(dir: &Path, sharper: &Face) {
+    let path = dir.join("capture.json");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut manifest: serde_json::Value = serde_json::from_str(&text).unwrap();
+    manifest["projector"]["defocus"]["floor_px"] = 40.0.into();
+    std::fs::write(&path, serde_json::to_string_pretty(&manifest).unwrap()).unwrap();
+    let compensation = Compensation::default();
+    let face = fit_capture(dir, 1.3, dipolar_core::Model::Dipole, &compensation, &()).unwrap();
+    std::fs::write(&path, text).unwrap();
+    let (mut fitted, mut blurred) = (0, 0);
+    for (i, reason) in face.mask.iter().enumerate() {
+        let f = &face.fits[i];
+        assert!(f.ld_mm.iter().chain(&f.sigma_a).chain(&f.sigma_s_prime).all(|v| v.is_finite()), "pixel {i}");
+        if sharper.mask[i] == Reason::Fitted {
+            fitted += 1;
+            blurred += usize::from(*reason == Reason::BlurredOut);
+        }
+        assert_ne!(*reason, Reason::Fitted, "pixel {i} fitted through a 40 px blur");
+    }
+    assert!(fitted > 1000 && blurred == fitted, "{blurred} of {fitted} blurred out");
+}
+
 fn scene_with_optics(effects: &str, camera: &str, projector: &str) -> LoadedScene {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
     let text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
@@ -433,11 +462,10 @@ fn scene_with_optics(effects: &str, camera: &str, projector: &str) -> LoadedScen
 
 #[test]
 fn optics_the_capture_records_are_modelled_and_ignoring_them_costs_what_it_did() {
-    let sharp =
-        simulate_and_fit("sharp", scene_with("subsurface = true", "female"), &Compensation::default());
+    let sharp = female_subsurface();
     let ld = |run: &Run| median_errors(run, |f| f.ld_mm, &run.sim.truth.ld_mm);
     let sigma_a = |run: &Run| median_errors(run, |f| f.sigma_a, &run.sim.truth.sigma_a);
-    let (base, base_a) = (ld(&sharp), sigma_a(&sharp));
+    let (base, base_a) = (ld(sharp), sigma_a(sharp));
     // Both lenses blurred as default.toml's floors (projector 1 px, camera 0.7 px) at
     // 600 mm with 10 mm pupils: 1 to 1.6 projector px across the head. Then a projector
     // 30 % dimmer at its corners and a camera vignetting (cos^4 and 20 %).
@@ -465,6 +493,9 @@ fn optics_the_capture_records_are_modelled_and_ignoring_them_costs_what_it_did()
             Run { scene: scene.clone(), sim: sim.clone(), face }
         };
         let (modelled, ignored) = (fit(true), fit(false));
+        if name == "thin-lens" {
+            blur_wider_than_the_stripes_is_a_reason_not_a_nan(&dir, &modelled.face);
+        }
         let (with, without, with_a, without_a) =
             (ld(&modelled), ld(&ignored), sigma_a(&modelled), sigma_a(&ignored));
         eprintln!(
