@@ -108,29 +108,20 @@ let losses = [];
 let initialCamera = null;
 let looping = false;
 
-// Opens a face. A face that cannot be opened while another is shown leaves that one
-// shown (and working), with the reason in the notice.
+// Opens a face; whether it did. A face that cannot be opened while another is shown
+// leaves that one shown (and working), with the reason in the notice.
 async function open(bytes, keptState = null) {
   const previous = viewer;
-  const previousStatus = statusEl.textContent;
   setStatus('loading', `Preparing the face (${megabytes(bytes.length)})…`);
   drop.hidden = true;
   let created;
   try {
     created = await Viewer.create(canvas, bytes);
   } catch (e) {
-    if (previous) {
-      // The new face may have taken the canvas's context: give it back.
-      previous.resize(canvas.width, canvas.height);
-      setStatus('ready', previousStatus);
-      showNotice(`That face could not be opened (${e}); still showing the previous one.`);
-      return;
-    }
-    viewer = null;
-    panel.enable(false);
-    drop.hidden = false;
-    setStatus('error', String(e));
-    return;
+    // The new face may have taken the canvas's context: give it back.
+    previous?.resize(canvas.width, canvas.height);
+    notOpened(String(e));
+    return false;
   }
   if (previous) { try { previous.free(); } catch { /* gone with its device */ } }
   viewer = created;
@@ -145,8 +136,24 @@ async function open(bytes, keptState = null) {
   else showNotice('');
   panel.enable(true);
   syncControls();
-  setStatus('ready', `${viewer.describe()} on ${viewer.adapter()}`);
+  readyStatus = `${viewer.describe()} on ${viewer.adapter()}`;
+  setStatus('ready', readyStatus);
   if (!looping) { looping = true; requestAnimationFrame(loop); }
+  return true;
+}
+
+// A face that could not be opened (read, fetched or prepared): with a face open, that one
+// stays, and the notice says why; without, an error and the drop box.
+let readyStatus = '';
+function notOpened(why) {
+  if (viewer) {
+    setStatus('ready', readyStatus);
+    showNotice(`That face could not be opened (${why}); still showing the previous one.`);
+    return;
+  }
+  panel.enable(false);
+  drop.hidden = false;
+  setStatus('error', why);
 }
 
 // A state from a link (the fragment), or the default view with a notice.
@@ -302,12 +309,8 @@ document.getElementById('fullscreen').addEventListener('click', () => {
 
 async function openFile(file) {
   if (!file) return;
-  faceUrl = null;
-  if (file.size > maxBundleBytes) {
-    if (viewer) { showNotice(`That face could not be opened (${tooLarge(file.size).message}); still showing the previous one.`); return; }
-    drop.hidden = false; setStatus('error', tooLarge(file.size).message); return;
-  }
-  await open(new Uint8Array(await file.arrayBuffer()));
+  if (file.size > maxBundleBytes) { notOpened(tooLarge(file.size).message); return; }
+  if (await open(new Uint8Array(await file.arrayBuffer()))) faceUrl = null;
 }
 document.getElementById('file').addEventListener('change', (e) => { openFile(e.target.files[0]); e.target.value = ''; });
 // A file dropped anywhere on the page opens (the drop box, the canvas, the panel).
@@ -342,8 +345,7 @@ window.dipolarViewer = {
   openUrl: async (url) => {
     const safe = safeUrl(url);
     if (!safe) { setStatus('error', 'The face address is not an http(s) URL.'); return; }
-    faceUrl = safe;
-    try { await open(await fetchBundle(safe)); } catch (e) { drop.hidden = false; setStatus('error', String(e.message || e)); }
+    try { if (await open(await fetchBundle(safe))) faceUrl = safe; } catch (e) { notOpened(String(e.message || e)); }
   },
   // Resolves once the current state is drawn and the GPU has finished it.
   settled: () => new Promise((resolve) => {

@@ -394,6 +394,9 @@ async function thePage(errors) {
   await p.setInputFiles('#file', { name: 'bad.glb', mimeType: 'model/gltf-binary', buffer: Buffer.from('not a face bundle') });
   await p.waitForFunction(() => /could not be opened/.test(document.getElementById('notice').textContent));
   check(await p.evaluate(() => document.documentElement.dataset.viewerState) === 'ready', 'a bad file leaves the open face open');
+  await p.evaluate(() => window.dipolarViewer.openUrl('/missing.glb'));
+  const missed = await p.evaluate(() => [document.documentElement.dataset.viewerState, document.getElementById('notice').textContent]);
+  check(missed[0] === 'ready' && /404/.test(missed[1]), `a face that cannot be fetched leaves the open face open (${missed.join(': ')})`);
   const turned = structuredClone(initial); turned.camera.yaw_deg = 10;
   await p.evaluate((s) => window.dipolarViewer.setState(s), turned);
   await p.evaluate(() => window.dipolarViewer.settled());
