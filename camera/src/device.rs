@@ -323,11 +323,18 @@ impl Camera {
     /// (and, after a timeout, the late frames of triggers given up on), triggers
     /// (software trigger) or waits for the line, and decodes the frame.
     pub fn grab(&mut self, exposure_us: f64) -> Result<Frame, CameraError> {
-        let result = self.grab_unwatched(exposure_us);
+        let result = self.grab_unwatched(exposure_us, false);
         self.watch(result)
     }
 
-    fn grab_unwatched(&mut self, exposure_us: f64) -> Result<Frame, CameraError> {
+    /// [`Camera::grab`] again after it failed, for the same image: a frame of the
+    /// trigger given up on that arrives now is that image's, and is taken.
+    pub fn grab_again(&mut self, exposure_us: f64) -> Result<Frame, CameraError> {
+        let result = self.grab_unwatched(exposure_us, true);
+        self.watch(result)
+    }
+
+    fn grab_unwatched(&mut self, exposure_us: f64, late_is_ours: bool) -> Result<Frame, CameraError> {
         let configured = self.configured.clone().ok_or_else(|| CameraError::Aravis {
             doing: "grabbing a frame".into(),
             message: "the camera is not configured".into(),
@@ -354,28 +361,42 @@ impl Camera {
             self.unanswered = self.unanswered.saturating_sub(1);
         }
         // A frame given up on earlier and still on its way would be read as this
-        // pattern's: wait for it (once more the timeout; if it never comes, it is lost).
+        // pattern's: wait for it (once more the timeout; if it never comes, it is lost)
+        // and drop it, unless it is this image's (`grab_again`).
         let wait = self.frame_timeout + Duration::from_micros(exposure_us as u64);
-        while self.unanswered > 0 {
+        let mut late_frame = None;
+        while self.unanswered > 0 && late_frame.is_none() {
             match stream.timeout_pop_buffer(wait.as_micros() as u64) {
                 Some(late) => {
-                    stream.push_buffer(late);
                     self.unanswered -= 1;
+                    if late_is_ours {
+                        late_frame = Some(late);
+                    } else {
+                        stream.push_buffer(late);
+                    }
                 }
                 None => self.unanswered = 0,
             }
         }
-        if self.trigger == Trigger::Software {
-            self.camera.software_trigger().map_err(CameraError::aravis("sending the software trigger"))?;
-            self.unanswered += 1;
-        }
-        let start = Instant::now();
-        let buffer = stream
-            .timeout_pop_buffer(wait.as_micros() as u64)
-            .ok_or(CameraError::Timeout { waited_ms: start.elapsed().as_millis() as u64 })?;
-        if self.trigger == Trigger::Software {
-            self.unanswered -= 1;
-        }
+        let buffer = match late_frame {
+            Some(buffer) => buffer,
+            None => {
+                if self.trigger == Trigger::Software {
+                    self.camera
+                        .software_trigger()
+                        .map_err(CameraError::aravis("sending the software trigger"))?;
+                    self.unanswered += 1;
+                }
+                let start = Instant::now();
+                let buffer = stream
+                    .timeout_pop_buffer(wait.as_micros() as u64)
+                    .ok_or(CameraError::Timeout { waited_ms: start.elapsed().as_millis() as u64 })?;
+                if self.trigger == Trigger::Software {
+                    self.unanswered -= 1;
+                }
+                buffer
+            }
+        };
         let status = buffer.status();
         let frame = if status == aravis::BufferStatus::Success {
             let bytes = ffi::buffer_bytes(&buffer);

@@ -165,7 +165,12 @@ impl session::Camera for AravisCamera {
         let mut attempt = 0;
         let f = loop {
             attempt += 1;
-            match self.camera.grab(exposure_us) {
+            let grabbed = if attempt == 1 {
+                self.camera.grab(exposure_us)
+            } else {
+                self.camera.grab_again(exposure_us)
+            };
+            match grabbed {
                 Ok(f) => break f,
                 Err(e @ (CameraError::BadFrame { .. } | CameraError::Timeout { .. })) if attempt < 3 => {
                     eprintln!("camera: {e}; trying again");
