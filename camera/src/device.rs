@@ -355,16 +355,21 @@ impl Camera {
             doing: "grabbing a frame".into(),
             message: "acquisition is stopped".into(),
         })?;
-        // Frames from before this pattern: back to the pool.
-        while let Some(stale) = stream.try_pop_buffer() {
-            stream.push_buffer(stale);
+        // Frames queued already: from before this pattern, back to the pool; for
+        // `grab_again`, the first is the late frame of this image, taken.
+        let mut late_frame = None;
+        while let Some(queued) = stream.try_pop_buffer() {
             self.unanswered = self.unanswered.saturating_sub(1);
+            if late_is_ours && late_frame.is_none() {
+                late_frame = Some(queued);
+            } else {
+                stream.push_buffer(queued);
+            }
         }
         // A frame given up on earlier and still on its way would be read as this
         // pattern's: wait for it (once more the timeout; if it never comes, it is lost)
         // and drop it, unless it is this image's (`grab_again`).
         let wait = self.frame_timeout + Duration::from_micros(exposure_us as u64);
-        let mut late_frame = None;
         while self.unanswered > 0 && late_frame.is_none() {
             match stream.timeout_pop_buffer(wait.as_micros() as u64) {
                 Some(late) => {
