@@ -4,9 +4,8 @@
 //! its slowest test: the native library's (GigE Vision captures, serialised on one
 //! port) and the CLI's (the quick report, headless Chromium) are each about two minutes
 //! on two cores, mostly one long test beside idle threads. Run side by side they overlap
-//! (about 50 s saved, docs/performance.md "CI from nothing"), but the fake GigE camera
-//! tests then miss their timeouts now and then: [`JOBS`] = 1, as cargo;
-//! `XTASK_TEST_JOBS=2` side by side. cargo-nextest does this
+//! (about 50 s saved, docs/performance.md "CI from nothing"): [`JOBS`] = 2;
+//! `XTASK_TEST_JOBS=1` one at a time, as cargo. cargo-nextest does this
 //! and more, but building it from source would cost CI more than it saves. Here: build
 //! with cargo, run every test binary as cargo would (in its package's directory), with
 //! its own output as cargo test prints it and its time, every failure named at the end;
@@ -18,13 +17,13 @@ use std::process::{Command, Output, Stdio};
 use std::sync::mpsc;
 use std::time::Instant;
 
-/// Test binaries run at once by default (each runs its tests on every core): one, as
-/// cargo. Two saved about 50 s on 2 cores, but under that load the GigE Vision
-/// calibration test's fake camera (a 640 x 480 board traced in its frame callback) missed
-/// its 1.5 s timeouts: once it read the previous pattern's late frame (since dropped by
-/// `dipolar_camera::Camera::grab`), once it timed out three times running.
-/// `XTASK_TEST_JOBS=2` runs them side by side.
-const JOBS: usize = 1;
+/// Test binaries run at once by default (each runs its tests on every core): two, which
+/// saves about 50 s on 2 cores. Under that load the GigE Vision calibration test once
+/// missed its 1.5 s frame timeouts while its fake camera traced a 640 x 480 board in the
+/// frame callback (now traced when the operator moves the board), and once read the
+/// previous pattern's late frame (now dropped by `dipolar_camera::Camera::grab`); it
+/// passed beside two busy cores since. `XTASK_TEST_JOBS=1` runs them one at a time.
+const JOBS: usize = 2;
 
 fn jobs() -> usize {
     std::env::var("XTASK_TEST_JOBS").ok().and_then(|j| j.parse().ok()).filter(|&j| j >= 1).unwrap_or(JOBS)

@@ -363,57 +363,58 @@ fn calibration_views_recover_the_rig() {
         gray_columns: true,
         gray_rows: true,
     };
-    // (view, image on the projector)
-    let state: Arc<Mutex<(usize, PatternImage)>> = Arc::new(Mutex::new((0, PatternImage::Black)));
-    let fill_state = state.clone();
-    let fill_poses = poses.clone();
     // What each of a view's 4 samples per pixel sees (albedo, projector pixel if any),
-    // traced once per view: the frames of a view differ only in the pattern.
+    // traced when the operator has moved the board (outside the camera's frame callback,
+    // which then only looks the pattern up: a callback that traced the board took long
+    // enough under load to miss the capture's timeouts). The frames of a view differ
+    // only in the pattern.
     type Samples = Vec<(f64, Option<(u32, u32)>)>;
-    let traced: Mutex<Option<(usize, usize, Samples)>> = Mutex::new(None);
-    let fake = FakeGvCamera::start("DIPOLARCAL", move |r| {
-        let Some(format) = r.format else { return };
-        let (view, image) = *fill_state.lock().unwrap();
-        let (w, h) = (r.width as usize, r.height as usize);
-        let mut traced = traced.lock().unwrap();
-        if !matches!(&*traced, Some((v, n, _)) if *v == view && *n == w * h) {
-            let pose = fill_poses[view.min(fill_poses.len() - 1)];
-            let n = pose.rotation * Vector3::z();
-            let mut samples = Vec::with_capacity(w * h * 4);
-            for y in 0..h {
-                for x in 0..w {
-                    for s in 0..4 {
-                        let (u, v) = (
-                            x as f64 + 0.25 + 0.5 * f64::from(s % 2),
-                            y as f64 + 0.25 + 0.5 * f64::from(s / 2),
-                        );
-                        let seen = glam::DVec2::new(
-                            (u - camera_k.cx) / camera_k.fx,
-                            (v - camera_k.cy) / camera_k.fy,
-                        );
-                        let ideal = camera_lens.undistort(seen).unwrap();
-                        let d = Vector3::new(ideal.x, ideal.y, 1.0);
-                        let t = n.dot(&pose.translation) / n.dot(&d);
-                        let world = t * d;
-                        let b = pose.rotation.inverse() * (world - pose.translation);
-                        let (a, c) = ((b.x / 25.0).floor() as i64 + 1, (b.y / 25.0).floor() as i64 + 1);
-                        let albedo = if !((0..=9).contains(&a) && (0..=6).contains(&c)) {
-                            0.5
-                        } else if (a + c) % 2 == 0 {
-                            0.1
-                        } else {
-                            0.9
-                        };
-                        let q = between.rotation * world + between.translation;
-                        let p = projector_k.pixel(q.x / q.z, q.y / q.z);
-                        let inside = p[0] >= 0.0 && p[1] >= 0.0 && p[0] < 1024.0 && p[1] < 768.0;
-                        samples.push((albedo, inside.then(|| (p[0] as u32, p[1] as u32))));
-                    }
+    let (w, h) = (640usize, 480usize);
+    let trace = move |pose: &Pose| -> Samples {
+        let n = pose.rotation * Vector3::z();
+        let mut samples = Vec::with_capacity(w * h * 4);
+        for y in 0..h {
+            for x in 0..w {
+                for s in 0..4 {
+                    let (u, v) =
+                        (x as f64 + 0.25 + 0.5 * f64::from(s % 2), y as f64 + 0.25 + 0.5 * f64::from(s / 2));
+                    let seen =
+                        glam::DVec2::new((u - camera_k.cx) / camera_k.fx, (v - camera_k.cy) / camera_k.fy);
+                    let ideal = camera_lens.undistort(seen).unwrap();
+                    let d = Vector3::new(ideal.x, ideal.y, 1.0);
+                    let t = n.dot(&pose.translation) / n.dot(&d);
+                    let world = t * d;
+                    let b = pose.rotation.inverse() * (world - pose.translation);
+                    let (a, c) = ((b.x / 25.0).floor() as i64 + 1, (b.y / 25.0).floor() as i64 + 1);
+                    let albedo = if !((0..=9).contains(&a) && (0..=6).contains(&c)) {
+                        0.5
+                    } else if (a + c) % 2 == 0 {
+                        0.1
+                    } else {
+                        0.9
+                    };
+                    let q = between.rotation * world + between.translation;
+                    let p = projector_k.pixel(q.x / q.z, q.y / q.z);
+                    let inside = p[0] >= 0.0 && p[1] >= 0.0 && p[0] < 1024.0 && p[1] < 768.0;
+                    samples.push((albedo, inside.then(|| (p[0] as u32, p[1] as u32))));
                 }
             }
-            *traced = Some((view, w * h, samples));
         }
-        let samples = &traced.as_ref().unwrap().2;
+        samples
+    };
+    // (the board as the current view holds it, the image on the projector)
+    let state: Arc<Mutex<(Arc<Samples>, PatternImage)>> =
+        Arc::new(Mutex::new((Arc::new(Vec::new()), PatternImage::Black)));
+    let fill_state = state.clone();
+    let fake = FakeGvCamera::start("DIPOLARCAL", move |r| {
+        let Some(format) = r.format else { return };
+        let (samples, image) = {
+            let state = fill_state.lock().unwrap();
+            (state.0.clone(), state.1)
+        };
+        if samples.len() != r.width as usize * r.height as usize * 4 {
+            return; // no board yet, or not configured to the rig's size yet
+        }
         let readings: Vec<f32> = samples
             .chunks_exact(4)
             .map(|pixel| {
@@ -430,18 +431,21 @@ fn calibration_views_recover_the_rig() {
         format.encode(&readings, r.data);
     })
     .unwrap();
-    struct Shows(Arc<Mutex<(usize, PatternImage)>>);
+    struct Shows(Arc<Mutex<(Arc<Samples>, PatternImage)>>);
     impl Projector for Shows {
         fn show(&mut self, cue: &Cue<'_>) -> Result<()> {
             self.0.lock().unwrap().1 = cue.image;
             Ok(())
         }
     }
-    struct Views(Arc<Mutex<(usize, PatternImage)>>, usize);
-    impl Operator for Views {
+    /// The operator: holds the board in the next pose.
+    struct Views<F>(Arc<Mutex<(Arc<Samples>, PatternImage)>>, Vec<Pose>, usize, F);
+    impl<F: FnMut(&Pose) -> Samples> Operator for Views<F> {
         fn ready(&mut self, _: &str) -> Result<()> {
-            self.0.lock().unwrap().0 = self.1;
-            self.1 += 1;
+            let pose = self.1[self.2.min(self.1.len() - 1)];
+            self.2 += 1;
+            let samples = Arc::new((self.3)(&pose));
+            self.0.lock().unwrap().0 = samples;
             Ok(())
         }
     }
@@ -450,7 +454,7 @@ fn calibration_views_recover_the_rig() {
     let solved = calibration::run(
         &mut cam,
         &mut Shows(state.clone()),
-        &mut Views(state.clone(), 0),
+        &mut Views(state.clone(), poses.clone(), 0, trace),
         &sequence,
         &board,
         poses.len(),
