@@ -126,7 +126,7 @@ mod tests {
         let cache = std::env::temp_dir().join(format!("dipolar-mc-cache-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&cache);
         let first = cached_table(&cache, 1.4, 2000, &()).unwrap();
-        let file = cache.join("mc-eta1.4-v1.mct");
+        let file = cache.join(format!("mc-eta1.4-v{}.mct", dipolar_core::transport::format::VERSION));
         assert!(file.is_file());
         let again = cached_table(&cache, 1.4, 2000, &()).unwrap();
         assert_eq!(first.mass(), again.mass(), "read back, not walked again");

@@ -21,7 +21,7 @@ pub mod mc;
 pub mod walk;
 
 pub use format::McFormatError;
-pub use mc::McTable;
+pub use mc::{Exit, McTable};
 
 use crate::dipole;
 use crate::medium::{Medium, MediumError, invert_rd_total_near, rd_total_from_u};
@@ -51,12 +51,17 @@ impl fmt::Debug for Model {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Dipole => write!(f, "Dipole"),
-            Self::MonteCarlo(t) => write!(f, "MonteCarlo(eta {}, {} photons)", t.eta(), t.photons()),
+            Self::MonteCarlo(t) => match t.exit() {
+                mc::Exit::AllDirections => write!(f, "MonteCarlo(eta {}, {} photons)", t.eta(), t.photons()),
+                mc::Exit::Toward(mu) => {
+                    write!(f, "MonteCarlo(eta {}, {} photons, toward cos {mu})", t.eta(), t.photons())
+                }
+            },
         }
     }
 }
 
-/// The shipped Monte Carlo table, `eta = 1.3`, as `dipolar-mc-table/1` bytes
+/// The shipped Monte Carlo table, `eta = 1.3`, as `dipolar-mc-table/2` bytes
 /// (regenerate with `dipolar mc-table`; docs/mc-table-format.md).
 pub const SHIPPED_MC_TABLE: &[u8] = include_bytes!("../data/mc-eta1.3.mct");
 

@@ -36,10 +36,20 @@ pub struct Args {
     /// Seed of the generator (batches of 10 000 photons get independent streams).
     #[arg(long, default_value_t = SEED)]
     seed: u64,
+    /// Bands of the exit direction, uniform in cos^2 outside: what cameras at different
+    /// angles record (1: the exitance alone, as format version 1 held).
+    #[arg(long, default_value_t = dipolar_core::transport::walk::STANDARD_VIEWS)]
+    views: usize,
 }
 
 pub fn run(args: &Args) -> Result<ExitCode> {
-    let spec = WalkSpec::standard(args.eta);
+    let spec = WalkSpec { views: args.views, ..WalkSpec::standard(args.eta) };
+    ensure!(
+        (1..=dipolar_core::transport::walk::MAX_VIEWS).contains(&args.views),
+        "--views {}: 1 to {} bands",
+        args.views,
+        dipolar_core::transport::walk::MAX_VIEWS
+    );
     ensure!(spec.is_valid(), "--eta {}: the walk needs 1 <= eta <= 3", args.eta);
     ensure!(args.photons >= 1000, "--photons {}: walk at least 1000", args.photons);
     let start = Instant::now();

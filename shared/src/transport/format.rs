@@ -1,27 +1,31 @@
-//! The on-disk form of an [`McTable`], `dipolar-mc-table/1` (docs/mc-table-format.md):
-//! little-endian, fixed header, `f32` payload, FNV-1a 64 checksum last.
+//! The on-disk form of an [`McTable`], `dipolar-mc-table/2` (docs/mc-table-format.md):
+//! little-endian, fixed header, `f32` payload, FNV-1a 64 checksum last. Version 1
+//! (no exit bands: the exitance alone) still reads.
 //!
 //! | bytes | what |
 //! |---|---|
 //! | 8 | magic `DPLRMCT\0` |
-//! | 4 | `u32` version = 1 |
-//! | 4 + 4 | `u32` albedo nodes `K`, `u32` radial bins `B` |
-//! | 6 x 8 | `f64` eta, g (0: isotropic after the similarity relation), u_max, rho_min, rho_max, max_path |
+//! | 4 | `u32` version = 2 |
+//! | 3 x 4 | `u32` albedo nodes `K`, radial bins `B`, exit bands `V` |
+//! | 7 x 8 | `f64` eta, g (0: isotropic after the similarity relation), u_max, rho_min, rho_max, max_path, view cosine (0: every direction) |
 //! | 2 x 8 | `u64` photons, seed |
-//! | 4 K (B + 1) | `f32` escaping fraction `[node][bin]`, overflow last per node |
+//! | 4 K V (B + 1) | `f32` escaping fraction `[node][view][bin]`, overflow last per band |
+//! | 4 K V | `f32` standard error of each band's total |
 //! | 4 K | `f32` standard error of each node's total |
 //! | 8 | `u64` FNV-1a 64 of every byte before it |
 
-use super::mc::McTable;
+use super::mc::{Exit, McTable};
 use super::walk::WalkSpec;
 use alloc::vec::Vec;
 use core::fmt;
 
 /// First bytes of a table file.
 pub const MAGIC: [u8; 8] = *b"DPLRMCT\0";
-/// The format version this code reads and writes.
-pub const VERSION: u32 = 1;
-const HEADER: usize = 8 + 4 + 8 + 6 * 8 + 2 * 8;
+/// The format version this code writes (and version 1 it reads).
+pub const VERSION: u32 = 2;
+/// Header bytes of version 1 and of version 2.
+const HEADER_V1: usize = 8 + 4 + 8 + 6 * 8 + 2 * 8;
+const HEADER_V2: usize = 8 + 4 + 12 + 7 * 8 + 2 * 8;
 
 /// Why bytes are not a Monte Carlo table.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,7 +57,7 @@ impl fmt::Display for McFormatError {
             }
             Self::Magic => write!(f, "not a Monte Carlo table (no DPLRMCT magic)"),
             Self::Version(v) => {
-                write!(f, "Monte Carlo table version {v}; this build reads version {VERSION}")
+                write!(f, "Monte Carlo table version {v}; this build reads versions 1 to {VERSION}")
             }
             Self::Checksum => write!(f, "Monte Carlo table damaged: checksum mismatch"),
             Self::Field(name) => write!(f, "Monte Carlo table: header field {name} out of range"),
@@ -92,20 +96,26 @@ impl Reader<'_> {
 }
 
 impl McTable {
-    /// The table as `dipolar-mc-table/1` bytes.
+    /// The table as `dipolar-mc-table/2` bytes.
     pub fn to_bytes(&self) -> Vec<u8> {
         let s = self.spec();
-        let mut out = Vec::with_capacity(HEADER + 4 * (self.mass().len() + s.u_nodes) + 8);
+        let values = self.view_mass().len() + self.view_std_errs().len() + s.u_nodes;
+        let mut out = Vec::with_capacity(HEADER_V2 + 4 * values + 8);
         out.extend_from_slice(&MAGIC);
         out.extend_from_slice(&VERSION.to_le_bytes());
-        out.extend_from_slice(&(s.u_nodes as u32).to_le_bytes());
-        out.extend_from_slice(&(s.bins as u32).to_le_bytes());
-        for v in [s.eta, 0.0, s.u_max, s.rho_min, s.rho_max, s.max_path] {
+        for n in [s.u_nodes, s.bins, s.views] {
+            out.extend_from_slice(&(n as u32).to_le_bytes());
+        }
+        let view_cos = match self.exit() {
+            Exit::AllDirections => 0.0,
+            Exit::Toward(mu) => mu,
+        };
+        for v in [s.eta, 0.0, s.u_max, s.rho_min, s.rho_max, s.max_path, view_cos] {
             out.extend_from_slice(&v.to_le_bytes());
         }
         out.extend_from_slice(&self.photons().to_le_bytes());
         out.extend_from_slice(&self.seed().to_le_bytes());
-        for v in self.mass().iter().chain(self.total_std_errs()) {
+        for v in self.view_mass().iter().chain(self.view_std_errs()).chain(self.total_std_errs()) {
             out.extend_from_slice(&v.to_le_bytes());
         }
         let sum = fnv1a(&out);
@@ -113,32 +123,45 @@ impl McTable {
         out
     }
 
-    /// Reads `dipolar-mc-table/1` bytes, checking length, magic, version, checksum and
-    /// every field before allocating by them.
+    /// Reads `dipolar-mc-table/2` (or `/1`) bytes, checking length, magic, version,
+    /// checksum and every field before allocating by them.
     pub fn parse(bytes: &[u8]) -> Result<Self, McFormatError> {
-        if bytes.len() < HEADER + 8 {
-            return Err(McFormatError::Length { expected: HEADER + 8, found: bytes.len() });
+        if bytes.len() < HEADER_V1 + 8 {
+            return Err(McFormatError::Length { expected: HEADER_V1 + 8, found: bytes.len() });
         }
         if bytes[..8] != MAGIC {
             return Err(McFormatError::Magic);
         }
         let mut r = Reader(&bytes[8..]);
         let version = r.u32();
-        if version != VERSION {
+        if !(1..=VERSION).contains(&version) {
             return Err(McFormatError::Version(version));
         }
+        if version == 2 && bytes.len() < HEADER_V2 + 8 {
+            return Err(McFormatError::Length { expected: HEADER_V2 + 8, found: bytes.len() });
+        }
         let (nodes, bins) = (r.u32() as usize, r.u32() as usize);
+        let views = if version == 1 { 1 } else { r.u32() as usize };
         let [eta, g, u_max, rho_min, rho_max, max_path] = [(); 6].map(|_| r.f64());
+        let view_cos = if version == 1 { 0.0 } else { r.f64() };
         let (photons, seed) = (r.u64(), r.u64());
-        let spec = WalkSpec { eta, max_path, u_nodes: nodes, u_max, rho_min, rho_max, bins };
+        let spec = WalkSpec { eta, max_path, u_nodes: nodes, u_max, rho_min, rho_max, bins, views };
         if !spec.is_valid() {
-            return Err(McFormatError::Field("nodes, bins, eta, u_max, rho or max_path"));
+            return Err(McFormatError::Field("nodes, bins, views, eta, u_max, rho or max_path"));
         }
         if g != 0.0 {
             return Err(McFormatError::Field("g (only 0, isotropic after the similarity relation)"));
         }
-        let values = nodes * (bins + 1) + nodes;
-        let expected = HEADER + 4 * values + 8;
+        let exit = if view_cos == 0.0 {
+            Exit::AllDirections
+        } else if view_cos > 0.0 && view_cos <= 1.0 && views == 1 {
+            Exit::Toward(view_cos)
+        } else {
+            return Err(McFormatError::Field("view cosine (0, or in (0, 1] with one band)"));
+        };
+        let (header, band_errors) = if version == 1 { (HEADER_V1, 0) } else { (HEADER_V2, nodes * views) };
+        let values = nodes * spec.node_len() + band_errors + nodes;
+        let expected = header + 4 * values + 8;
         if bytes.len() != expected {
             return Err(McFormatError::Length { expected, found: bytes.len() });
         }
@@ -150,8 +173,19 @@ impl McTable {
         if data.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
             return Err(McFormatError::Value);
         }
-        let (mass, err) = data.split_at(nodes * (bins + 1));
-        let table = Self::assemble(spec, photons, seed, mass.to_vec(), err.to_vec());
+        let (view_mass, rest) = data.split_at(nodes * spec.node_len());
+        let (view_err, total_err) = rest.split_at(band_errors);
+        // Version 1 has one band, whose error is the node's.
+        let view_err = if version == 1 { total_err } else { view_err };
+        let table = Self::assemble(
+            spec,
+            photons,
+            seed,
+            exit,
+            view_mass.to_vec(),
+            view_err.to_vec(),
+            total_err.to_vec(),
+        );
         if !table.totals_fall() {
             return Err(McFormatError::Field("fractions (totals must be > 0 and fall with u)"));
         }

@@ -1,6 +1,13 @@
 //! The tabulated Monte Carlo transport model: the tallies of [`super::walk`] on a grid of
 //! albedos, and the profile functions evaluated from them.
 //!
+//! A walk's table resolves the escapes by the direction they leave in (bands of
+//! `mu^2`, [`super::walk::WalkSpec::views`]); its profiles are the radiant exitance, the
+//! sum over the bands. [`McTable::toward`] derives from it the table of what a camera
+//! records from a direction (`pi` times the radiance toward it, in the exitance's units:
+//! equal to it where the exit is Lambertian), whose profiles every user of a table
+//! (media, lookup tables, the simulator) takes unchanged.
+//!
 //! Everything here is dimensionless: lengths in scattering lengths `1 / sigma_s'`, the
 //! albedo as `u = sqrt(3 (1 - alpha'))`. [`crate::Medium`] scales to millimetres:
 //! `Rd(r) = sigma_s'^2 R(u, r sigma_s')`, `L(x) = sigma_s' L(u, x sigma_s')`, and the
@@ -24,13 +31,32 @@ const K_MAX: f64 = 1e3;
 /// Transfer grid nodes per decade of `k`.
 const K_PER_DECADE: usize = 40;
 
-/// A Monte Carlo table for one `eta`: escaping fractions per albedo node and radial bin.
+/// What a table's profiles measure.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Exit {
+    /// The radiant exitance: light leaving per unit area in every direction (what MCML
+    /// tallies, and the dipole's `Rd`).
+    AllDirections,
+    /// What a camera records from direction cosine `mu` to the normal, outside: `pi`
+    /// times the radiance toward it per unit incident power, so equal to the exitance
+    /// where the light leaves as a Lambertian surface's does.
+    Toward(f64),
+}
+
+/// A Monte Carlo table for one `eta`: escaping fractions per albedo node, exit band and
+/// radial bin.
 #[derive(Debug, Clone)]
 pub struct McTable {
     spec: WalkSpec,
     photons: u64,
     seed: u64,
-    /// `[node][bin]`, `bins + 1` per node (the last: beyond `rho_max` or past `max_path`).
+    exit: Exit,
+    /// `[node][view][bin]`, `bins + 1` per view (the last: beyond `rho_max` or past `max_path`).
+    view_mass: Vec<f32>,
+    /// `[node][view]`: standard error of each band's total.
+    view_std_err: Vec<f32>,
+    /// `[node][bin]`, `bins + 1` per node: the profile's fractions (the exitance: the
+    /// bands' sum; or what [`Exit::Toward`] sees).
     mass: Vec<f32>,
     /// `[node]`: standard error of the total escaping fraction.
     total_std_err: Vec<f32>,
@@ -51,27 +77,47 @@ impl McTable {
     /// A table from a finished walk.
     pub fn from_tally(spec: WalkSpec, seed: u64, tally: &Tally) -> Self {
         let n = tally.photons.max(1) as f64;
-        let mass = tally.sums.iter().map(|s| (s / n) as f32).collect();
         let row = spec.bins + 1;
-        let total_std_err = (0..spec.u_nodes)
-            .map(|j| {
-                let mean = tally.sums[j * row..(j + 1) * row].iter().sum::<f64>() / n;
-                let var = (tally.squares[j] / n - mean * mean).max(0.0) / n;
-                libm::sqrt(var) as f32
+        // [node][view][bin], from the walk's [view][bin][node].
+        let view_mass: Vec<f32> = (0..spec.u_nodes * spec.node_len())
+            .map(|i| {
+                let (node, rest) = (i / spec.node_len(), i % spec.node_len());
+                (tally.sum(&spec, node, rest / row, rest % row) / n) as f32
             })
             .collect();
-        Self::assemble(spec, tally.photons, seed, mass, total_std_err)
+        let std_err = |sum: f64, square: f64| {
+            let mean = sum / n;
+            libm::sqrt((square / n - mean * mean).max(0.0) / n) as f32
+        };
+        let band = |j: usize, v: usize| (0..row).map(|b| tally.sum(&spec, j, v, b)).sum::<f64>();
+        let total_std_err = (0..spec.u_nodes)
+            .map(|j| std_err((0..spec.views).map(|v| band(j, v)).sum(), tally.squares[j]))
+            .collect();
+        let view_std_err = (0..spec.u_nodes * spec.views)
+            .map(|jv| std_err(band(jv / spec.views, jv % spec.views), tally.view_squares[jv]))
+            .collect();
+        Self::assemble(spec, tally.photons, seed, Exit::AllDirections, view_mass, view_std_err, total_std_err)
     }
 
     /// A table from its stored parts (see [`McTable::parse`]); derives the lookup data.
+    /// `view_mass` is `[node][view][bin]`; for [`Exit::AllDirections`] the profile is
+    /// the bands' sum, for [`Exit::Toward`] (one band) the band itself.
     pub(crate) fn assemble(
         spec: WalkSpec,
         photons: u64,
         seed: u64,
-        mass: Vec<f32>,
+        exit: Exit,
+        view_mass: Vec<f32>,
+        view_std_err: Vec<f32>,
         total_std_err: Vec<f32>,
     ) -> Self {
         let row = spec.bins + 1;
+        let mass: Vec<f32> = view_mass
+            .chunks(spec.node_len())
+            .flat_map(|node| {
+                (0..row).map(move |b| node.chunks(row).map(|view| f64::from(view[b])).sum::<f64>() as f32)
+            })
+            .collect();
         let edges = spec.edges();
         let ln_mass = mass.iter().map(|&m| libm::log(f64::from(m))).collect();
         let mut cumulative = Vec::with_capacity(mass.len());
@@ -111,6 +157,9 @@ impl McTable {
             spec,
             photons,
             seed,
+            exit,
+            view_mass,
+            view_std_err,
             mass,
             total_std_err,
             edges,
@@ -139,9 +188,59 @@ impl McTable {
     pub fn seed(&self) -> u64 {
         self.seed
     }
-    /// Stored escaping fractions, `[node][bin]` with the overflow last.
+    /// What the profiles measure.
+    pub fn exit(&self) -> Exit {
+        self.exit
+    }
+    /// The profile's escaping fractions, `[node][bin]` with the overflow last.
     pub fn mass(&self) -> &[f32] {
         &self.mass
+    }
+    /// Stored escaping fractions per exit band, `[node][view][bin]`.
+    pub fn view_mass(&self) -> &[f32] {
+        &self.view_mass
+    }
+    /// Stored standard errors of each band's total, `[node][view]`.
+    pub fn view_std_errs(&self) -> &[f32] {
+        &self.view_std_err
+    }
+
+    /// The table of what a camera records from direction cosine `mu_out` (outside, to
+    /// the normal): per radial bin `pi L(mu) / E`, the escaping fraction per unit
+    /// projected solid angle times `pi`, from the walk's exit bands (each `1 / views`
+    /// of the projected solid angle, so a band holding `m` reads `views m`), linear in
+    /// `mu^2` between band centres and flat beyond the first and last (the nearest
+    /// band's mean: a weight outside `[0, 1]` could break the totals' fall with `u`).
+    /// `None` for a table without exit bands (`views = 1`, or already derived) or
+    /// `mu_out` outside `(0, 1]`.
+    pub fn toward(&self, mu_out: f64) -> Option<McTable> {
+        let views = self.spec.views;
+        if views < 2 || self.exit != Exit::AllDirections || !(mu_out > 0.0 && mu_out <= 1.0) {
+            return None;
+        }
+        let x = (mu_out * mu_out * views as f64 - 0.5).clamp(0.0, (views - 1) as f64);
+        let v = (x as usize).min(views - 2);
+        let f = x - v as f64;
+        let row = self.spec.bins + 1;
+        let scale = views as f64;
+        let mix = |a: f32, b: f32| (scale * ((1.0 - f) * f64::from(a) + f * f64::from(b))) as f32;
+        let mut view_mass = Vec::with_capacity(self.spec.u_nodes * row);
+        let mut std_err = Vec::with_capacity(self.spec.u_nodes);
+        for (node, errs) in self.view_mass.chunks(self.spec.node_len()).zip(self.view_std_err.chunks(views)) {
+            let (a, b) = (&node[v * row..(v + 1) * row], &node[(v + 1) * row..(v + 2) * row]);
+            view_mass.extend(a.iter().zip(b).map(|(&a, &b)| mix(a, b)));
+            std_err.push(mix(errs[v], errs[v + 1]));
+        }
+        let spec = WalkSpec { views: 1, ..self.spec };
+        Some(Self::assemble(
+            spec,
+            self.photons,
+            self.seed,
+            Exit::Toward(mu_out),
+            view_mass,
+            std_err.clone(),
+            std_err,
+        ))
     }
     /// Stored standard errors of the totals, `[node]`.
     pub fn total_std_errs(&self) -> &[f32] {
@@ -162,9 +261,11 @@ impl McTable {
 
     /// Whether every node's total is positive and at most the previous one's, to `f32`
     /// rounding (a walk guarantees it: each escape's weight `exp(-kappa L)` falls with
-    /// `kappa`), and near 1 at most (Russian roulette conserves weight only on average).
+    /// `kappa`), and near 1 at most for the exitance (Russian roulette conserves weight
+    /// only on average; toward one direction a camera may see up to a few times it).
     pub(crate) fn totals_fall(&self) -> bool {
-        self.totals.iter().all(|&t| t > 0.0 && t <= 1.1)
+        let most = if self.exit == Exit::AllDirections { 1.1 } else { 4.0 };
+        self.totals.iter().all(|&t| t > 0.0 && t <= most)
             && self.totals.windows(2).all(|w| w[1] <= w[0] * (1.0 + 1e-6))
     }
 

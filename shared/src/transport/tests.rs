@@ -274,3 +274,5 @@ fn transfer_ratios_are_the_per_harmonic_transfers() {
     }
     assert!(cut > 0, "some entry reaches the cut");
 }
+
+mod views;

@@ -8,7 +8,9 @@
 //! `(sigma_s, g)` into `(sigma_s', 0)`). At the boundary the photon's weight splits:
 //! `1 - R` escapes, `R` is reflected, with `R` the exact unpolarised Fresnel
 //! reflectance from inside (total internal reflection beyond the critical angle).
-//! Each escape is tallied by its exit radius and its path length `L`; absorption
+//! Each escape is tallied by its exit radius, the cosine of its direction outside (in
+//! `views` bands of equal projected solid angle, uniform in `mu^2`: what a camera at
+//! that angle records, docs/mc-table-format.md) and its path length `L`; absorption
 //! `sigma_a` follows afterwards as the weight `exp(-kappa L)`, `kappa = sigma_a / sigma_s'`,
 //! for a whole grid of `kappa` at once (the white Monte Carlo scaling).
 //!
@@ -23,6 +25,13 @@ use alloc::vec::Vec;
 
 /// Below this weight a photon plays Russian roulette (survives 1 in 10, weight x 10).
 const ROULETTE_WEIGHT: f64 = 1e-4;
+
+/// Exit-direction bands of the shipped table: 8, each `mu^2` in `[v/8, (v+1)/8)` (the
+/// band nearest the normal spans 0 to 21 degrees outside).
+pub const STANDARD_VIEWS: usize = 8;
+
+/// Most exit-direction bands a table may hold.
+pub const MAX_VIEWS: usize = 64;
 
 /// The grid a walk tallies into: albedo nodes in `u = sqrt(3 (1 - alpha'))` and
 /// logarithmic radial bins, in scattering lengths.
@@ -42,14 +51,38 @@ pub struct WalkSpec {
     pub rho_max: f64,
     /// Number of radial bins, the inner disc included.
     pub bins: usize,
+    /// Bands of the escaping direction's cosine outside, `mu`, uniform in `mu^2` (each
+    /// the same projected solid angle, `pi / views` sr: a Lambertian exit fills them
+    /// equally); 1 tallies the exitance alone.
+    pub views: usize,
 }
 
 impl WalkSpec {
     /// The grid of the shipped table: `u` in steps of 0.01 up to 1.65 (`alpha'` >= 0.0925),
     /// 240 bins from 1e-3 to 1e3 scattering lengths, paths up to 2000 (a truncated
-    /// photon overstates its share by at most `exp(-2000 kappa)`: 2e-9 at `alpha'` = 0.99).
+    /// photon overstates its share by at most `exp(-2000 kappa)`: 2e-9 at `alpha'` = 0.99),
+    /// [`STANDARD_VIEWS`] bands of the exit direction.
     pub fn standard(eta: f64) -> Self {
-        Self { eta, max_path: 2e3, u_nodes: 166, u_max: 1.65, rho_min: 1e-3, rho_max: 1e3, bins: 240 }
+        Self {
+            eta,
+            max_path: 2e3,
+            u_nodes: 166,
+            u_max: 1.65,
+            rho_min: 1e-3,
+            rho_max: 1e3,
+            bins: 240,
+            views: STANDARD_VIEWS,
+        }
+    }
+
+    /// Values per albedo node: `views` rows of `bins + 1` (the overflow last).
+    pub fn node_len(&self) -> usize {
+        self.views * (self.bins + 1)
+    }
+
+    /// Band of an escape whose direction outside has cosine `mu_out` (`mu^2` uniform).
+    pub fn view(&self, mu_out: f64) -> usize {
+        ((mu_out * mu_out * self.views as f64) as usize).min(self.views - 1)
     }
 
     /// `u` of node `j`.
@@ -98,16 +131,22 @@ impl WalkSpec {
             && self.rho_min < self.rho_max
             && self.rho_max.is_finite()
             && self.bins >= 2
-            && self.u_nodes.saturating_mul(self.bins + 1) <= 1 << 24
+            && (1..=MAX_VIEWS).contains(&self.views)
+            && self.u_nodes.saturating_mul(self.node_len()) <= 1 << 24
     }
 }
 
-/// What a walk has tallied: per albedo node, the escaping weight per radial bin (plus
-/// overflow), and per-photon second moments of the total for its standard error.
+/// What a walk has tallied: per albedo node and exit band, the escaping weight per
+/// radial bin (plus overflow), and per-photon second moments of the totals for their
+/// standard errors.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tally {
-    /// `[u_node][bin]`, `bins + 1` per node (the last is the overflow), summed weights.
+    /// `[view][bin][u_node]`, `bins + 1` bins per view (the last is the overflow),
+    /// summed weights: an escape adds to every node of one bin, so they lie together
+    /// ([`Tally::sum`] reads one).
     pub sums: Vec<f64>,
+    /// `[u_node][view]`: sum over photons of (the photon's escaping weight in the band)^2.
+    pub view_squares: Vec<f64>,
     /// `[u_node]`: sum over photons of (the photon's total escaping weight)^2.
     pub squares: Vec<f64>,
     /// Photons launched.
@@ -122,12 +161,18 @@ impl Tally {
     /// An empty tally for `spec`.
     pub fn new(spec: &WalkSpec) -> Self {
         Self {
-            sums: vec![0.0; spec.u_nodes * (spec.bins + 1)],
+            sums: vec![0.0; spec.u_nodes * spec.node_len()],
+            view_squares: vec![0.0; spec.u_nodes * spec.views],
             squares: vec![0.0; spec.u_nodes],
             photons: 0,
             steps: 0,
             truncated: 0,
         }
+    }
+
+    /// The summed weight of node `node`, band `view`, bin `bin` (`bins`: the overflow).
+    pub fn sum(&self, spec: &WalkSpec, node: usize, view: usize, bin: usize) -> f64 {
+        self.sums[(view * (spec.bins + 1) + bin) * spec.u_nodes + node]
     }
 
     /// Adds `other` (same spec) into `self`.
@@ -136,6 +181,9 @@ impl Tally {
             *a += b;
         }
         for (a, b) in self.squares.iter_mut().zip(&other.squares) {
+            *a += b;
+        }
+        for (a, b) in self.view_squares.iter_mut().zip(&other.view_squares) {
             *a += b;
         }
         self.photons += other.photons;
@@ -178,17 +226,21 @@ pub fn isotropic(rng: &mut XorShift) -> [f64; 3] {
 
 /// Walks `photons` photons with `rng`, adding to `tally`.
 pub fn walk(spec: &WalkSpec, rng: &mut XorShift, photons: u64, tally: &mut Tally) {
-    let nodes = spec.u_nodes;
+    let (nodes, views) = (spec.u_nodes, spec.views);
     let row = spec.bins + 1;
     let kappa: Vec<f64> = (0..nodes).map(|j| spec.kappa(j)).collect();
-    let mut photon_total = vec![0.0; nodes];
+    // This photon's escaping weight per band and node, `[view][node]`.
+    let mut photon_total = vec![0.0; nodes * views];
     for _ in 0..photons {
         photon_total.iter_mut().for_each(|t| *t = 0.0);
-        let mut add = |w: f64, bin: usize, path: f64, sums: &mut [f64]| {
-            for (j, k) in kappa.iter().enumerate() {
+        let mut add = |w: f64, view: usize, bin: usize, path: f64, sums: &mut [f64]| {
+            let at = (view * row + bin) * nodes;
+            let cells =
+                sums[at..at + nodes].iter_mut().zip(&mut photon_total[view * nodes..(view + 1) * nodes]);
+            for ((sum, total), k) in cells.zip(&kappa) {
                 let e = w * libm::exp(-k * path);
-                sums[j * row + bin] += e;
-                photon_total[j] += e;
+                *sum += e;
+                *total += e;
             }
         };
         // Position (x, y, depth z >= 0), direction (dz > 0 goes deeper), weight, path.
@@ -208,7 +260,10 @@ pub fn walk(spec: &WalkSpec, rng: &mut XorShift, photons: u64, tally: &mut Tally
                 path += t;
                 let r = fresnel_internal(-dz, spec.eta);
                 if r < 1.0 {
-                    add(w * (1.0 - r), spec.bin(libm::hypot(x, y)), path, &mut tally.sums);
+                    // Snell: the cosine outside, sqrt(1 - eta^2 sin^2) (not past the
+                    // critical angle, where r = 1).
+                    let mu_out = libm::sqrt((1.0 - spec.eta * spec.eta * (1.0 - dz * dz)).max(0.0));
+                    add(w * (1.0 - r), spec.view(mu_out), spec.bin(libm::hypot(x, y)), path, &mut tally.sums);
                 }
                 w *= r;
                 dz = -dz;
@@ -227,13 +282,23 @@ pub fn walk(spec: &WalkSpec, rng: &mut XorShift, photons: u64, tally: &mut Tally
                 }
             }
             if path > spec.max_path {
+                // Far away and late: counted as leaving evenly in every band.
                 tally.truncated += 1;
-                add(w, spec.bins, path, &mut tally.sums);
+                for view in 0..views {
+                    add(w / views as f64, view, spec.bins, path, &mut tally.sums);
+                }
                 break;
             }
         }
-        for (sq, t) in tally.squares.iter_mut().zip(&photon_total) {
+        for (j, sq) in tally.squares.iter_mut().enumerate() {
+            let t: f64 = (0..views).map(|v| photon_total[v * nodes + j]).sum();
             *sq += t * t;
+        }
+        for (j, sq) in tally.view_squares.chunks_mut(views).enumerate() {
+            for (v, sq) in sq.iter_mut().enumerate() {
+                let t = photon_total[v * nodes + j];
+                *sq += t * t;
+            }
         }
         tally.photons += 1;
     }
