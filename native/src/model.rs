@@ -8,6 +8,8 @@ use dipolar_core::transport::SHIPPED_MC_ETA;
 use dipolar_core::transport::walk::{Tally, WalkSpec, batch_rng, walk};
 use dipolar_core::{McTable, Model};
 use rayon::prelude::*;
+
+pub mod toward;
 use std::path::PathBuf;
 
 /// Which transport model, as named on the command line and in files.

@@ -292,11 +292,9 @@ impl Medium {
                 }
                 rest.for_each(|(_, v)| *v = 0.0);
             }
-            Model::MonteCarlo(_) => {
-                for (n, v) in out.iter_mut().enumerate() {
-                    *v = self.transfer_ratio(omega(n)) as f32;
-                }
-            }
+            // One albedo: interpolated in u once per k node (to rounding the values of
+            // transfer_ratio per harmonic).
+            Model::MonteCarlo(t) => t.tau_harmonics(self.u(), d_omega_per_mm / self.sigma_s_prime(), out),
         }
     }
 }

@@ -60,6 +60,11 @@ pub struct Args {
     /// stripes taken as sharp and light as uniform, to measure what modelling them buys.
     #[arg(long)]
     no_optics: bool,
+    /// With `--model mc`: match against the exitance (the light leaving in every
+    /// direction, what the tables held before format 2) instead of what the camera
+    /// records from each pixel's angle; to measure what the angles buy.
+    #[arg(long)]
+    exitance: bool,
     /// What each pixel's stripe profile is matched on: "profile" (every reading, least
     /// squares: the most accurate), "magnitudes" (the first --harmonics harmonic
     /// magnitudes), "ratio" (the ratio of the two lowest harmonics, no search: ~2.5x
@@ -101,6 +106,7 @@ impl Args {
             no_angle_aware_pitch: false,
             no_hdr: false,
             no_optics: false,
+            exitance: false,
             match_mode: MatchMode::Profile,
             harmonics: 8,
             quiet,
@@ -121,6 +127,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         angle_aware_pitch: !args.no_angle_aware_pitch,
         hdr: !args.no_hdr,
         optics: !args.no_optics,
+        view: !args.exitance,
         ..Compensation::default()
     };
     if args.no_indirect {

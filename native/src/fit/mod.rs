@@ -15,6 +15,7 @@ pub mod undistort;
 pub mod write;
 
 use crate::capture::{self, Manifest};
+use crate::model::toward;
 use crate::progress::Progress;
 use anyhow::Result;
 use geometry::PixelGeometry;
@@ -92,9 +93,6 @@ pub fn fit_capture(
         optics::dim_by_falloff(&mut geometry, &projector, falloff.falloff());
     }
     lap("geometry", &mut timings);
-    progress.stage("lookup tables", 1);
-    let tables = crate::tables::build_channels_cached(sequence.stripes, eta, model)?;
-    lap("lookup tables (3 channels)", &mut timings);
     let blur_px = optics::line_spread(
         &camera,
         &projector,
@@ -102,10 +100,30 @@ pub fn fit_capture(
         manifest.projector.defocus.map(|d| d.defocus()),
         &geometry,
     );
-    progress.stage("fitting pixels", geometry.len() as u64);
-    let (fits, mask) =
-        pixels::fit_pixels(&merged, &geometry, &blur_px, &tables, compensation, &|n| progress.advance(n));
-    lap("per-pixel fit", &mut timings);
+    let (fits, mask) = if compensation.view && toward::resolves_views(model) {
+        fit_toward_the_camera(
+            &merged,
+            &geometry,
+            &blur_px,
+            sequence.stripes,
+            eta,
+            model,
+            compensation,
+            progress,
+            &mut timings,
+        )?
+    } else {
+        progress.stage("lookup tables", 1);
+        let start = Instant::now();
+        let tables = crate::tables::build_channels_cached(sequence.stripes, eta, model)?;
+        timings.push(("lookup tables (3 channels)".into(), start.elapsed().as_secs_f64()));
+        progress.stage("fitting pixels", geometry.len() as u64);
+        let start = Instant::now();
+        let fitted =
+            pixels::fit_pixels(&merged, &geometry, &blur_px, &tables, compensation, &|n| progress.advance(n));
+        timings.push(("per-pixel fit".into(), start.elapsed().as_secs_f64()));
+        fitted
+    };
     let stream_input_s = pixels::stream_input_seconds(&merged, &geometry, sequence.stripes.period_px());
     let truth = truth::compare(&manifest, dir, !lensed.is_ideal(), &fits, &mask)?;
     Ok(Face {
@@ -122,6 +140,53 @@ pub fn fit_capture(
         stream_input_s,
         truth,
     })
+}
+
+/// The per-pixel stage against what the camera records from each pixel's angle: the
+/// pixels grouped by the fit's view node of their `cos_camera`
+/// (`model::toward::FIT_NODES`, one per exit band), each group matched against tables
+/// toward its centre, built one group at a time (a group's three tables are as large
+/// as the exitance's, so the memory stays that of one set).
+#[allow(clippy::too_many_arguments)]
+fn fit_toward_the_camera(
+    merged: &Merged,
+    geometry: &[Option<PixelGeometry>],
+    blur_px: &[f64],
+    stripes: dipolar_core::StripePattern,
+    eta: f64,
+    model: dipolar_core::Model,
+    compensation: &Compensation,
+    progress: &dyn Progress,
+    timings: &mut Vec<(String, f64)>,
+) -> Result<(Vec<PixelFit>, Vec<Reason>)> {
+    let nodes = toward::FIT_NODES;
+    let node_of: Vec<Option<usize>> =
+        geometry.iter().map(|g| g.as_ref().map(|g| toward::node(g.cos_camera, nodes))).collect();
+    let mut fits = vec![PixelFit::default(); geometry.len()];
+    let mut mask = vec![Reason::Undecodable; geometry.len()];
+    let (mut table_s, mut fit_s) = (0.0, 0.0);
+    progress.stage("fitting pixels (tables per view angle)", geometry.len() as u64);
+    // Pixels without geometry are written as such by any group's pass: the first.
+    let first = node_of.iter().flatten().min().copied().unwrap_or(0);
+    for node in 0..nodes {
+        let chosen = |i: usize| node_of[i] == Some(node) || (node == first && node_of[i].is_none());
+        if !(0..geometry.len()).any(chosen) {
+            continue;
+        }
+        let start = Instant::now();
+        let tables =
+            crate::tables::build_channels_cached(stripes, eta, toward::toward_node(model, node, nodes))?;
+        table_s += start.elapsed().as_secs_f64();
+        let start = Instant::now();
+        let out = pixels::Outputs { fits: &mut fits, mask: &mut mask };
+        pixels::fit_pixels_into(merged, geometry, blur_px, &tables, compensation, &chosen, out, &|n| {
+            progress.advance(n)
+        });
+        fit_s += start.elapsed().as_secs_f64();
+    }
+    timings.push((format!("lookup tables (3 channels per view group, {nodes} groups at most)"), table_s));
+    timings.push(("per-pixel fit".into(), fit_s));
+    Ok((fits, mask))
 }
 
 #[cfg(test)]

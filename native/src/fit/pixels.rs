@@ -26,6 +26,10 @@ pub struct Compensation {
     /// Model the optics the capture records: blur, projector falloff, vignetting (off:
     /// sharp stripes and uniform light, as before captures recorded them).
     pub optics: bool,
+    /// Match each pixel against what the camera records from its angle (a Monte Carlo
+    /// model with exit bands, `model::toward`); off: against the exitance, the light
+    /// leaving in every direction, as fits did before. The dipole has no angles.
+    pub view: bool,
     /// The core's fit options (indirect handling among them).
     pub options: FitOptions,
 }
@@ -37,6 +41,7 @@ impl Default for Compensation {
             angle_aware_pitch: true,
             hdr: true,
             optics: true,
+            view: true,
             options: FitOptions::default(),
         }
     }
@@ -64,6 +69,34 @@ pub fn fit_pixels(
     compensation: &Compensation,
     progress: &(dyn Fn(u64) + Sync),
 ) -> (Vec<PixelFit>, Vec<Reason>) {
+    let mut fits = vec![PixelFit::default(); geometry.len()];
+    let mut mask = vec![Reason::Undecodable; geometry.len()];
+    let out = Outputs { fits: &mut fits, mask: &mut mask };
+    fit_pixels_into(merged, geometry, blur_px, tables, compensation, &|_| true, out, progress);
+    (fits, mask)
+}
+
+/// Where [`fit_pixels_into`] writes, per pixel.
+pub struct Outputs<'a> {
+    pub fits: &'a mut [PixelFit],
+    pub mask: &'a mut [Reason],
+}
+
+/// [`fit_pixels`] of the pixels `chosen(i)` accepts, written into `out` (the others
+/// are left as they are; `progress` counts them too, so the calls over a partition of
+/// the pixels count each once only if each call is given only its share: it is given
+/// the chosen pixels' count per row).
+#[allow(clippy::too_many_arguments)]
+pub fn fit_pixels_into(
+    merged: &Merged,
+    geometry: &[Option<PixelGeometry>],
+    blur_px: &[f64],
+    tables: &[ScatterTable; 3],
+    compensation: &Compensation,
+    chosen: &(dyn Fn(usize) -> bool + Sync),
+    out: Outputs<'_>,
+    progress: &(dyn Fn(u64) + Sync),
+) {
     let p = tables[0].spec().stripes.period_px();
     let (full, stripes) = stage_images(merged, p);
     let images: Vec<&[[f32; 3]]> = std::iter::once(full).chain(stripes).collect();
@@ -71,22 +104,24 @@ pub fn fit_pixels(
     let width = (merged.width as usize).max(1);
     // Row by row into the output, allocated once: each thread keeps its fitters'
     // buffers, the progress bar moves per row.
-    let mut fits = vec![PixelFit::default(); geometry.len()];
-    let mut mask = vec![Reason::Undecodable; geometry.len()];
-    (fits.par_chunks_mut(width).zip(mask.par_chunks_mut(width)))
+    (out.fits.par_chunks_mut(width).zip(out.mask.par_chunks_mut(width)))
         .zip(geometry.par_chunks(width))
         .enumerate()
         .for_each_init(
             || Scratch { fitters: tables.each_ref().map(ProfileFitter::new), profile: vec![0.0; p as usize] },
             |scratch, (y, ((fits, mask), row))| {
                 let outputs = fits.iter_mut().zip(mask.iter_mut());
+                let mut done = 0;
                 for (x, (g, (fit, reason))) in row.iter().zip(outputs).enumerate() {
-                    (*fit, *reason) = fit_one(y * width + x, g.as_ref(), &inputs, scratch);
+                    let i = y * width + x;
+                    if chosen(i) {
+                        (*fit, *reason) = fit_one(i, g.as_ref(), &inputs, scratch);
+                        done += 1;
+                    }
                 }
-                progress(row.len() as u64);
+                progress(done);
             },
         );
-    (fits, mask)
 }
 
 /// The images the per-pixel stage reads: the fully lit one and the `period` stripes.

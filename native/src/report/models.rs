@@ -69,6 +69,7 @@ pub fn beyond_the_dipole(r: &mut Report, quick: bool) -> Result<()> {
         );
     }
     mismatch(r, mc)?;
+    toward_the_camera(r, mc, quick)?;
     captures(r, mc, quick)?;
     table_cost(r, quick)?;
     pipeline_cost(r, mc)?;
@@ -157,6 +158,69 @@ fn mismatch(r: &mut Report, mc: Model) -> Result<()> {
     }
     r.md.push_str(&by_pitch);
     Ok(())
+}
+
+/// Profiles as a camera at an angle records them (the Monte Carlo table toward that
+/// direction), fitted with the exitance's tables (the light leaving in every
+/// direction: what the tables held before exit bands) and with tables toward the
+/// fit's view node of that angle.
+fn toward_the_camera(r: &mut Report, mc: Model, quick: bool) -> Result<()> {
+    use crate::model::toward::{FIT_NODES, RENDER_NODES};
+    let _ = writeln!(
+        r.md,
+        "\n### What a camera records: radiance toward it, not the exitance\n\n\
+         The walk tallies each escape by the direction it leaves in (docs/mc-table-format.md, \
+         8 bands of cos^2 outside). A camera records the radiance toward it, whose profile is \
+         sharper than the exitance's and changes with the angle. Noise-free profiles of each \
+         medium as a camera at angle theta to the normal records them (the table toward the \
+         simulator's nearest view node: {RENDER_NODES} nodes uniform in cos^2), fitted with the \
+         exitance's tables and with the fit's tables toward the pixel's view group ({FIT_NODES} \
+         groups, one per band; what `dipolar fit --model mc` does, `--exitance` the other); \
+         median relative `ld` error over four phases, R / G / B, pitch 0.3 mm, eta 1.3.\n\n\
+         | medium | theta | exitance tables: ld | sigma_a | tables toward the camera: ld | sigma_a |\n\
+         |---|---|---|---|---|---|"
+    );
+    for (name, theta_deg, errors) in camera_rows(mc, quick)? {
+        let cells: Vec<String> = errors.iter().map(|q| signed(*q)).collect();
+        let _ = writeln!(r.md, "| {name} | {theta_deg:.0} deg | {} |", cells.join(" | "));
+    }
+    Ok(())
+}
+
+/// A medium's name, the camera's angle to the normal (degrees), and median errors
+/// ([`camera_rows`]).
+type CameraRow = (&'static str, f64, [[f64; 3]; 4]);
+
+/// Per medium and camera angle (degrees), median errors R / G / B of
+/// `[ld, sigma_a]` with the exitance's tables, then `[ld, sigma_a]` with tables toward
+/// the camera ([`toward_the_camera`]); `quick`: two media, two angles.
+fn camera_rows(mc: Model, quick: bool) -> Result<Vec<CameraRow>> {
+    use crate::model::toward::{FIT_NODES, RENDER_NODES, toward};
+    let stripes = StripePattern::default();
+    let exitance_tables = tables::build_channels(stripes, 1.3, mc)?;
+    let mut rows = Vec::new();
+    let (media, angles): (&[&str], &[f64]) = if quick {
+        (&["skin1", "male-lips"], &[0.0, 50.0])
+    } else {
+        (&["skin1", "skin2", "female-cheek", "male-lips"], &[0.0, 25.0, 50.0])
+    };
+    for &name in media {
+        let p = preset(name).context("preset")?;
+        for &theta_deg in angles {
+            let cos = theta_deg.to_radians().cos();
+            let seen = toward(mc, cos, RENDER_NODES);
+            let toward_tables = tables::build_channels(stripes, 1.3, toward(mc, cos, FIT_NODES))?;
+            let mut errors = [[0.0; 3]; 4];
+            for c in 0..3 {
+                let m = Medium::from_coefficients_in(seen, p.sigma_a[c], p.sigma_s_prime[c], 1.3)?;
+                let (e, t) =
+                    (phase_median(&m, &exitance_tables[c], 0.3)?, phase_median(&m, &toward_tables[c], 0.3)?);
+                (errors[0][c], errors[1][c], errors[2][c], errors[3][c]) = (e[0], e[1], t[0], t[1]);
+            }
+            rows.push((name, theta_deg, errors));
+        }
+    }
+    Ok(rows)
 }
 
 /// The plane captures of `fit/tests.rs`, simulated with the Monte Carlo model and
@@ -393,4 +457,25 @@ fn render_cost(r: &mut Report, mc: Model, quick: bool) -> Result<()> {
         let _ = writeln!(r.md, "| {} | {cpu_s:.2} s | {gpu_cell} | {error_cell} |", model.name());
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A camera's profiles: the exitance's tables read `ld` short toward the normal
+    /// (measured: 10 to 37 % in the worst channel), the tables toward the camera recover
+    /// `ld` and `sigma_a` within 3 % at every angle (measured: 2 %).
+    #[test]
+    fn tables_toward_the_camera_read_what_it_records() {
+        for (name, theta, [ld_e, _, ld_t, sa_t]) in camera_rows(Model::monte_carlo(), false).unwrap() {
+            eprintln!(
+                "{name} {theta} deg: exitance ld {ld_e:+.3?}, toward ld {ld_t:+.3?} sigma_a {sa_t:+.3?}"
+            );
+            assert!(ld_t.iter().chain(&sa_t).all(|e| e.abs() < 0.03), "{name} {theta}: {ld_t:?} {sa_t:?}");
+            if theta == 0.0 {
+                assert!(ld_e.iter().copied().fold(0.0, f64::min) < -0.05, "{name}: {ld_e:?}");
+            }
+        }
+    }
 }

@@ -9,6 +9,7 @@
 //! camera `defocus` -> the reflectance standard's reading. Camera formation (exposure,
 //! black level, noise, saturation) happens per frame when the capture is written.
 
+use crate::model::toward::{RENDER_NODES, toward};
 use crate::progress::Progress;
 use crate::scene::LoadedScene;
 use crate::scene::head::Mesh;
@@ -250,15 +251,28 @@ pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &
 /// The skin's media (R, G, B) at `p_mm` in the region frame `frame`; `None` if the
 /// scene's coefficients make no valid medium.
 fn media(scene: &LoadedScene, frame: (DVec3, DVec3), p_mm: DVec3, uv: [f64; 2]) -> Option<[Medium; 3]> {
+    media_in(scene.model, scene, frame, p_mm, uv)
+}
+
+/// [`media`] of transport model `model` (the scene's, or the scene's toward a view).
+fn media_in(
+    model: dipolar_core::Model,
+    scene: &LoadedScene,
+    frame: (DVec3, DVec3),
+    p_mm: DVec3,
+    uv: [f64; 2],
+) -> Option<[Medium; 3]> {
     let (sa, ss) = skin::coefficients_at(scene, frame, p_mm, uv);
-    match [0, 1, 2].map(|c| Medium::from_coefficients_in(scene.model, sa[c], ss[c], scene.scene.skin.eta)) {
+    match [0, 1, 2].map(|c| Medium::from_coefficients_in(model, sa[c], ss[c], scene.scene.skin.eta)) {
         [Ok(r), Ok(g), Ok(b)] => Some([r, g, b]),
         _ => None,
     }
 }
 
 /// The exit point of every camera pixel of `seen` that sees skin and that `keep(x, y)`
-/// accepts (row-major, `None` elsewhere).
+/// accepts (row-major, `None` elsewhere). Its media are what the camera records from
+/// there: a Monte Carlo model with exit bands toward the pixel's own view direction
+/// (`model::toward`, the nearest of its render nodes), the dipole as it is.
 pub fn exit_points(
     scene: &LoadedScene,
     mesh: &Mesh,
@@ -268,6 +282,7 @@ pub fn exit_points(
     let (lo, hi) = mesh.bounds();
     let frame = scene.region_frame(lo, hi);
     let w = seen.width;
+    let eye = DVec3::from(scene.scene.camera.position_mm);
     (0..(seen.width * seen.height) as usize)
         .into_par_iter()
         .map(|i| {
@@ -276,7 +291,9 @@ pub fn exit_points(
                 return None;
             }
             let surface = seen.surface(mesh, x, y)?;
-            let media = media(scene, frame, surface.position_mm, surface.uv)?;
+            let cos_camera = surface.normal.dot((eye - surface.position_mm).normalize_or_zero());
+            let model = toward(scene.model, cos_camera, RENDER_NODES);
+            let media = media_in(model, scene, frame, surface.position_mm, surface.uv)?;
             Some(Exit { position_mm: surface.position_mm, normal: surface.normal, uv: surface.uv, media })
         })
         .collect()

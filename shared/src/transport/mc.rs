@@ -441,16 +441,66 @@ impl McTable {
     }
 
     /// Normalised transfer `tau(u, k)` = Hankel transform over total at frequency `k`
-    /// (radians per scattering length): 1 at `k = 0`. The position on the `k` grid is
-    /// found once and shared by the four albedo nodes.
+    /// (radians per scattering length): 1 at `k = 0`. Interpolated in `u` at the (up to
+    /// four) `k` nodes around `k`, then in `k` (both steps linear in the stored values:
+    /// the order changes only rounding), as [`McTable::tau_row`] does for a whole row.
     pub fn tau(&self, u: f64, k: f64) -> f64 {
         if k.is_nan() || u.is_nan() {
             return f64::NAN;
         }
-        let k = k.abs();
         let (j, t) = self.node(u);
-        let at = self.k_position(k);
-        self.along_u(j, t, |i| self.tau_node(i, at))
+        let at = self.k_position(k.abs());
+        self.along_k(at, |l| self.tau_at_u(j, t, l))
+    }
+
+    /// `tau` at albedo `u` on every `k` node, for [`McTable::tau_in_row`]: many
+    /// frequencies at one albedo (a lookup-table entry's harmonics) interpolate in `u`
+    /// once per node instead of four times per frequency, to the same bits as
+    /// [`McTable::tau`].
+    pub fn tau_row(&self, u: f64) -> Vec<f64> {
+        let (j, t) = self.node(u);
+        (0..self.k_nodes).map(|l| self.tau_at_u(j, t, l)).collect()
+    }
+
+    /// `tau(u, k)` from `row = tau_row(u)`; NaN for a NaN `k` or row.
+    pub fn tau_in_row(&self, row: &[f64], k: f64) -> f64 {
+        if k.is_nan() || row.len() != self.k_nodes {
+            return f64::NAN;
+        }
+        self.along_k(self.k_position(k.abs()), |l| row[l])
+    }
+
+    /// `tau(u, n k_1)` for `n = 1..=out.len()`: a lookup-table entry's harmonics. The
+    /// row at `u` is interpolated once ([`McTable::tau_row`]) and the place of `n k_1`
+    /// on the logarithmic `k` grid is `k_1`'s plus `log10 n` (a logarithm per entry,
+    /// not per harmonic: those were a third of a table's build); equal to
+    /// [`McTable::tau`] to rounding.
+    pub fn tau_harmonics(&self, u: f64, k_1: f64, out: &mut [f32]) {
+        if u.is_nan() || k_1.is_nan() {
+            out.iter_mut().for_each(|v| *v = f32::NAN);
+            return;
+        }
+        let row = self.tau_row(u);
+        let k_1 = k_1.abs();
+        let x_1 = if k_1 > 0.0 { libm::log10(k_1 / K_MIN) * K_PER_DECADE as f64 + 1.0 } else { 0.0 };
+        for (i, v) in out.iter_mut().enumerate() {
+            let n = i + 1;
+            let k = k_1 * n as f64;
+            let at = if k <= K_MIN || k >= K_MAX {
+                self.k_position(k)
+            } else {
+                let log_n = LOG10_N.get(n).copied().unwrap_or_else(|| libm::log10(n as f64));
+                let x = x_1 + K_PER_DECADE as f64 * log_n;
+                let l = (x as usize).clamp(1, self.k_nodes - 2);
+                KAt::Grid(l, x - l as f64)
+            };
+            *v = self.along_k(at, |l| row[l]) as f32;
+        }
+    }
+
+    /// The transfer of `k` node `l`, interpolated in `u` (node `j`, weight `t`).
+    fn tau_at_u(&self, j: usize, t: f64, l: usize) -> f64 {
+        self.along_u(j, t, |i| self.tau[i * self.k_nodes + l])
     }
 
     /// Where `k` falls on the transfer grid.
@@ -466,20 +516,40 @@ impl McTable {
         KAt::Grid(l, x - l as f64)
     }
 
-    fn tau_node(&self, j: usize, at: KAt) -> f64 {
-        let row = &self.tau[j * self.k_nodes..(j + 1) * self.k_nodes];
+    /// The transfer at `at` from the values of the `k` nodes, `value(l)`.
+    fn along_k(&self, at: KAt, value: impl Fn(usize) -> f64) -> f64 {
         match at {
             // tau = 1 - c k^2 near 0.
-            KAt::Low(k2) => 1.0 + (row[1] - 1.0) * k2,
-            KAt::High(ratio) => row[self.k_nodes - 1] * ratio,
+            KAt::Low(k2) => 1.0 + (value(1) - 1.0) * k2,
+            KAt::High(ratio) => value(self.k_nodes - 1) * ratio,
             KAt::Grid(l, f) => {
                 // Catmull-Rom in ln k over nodes l-1 .. l+2 (clamped to the log-spaced part).
-                let p = |i: usize| row[i.clamp(1, self.k_nodes - 1)];
+                let p = |i: usize| value(i.clamp(1, self.k_nodes - 1));
                 catmull_rom(p(l - 1), p(l), p(l + 1), p(l + 2), f)
             }
         }
     }
 }
+
+/// `log10 n` for `n < 512` (index 0 unused), for [`McTable::tau_harmonics`].
+static LOG10_N: [f64; 512] = {
+    // ln n by the series of atanh, exact to rounding for these n: const fns cannot call libm.
+    let mut t = [0.0f64; 512];
+    let mut n = 2;
+    while n < 512 {
+        // log10 n = log10 (n - 1) + 2 atanh(1 / (2n - 1)) / ln 10.
+        let y = 1.0 / (2 * n - 1) as f64;
+        let (mut term, mut sum, mut k) = (y, 0.0, 1);
+        while k < 60 {
+            sum += term / k as f64;
+            term *= y * y;
+            k += 2;
+        }
+        t[n] = t[n - 1] + 2.0 * sum / core::f64::consts::LN_10;
+        n += 1;
+    }
+    t
+};
 
 /// A frequency's place on the transfer grid: below its first node (`(k / K_MIN)^2`),
 /// between nodes (`l`, weight), or beyond its last (`K_MAX / k`).
@@ -514,7 +584,14 @@ fn catmull_rom(p0: f64, p1: f64, p2: f64, p3: f64, f: f64) -> f64 {
 
 #[cfg(test)]
 mod spline_tests {
-    use super::catmull_rom;
+    use super::{LOG10_N, catmull_rom};
+
+    #[test]
+    fn the_logarithm_table_is_the_library_s() {
+        for (n, v) in LOG10_N.iter().enumerate().skip(1) {
+            assert!((v - libm::log10(n as f64)).abs() < 1e-13, "log10 {n}: {v}");
+        }
+    }
 
     #[test]
     fn catmull_rom_interpolates_and_is_exact_for_quadratics() {

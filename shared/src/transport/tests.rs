@@ -247,8 +247,8 @@ proptest! {
     }
 }
 
-/// A whole entry's transfers (normalisation once) are the per-harmonic ones, to the bit,
-/// for both models, from the smallest to the largest table scales; the dipole's are 0
+/// A whole entry's transfers (normalisation once) are the per-harmonic ones, to the bit
+/// for the dipole and to rounding for the Monte Carlo table, from the smallest to the largest table scales; the dipole's are 0
 /// only past a harmonic whose transfer is below `TRANSFER_ZERO`, and truly that small.
 #[test]
 fn transfer_ratios_are_the_per_harmonic_transfers() {
@@ -264,8 +264,12 @@ fn transfer_ratios_are_the_per_harmonic_transfers() {
                     if below {
                         assert!(*v == 0.0 && one < TRANSFER_ZERO, "{sa} {ss} n {}: {v} {one}", n + 1);
                         cut += 1;
-                    } else {
+                    } else if m.model() == Model::Dipole {
                         assert_eq!(*v, one as f32, "{sa} {ss} n {}", n + 1);
+                    } else {
+                        // The Monte Carlo entry places n k_1 on the k grid by log10 n.
+                        let tolerance = 2.0 * f64::from(f32::EPSILON) * one.abs() + 1e-12;
+                        assert!((f64::from(*v) - one).abs() <= tolerance, "{sa} {ss} n {}: {v} {one}", n + 1);
                     }
                     below |= m.model() == Model::Dipole && one < TRANSFER_ZERO;
                 }
@@ -276,3 +280,20 @@ fn transfer_ratios_are_the_per_harmonic_transfers() {
 }
 
 mod views;
+
+/// The entry's `log10 n`, summed by a series at compile time, is the library's.
+#[test]
+fn harmonic_logarithms_are_exact() {
+    let Model::MonteCarlo(t) = mc() else { unreachable!() };
+    for (u, k_1) in [(0.3, 0.05), (1.2, 0.9), (0.0, 0.0011)] {
+        let mut entry = [0.0f32; 600];
+        t.tau_harmonics(u, k_1, &mut entry);
+        for (n, v) in entry.iter().enumerate() {
+            let one = t.tau(u, k_1 * (n + 1) as f64);
+            assert!(
+                (f64::from(*v) - one).abs() <= 2.0 * f64::from(f32::EPSILON) * one.abs() + 1e-12,
+                "{u} {k_1} {n}"
+            );
+        }
+    }
+}

@@ -115,7 +115,7 @@ fn direct_walk(
 
 /// Skin1 red (`sigma_a` 0.032, `sigma_s'` 0.74 per mm) index-matched: the first four
 /// harmonics of the default stripes (8 lit of 40 pixels) as another lab's own Monte
-/// Carlo found them (issue 23): 0.631 0.337 0.166 0.062 for the exitance, 0.640 0.369
+/// Carlo found them (with the independent path tracer's captures): 0.631 0.337 0.166 0.062 for the exitance, 0.640 0.369
 /// 0.202 0.083 toward a camera on the normal; each is the stripe box's own harmonic
 /// (`sin(pi n w / P) / (pi n w / P)`) times the medium's normalised transfer. The
 /// stripe frequency is not stated there: it is read off the exitance's first harmonic,
