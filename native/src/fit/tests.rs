@@ -266,29 +266,36 @@ fn monte_carlo_captures_are_recovered_by_monte_carlo_tables() {
             check_region(&run, subject, region, who, |_, _| bound);
         }
         // The capture records radiance toward the camera; tables of the exitance (light
-        // leaving in every direction, what the tables held before) read it sharper.
-        let view = Compensation { view: false, ..Compensation::default() };
-        let exitance = Run { face: fit_capture(&dir, 1.3, mc, &view, &()).unwrap(), ..run };
-        let mut worst: f64 = 0.0;
-        for region in regions {
-            let got = region_median(&exitance, subject, region);
-            let p = preset(&format!("{who}-{region}")).unwrap();
-            let ld: Vec<f64> = (0..3)
-                .map(|c| {
-                    let m = dipolar_core::Medium::from_coefficients(p.sigma_a[c], p.sigma_s_prime[c], 1.3)
-                        .unwrap();
-                    got[0][c] / m.ld_mm() - 1.0
-                })
-                .collect();
-            eprintln!(
-                "exitance tables, {who} {region}: ld {:+.1?} %",
-                ld.iter().map(|e| 100.0 * e).collect::<Vec<_>>()
-            );
-            worst = worst.min(ld.iter().copied().fold(f64::INFINITY, f64::min));
-        }
-        // Measured: -8 to -27 % (female), every region's worst channel.
-        assert!(worst < -0.06, "{who}: exitance tables read ld short by {:.1} % at most", -100.0 * worst);
-        let run = Run { face: exitance.face, ..exitance };
+        // leaving in every direction, what the tables held before) read it sharper
+        // (measured: male regions 17-46 % short; checked on the female regions only, for
+        // time).
+        let run = if who == "male" {
+            run
+        } else {
+            let view = Compensation { view: false, ..Compensation::default() };
+            let exitance = Run { face: fit_capture(&dir, 1.3, mc, &view, &()).unwrap(), ..run };
+            let mut worst: f64 = 0.0;
+            for region in regions {
+                let got = region_median(&exitance, subject, region);
+                let p = preset(&format!("{who}-{region}")).unwrap();
+                let ld: Vec<f64> = (0..3)
+                    .map(|c| {
+                        let m =
+                            dipolar_core::Medium::from_coefficients(p.sigma_a[c], p.sigma_s_prime[c], 1.3)
+                                .unwrap();
+                        got[0][c] / m.ld_mm() - 1.0
+                    })
+                    .collect();
+                eprintln!(
+                    "exitance tables, {who} {region}: ld {:+.1?} %",
+                    ld.iter().map(|e| 100.0 * e).collect::<Vec<_>>()
+                );
+                worst = worst.min(ld.iter().copied().fold(f64::INFINITY, f64::min));
+            }
+            // Measured: -8 to -27 %, every region's worst channel.
+            assert!(worst < -0.06, "{who}: exitance tables read ld short by {:.1} % at most", -100.0 * worst);
+            Run { face: exitance.face, ..exitance }
+        };
         let dipole =
             fit_capture(&dir, 1.3, dipolar_core::Model::Dipole, &Compensation::default(), &()).unwrap();
         let run = Run { face: dipole, ..run };

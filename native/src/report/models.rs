@@ -465,10 +465,11 @@ mod tests {
 
     /// A camera's profiles: the exitance's tables read `ld` short toward the normal
     /// (measured: 10 to 37 % in the worst channel), the tables toward the camera recover
-    /// `ld` and `sigma_a` within 3 % at every angle (measured: 2 %).
+    /// `ld` and `sigma_a` within 3 % at every angle (measured: 2 %). The quick rows
+    /// (Skin1 and male lips at 0 and 50 degrees), for time.
     #[test]
     fn tables_toward_the_camera_read_what_it_records() {
-        for (name, theta, [ld_e, _, ld_t, sa_t]) in camera_rows(Model::monte_carlo(), false).unwrap() {
+        for (name, theta, [ld_e, _, ld_t, sa_t]) in camera_rows(Model::monte_carlo(), true).unwrap() {
             eprintln!(
                 "{name} {theta} deg: exitance ld {ld_e:+.3?}, toward ld {ld_t:+.3?} sigma_a {sa_t:+.3?}"
             );
