@@ -742,6 +742,7 @@ fn the_monte_carlo_model_end_to_end() {
     let o = dipolar(&["mc-table", "--out", table.to_str().unwrap(), "--photons", "3000"], "");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(stdout(&o).contains("Rd_total"), "{}", stdout(&o));
+    assert!(stdout(&o).contains("what a camera records"), "{}", stdout(&o));
     assert_eq!(&std::fs::read(&table).unwrap()[..8], b"DPLRMCT\0");
     let o = dipolar(&["mc-table", "--out", table.to_str().unwrap(), "--photons", "10"], "");
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--photons"));

@@ -15,7 +15,8 @@ use std::time::Instant;
 ///
 /// Photons enter at normal incidence, scatter isotropically (the similarity relation),
 /// meet a refractive boundary with exact Fresnel reflection, and are tallied by exit
-/// radius for 166 albedos at once (absorption as exp(-sigma_a L)). The table for eta 1.3
+/// radius and exit direction (--views bands of cos^2 outside: what cameras at
+/// different angles record) for 166 albedos at once (absorption as exp(-sigma_a L)). The table for eta 1.3
 /// ships with Dipolar (shared/data/mc-eta1.3.mct, 4 million photons); other eta are
 /// walked on first use and cached. Format: docs/mc-table-format.md.
 #[derive(clap::Args, Debug)]
@@ -70,6 +71,21 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         let u = (3.0 * (1.0 - alpha)).sqrt();
         let dipole = Medium::from_coefficients(1.0 - alpha, alpha, args.eta)?.rd();
         outln!("{alpha:>8} {:>10.5} {:>14.2e} {dipole:>10.5}", table.rd_total(u), table.rd_total_std_err(u));
+    }
+    // What a camera records from each angle, against a Lambertian exit of the same
+    // exitance (1 everywhere): the exit bands' angular distribution.
+    let angles = [0.0f64, 30.0, 50.0, 70.0];
+    let toward: Vec<_> = angles.iter().filter_map(|deg| table.toward(deg.to_radians().cos())).collect();
+    if toward.len() == angles.len() {
+        outln!("\nwhat a camera records from theta to the normal, over the exitance (1: Lambertian):");
+        let header: Vec<String> = angles.iter().map(|deg| format!("{:>8}", format!("{deg} deg"))).collect();
+        outln!("{:>8} {}", "alpha'", header.join(" "));
+        for alpha in [0.99f64, 0.9, 0.65, 0.3] {
+            let u = (3.0 * (1.0 - alpha)).sqrt();
+            let ratios: Vec<String> =
+                toward.iter().map(|t| format!("{:>8.3}", t.rd_total(u) / table.rd_total(u))).collect();
+            outln!("{alpha:>8} {}", ratios.join(" "));
+        }
     }
     Ok(ExitCode::SUCCESS)
 }
