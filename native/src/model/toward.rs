@@ -36,24 +36,53 @@ pub fn resolves_views(model: Model) -> bool {
     matches!(model, Model::MonteCarlo(t) if t.spec().views > 1)
 }
 
-/// `model` toward node `node` of `nodes`: for a Monte Carlo table with exit bands the
-/// (cached) table of what a camera there records; any other model as it is.
-pub fn toward_node(model: Model, node: usize, nodes: usize) -> Model {
-    let Model::MonteCarlo(base) = model else { return model };
-    if base.spec().views < 2 {
-        return model;
-    }
-    let family = family(base, nodes);
-    let node = node.min(nodes - 1);
-    Model::MonteCarlo(family[node].get_or_init(|| {
-        let table = base.toward(node_cos(node, nodes)).expect("a table with bands and a cosine in (0, 1]");
-        Box::leak(Box::new(table))
-    }))
+/// A model's views at `nodes` nodes, resolved once: callers that ask per pixel (the
+/// simulator, in parallel) keep one and take no lock per call.
+#[derive(Clone, Copy)]
+pub struct Views {
+    model: Model,
+    nodes: usize,
+    /// The table with exit bands and its derived tables; `None`: the model as it is.
+    family: Option<(&'static McTable, Family)>,
 }
 
-/// `model` toward the nearest of `nodes` view nodes to `cos_view` ([`toward_node`]).
+impl Views {
+    /// `model`'s views at `nodes` (>= 1) nodes uniform in `cos^2`.
+    pub fn new(model: Model, nodes: usize) -> Self {
+        let nodes = nodes.max(1);
+        let family = match model {
+            Model::MonteCarlo(base) if base.spec().views > 1 => Some((base, family(base, nodes))),
+            _ => None,
+        };
+        Self { model, nodes, family }
+    }
+
+    /// The model toward node `node`: for a Monte Carlo table with exit bands the
+    /// (cached) table of what a camera there records; any other model as it is.
+    pub fn at_node(&self, node: usize) -> Model {
+        let Some((base, family)) = self.family else { return self.model };
+        let node = node.min(self.nodes - 1);
+        Model::MonteCarlo(family[node].get_or_init(|| {
+            let table =
+                base.toward(node_cos(node, self.nodes)).expect("a table with bands and a cosine in (0, 1]");
+            Box::leak(Box::new(table))
+        }))
+    }
+
+    /// The model toward the nearest node to `cos_view`.
+    pub fn toward(&self, cos_view: f64) -> Model {
+        self.at_node(node(cos_view, self.nodes))
+    }
+}
+
+/// `model` toward node `node` of `nodes` ([`Views::at_node`]).
+pub fn toward_node(model: Model, node: usize, nodes: usize) -> Model {
+    Views::new(model, nodes).at_node(node)
+}
+
+/// `model` toward the nearest of `nodes` view nodes to `cos_view` ([`Views::toward`]).
 pub fn toward(model: Model, cos_view: f64, nodes: usize) -> Model {
-    toward_node(model, node(cos_view, nodes), nodes)
+    Views::new(model, nodes).toward(cos_view)
 }
 
 type Family = &'static [OnceLock<&'static McTable>];

@@ -9,7 +9,7 @@
 //! camera `defocus` -> the reflectance standard's reading. Camera formation (exposure,
 //! black level, noise, saturation) happens per frame when the capture is written.
 
-use crate::model::toward::{RENDER_NODES, toward};
+use crate::model::toward::{RENDER_NODES, Views};
 use crate::progress::Progress;
 use crate::scene::LoadedScene;
 use crate::scene::head::Mesh;
@@ -272,7 +272,7 @@ fn media_in(
 /// The exit point of every camera pixel of `seen` that sees skin and that `keep(x, y)`
 /// accepts (row-major, `None` elsewhere). Its media are what the camera records from
 /// there: a Monte Carlo model with exit bands toward the pixel's own view direction
-/// (`model::toward`, the nearest of its render nodes), the dipole as it is.
+/// (`model::toward::Views`, the nearest of its render nodes), the dipole as it is.
 pub fn exit_points(
     scene: &LoadedScene,
     mesh: &Mesh,
@@ -283,6 +283,7 @@ pub fn exit_points(
     let frame = scene.region_frame(lo, hi);
     let w = seen.width;
     let eye = DVec3::from(scene.scene.camera.position_mm);
+    let views = Views::new(scene.model, RENDER_NODES);
     (0..(seen.width * seen.height) as usize)
         .into_par_iter()
         .map(|i| {
@@ -292,7 +293,7 @@ pub fn exit_points(
             }
             let surface = seen.surface(mesh, x, y)?;
             let cos_camera = surface.normal.dot((eye - surface.position_mm).normalize_or_zero());
-            let model = toward(scene.model, cos_camera, RENDER_NODES);
+            let model = views.toward(cos_camera);
             let media = media_in(model, scene, frame, surface.position_mm, surface.uv)?;
             Some(Exit { position_mm: surface.position_mm, normal: surface.normal, uv: surface.uv, media })
         })
