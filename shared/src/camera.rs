@@ -11,6 +11,7 @@
 pub mod defocus;
 pub mod falloff;
 pub mod lens;
+pub mod measure;
 
 pub use defocus::Defocus;
 pub use falloff::Falloff;

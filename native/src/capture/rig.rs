@@ -86,10 +86,6 @@ impl Rig {
     }
 
     /// Reads and checks a rig file.
-    #[cfg_attr(
-        not(feature = "camera"),
-        expect(dead_code, reason = "used by the capture commands, which need the `camera` feature")
-    )]
     pub fn load(path: &Path) -> Result<Rig> {
         let meta = std::fs::metadata(path).with_context(|| format!("reading rig file {}", path.display()))?;
         if meta.len() > 1 << 20 {

@@ -6,7 +6,7 @@ use crate::fit::{fit_capture, write::write_face};
 use crate::model::ModelKind;
 use crate::progress::Bars;
 use crate::progress::Progress;
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use dipolar_core::{Indirect, MatchDomain};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -30,7 +30,8 @@ use std::time::Instant;
 #[command(after_help = "Examples:\n  \
     dipolar simulate examples/scenes/default.toml --out capture && dipolar fit capture --out face\n  \
     dipolar fit capture --out face-plain --no-indirect --no-cosine   (what the compensations buy)\n  \
-    dipolar fit capture --out face-fast --match ratio   (a quicker, noisier preview)")]
+    dipolar fit capture --out face-fast --match ratio   (a quicker, noisier preview)\n  \
+    dipolar fit capture --out face --optics measured-rig.json   (optics measured after the capture)")]
 pub struct Args {
     /// The capture directory (docs/capture-format.md).
     capture: PathBuf,
@@ -60,6 +61,11 @@ pub struct Args {
     /// stripes taken as sharp and light as uniform, to measure what modelling them buys.
     #[arg(long)]
     no_optics: bool,
+    /// Take the lenses' blur and the flat field from this rig file (`dipolar-rig/3`,
+    /// for example what `dipolar measure-optics` wrote) instead of what the capture
+    /// records: for captures made before the rig's optics were measured.
+    #[arg(long, value_name = "RIG", conflicts_with = "no_optics")]
+    optics: Option<PathBuf>,
     /// With `--model mc`: match against the exitance (the light leaving in every
     /// direction, what the tables held before format 2) instead of what the camera
     /// records from each pixel's angle; to measure what the angles buy.
@@ -106,6 +112,7 @@ impl Args {
             no_angle_aware_pitch: false,
             no_hdr: false,
             no_optics: false,
+            optics: None,
             exitance: false,
             match_mode: MatchMode::Profile,
             harmonics: 8,
@@ -130,6 +137,11 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         view: !args.exitance,
         ..Compensation::default()
     };
+    if let Some(rig) = &args.optics {
+        let rig =
+            crate::capture::rig::Rig::load(rig).with_context(|| format!("--optics {}", rig.display()))?;
+        compensation.optics_from = Some(crate::fit::optics::RigOptics::of_rig(&rig));
+    }
     if args.no_indirect {
         compensation.options.indirect = Indirect::Off;
     }

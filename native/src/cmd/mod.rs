@@ -10,6 +10,7 @@ pub mod check;
 pub mod fit;
 pub mod fit_profiles;
 pub mod mc_table;
+pub mod measure_optics;
 pub mod optics;
 pub mod patterns;
 pub mod profiles;

@@ -10,6 +10,7 @@ pub mod glb;
 pub mod hdr;
 pub mod optics;
 pub mod pixels;
+pub mod target;
 pub mod truth;
 pub mod undistort;
 pub mod write;
@@ -69,6 +70,9 @@ pub fn fit_capture(
     lap("verify (checksums, sizes, order)", &mut timings);
     progress.stage("loading and merging exposures", 1);
     let mut manifest = manifest;
+    if let Some(optics) = compensation.optics_from {
+        optics.apply(&mut manifest);
+    }
     let mut merged: Merged = hdr::load_and_merge(dir, &manifest, compensation.hdr, compensation.optics)?;
     lap("load and HDR merge", &mut timings);
     // A camera with a lens: from here on, the ideal pinhole's images (and the face's

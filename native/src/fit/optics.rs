@@ -16,7 +16,38 @@
 //! out of the images when they are merged (`hdr.rs`).
 
 use super::geometry::PixelGeometry;
+use crate::capture::{DefocusRecord, FalloffRecord, Manifest};
 use dipolar_core::camera::{Defocus, Falloff, Pinhole};
+
+/// A rig's optics taken instead of those a capture records (`dipolar fit --optics RIG`:
+/// optics measured after the capture, `dipolar measure-optics`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RigOptics {
+    pub camera_defocus: Option<Defocus>,
+    pub camera_falloff: Option<Falloff>,
+    pub projector_defocus: Option<Defocus>,
+    pub projector_falloff: Option<Falloff>,
+}
+
+impl RigOptics {
+    /// The optics a rig file carries (none: sharp and uniform).
+    pub fn of_rig(rig: &crate::capture::rig::Rig) -> Self {
+        Self {
+            camera_defocus: rig.camera.defocus.as_ref().map(|d| d.defocus()),
+            camera_falloff: rig.camera.falloff.as_ref().map(|f| f.falloff()),
+            projector_defocus: rig.projector.defocus.as_ref().map(|d| d.defocus()),
+            projector_falloff: rig.projector.falloff.as_ref().map(|f| f.falloff()),
+        }
+    }
+
+    /// `manifest` with these optics in place of its own.
+    pub fn apply(&self, manifest: &mut Manifest) {
+        manifest.camera.defocus = self.camera_defocus.map(DefocusRecord::of);
+        manifest.camera.falloff = self.camera_falloff.map(FalloffRecord::of);
+        manifest.projector.defocus = self.projector_defocus.map(DefocusRecord::of);
+        manifest.projector.falloff = self.projector_falloff.map(FalloffRecord::of);
+    }
+}
 
 /// The line spread across the stripes of every pixel with geometry, projector pixels
 /// (0 elsewhere, and everywhere when neither lens is known to blur).
@@ -32,27 +63,6 @@ pub fn line_spread(
         return vec![0.0; geometry.len()];
     }
     let forward = projector.world_from_view_rotation.col(2);
-    let column = |x: usize, y: usize| geometry[y * w + x].as_ref().map(|g| g.column_px);
-    // |grad u| by central differences, one-sided at an edge of the decoded region.
-    let gradient = |x: usize, y: usize| -> Option<f64> {
-        let here = column(x, y)?;
-        let along = |back: Option<f64>, ahead: Option<f64>| match (back, ahead) {
-            (Some(b), Some(a)) => Some(0.5 * (a - b)),
-            (Some(b), None) => Some(here - b),
-            (None, Some(a)) => Some(a - here),
-            (None, None) => None,
-        };
-        let gx = along(
-            x.checked_sub(1).and_then(|x| column(x, y)),
-            (x + 1 < w).then(|| column(x + 1, y)).flatten(),
-        );
-        let gy = along(
-            y.checked_sub(1).and_then(|y| column(x, y)),
-            (y + 1 < h).then(|| column(x, y + 1)).flatten(),
-        );
-        let g = gx.unwrap_or(0.0).hypot(gy.unwrap_or(0.0));
-        (g.is_finite() && (gx.is_some() || gy.is_some())).then_some(g)
-    };
     (0..geometry.len())
         .map(|i| {
             let Some(g) = &geometry[i] else { return 0.0 };
@@ -61,13 +71,40 @@ pub fn line_spread(
                 lens.sigma_px(distance, projector.focal_px)
             });
             let camera_px = camera_lens.map_or(0.0, |lens| {
-                let across = gradient(i % w, i / w).unwrap_or(0.0);
+                let across = column_gradient(geometry, w, h, i % w, i / w).unwrap_or(0.0);
                 lens.sigma_px(g.depth_mm, camera.focal_px) * across
             });
             let sigma = projector_px.hypot(camera_px);
             if sigma.is_finite() { sigma } else { 0.0 }
         })
         .collect()
+}
+
+/// `|grad u|` at pixel (`x`, `y`) of a `w` x `h` geometry: the decoded projector
+/// coordinate's change per camera pixel, by central differences (one-sided at an edge
+/// of the decoded region); `None` where the pixel or both neighbours on each axis have
+/// no geometry.
+pub fn column_gradient(
+    geometry: &[Option<PixelGeometry>],
+    w: usize,
+    h: usize,
+    x: usize,
+    y: usize,
+) -> Option<f64> {
+    let column = |x: usize, y: usize| geometry[y * w + x].as_ref().map(|g| g.column_px);
+    let here = column(x, y)?;
+    let along = |back: Option<f64>, ahead: Option<f64>| match (back, ahead) {
+        (Some(b), Some(a)) => Some(0.5 * (a - b)),
+        (Some(b), None) => Some(here - b),
+        (None, Some(a)) => Some(a - here),
+        (None, None) => None,
+    };
+    let gx =
+        along(x.checked_sub(1).and_then(|x| column(x, y)), (x + 1 < w).then(|| column(x + 1, y)).flatten());
+    let gy =
+        along(y.checked_sub(1).and_then(|y| column(x, y)), (y + 1 < h).then(|| column(x, y + 1)).flatten());
+    let g = gx.unwrap_or(0.0).hypot(gy.unwrap_or(0.0));
+    (g.is_finite() && (gx.is_some() || gy.is_some())).then_some(g)
 }
 
 /// Multiplies each pixel's irradiance by the projector's relative brightness where it

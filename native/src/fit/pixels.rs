@@ -30,6 +30,8 @@ pub struct Compensation {
     /// model with exit bands, `model::toward`); off: against the exitance, the light
     /// leaving in every direction, as fits did before. The dipole has no angles.
     pub view: bool,
+    /// Optics to take instead of the capture's record (`--optics RIG`).
+    pub optics_from: Option<super::optics::RigOptics>,
     /// The core's fit options (indirect handling among them).
     pub options: FitOptions,
 }
@@ -42,6 +44,7 @@ impl Default for Compensation {
             hdr: true,
             optics: true,
             view: true,
+            optics_from: None,
             options: FitOptions::default(),
         }
     }

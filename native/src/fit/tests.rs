@@ -61,10 +61,18 @@ fn simulate_capture(
     name: &str,
     scene: LoadedScene,
 ) -> (TempCapture, LoadedScene, crate::sim::run::Simulation) {
+    simulate_capture_with(name, scene, &Options::default())
+}
+
+fn simulate_capture_with(
+    name: &str,
+    scene: LoadedScene,
+    options: &Options,
+) -> (TempCapture, LoadedScene, crate::sim::run::Simulation) {
     let dir = TempCapture(std::env::temp_dir().join(format!("dipolar-fit-{name}-{}", std::process::id())));
     let _ = std::fs::remove_dir_all(&*dir);
     let mesh = scene.load_mesh().unwrap();
-    let mut sim = simulate(&scene, &mesh, &Options::default(), &());
+    let mut sim = simulate(&scene, &mesh, options, &());
     crate::capture::write::write_simulated(&dir, &dir.join("scene.toml"), &scene, &mut sim, &()).unwrap();
     (dir, scene, sim)
 }
@@ -553,6 +561,126 @@ fn optics_the_capture_records_are_modelled_and_ignoring_them_costs_what_it_did()
                 "{name} channel {c}: sigma_a {:.4} vs {:.4}",
                 with_a[c],
                 base_a[c]
+            );
+        }
+    }
+}
+
+/// The default rig's scene at 320 x 240 as a matte target: the built-in plane (150 mm
+/// square) of Skin1's reflectance, no subsurface scattering, both thin lenses and both
+/// falloffs of [`every_optic`], the rig moved `shift_mm` along the camera's axis (the
+/// plane then stands `600 + shift_mm` mm away).
+fn matte_target(shift_mm: f64) -> LoadedScene {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
+    let text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
+    let mut text =
+        text.split("[effects]").next().unwrap().replace("resolution = [640, 480]", "resolution = [320, 240]");
+    let lens = "focus_mm = 600.0\naperture_mm = 10.0";
+    let z = 600.0 + shift_mm;
+    for (from, to) in [
+        ("exposure_gain = 2.0", format!("exposure_gain = 2.0\n{lens}\nvignetting_corner = 0.2")),
+        ("black_level = 0.002", format!("black_level = 0.002\n{lens}\nfalloff_corner = 0.3")),
+        ("mesh = \"builtin\"", "mesh = \"builtin:plane\"".into()),
+        ("mm_per_unit = 1.0", "mm_per_unit = 0.75".into()),
+        ("preset = \"female\"", "preset = \"uniform:skin1\"".into()),
+        ("position_mm = [0.0, 0.0, 600.0]", format!("position_mm = [0.0, 0.0, {z}]")),
+        ("position_mm = [70.0, 0.0, 600.0]", format!("position_mm = [70.0, 0.0, {z}]")),
+        ("look_at_mm = [0.0, -10.0, 0.0]", format!("look_at_mm = [0.0, -10.0, {shift_mm}]")),
+    ] {
+        assert!(text.contains(from), "default.toml says {from}");
+        text = text.replace(from, &to);
+    }
+    let effects = "subsurface = false\ndefocus = true\nfalloff = true\nvignetting = true\nnoise = true\nprojector_black = true";
+    scene::parse(&format!("{text}\n[effects]\n{effects}\n"), &dir.join("x.toml")).unwrap()
+}
+
+/// The default rig at 320 x 240 with subsurface, `effects`, both lenses' thin-lens blur
+/// (floors 0.7 and 1 px, 10 mm pupils in focus at 600 mm), the projector 30 % dimmer at
+/// its corners and the camera vignetting by cos^4 and 20 %.
+fn every_optic(effects: &str) -> LoadedScene {
+    let lens = "focus_mm = 600.0\naperture_mm = 10.0";
+    scene_with_optics(
+        &format!("defocus = true\nfalloff = true\nvignetting = true\n{effects}"),
+        &format!("{lens}\nvignetting_corner = 0.2"),
+        &format!("{lens}\nfalloff_corner = 0.3"),
+    )
+}
+
+#[test]
+fn optics_measured_on_a_matte_target_are_the_declared_ones_and_fit_as_well() {
+    let mut targets = Vec::new();
+    let mut rig = None;
+    for shift in [-150.0, 0.0, 150.0] {
+        // One ray per pixel: the simulator integrates a matte surface's light over each
+        // camera pixel (`supersample`) but not the target's silhouette nor skin's
+        // subsurface exitance, so with its default the stripes alone would carry the
+        // pixel's box (g^2 / 12 projector px^2) and it would read as projector blur. A
+        // real camera integrates all three alike, which is what the measurement assumes.
+        let options = Options { supersample: 1, ..Options::default() };
+        let (dir, _, _) = simulate_capture_with(&format!("target{shift}"), matte_target(shift), &options);
+        let (manifest, samples) = target::read_target(&dir, &()).unwrap();
+        eprintln!(
+            "target at {} mm: {} profiles, {} edges, {} flat points, median misfit {:.4}",
+            600.0 + shift,
+            samples.profiles.len(),
+            samples.edges.len(),
+            samples.flat.len(),
+            samples.median_misfit
+        );
+        assert!(samples.median_misfit < target::MATTE_MISFIT, "a matte target reads as matte");
+        rig.get_or_insert(manifest);
+        targets.push(samples);
+    }
+    let rig = rig.unwrap();
+    let (camera, projector) = (rig.camera.pinhole.pinhole(), rig.projector.pinhole.pinhole());
+    let m = target::measure(&targets, &camera, &projector).unwrap();
+    eprintln!("measured: {m:?}");
+    let face_scene = every_optic("");
+    let declared = [
+        (m.camera.defocus, face_scene.scene.camera.defocus(), camera.focal_px),
+        (m.projector.defocus, face_scene.scene.projector.defocus(), projector.focal_px),
+    ];
+    for (got, want, f) in declared {
+        for z in [450.0, 525.0, 600.0, 675.0, 750.0] {
+            let (g, w) = (got.sigma_px(z, f), want.sigma_px(z, f));
+            assert!(
+                (g - w).abs() < 0.08 * w + 0.03,
+                "blur at {z} mm: measured {g:.3} px, declared {w:.3} ({got:?})"
+            );
+        }
+    }
+    assert!((m.projector_falloff.corner - 0.3).abs() < 0.03, "{:?}", m.projector_falloff);
+    assert!((m.camera_falloff.corner - 0.2).abs() < 0.03, "{:?}", m.camera_falloff);
+    assert!(m.flat_rms < 0.01, "flat field misfit {}", m.flat_rms);
+
+    // A face captured through the same optics, fitted with the optics it records (the
+    // simulator's) and with the measured ones instead (`dipolar fit --optics`).
+    let (dir, scene, sim) = simulate_capture("every-optic", face_scene);
+    let measured = optics::RigOptics {
+        camera_defocus: Some(m.camera.defocus),
+        camera_falloff: Some(m.camera_falloff),
+        projector_defocus: Some(m.projector.defocus),
+        projector_falloff: Some(m.projector_falloff),
+    };
+    let fit = |optics_from| {
+        let compensation = Compensation { optics_from, ..Compensation::default() };
+        let face = fit_capture(&dir, 1.3, dipolar_core::Model::Dipole, &compensation, &()).unwrap();
+        Run { scene: scene.clone(), sim: sim.clone(), face }
+    };
+    let (recorded, from_target) = (fit(None), fit(Some(measured)));
+    for (name, pick, truth) in [
+        ("ld", (|f: &PixelFit| f.ld_mm) as fn(&PixelFit) -> [f32; 3], &sim.truth.ld_mm),
+        ("sigma_a", |f: &PixelFit| f.sigma_a, &sim.truth.sigma_a),
+        ("sigma_s_prime", |f: &PixelFit| f.sigma_s_prime, &sim.truth.sigma_s_prime),
+    ] {
+        let (a, b) = (median_errors(&recorded, pick, truth), median_errors(&from_target, pick, truth));
+        eprintln!("{name}: median error with the recorded optics {a:.4?}, with the measured ones {b:.4?}");
+        for c in 0..3 {
+            assert!(
+                b[c] < 1.25 * a[c] + 0.003,
+                "{name} channel {c}: measured optics {:.4} vs {:.4}",
+                b[c],
+                a[c]
             );
         }
     }
