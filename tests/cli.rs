@@ -814,3 +814,94 @@ fn the_monte_carlo_model_end_to_end() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("model") && err.contains("mcml"), "{err}");
 }
+
+/// `examples/scenes/NAME.toml` with a 160 x 120 camera, written into `dir`.
+fn example_at_160(dir: &std::path::Path, name: &str) -> std::path::PathBuf {
+    let text =
+        std::fs::read_to_string(format!("{}/../examples/scenes/{name}.toml", env!("CARGO_MANIFEST_DIR")))
+            .unwrap();
+    assert!(text.contains("resolution = [640, 480]"), "{name}.toml");
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text.replace("resolution = [640, 480]", "resolution = [160, 120]")).unwrap();
+    path
+}
+
+#[test]
+fn measure_optics_from_target_captures_into_a_rig_the_fit_takes() {
+    let dir = scratch("measure-optics");
+    let mut targets = Vec::new();
+    for name in ["optics-target-near", "optics-target", "optics-target-far"] {
+        let scene = example_at_160(&dir, name);
+        let out = dir.join(name);
+        let args =
+            ["simulate", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--supersample", "1", "-q"];
+        let o = dipolar(&args, "");
+        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        targets.push(out.to_str().unwrap().to_string());
+    }
+    let rig = dir.join("rig.json");
+    let mut args: Vec<&str> = vec!["measure-optics", "-q", "--out", rig.to_str().unwrap()];
+    args.extend(targets.iter().map(String::as_str));
+    let o = dipolar(&args, "");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = stdout(&o);
+    for needle in ["camera blur:", "projector blur:", "thin lens", "flat field:", "wrote"] {
+        assert!(text.contains(needle), "{needle}: {text}");
+    }
+    let written: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&rig).unwrap()).unwrap();
+    assert_eq!(written["format"], "dipolar-rig/3");
+    // Declared: both lenses in focus at 600 mm with 10 mm pupils, 30 % and 20 % corners.
+    for device in ["camera", "projector"] {
+        let focus = written[device]["defocus"]["focus_mm"].as_f64().unwrap();
+        assert!((focus - 600.0).abs() < 30.0, "{device} focus {focus}: {text}");
+    }
+    let corner = |d: &str| written[d]["falloff"]["corner"].as_f64().unwrap();
+    assert!((corner("projector") - 0.3).abs() < 0.05 && (corner("camera") - 0.2).abs() < 0.05, "{text}");
+
+    // The face through the same rig, fitted with the measured optics.
+    let scene = example_at_160(&dir, "optics");
+    let capture = dir.join("capture");
+    let o = dipolar(&["simulate", scene.to_str().unwrap(), "--out", capture.to_str().unwrap(), "-q"], "");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let face = dir.join("face");
+    let fit = [
+        "fit",
+        capture.to_str().unwrap(),
+        "--out",
+        face.to_str().unwrap(),
+        "-q",
+        "--optics",
+        rig.to_str().unwrap(),
+    ];
+    let o = dipolar(&fit, "");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(face_report(&face)["pixels"]["fitted"].as_u64().unwrap() > 500);
+    let o = dipolar(&[&fit[..], &["--no-optics"]].concat(), "");
+    assert_eq!(o.status.code(), Some(2), "--optics with --no-optics is a usage error");
+
+    // Bad input: a rig file that is not there, captures of another rig, no captures.
+    let missing = dir.join("missing.json");
+    let o = dipolar(&[&args[..], &["--rig", missing.to_str().unwrap()]].concat(), "");
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("missing.json"));
+    let measure = |second: &std::path::Path| {
+        let args =
+            ["measure-optics", "-q", "--out", rig.to_str().unwrap(), &targets[0], second.to_str().unwrap()];
+        let o = dipolar(&args, "");
+        assert!(!o.status.success());
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let err = measure(&capture);
+    assert!(err.contains("the target is not flat") && err.contains("capture"), "a face is no target: {err}");
+    let small = small_scene(&dir, Some("subsurface = false"));
+    let other = dir.join("other-rig");
+    let o = dipolar(&["simulate", small.to_str().unwrap(), "--out", other.to_str().unwrap(), "-q"], "");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = measure(&other);
+    assert!(err.contains("not the first capture's"), "{err}");
+    assert_eq!(dipolar(&["measure-optics", "--out", "x.json"], "").status.code(), Some(2));
+    // The rig file is untouched by the failed runs.
+    assert_eq!(
+        serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&rig).unwrap()).unwrap(),
+        written
+    );
+}

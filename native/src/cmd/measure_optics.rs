@@ -52,12 +52,16 @@ pub struct Args {
 pub fn run(args: &Args) -> Result<ExitCode> {
     let bars = Bars::new(args.quiet);
     let mut targets: Vec<TargetSamples> = Vec::new();
+    // The first capture's manifest as recorded (its lenses, for the rig file) and as the
+    // samples are (an ideal camera, when it has a lens: the images were undistorted).
     let mut first: Option<Manifest> = None;
+    let mut first_ideal: Option<Manifest> = None;
     for dir in &args.targets {
-        let (manifest, samples) =
-            target::read_target(dir, &bars).with_context(|| format!("target capture {}", dir.display()))?;
+        // The rig first (a manifest's headers), before reading any frame.
+        let headers = crate::capture::validate_with(dir, crate::capture::Contents::Headers)
+            .with_context(|| format!("target capture {}", dir.display()))?;
         if let Some(m) = &first
-            && !same_rig(m, &manifest)
+            && !same_rig(m, &headers)
         {
             bail!(
                 "target capture {}: its camera or projector is not the first capture's ({}); measure one rig at a time",
@@ -65,11 +69,14 @@ pub fn run(args: &Args) -> Result<ExitCode> {
                 args.targets[0].display()
             );
         }
-        first.get_or_insert(manifest);
+        let (manifest, samples) =
+            target::read_target(dir, &bars).with_context(|| format!("target capture {}", dir.display()))?;
+        first.get_or_insert(headers);
+        first_ideal.get_or_insert(manifest);
         targets.push(samples);
     }
     bars.stage("", 0);
-    let first = first.context("no target captures")?;
+    let (first, ideal) = first.zip(first_ideal).context("no target captures")?;
     let mut rig = match &args.rig {
         Some(path) => Rig::load(path)?,
         None => Rig {
@@ -80,7 +87,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             reflectance_standard_plane: first.reflectance_standard_plane,
         },
     };
-    let (camera, projector) = (first.camera.pinhole.pinhole(), first.projector.pinhole.pinhole());
+    let (camera, projector) = (ideal.camera.pinhole.pinhole(), ideal.projector.pinhole.pinhole());
     let measured = target::measure(&targets, &camera, &projector)?;
     outln!("target captures:");
     for t in &targets {

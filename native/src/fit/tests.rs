@@ -566,62 +566,32 @@ fn optics_the_capture_records_are_modelled_and_ignoring_them_costs_what_it_did()
     }
 }
 
-/// The default rig's scene at 320 x 240 as a matte target: the built-in plane (150 mm
-/// square) of Skin1's reflectance, no subsurface scattering, both thin lenses and both
-/// falloffs of [`every_optic`], the rig moved `shift_mm` along the camera's axis (the
-/// plane then stands `600 + shift_mm` mm away).
-fn matte_target(shift_mm: f64) -> LoadedScene {
+/// `examples/scenes/NAME.toml` at 320 x 240.
+fn example_at_320(name: &str) -> LoadedScene {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
-    let text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
-    let mut text =
-        text.split("[effects]").next().unwrap().replace("resolution = [640, 480]", "resolution = [320, 240]");
-    let lens = "focus_mm = 600.0\naperture_mm = 10.0";
-    let z = 600.0 + shift_mm;
-    for (from, to) in [
-        ("exposure_gain = 2.0", format!("exposure_gain = 2.0\n{lens}\nvignetting_corner = 0.2")),
-        ("black_level = 0.002", format!("black_level = 0.002\n{lens}\nfalloff_corner = 0.3")),
-        ("mesh = \"builtin\"", "mesh = \"builtin:plane\"".into()),
-        ("mm_per_unit = 1.0", "mm_per_unit = 0.75".into()),
-        ("preset = \"female\"", "preset = \"uniform:skin1\"".into()),
-        ("position_mm = [0.0, 0.0, 600.0]", format!("position_mm = [0.0, 0.0, {z}]")),
-        ("position_mm = [70.0, 0.0, 600.0]", format!("position_mm = [70.0, 0.0, {z}]")),
-        ("look_at_mm = [0.0, -10.0, 0.0]", format!("look_at_mm = [0.0, -10.0, {shift_mm}]")),
-    ] {
-        assert!(text.contains(from), "default.toml says {from}");
-        text = text.replace(from, &to);
-    }
-    let effects = "subsurface = false\ndefocus = true\nfalloff = true\nvignetting = true\nnoise = true\nprojector_black = true";
-    scene::parse(&format!("{text}\n[effects]\n{effects}\n"), &dir.join("x.toml")).unwrap()
-}
-
-/// The default rig at 320 x 240 with subsurface, `effects`, both lenses' thin-lens blur
-/// (floors 0.7 and 1 px, 10 mm pupils in focus at 600 mm), the projector 30 % dimmer at
-/// its corners and the camera vignetting by cos^4 and 20 %.
-fn every_optic(effects: &str) -> LoadedScene {
-    let lens = "focus_mm = 600.0\naperture_mm = 10.0";
-    scene_with_optics(
-        &format!("defocus = true\nfalloff = true\nvignetting = true\n{effects}"),
-        &format!("{lens}\nvignetting_corner = 0.2"),
-        &format!("{lens}\nfalloff_corner = 0.3"),
-    )
+    let text = std::fs::read_to_string(dir.join(format!("{name}.toml"))).unwrap();
+    assert!(text.contains("resolution = [640, 480]"), "{name}.toml");
+    let text = text.replace("resolution = [640, 480]", "resolution = [320, 240]");
+    scene::parse(&text, &dir.join(format!("{name}.toml"))).unwrap()
 }
 
 #[test]
 fn optics_measured_on_a_matte_target_are_the_declared_ones_and_fit_as_well() {
     let mut targets = Vec::new();
     let mut rig = None;
-    for shift in [-150.0, 0.0, 150.0] {
+    for (name, distance) in
+        [("optics-target-near", 450.0), ("optics-target", 600.0), ("optics-target-far", 750.0)]
+    {
         // One ray per pixel: the simulator integrates a matte surface's light over each
         // camera pixel (`supersample`) but not the target's silhouette nor skin's
         // subsurface exitance, so with its default the stripes alone would carry the
         // pixel's box (g^2 / 12 projector px^2) and it would read as projector blur. A
         // real camera integrates all three alike, which is what the measurement assumes.
         let options = Options { supersample: 1, ..Options::default() };
-        let (dir, _, _) = simulate_capture_with(&format!("target{shift}"), matte_target(shift), &options);
+        let (dir, _, _) = simulate_capture_with(name, example_at_320(name), &options);
         let (manifest, samples) = target::read_target(&dir, &()).unwrap();
         eprintln!(
-            "target at {} mm: {} profiles, {} edges, {} flat points, median misfit {:.4}",
-            600.0 + shift,
+            "target at {distance} mm: {} profiles, {} edges, {} flat points, median misfit {:.4}",
             samples.profiles.len(),
             samples.edges.len(),
             samples.flat.len(),
@@ -635,7 +605,9 @@ fn optics_measured_on_a_matte_target_are_the_declared_ones_and_fit_as_well() {
     let (camera, projector) = (rig.camera.pinhole.pinhole(), rig.projector.pinhole.pinhole());
     let m = target::measure(&targets, &camera, &projector).unwrap();
     eprintln!("measured: {m:?}");
-    let face_scene = every_optic("");
+    // examples/scenes/optics.toml: the default scene (every effect of a real capture)
+    // through the optics the targets were captured through.
+    let face_scene = example_at_320("optics");
     let declared = [
         (m.camera.defocus, face_scene.scene.camera.defocus(), camera.focal_px),
         (m.projector.defocus, face_scene.scene.projector.defocus(), projector.focal_px),
