@@ -468,8 +468,6 @@ fn lens_distortion_is_undone_before_the_fit() {
     );
 }
 
-/// The default rig at 320 x 240 with subsurface and `effects`, `camera` and `projector`
-/// keys added after `exposure_gain` and the projector's `black_level`.
 /// The same capture with its projector's blur floor at 40 px (the stripes' period is 40):
 /// every pixel the sharper fit fitted is masked `blurred_out`, its maps zero, no NaN.
 fn blur_wider_than_the_stripes_is_a_reason_not_a_nan(dir: &Path, sharper: &Face) {
@@ -492,78 +490,6 @@ fn blur_wider_than_the_stripes_is_a_reason_not_a_nan(dir: &Path, sharper: &Face)
         assert_ne!(*reason, Reason::Fitted, "pixel {i} fitted through a 40 px blur");
     }
     assert!(fitted > 1000 && blurred == fitted, "{blurred} of {fitted} blurred out");
-}
-
-fn scene_with_optics(effects: &str, camera: &str, projector: &str) -> LoadedScene {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
-    let text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
-    let mut text =
-        text.split("[effects]").next().unwrap().replace("resolution = [640, 480]", "resolution = [320, 240]");
-    for (anchor, keys) in [("exposure_gain = 2.0", camera), ("black_level = 0.002", projector)] {
-        assert!(text.contains(anchor), "default.toml says {anchor}");
-        text = text.replacen(anchor, &format!("{anchor}\n{keys}"), 1);
-    }
-    scene::parse(&format!("{text}\n[effects]\nsubsurface = true\n{effects}\n"), &dir.join("x.toml")).unwrap()
-}
-
-#[test]
-fn optics_the_capture_records_are_modelled_and_ignoring_them_costs_what_it_did() {
-    let sharp = female_subsurface();
-    let ld = |run: &Run| median_errors(run, |f| f.ld_mm, &run.sim.truth.ld_mm);
-    let sigma_a = |run: &Run| median_errors(run, |f| f.sigma_a, &run.sim.truth.sigma_a);
-    let (base, base_a) = (ld(sharp), sigma_a(sharp));
-    // Both lenses blurred as default.toml's floors (projector 1 px, camera 0.7 px) at
-    // 600 mm with 10 mm pupils: 1 to 1.6 projector px across the head. Then a projector
-    // 30 % dimmer at its corners and a camera vignetting (cos^4 and 20 %).
-    let lens = "focus_mm = 600.0\naperture_mm = 10.0";
-    for (name, scene, key, unmodelled) in [
-        ("thin-lens", scene_with_optics("defocus = true", lens, lens), "defocus", 0.2),
-        (
-            "flat-field",
-            scene_with_optics(
-                "falloff = true\nvignetting = true",
-                "vignetting_corner = 0.2",
-                "falloff_corner = 0.3",
-            ),
-            "falloff",
-            0.02,
-        ),
-    ] {
-        let (dir, scene, sim) = simulate_capture(name, scene);
-        let manifest: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(dir.join("capture.json")).unwrap()).unwrap();
-        assert!(manifest["projector"][key].is_object(), "{name}: the capture records the projector's {key}");
-        let fit = |optics: bool| {
-            let compensation = Compensation { optics, ..Compensation::default() };
-            let face = fit_capture(&dir, 1.3, dipolar_core::Model::Dipole, &compensation, &()).unwrap();
-            Run { scene: scene.clone(), sim: sim.clone(), face }
-        };
-        let (modelled, ignored) = (fit(true), fit(false));
-        if name == "thin-lens" {
-            blur_wider_than_the_stripes_is_a_reason_not_a_nan(&dir, &modelled.face);
-        }
-        let (with, without, with_a, without_a) =
-            (ld(&modelled), ld(&ignored), sigma_a(&modelled), sigma_a(&ignored));
-        eprintln!(
-            "{name}: median ld error sharp {base:.4?}, modelled {with:.4?}, not {without:.4?}; sigma_a {base_a:.4?}, {with_a:.4?}, {without_a:.4?}"
-        );
-        for c in 0..3 {
-            let worst = without[c].max(without_a[c]);
-            assert!(worst > unmodelled, "{name} channel {c}: unmodelled optics cost {worst:.3}");
-            assert!(
-                with[c] < 1.6 * base[c] + 0.003,
-                "{name} channel {c}: ld {:.4} vs {:.4} sharp",
-                with[c],
-                base[c]
-            );
-            assert!(
-                with_a[c] < 1.6 * base_a[c] + 0.005,
-                "{name} channel {c}: sigma_a {:.4} vs {:.4}",
-                with_a[c],
-                base_a[c]
-            );
-        }
-    }
 }
 
 /// `examples/scenes/NAME.toml` at 320 x 240.
@@ -626,7 +552,8 @@ fn optics_measured_on_a_matte_target_are_the_declared_ones_and_fit_as_well() {
     assert!(m.flat_rms < 0.01, "flat field misfit {}", m.flat_rms);
 
     // A face captured through the same optics, fitted with the optics it records (the
-    // simulator's) and with the measured ones instead (`dipolar fit --optics`).
+    // simulator's), with the measured ones instead (`dipolar fit --optics`), and with
+    // none (`--no-optics`, what the fit did before it modelled them).
     let (dir, scene, sim) = simulate_capture("every-optic", face_scene);
     let measured = optics::RigOptics {
         camera_defocus: Some(m.camera.defocus),
@@ -634,26 +561,33 @@ fn optics_measured_on_a_matte_target_are_the_declared_ones_and_fit_as_well() {
         projector_defocus: Some(m.projector.defocus),
         projector_falloff: Some(m.projector_falloff),
     };
-    let fit = |optics_from| {
-        let compensation = Compensation { optics_from, ..Compensation::default() };
+    let fit = |optics: bool, optics_from| {
+        let compensation = Compensation { optics, optics_from, ..Compensation::default() };
         let face = fit_capture(&dir, 1.3, dipolar_core::Model::Dipole, &compensation, &()).unwrap();
         Run { scene: scene.clone(), sim: sim.clone(), face }
     };
-    let (recorded, from_target) = (fit(None), fit(Some(measured)));
-    for (name, pick, truth) in [
-        ("ld", (|f: &PixelFit| f.ld_mm) as fn(&PixelFit) -> [f32; 3], &sim.truth.ld_mm),
-        ("sigma_a", |f: &PixelFit| f.sigma_a, &sim.truth.sigma_a),
-        ("sigma_s_prime", |f: &PixelFit| f.sigma_s_prime, &sim.truth.sigma_s_prime),
+    let (recorded, from_target, ignored) = (fit(true, None), fit(true, Some(measured)), fit(false, None));
+    blur_wider_than_the_stripes_is_a_reason_not_a_nan(&dir, &recorded.face);
+    for (name, pick, truth, bound) in [
+        ("ld", (|f: &PixelFit| f.ld_mm) as fn(&PixelFit) -> [f32; 3], &sim.truth.ld_mm, 0.035),
+        ("sigma_a", |f: &PixelFit| f.sigma_a, &sim.truth.sigma_a, 0.05),
+        ("sigma_s_prime", |f: &PixelFit| f.sigma_s_prime, &sim.truth.sigma_s_prime, 0.035),
     ] {
-        let (a, b) = (median_errors(&recorded, pick, truth), median_errors(&from_target, pick, truth));
-        eprintln!("{name}: median error with the recorded optics {a:.4?}, with the measured ones {b:.4?}");
+        let [a, b, off] = [&recorded, &from_target, &ignored].map(|run| median_errors(run, pick, truth));
+        eprintln!(
+            "{name}: median error with the recorded optics {a:.4?}, the measured ones {b:.4?}, none {off:.4?}"
+        );
         for c in 0..3 {
+            // Measured at 320 x 240 (README, "Optics"): ld 2.2-2.6 %, sigma_a 3.4-3.7 %,
+            // sigma_s' 1.9-2.6 % with the recorded optics; 25-70 % ignored.
+            assert!(a[c] < bound, "{name} channel {c}: {:.4} with the recorded optics", a[c]);
             assert!(
                 b[c] < 1.25 * a[c] + 0.003,
                 "{name} channel {c}: measured optics {:.4} vs {:.4}",
                 b[c],
                 a[c]
             );
+            assert!(off[c] > 4.0 * a[c], "{name} channel {c}: ignoring the optics costs only {:.4}", off[c]);
         }
     }
 }
