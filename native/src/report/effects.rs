@@ -63,6 +63,11 @@ pub fn leaving_effects_out(r: &mut Report, quick: bool) -> Result<()> {
          by harmonic; so are the projector's falloff and the camera's vignetting (`falloff`), \
          divided out of the irradiance and the images. Each such capture is fitted again \
          with the optics ignored (`--no-optics`), what the fit did before it modelled them. \
+         The last three rows: `examples/scenes/optics.toml` (this scene through both thin \
+         lenses, the falloff and the vignetting at once) fitted with the optics it records, \
+         with the optics `dipolar measure-optics` finds on captures of the three example \
+         matte targets at 450, 600 and 750 mm (`optics-target-*.toml`, one ray per pixel; \
+         the time to simulate them and to measure), and with none. \
          **Fit**: the whole `dipolar fit`.\n\n\
          | scene | simulation | its stages | fit | median ld | median sigma_a | median sigma_s' | fitted pixels |\n\
          |---|---|---|---|---|---|---|---|",
@@ -140,5 +145,115 @@ pub fn leaving_effects_out(r: &mut Report, quick: bool) -> Result<()> {
         }
         let _ = std::fs::remove_dir_all(&capture);
     }
+    if !quick {
+        measured_optics(r, size)?;
+    }
+    Ok(())
+}
+
+/// Rows of `examples/scenes/optics.toml` (every optic at once) fitted with the optics it
+/// records, with those `dipolar measure-optics` finds on the three example targets'
+/// captures (`optics-target-near`, `optics-target`, `optics-target-far`), and with none.
+fn measured_optics(r: &mut Report, size: &str) -> Result<()> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
+    let load = |name: &str| -> Result<scene::LoadedScene> {
+        let path = dir.join(format!("{name}.toml"));
+        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {name}.toml"))?;
+        scene::parse(&text.replace("resolution = [640, 480]", &format!("resolution = {size}")), &path)
+    };
+    let temp =
+        |name: &str| std::env::temp_dir().join(format!("dipolar-report-{name}-{}", std::process::id()));
+    let simulate_into =
+        |name: &str, options: &Options| -> Result<(std::path::PathBuf, crate::sim::run::Simulation, f64)> {
+            let s = load(name)?;
+            let mesh = s.load_mesh()?;
+            let start = Instant::now();
+            let mut sim = simulate(&s, &mesh, options, &());
+            let seconds = start.elapsed().as_secs_f64();
+            let capture = temp(name);
+            crate::capture::write::write_simulated(
+                &capture,
+                &dir.join(format!("{name}.toml")),
+                &s,
+                &mut sim,
+                &(),
+            )?;
+            Ok((capture, sim, seconds))
+        };
+    // One ray per pixel for the targets (the scenes' header says why).
+    let one_ray = Options { supersample: 1, ..Options::default() };
+    let (mut targets, mut target_s, mut first) = (Vec::new(), 0.0, None);
+    let mut measure_s = 0.0;
+    for name in ["optics-target-near", "optics-target", "optics-target-far"] {
+        let (capture, _, seconds) = simulate_into(name, &one_ray)?;
+        target_s += seconds;
+        let start = Instant::now();
+        let (manifest, samples) = crate::fit::target::read_target(&capture, &())?;
+        measure_s += start.elapsed().as_secs_f64();
+        first.get_or_insert(manifest);
+        targets.push(samples);
+        let _ = std::fs::remove_dir_all(&capture);
+    }
+    let first = first.context("no target")?;
+    let start = Instant::now();
+    let (camera, projector) = (first.camera.pinhole.pinhole(), first.projector.pinhole.pinhole());
+    let m = crate::fit::target::measure(&targets, &camera, &projector)?;
+    measure_s += start.elapsed().as_secs_f64();
+    let (capture, sim, seconds) = simulate_into("optics", &Options::default())?;
+    let measured = crate::fit::optics::RigOptics {
+        camera_defocus: Some(m.camera.defocus),
+        camera_falloff: Some(m.camera_falloff),
+        projector_defocus: Some(m.projector.defocus),
+        projector_falloff: Some(m.projector_falloff),
+    };
+    let lens = |d: dipolar_core::camera::Defocus| {
+        format!("{:.2} px at {:.0} mm, {:.1} mm pupil", d.floor_px, d.focus_mm, d.aperture_mm)
+    };
+    let stages = format!(
+        "targets {target_s:.1} s; measured in {measure_s:.1} s: camera {}, projector {}, corners {:.3} / {:.3}",
+        lens(m.camera.defocus),
+        lens(m.projector.defocus),
+        m.camera_falloff.corner,
+        m.projector_falloff.corner
+    );
+    let face_scene = load("optics")?.scene;
+    let declared = format!(
+        "declared: camera {}, projector {}, corners {:.3} / {:.3}",
+        lens(face_scene.camera.defocus()),
+        lens(face_scene.projector.defocus()),
+        face_scene.camera.vignetting_corner,
+        face_scene.projector.falloff_corner
+    );
+    for (row, optics, optics_from, stage) in [
+        (
+            "every optic of `optics.toml` (both thin lenses, falloff, vignetting), as recorded",
+            true,
+            None,
+            declared,
+        ),
+        (
+            "the same, with the optics measured on its targets (`measure-optics`, `fit --optics`)",
+            true,
+            Some(measured),
+            stages,
+        ),
+        ("the same, not modelled (`--no-optics`)", false, None, String::new()),
+    ] {
+        let compensation = Compensation { optics, optics_from, ..Compensation::default() };
+        let start = Instant::now();
+        let face = fit_capture(&capture, 1.3, dipolar_core::Model::Dipole, &compensation, &())?;
+        let fit_s = start.elapsed().as_secs_f64();
+        let t = &sim.truth;
+        let cell = |e: [f64; 3]| e.map(|v| format!("{:.2}", 100.0 * v)).join(" / ") + " %";
+        let ld = cell(median_error(&face, &sim, |i| (face.fits[i].ld_mm, t.ld_mm[i])));
+        let sa = cell(median_error(&face, &sim, |i| (face.fits[i].sigma_a, t.sigma_a[i])));
+        let sp = cell(median_error(&face, &sim, |i| (face.fits[i].sigma_s_prime, t.sigma_s_prime[i])));
+        let fitted = face.mask.iter().filter(|m| **m == Reason::Fitted).count();
+        let _ = writeln!(
+            r.md,
+            "| {row} | {seconds:.1} s | {stage} | {fit_s:.1} s | {ld} | {sa} | {sp} | {fitted} |"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&capture);
     Ok(())
 }
