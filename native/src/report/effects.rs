@@ -129,19 +129,7 @@ pub fn leaving_effects_out(r: &mut Report, quick: bool) -> Result<()> {
             .chain(optics.then(|| (format!("{name}, not modelled (`--no-optics`)"), false)));
         for (row, optics) in fits {
             let compensation = Compensation { optics, ..Compensation::default() };
-            let start = Instant::now();
-            let face = fit_capture(&capture, 1.3, dipolar_core::Model::Dipole, &compensation, &())?;
-            let fit_s = start.elapsed().as_secs_f64();
-            let t = &sim.truth;
-            let cell = |e: [f64; 3]| e.map(|v| format!("{:.2}", 100.0 * v)).join(" / ") + " %";
-            let ld = cell(median_error(&face, &sim, |i| (face.fits[i].ld_mm, t.ld_mm[i])));
-            let sa = cell(median_error(&face, &sim, |i| (face.fits[i].sigma_a, t.sigma_a[i])));
-            let sp = cell(median_error(&face, &sim, |i| (face.fits[i].sigma_s_prime, t.sigma_s_prime[i])));
-            let fitted = face.mask.iter().filter(|m| **m == Reason::Fitted).count();
-            let _ = writeln!(
-                r.md,
-                "| {row} | {seconds:.1} s | {stages} | {fit_s:.1} s | {ld} | {sa} | {sp} | {fitted} |"
-            );
+            fit_row(r, &capture, &sim, &compensation, [&row, &format!("{seconds:.1} s"), &stages])?;
         }
         let _ = std::fs::remove_dir_all(&capture);
     }
@@ -240,20 +228,32 @@ fn measured_optics(r: &mut Report, size: &str) -> Result<()> {
         ("the same, not modelled (`--no-optics`)", false, None, String::new()),
     ] {
         let compensation = Compensation { optics, optics_from, ..Compensation::default() };
-        let start = Instant::now();
-        let face = fit_capture(&capture, 1.3, dipolar_core::Model::Dipole, &compensation, &())?;
-        let fit_s = start.elapsed().as_secs_f64();
-        let t = &sim.truth;
-        let cell = |e: [f64; 3]| e.map(|v| format!("{:.2}", 100.0 * v)).join(" / ") + " %";
-        let ld = cell(median_error(&face, &sim, |i| (face.fits[i].ld_mm, t.ld_mm[i])));
-        let sa = cell(median_error(&face, &sim, |i| (face.fits[i].sigma_a, t.sigma_a[i])));
-        let sp = cell(median_error(&face, &sim, |i| (face.fits[i].sigma_s_prime, t.sigma_s_prime[i])));
-        let fitted = face.mask.iter().filter(|m| **m == Reason::Fitted).count();
-        let _ = writeln!(
-            r.md,
-            "| {row} | {seconds:.1} s | {stage} | {fit_s:.1} s | {ld} | {sa} | {sp} | {fitted} |"
-        );
+        fit_row(r, &capture, &sim, &compensation, [row, &format!("{seconds:.1} s"), &stage])?;
     }
     let _ = std::fs::remove_dir_all(&capture);
+    Ok(())
+}
+
+/// Fits `capture` with `compensation` and writes its row: the first three cells as
+/// given (scene, simulation time, stages), then the fit's time, its median errors
+/// against the simulation's truth and the pixels fitted.
+fn fit_row(
+    r: &mut Report,
+    capture: &Path,
+    sim: &crate::sim::run::Simulation,
+    compensation: &Compensation,
+    [row, simulation, stages]: [&str; 3],
+) -> Result<()> {
+    let start = Instant::now();
+    let face = fit_capture(capture, 1.3, dipolar_core::Model::Dipole, compensation, &())?;
+    let fit_s = start.elapsed().as_secs_f64();
+    let t = &sim.truth;
+    let cell = |e: [f64; 3]| e.map(|v| format!("{:.2}", 100.0 * v)).join(" / ") + " %";
+    let ld = cell(median_error(&face, sim, |i| (face.fits[i].ld_mm, t.ld_mm[i])));
+    let sa = cell(median_error(&face, sim, |i| (face.fits[i].sigma_a, t.sigma_a[i])));
+    let sp = cell(median_error(&face, sim, |i| (face.fits[i].sigma_s_prime, t.sigma_s_prime[i])));
+    let fitted = face.mask.iter().filter(|m| **m == Reason::Fitted).count();
+    let _ =
+        writeln!(r.md, "| {row} | {simulation} | {stages} | {fit_s:.1} s | {ld} | {sa} | {sp} | {fitted} |");
     Ok(())
 }
