@@ -1,3 +1,5 @@
+//! Tests of measuring the optics: matte profiles, edges and thin lenses against what made them.
+
 use super::*;
 use crate::stripes::Orientation;
 use proptest::prelude::*;
