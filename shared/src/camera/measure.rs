@@ -265,7 +265,10 @@ pub fn fit_thin_lens(measured: &[(f64, f64)], focal_px: f64) -> Option<LensFit> 
         obs.iter()
             .map(|&(w, s2)| {
                 let sigma = defocus.sigma_px(1000.0 / w, focal_px);
-                (libm::sqrt(s2.max(0.0)) - sigma).powi(2)
+                {
+                    let d = libm::sqrt(s2.max(0.0)) - sigma;
+                    d * d
+                }
             })
             .sum::<f64>()
             / obs.len() as f64,
