@@ -44,8 +44,9 @@ const INSIDE_PROJECTOR_PX: f64 = 16.0;
 const FLAT_MARGIN: usize = 4;
 /// The target's points may lie this far (rms) from their plane.
 const MAX_PLANE_RMS_MM: f64 = 1.0;
-/// Median misfit of the matte profiles' lines above which the target is taken to
-/// spread light inside itself.
+/// Median misfit of the target's profiles beyond their noise above which the target is
+/// taken to spread light inside itself (an exponential spread of 1.5 projector px reads
+/// 0.055, noisy Gaussian blur about 0).
 pub const MATTE_MISFIT: f64 = 0.03;
 
 /// What one target capture gave.
@@ -61,7 +62,7 @@ pub struct TargetSamples {
     /// Per flat-field point: `ln(reading / irradiance)`, the camera's and the
     /// projector's `rho^2` there, and `ln` of the camera's natural `cos^4`.
     pub flat: Vec<[f64; 4]>,
-    /// Median misfit of the profiles' transfer lines.
+    /// Median misfit of the profiles beyond their noise (`MatteSpread::misfit`).
     pub median_misfit: f64,
     /// Pixels with geometry.
     pub decoded: usize,
