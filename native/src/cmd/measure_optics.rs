@@ -1,12 +1,11 @@
 //! `dipolar measure-optics`: a rig's blur and flat field from its captures of a matte
 //! target, written into a rig file.
 
+use crate::capture::Manifest;
 use crate::capture::rig::{RIG_FORMAT, Rig};
-use crate::capture::{DefocusRecord, FalloffRecord, Manifest};
 use crate::fit::target::{self, MATTE_MISFIT, TargetSamples};
 use crate::progress::{Bars, Progress};
 use anyhow::{Context, Result, bail};
-use dipolar_core::camera::Defocus;
 use dipolar_core::camera::measure::LensFit;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -138,12 +137,8 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         100.0 * measured.camera_falloff.corner,
         100.0 * measured.flat_rms
     );
-    let record = |d: Defocus| (!d.is_sharp()).then(|| DefocusRecord::of(d));
     rig.format = RIG_FORMAT.into();
-    rig.camera.defocus = record(measured.camera.defocus);
-    rig.projector.defocus = record(measured.projector.defocus);
-    rig.camera.falloff = Some(FalloffRecord::of(measured.camera_falloff));
-    rig.projector.falloff = Some(FalloffRecord::of(measured.projector_falloff));
+    measured.optics().apply_to(&mut rig.camera, &mut rig.projector);
     rig.check().context("the measured optics do not make a valid rig file")?;
     let json = serde_json::to_string_pretty(&rig)?;
     crate::files::write_atomic(&args.out, format!("{json}\n").as_bytes())

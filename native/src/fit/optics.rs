@@ -16,7 +16,7 @@
 //! out of the images when they are merged (`hdr.rs`).
 
 use super::geometry::PixelGeometry;
-use crate::capture::{DefocusRecord, FalloffRecord, Manifest};
+use crate::capture::{CameraCalibration, DefocusRecord, FalloffRecord, Manifest, ProjectorCalibration};
 use dipolar_core::camera::{Defocus, Falloff, Pinhole};
 
 /// A rig's optics taken instead of those a capture records (`dipolar fit --optics RIG`:
@@ -42,10 +42,16 @@ impl RigOptics {
 
     /// `manifest` with these optics in place of its own.
     pub fn apply(&self, manifest: &mut Manifest) {
-        manifest.camera.defocus = self.camera_defocus.map(DefocusRecord::of);
-        manifest.camera.falloff = self.camera_falloff.map(FalloffRecord::of);
-        manifest.projector.defocus = self.projector_defocus.map(DefocusRecord::of);
-        manifest.projector.falloff = self.projector_falloff.map(FalloffRecord::of);
+        self.apply_to(&mut manifest.camera, &mut manifest.projector);
+    }
+
+    /// The calibrations (a manifest's or a rig file's) with these optics in place of
+    /// their own.
+    pub fn apply_to(&self, camera: &mut CameraCalibration, projector: &mut ProjectorCalibration) {
+        camera.defocus = self.camera_defocus.map(DefocusRecord::of);
+        camera.falloff = self.camera_falloff.map(FalloffRecord::of);
+        projector.defocus = self.projector_defocus.map(DefocusRecord::of);
+        projector.falloff = self.projector_falloff.map(FalloffRecord::of);
     }
 }
 

@@ -88,6 +88,19 @@ pub struct MeasuredOptics {
     pub flat_rms: f64,
 }
 
+impl MeasuredOptics {
+    /// The optics as a rig file or `fit --optics` takes them (a sharp lens: none).
+    pub fn optics(&self) -> optics::RigOptics {
+        let lens = |d: dipolar_core::camera::Defocus| (!d.is_sharp()).then_some(d);
+        optics::RigOptics {
+            camera_defocus: lens(self.camera.defocus),
+            camera_falloff: Some(self.camera_falloff),
+            projector_defocus: lens(self.projector.defocus),
+            projector_falloff: Some(self.projector_falloff),
+        }
+    }
+}
+
 /// Reads one target capture: merged without any flat field, undistorted, decoded and
 /// triangulated as the fit does, then sampled.
 pub fn read_target(dir: &Path, progress: &dyn Progress) -> Result<(Manifest, TargetSamples)> {

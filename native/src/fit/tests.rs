@@ -555,12 +555,7 @@ fn optics_measured_on_a_matte_target_are_the_declared_ones_and_fit_as_well() {
     // simulator's), with the measured ones instead (`dipolar fit --optics`), and with
     // none (`--no-optics`, what the fit did before it modelled them).
     let (dir, scene, sim) = simulate_capture("every-optic", face_scene);
-    let measured = optics::RigOptics {
-        camera_defocus: Some(m.camera.defocus),
-        camera_falloff: Some(m.camera_falloff),
-        projector_defocus: Some(m.projector.defocus),
-        projector_falloff: Some(m.projector_falloff),
-    };
+    let measured = m.optics();
     let fit = |optics: bool, optics_from| {
         let compensation = Compensation { optics, optics_from, ..Compensation::default() };
         let face = fit_capture(&dir, 1.3, dipolar_core::Model::Dipole, &compensation, &()).unwrap();

@@ -188,12 +188,7 @@ fn measured_optics(r: &mut Report, size: &str) -> Result<()> {
     let m = crate::fit::target::measure(&targets, &camera, &projector)?;
     measure_s += start.elapsed().as_secs_f64();
     let (capture, sim, seconds) = simulate_into("optics", &Options::default())?;
-    let measured = crate::fit::optics::RigOptics {
-        camera_defocus: Some(m.camera.defocus),
-        camera_falloff: Some(m.camera_falloff),
-        projector_defocus: Some(m.projector.defocus),
-        projector_falloff: Some(m.projector_falloff),
-    };
+    let measured = m.optics();
     let lens = |d: dipolar_core::camera::Defocus| {
         format!("{:.2} px at {:.0} mm, {:.1} mm pupil", d.floor_px, d.focus_mm, d.aperture_mm)
     };
