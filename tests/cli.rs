@@ -898,6 +898,13 @@ fn measure_optics_from_target_captures_into_a_rig_the_fit_takes() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let err = measure(&other);
     assert!(err.contains("not the first capture's"), "{err}");
+    // A rig file of another rig than the targets'.
+    let other_rig = dir.join("other-rig.json");
+    let scene_rig = ["scene", small.to_str().unwrap(), "--rig", other_rig.to_str().unwrap()];
+    assert!(dipolar(&scene_rig, "").status.success());
+    let o = dipolar(&[&args[..], &["--rig", other_rig.to_str().unwrap()]].concat(), "");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("not the one the target captures record"), "{err}");
     assert_eq!(dipolar(&["measure-optics", "--out", "x.json"], "").status.code(), Some(2));
     // The rig file is untouched by the failed runs.
     assert_eq!(

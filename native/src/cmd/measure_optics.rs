@@ -1,8 +1,8 @@
 //! `dipolar measure-optics`: a rig's blur and flat field from its captures of a matte
 //! target, written into a rig file.
 
-use crate::capture::Manifest;
 use crate::capture::rig::{RIG_FORMAT, Rig};
+use crate::capture::{CameraCalibration, Manifest, ProjectorCalibration};
 use crate::fit::target::{self, MATTE_MISFIT, TargetSamples};
 use crate::progress::{Bars, Progress};
 use anyhow::{Context, Result, bail};
@@ -60,7 +60,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         let headers = crate::capture::validate_with(dir, crate::capture::Contents::Headers)
             .with_context(|| format!("target capture {}", dir.display()))?;
         if let Some(m) = &first
-            && !same_rig(m, &headers)
+            && !same_rig((&m.camera, &m.projector), (&headers.camera, &headers.projector))
         {
             bail!(
                 "target capture {}: its camera or projector is not the first capture's ({}); measure one rig at a time",
@@ -68,8 +68,8 @@ pub fn run(args: &Args) -> Result<ExitCode> {
                 args.targets[0].display()
             );
         }
-        let (manifest, samples) =
-            target::read_target(dir, &bars).with_context(|| format!("target capture {}", dir.display()))?;
+        let (manifest, samples) = target::read_validated_target(dir, headers.clone(), &bars)
+            .with_context(|| format!("target capture {}", dir.display()))?;
         first.get_or_insert(headers);
         first_ideal.get_or_insert(manifest);
         targets.push(samples);
@@ -77,7 +77,17 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     bars.stage("", 0);
     let (first, ideal) = first.zip(first_ideal).context("no target captures")?;
     let mut rig = match &args.rig {
-        Some(path) => Rig::load(path)?,
+        Some(path) => {
+            let rig = Rig::load(path)?;
+            if !same_rig((&rig.camera, &rig.projector), (&first.camera, &first.projector)) {
+                bail!(
+                    "--rig {}: its camera or projector is not the one the target captures record; \
+                     give the rig they were captured with",
+                    path.display()
+                );
+            }
+            rig
+        }
         None => Rig {
             format: RIG_FORMAT.into(),
             camera: first.camera.clone(),
@@ -147,16 +157,18 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Whether two captures were made with one rig: the same intrinsics and the same
-/// projector pose relative to the camera (the world frame may differ: a target moved,
-/// or the rig did).
-fn same_rig(a: &Manifest, b: &Manifest) -> bool {
-    let intrinsics = |m: &Manifest| {
-        [&m.camera.pinhole, &m.projector.pinhole]
-            .map(|p| (p.resolution, p.focal_px, p.focal_y_px, p.centre_px, p.distortion))
+/// Whether two calibrations (a capture's or a rig file's camera and projector) are one
+/// rig: the same intrinsics and the same projector pose relative to the camera (the world
+/// frame may differ: a target moved, or the rig did).
+fn same_rig(
+    a: (&CameraCalibration, &ProjectorCalibration),
+    b: (&CameraCalibration, &ProjectorCalibration),
+) -> bool {
+    let intrinsics = |(c, p): (&CameraCalibration, &ProjectorCalibration)| {
+        [&c.pinhole, &p.pinhole].map(|p| (p.resolution, p.focal_px, p.focal_y_px, p.centre_px, p.distortion))
     };
-    let relative = |m: &Manifest| {
-        let (c, p) = (m.camera.pinhole.pinhole(), m.projector.pinhole.pinhole());
+    let relative = |(c, p): (&CameraCalibration, &ProjectorCalibration)| {
+        let (c, p) = (c.pinhole.pinhole(), p.pinhole.pinhole());
         let to_camera = c.world_from_view_rotation.transpose();
         (to_camera * p.world_from_view_rotation, to_camera * (p.position_mm - c.position_mm))
     };

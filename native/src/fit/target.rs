@@ -105,7 +105,16 @@ impl MeasuredOptics {
 /// triangulated as the fit does, then sampled.
 pub fn read_target(dir: &Path, progress: &dyn Progress) -> Result<(Manifest, TargetSamples)> {
     progress.stage("verifying the target capture", 1);
-    let mut manifest = capture::validate_with(dir, capture::Contents::Headers)?;
+    let manifest = capture::validate_with(dir, capture::Contents::Headers)?;
+    read_validated_target(dir, manifest, progress)
+}
+
+/// [`read_target`] of a capture whose `manifest` was validated already (its headers).
+pub fn read_validated_target(
+    dir: &Path,
+    mut manifest: Manifest,
+    progress: &dyn Progress,
+) -> Result<(Manifest, TargetSamples)> {
     progress.stage("loading and merging the target's exposures", 1);
     let mut merged = hdr::load_and_merge(dir, &manifest, true, false)?;
     let lensed = manifest.camera.pinhole.pinhole();
