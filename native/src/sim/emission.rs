@@ -215,14 +215,21 @@ pub fn gaussian_blur(line: &[f32], sigma: f64) -> Vec<f32> {
     let reach = (4.0 * sigma).ceil() as i64;
     let weights: Vec<f64> = (-reach..=reach).map(|i| (-0.5 * (i as f64 / sigma).powi(2)).exp()).collect();
     let total: f64 = weights.iter().sum();
+    let weights: Vec<f64> = weights.into_iter().map(|w| w / total).collect();
+    convolve_clamped(line, &weights)
+}
+
+/// `line` convolved with the normalised, odd-length `kernel` (centred), edges clamped.
+pub fn convolve_clamped(line: &[f32], kernel: &[f64]) -> Vec<f32> {
+    let reach = (kernel.len() / 2) as i64;
     let n = line.len() as i64;
     (0..n)
         .map(|i| {
             let sum: f64 = (-reach..=reach)
-                .zip(&weights)
+                .zip(kernel)
                 .map(|(d, w)| w * f64::from(line[(i + d).clamp(0, n - 1) as usize]))
                 .sum();
-            (sum / total) as f32
+            sum as f32
         })
         .collect()
 }

@@ -6,6 +6,7 @@ pub mod camera;
 pub mod emission;
 pub mod indirect;
 pub mod irradiance;
+pub mod lens_blur;
 pub mod light;
 pub mod run;
 pub mod skin;

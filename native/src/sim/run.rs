@@ -14,8 +14,9 @@ use crate::progress::Progress;
 use crate::scene::LoadedScene;
 use crate::scene::head::Mesh;
 use crate::scene::raster::Raster;
-use crate::sim::emission::{Emission, gaussian_blur};
+use crate::sim::emission::Emission;
 use crate::sim::irradiance::{self, DirectIrradiance, direct_irradiance};
+use crate::sim::lens_blur::{VaryingBlur, blur_image};
 use crate::sim::light::LightSamples;
 use crate::sim::subsurface::{self, Accuracy, Exit, Exitance};
 use crate::sim::{indirect, skin, specular};
@@ -356,91 +357,6 @@ fn standard_reading(scene: &LoadedScene, camera: &Pinhole, projector: &Pinhole) 
             (rho * brightness * normal.dot(to_projector / d).max(0.0) * (d0 / d).powi(2)) as f32
         })
         .collect()
-}
-
-/// Separable Gaussian blur of a `w x h` image.
-fn blur_image(plane: &[f32], w: u32, h: u32, sigma: f64) -> Vec<f32> {
-    let (w, h) = (w as usize, h as usize);
-    let rows: Vec<f32> = plane.chunks(w).flat_map(|row| gaussian_blur(row, sigma)).collect();
-    let mut out = vec![0.0; w * h];
-    for x in 0..w {
-        let column: Vec<f32> = (0..h).map(|y| rows[y * w + x]).collect();
-        for (y, v) in gaussian_blur(&column, sigma).into_iter().enumerate() {
-            out[y * w + x] = v;
-        }
-    }
-    out
-}
-
-/// A blur that varies from pixel to pixel over a `w x h` image: each pixel's light
-/// spread by a Gaussian of its own sigma (defocus blurs what a point sends, so the
-/// spread is the source's), separably: along rows, then along columns with the kernel
-/// of the pixel the light reached. Light spread past the border is lost (the sensor
-/// ends there); each kernel is normalised over its whole reach. The kernels are built
-/// once and applied to every plane.
-pub struct VaryingBlur {
-    width: usize,
-    height: usize,
-    /// Per pixel, its normalised weights at offsets `-r..=r` (empty: no blur).
-    kernels: Vec<Vec<f64>>,
-}
-
-impl VaryingBlur {
-    /// The kernels of `sigmas` (row-major, pixels; non-positive or NaN: no blur).
-    pub fn new(w: u32, h: u32, sigmas: &[f64]) -> Self {
-        let kernels = sigmas
-            .iter()
-            .map(|&sigma| {
-                if sigma.is_nan() || sigma <= 0.0 {
-                    return Vec::new();
-                }
-                let reach = (4.0 * sigma).ceil() as i64;
-                let weights: Vec<f64> =
-                    (-reach..=reach).map(|d| (-0.5 * (d as f64 / sigma).powi(2)).exp()).collect();
-                let total: f64 = weights.iter().sum();
-                weights.into_iter().map(|w| w / total).collect()
-            })
-            .collect();
-        Self { width: w as usize, height: h as usize, kernels }
-    }
-
-    /// `plane` through the blur.
-    pub fn apply(&self, plane: &[f32]) -> Vec<f32> {
-        let (w, h) = (self.width, self.height);
-        let spread = |values: &mut dyn Iterator<Item = (f32, &Vec<f64>)>, len: usize| -> Vec<f32> {
-            let mut out = vec![0.0f64; len];
-            for (i, (v, kernel)) in values.enumerate() {
-                if v == 0.0 {
-                    continue;
-                }
-                if kernel.is_empty() {
-                    out[i] += f64::from(v);
-                    continue;
-                }
-                let reach = (kernel.len() / 2) as i64;
-                for (d, weight) in (-reach..=reach).zip(kernel) {
-                    let j = i as i64 + d;
-                    if (0..len as i64).contains(&j) {
-                        out[j as usize] += f64::from(v) * weight;
-                    }
-                }
-            }
-            out.into_iter().map(|v| v as f32).collect()
-        };
-        let mut rows = vec![0.0f32; w * h];
-        for y in 0..h {
-            let row = spread(&mut (0..w).map(|x| (plane[y * w + x], &self.kernels[y * w + x])), w);
-            rows[y * w..(y + 1) * w].copy_from_slice(&row);
-        }
-        let mut out = vec![0.0f32; w * h];
-        for x in 0..w {
-            let column = spread(&mut (0..h).map(|y| (rows[y * w + x], &self.kernels[y * w + x])), h);
-            for (y, v) in column.into_iter().enumerate() {
-                out[y * w + x] = v;
-            }
-        }
-        out
-    }
 }
 
 #[cfg(test)]
