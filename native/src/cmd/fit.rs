@@ -174,6 +174,19 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             outln!("  {:20} {n:>9}", reason.name());
         }
     }
+    let standard = &face.standard;
+    let mut left_out = String::new();
+    if standard.shadowed > 0 {
+        left_out += &format!(
+            "; {} left out in shadow (under {:.0} % of its lit level)",
+            standard.shadowed,
+            100.0 * crate::fit::hdr::SHADOWED
+        );
+    }
+    if standard.saturated > 0 {
+        left_out += &format!("; {} left out saturated at every exposure", standard.saturated);
+    }
+    outln!("reflectance standard: camera gain from {} pixels{left_out}", standard.lit);
     outln!("median over fitted pixels (R, G, B):");
     for key in ["sigma_a", "sigma_s_prime", "ld", "rd"] {
         let s = &report["statistics"][key];

@@ -37,6 +37,27 @@ pub struct Merged {
     pub non_finite: Vec<bool>,
     /// Camera gain per channel from the reflectance standard (reading per unit exitance).
     pub gain: [f64; 3],
+    /// Which of the standard's pixels the gain came from.
+    pub standard: StandardReading,
+}
+
+/// A pixel of the standard reading under this share of its lit level (the 90th
+/// percentile of its readings over the irradiance) is in a shadow (of the subject, a
+/// holder, a cable), not lit: the projector's falloff and the camera's vignetting,
+/// even unmodelled, leave more than this at the corners of the default rig (0.48).
+pub const SHADOWED: f64 = 0.4;
+
+/// The reflectance standard's pixels, by what the gain made of them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct StandardReading {
+    /// Pixels the gain is the median of.
+    pub lit: usize,
+    /// Left out: under [`SHADOWED`] of the lit level, or no light above the black level
+    /// in some channel.
+    pub shadowed: usize,
+    /// Left out: saturated at every exposure, or unreadable (NaN, infinite) in some
+    /// channel.
+    pub saturated: usize,
 }
 
 impl Merged {
@@ -176,7 +197,7 @@ pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool, flat_field: bool) -> 
         standard.image.iter_mut().zip(v).for_each(|(p, v)| p.iter_mut().for_each(|x| *x /= v));
     }
     let projector_falloff = m.projector.falloff.filter(|_| flat_field).map(|f| f.falloff());
-    let gain = standard_gain(m, &standard.image, &standard_saturated, projector_falloff)?;
+    let (gain, standard_reading) = standard_gain(m, &standard.image, &standard_saturated, projector_falloff)?;
     // Less the projector's black image (its light where it shows black, over the share
     // `1 - b` of its range the patterns modulate), over the camera's gain: one pass per
     // image, the images in parallel.
@@ -197,30 +218,32 @@ pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool, flat_field: bool) -> 
             }
         }
     });
-    Ok(Merged { width: w, height: h, images, data, saturated, non_finite, gain })
+    Ok(Merged { width: w, height: h, images, data, saturated, non_finite, gain, standard: standard_reading })
 }
 
-/// The camera's gain per channel: median over the standard's pixels of its reading over
-/// `rho E_std(x)`, with `E = cos(theta) / d^2` (unit distance; the fit uses the same).
+/// The camera's gain per channel: median over the standard's lit pixels of its reading
+/// over `rho E_std(x)`, with `E = cos(theta) / d^2` (unit distance; the fit uses the same).
 /// The median, not the mean: a few broken or hot pixels must not rescale every reading.
-/// `falloff`: the projector's brightness across its image, which lit the standard too.
+/// Pixels saturated at every exposure are left out, and so are those in a shadow (under
+/// [`SHADOWED`] of the 90th percentile): a shadow over part of the standard would
+/// otherwise lower the median and brighten every map. Too few lit pixels are an error
+/// that says why. `falloff`: the projector's brightness across its image, which lit the
+/// standard too.
 fn standard_gain(
     m: &Manifest,
     standard: &[[f32; 3]],
     saturated: &[bool],
     falloff: Option<dipolar_core::camera::Falloff>,
-) -> Result<[f64; 3]> {
+) -> Result<([f64; 3], StandardReading)> {
     let cam = m.camera.pinhole.pinhole();
     let projector = DVec3::from(m.projector.pinhole.position_mm);
     let plane = m.reflectance_standard_plane;
     let (p0, normal) = (DVec3::from(plane.point_mm), DVec3::from(plane.normal));
     let proj = m.projector.pinhole.pinhole();
-    let mut ratios: [Vec<f64>; 3] = Default::default();
-    let mut count = 0usize;
+    let mut ratios: Vec<[f64; 3]> = Vec::new();
+    let mut reading_of = StandardReading::default();
+    let mut dark = 0;
     for (i, reading) in standard.iter().enumerate() {
-        if saturated[i] {
-            continue;
-        }
         let (x, y) = (i as u32 % cam.width, i as u32 / cam.width);
         let pixel = glam::DVec2::new(f64::from(x) + 0.5, f64::from(y) + 0.5);
         let Some(p) = cam.ray_on_plane(pixel, p0, normal) else { continue };
@@ -233,21 +256,46 @@ fn standard_gain(
         let d2 = to_projector.length_squared();
         let brightness = falloff.map_or(1.0, |f| f.relative(&proj, q));
         let e = brightness * normal.dot(to_projector / d2.sqrt()).max(0.0) / d2;
-        if e <= 0.0 || reading.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+        if e <= 0.0 {
             continue;
         }
-        for c in 0..3 {
-            ratios[c].push(f64::from(reading[c]) / (m.reflectance_standard * e));
+        if saturated[i] || reading.iter().any(|v| !v.is_finite()) {
+            reading_of.saturated += 1;
+            continue;
         }
-        count += 1;
+        if reading.iter().any(|v| *v <= 0.0) {
+            // No light at all in some channel: the deepest shadow.
+            dark += 1;
+            continue;
+        }
+        ratios.push(reading.map(|v| f64::from(v) / (m.reflectance_standard * e)));
     }
-    if count < 16 {
+    let level = |r: &[f64; 3]| r.iter().sum::<f64>() / 3.0;
+    let mut levels: Vec<f64> = ratios.iter().map(level).collect();
+    levels.sort_by(f64::total_cmp);
+    let lit_level = levels.get((levels.len() * 9) / 10).copied().unwrap_or(0.0);
+    ratios.retain(|r| level(r) >= SHADOWED * lit_level);
+    reading_of.lit = ratios.len();
+    reading_of.shadowed = levels.len() - ratios.len() + dark;
+    if reading_of.lit < 16 {
+        let why = if reading_of.saturated > reading_of.lit + reading_of.shadowed {
+            "most of it saturates at every exposure: add a shorter exposure or dim the projector for the standard"
+        } else if reading_of.shadowed > reading_of.lit {
+            "most of it is in shadow: light it fully"
+        } else {
+            "check reflectance_standard_plane and the standard frames"
+        };
         bail!(
-            "the reflectance standard lights only {count} pixels: check reflectance_standard_plane and the standard frames"
+            "the reflectance standard lights only {} usable pixels ({} saturated, {} in shadow): {why}",
+            reading_of.lit,
+            reading_of.saturated,
+            reading_of.shadowed
         );
     }
-    Ok(ratios.map(|mut r| {
+    let gain = [0, 1, 2].map(|c| {
+        let mut r: Vec<f64> = ratios.iter().map(|r| r[c]).collect();
         r.sort_by(f64::total_cmp);
         r[r.len() / 2]
-    }))
+    });
+    Ok((gain, reading_of))
 }

@@ -36,6 +36,8 @@ pub struct Face {
     pub mask: Vec<Reason>,
     /// Camera gain per channel found from the reflectance standard.
     pub gain: [f64; 3],
+    /// Which of the standard's pixels the gain came from.
+    pub standard: hdr::StandardReading,
     /// The index of refraction the tables assumed.
     pub eta: f64,
     /// The transport model of the tables.
@@ -138,6 +140,7 @@ pub fn fit_capture(
         fits,
         mask,
         gain: merged.gain,
+        standard: merged.standard,
         eta,
         model,
         timings,

@@ -492,6 +492,59 @@ fn blur_wider_than_the_stripes_is_a_reason_not_a_nan(dir: &Path, sharper: &Face)
     assert!(fitted > 1000 && blurred == fitted, "{blurred} of {fitted} blurred out");
 }
 
+/// A shadow over part of the reflectance standard leaves the gain where it was (its
+/// pixels are left out, and counted); a standard saturated at every exposure is refused,
+/// saying so. The capture in `dir` is restored afterwards.
+fn a_shadowed_or_saturated_standard_is_left_out_or_refused(dir: &Path, lit: &Face) {
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("capture.json")).unwrap()).unwrap();
+    assert_eq!(manifest["frame_encoding"], "png16");
+    let files: Vec<std::path::PathBuf> = manifest["standard_frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| dir.join(f["file"].as_str().unwrap()))
+        .collect();
+    let originals: Vec<Vec<u8>> = files.iter().map(|f| std::fs::read(f).unwrap()).collect();
+    let manifest_text = std::fs::read_to_string(dir.join("capture.json")).unwrap();
+    // The frames changed, and their checksums in the manifest with them.
+    let rewrite = |change: &dyn Fn(u32, [f32; 3]) -> [f32; 3]| {
+        let mut edited = manifest.clone();
+        for (k, file) in files.iter().enumerate() {
+            let (w, h, pixels) = crate::imageio::read_png16_rgb(file).unwrap();
+            let changed: Vec<[f32; 3]> =
+                pixels.iter().enumerate().map(|(i, p)| change(i as u32 % w, *p)).collect();
+            let bytes = crate::imageio::png16_rgb_bytes(w, h, &changed).unwrap();
+            edited["standard_frames"][k]["sha256"] = crate::files::sha256_hex(&bytes).into();
+            std::fs::write(file, bytes).unwrap();
+        }
+        std::fs::write(dir.join("capture.json"), serde_json::to_string_pretty(&edited).unwrap()).unwrap();
+        fit_capture(dir, 1.3, dipolar_core::Model::Dipole, &Compensation::default(), &())
+    };
+    // The left 60 % of the image in a shadow that passes a tenth of the light: the
+    // median of every pixel, what the gain was before, would be the shadow's.
+    let edge = lit.width * 3 / 5;
+    let shaded = rewrite(&|x, p| if x < edge { p.map(|v| 0.1 * v) } else { p }).unwrap();
+    eprintln!("standard with a shadow: {:?} (unshaded {:?})", shaded.standard, lit.standard);
+    assert!(shaded.standard.shadowed > shaded.standard.lit, "{:?}", shaded.standard);
+    assert_eq!(shaded.standard.lit + shaded.standard.shadowed, lit.standard.lit);
+    for c in 0..3 {
+        assert!(
+            (shaded.gain[c] / lit.gain[c] - 1.0).abs() < 0.01,
+            "{:?} against {:?}",
+            shaded.gain,
+            lit.gain
+        );
+    }
+    let saturated = rewrite(&|_, _| [1.0; 3]).unwrap_err();
+    let message = format!("{saturated:#}");
+    assert!(message.contains("saturates at every exposure"), "{message}");
+    for (file, bytes) in files.iter().zip(&originals) {
+        std::fs::write(file, bytes).unwrap();
+    }
+    std::fs::write(dir.join("capture.json"), manifest_text).unwrap();
+}
+
 /// `examples/scenes/NAME.toml` at 320 x 240.
 fn example_at_320(name: &str) -> LoadedScene {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
@@ -563,6 +616,7 @@ fn optics_measured_on_a_matte_target_are_the_declared_ones_and_fit_as_well() {
     };
     let (recorded, from_target, ignored) = (fit(true, None), fit(true, Some(measured)), fit(false, None));
     blur_wider_than_the_stripes_is_a_reason_not_a_nan(&dir, &recorded.face);
+    a_shadowed_or_saturated_standard_is_left_out_or_refused(&dir, &recorded.face);
     for (name, pick, truth, bound) in [
         ("ld", (|f: &PixelFit| f.ld_mm) as fn(&PixelFit) -> [f32; 3], &sim.truth.ld_mm, 0.035),
         ("sigma_a", |f: &PixelFit| f.sigma_a, &sim.truth.sigma_a, 0.05),

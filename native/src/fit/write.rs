@@ -130,6 +130,11 @@ fn report(
         "eta": face.eta,
         "model": face.model.name(),
         "camera_gain_from_standard": face.gain,
+        "standard_pixels": {
+            "lit": face.standard.lit,
+            "shadowed": face.standard.shadowed,
+            "saturated": face.standard.saturated,
+        },
         "units": { "sigma_a": "1/mm", "sigma_s_prime": "1/mm", "ld": "mm", "depth": "mm" },
         "timings_s": face.timings.iter().map(|(s, t)| json!({ "stage": s, "seconds": t })).collect::<Vec<_>>(),
         "mask_codes": Reason::codes_json(),
