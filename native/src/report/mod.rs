@@ -5,6 +5,7 @@
 //! plots (error against time, log axes, Pareto front). Image-level experiments (the fit
 //! pipeline, Monte Carlo model mismatch, rendering, simulation) join as those parts land.
 
+mod blur_sweep;
 mod effects;
 mod fit_images;
 mod harness;
@@ -94,6 +95,8 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     fit_images::fit_on_images(&mut r, args.quick)?;
     eprintln!("report: 7c/9 the simulator's effects, each left out");
     effects::leaving_effects_out(&mut r, args.quick)?;
+    eprintln!("report: 7d/9 error against each lens's blur");
+    blur_sweep::error_against_blur(&mut r, args.quick)?;
     eprintln!("report: 8/9 the renderer, GPU against the CPU reference");
     renderer::gpu_against_cpu(&mut r, args.quick)?;
     eprintln!("report: 9/9 beyond the dipole: the Monte Carlo model");
