@@ -2,7 +2,8 @@
 //! for whatever the capture loop has on the projector, the simulator's image at the
 //! requested exposure (camera noise and clipping included). The camera is unplugged
 //! mid-capture, the capture resumed, and the result fitted against the simulator's
-//! ground truth beside a directly simulated capture of the same scene.
+//! ground truth beside a directly simulated capture of the same scene; a matte target
+//! (what `dipolar measure-optics` reads) is captured the same way.
 
 use super::journal::{JOURNAL, Journal};
 use super::projector::{Cue, Projector};
@@ -35,6 +36,7 @@ fn through_gige_vision_one_fake_camera_at_a_time() {
         ),
         ("a full disk stops the capture and loses nothing", full_disk_stops_the_capture_and_loses_nothing),
         ("calibration views recover the rig", calibration_views_recover_the_rig),
+        ("a matte target reads as its simulated capture", matte_target_reads_as_its_simulated_capture),
     ] {
         let start = std::time::Instant::now();
         run();
@@ -222,6 +224,72 @@ fn unplugged_camera_resumes_and_fits() {
             simulated[c]
         );
     }
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&direct_dir);
+}
+
+/// A matte target (`examples/scenes/optics-target.toml`, the sequence `dipolar
+/// measure-optics` reads) captured through GigE Vision reads as its simulated capture:
+/// as many stripe profiles and edge crossings, the same blur on each, and matte.
+fn matte_target_reads_as_its_simulated_capture() {
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
+    let path = scenes.join("optics-target.toml");
+    let text =
+        std::fs::read_to_string(&path).unwrap().replace("resolution = [640, 480]", "resolution = [320, 240]");
+    let loaded = scene::parse(&text, &path).unwrap();
+    let mesh = loaded.load_mesh().unwrap();
+    // One ray per pixel, as the target scenes are simulated (their header says why).
+    let mut direct = simulate(&loaded, &mesh, &Options { supersample: 1, ..Options::default() }, &());
+    let direct_dir = temp("target-direct");
+    super::write::write_simulated(&direct_dir, &path, &loaded, &mut direct, &()).unwrap();
+    let sim = Arc::new(direct);
+    let loaded = Arc::new(loaded);
+    let s = &loaded.scene;
+    let plan = Plan {
+        rig: Rig::of_scene(&loaded),
+        patterns: Patterns::of_scene(&s.patterns),
+        exposures: s.capture.exposures.clone(),
+        base_exposure_us: BASE_US,
+    };
+    let shown: Shown = Arc::new(Mutex::new((None, 0)));
+    let fake = Arc::new(Mutex::new(Some(camera(sim.clone(), loaded.clone(), shown.clone()))));
+    let mut projector =
+        SimProjector { sim: sim.clone(), shown, shows: 0, unplug_at: None, fake: fake.clone() };
+    let dir = temp("target-gige");
+    let mut cam = AravisCamera::open(Some("127.0.0.1"), &settings()).unwrap();
+    session::capture(&dir, plan.journal().unwrap(), &mut cam, &mut projector, &mut Ready, None, &()).unwrap();
+    drop(cam);
+    fake.lock().unwrap().take();
+
+    let (_, through) = crate::fit::target::read_target(&dir, &()).unwrap();
+    let (_, simulated) = crate::fit::target::read_target(&direct_dir, &()).unwrap();
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    let edge_blur = |t: &crate::fit::target::TargetSamples| median(t.edges.iter().map(|e| e.0).collect());
+    let stripe_blur = |t: &crate::fit::target::TargetSamples| {
+        median(t.profiles.iter().map(|p| p.sigma_u_sq.sqrt()).collect())
+    };
+    eprintln!(
+        "matte target: through GigE Vision {} profiles, {} edges, camera blur {:.3} px, stripes {:.3} px, misfit {:.4}; simulated {} / {} / {:.3} / {:.3} / {:.4}",
+        through.profiles.len(),
+        through.edges.len(),
+        edge_blur(&through),
+        stripe_blur(&through),
+        through.median_misfit,
+        simulated.profiles.len(),
+        simulated.edges.len(),
+        edge_blur(&simulated),
+        stripe_blur(&simulated),
+        simulated.median_misfit
+    );
+    let near = |a: f64, b: f64, tolerance: f64| (a / b - 1.0).abs() < tolerance;
+    assert!(near(through.profiles.len() as f64, simulated.profiles.len() as f64, 0.1));
+    assert!(near(through.edges.len() as f64, simulated.edges.len() as f64, 0.1));
+    assert!(near(edge_blur(&through), edge_blur(&simulated), 0.05));
+    assert!(near(stripe_blur(&through), stripe_blur(&simulated), 0.05));
+    assert!(through.median_misfit < crate::fit::target::MATTE_MISFIT, "the target reads as matte");
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&direct_dir);
 }

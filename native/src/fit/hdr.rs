@@ -41,8 +41,10 @@ pub struct Merged {
     pub standard: StandardReading,
 }
 
-/// A pixel of the standard reading under this share of its lit level (the 90th
-/// percentile of its readings over the irradiance) is in a shadow (of the subject, a
+/// A pixel of the standard reading under this share of its lit level (the 75th
+/// percentile of its readings over the irradiance: a shadow over up to about three
+/// quarters of the standard, or hot or broken pixels on up to a quarter, leave it on the
+/// lit pixels) is in a shadow (of the subject, a
 /// holder, a cable), not lit: the projector's falloff and the camera's vignetting,
 /// even unmodelled, leave more than this at the corners of the default rig (0.48).
 pub const SHADOWED: f64 = 0.4;
@@ -225,7 +227,7 @@ pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool, flat_field: bool) -> 
 /// over `rho E_std(x)`, with `E = cos(theta) / d^2` (unit distance; the fit uses the same).
 /// The median, not the mean: a few broken or hot pixels must not rescale every reading.
 /// Pixels saturated at every exposure are left out, and so are those in a shadow (under
-/// [`SHADOWED`] of the 90th percentile): a shadow over part of the standard would
+/// [`SHADOWED`] of the 75th percentile): a shadow over part of the standard would
 /// otherwise lower the median and brighten every map. Too few lit pixels are an error
 /// that says why. `falloff`: the projector's brightness across its image, which lit the
 /// standard too.
@@ -273,7 +275,7 @@ fn standard_gain(
     let level = |r: &[f64; 3]| r.iter().sum::<f64>() / 3.0;
     let mut levels: Vec<f64> = ratios.iter().map(level).collect();
     levels.sort_by(f64::total_cmp);
-    let lit_level = levels.get((levels.len() * 9) / 10).copied().unwrap_or(0.0);
+    let lit_level = levels.get((levels.len() * 3) / 4).copied().unwrap_or(0.0);
     ratios.retain(|r| level(r) >= SHADOWED * lit_level);
     reading_of.lit = ratios.len();
     reading_of.shadowed = levels.len() - ratios.len() + dark;
