@@ -246,7 +246,7 @@ fn report_writes_markdown_and_plots() {
     let o = dipolar(&["report", "--quick", "--out", dir.to_str().unwrap()], "");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let md = std::fs::read_to_string(dir.join("accuracy.md")).unwrap();
-    for plot in ["table-resolution", "domain", "indirect", "noise", "stripe-width"] {
+    for plot in ["table-resolution", "domain", "indirect", "noise", "stripe-width", "blur"] {
         let file = format!("accuracy-{plot}.svg");
         assert!(md.contains(&file), "accuracy.md links {file}");
         let svg = std::fs::read_to_string(dir.join(&file)).unwrap();
@@ -254,6 +254,8 @@ fn report_writes_markdown_and_plots() {
         assert!(!svg.contains("NaN"), "{file}");
     }
     assert!(md.contains("Pareto") || md.contains("s / Mpx"));
+    // The blur sweep's rows: a constant blur and a depth of field, each modelled and not.
+    assert!(md.contains("| camera | 1.0 px |") && md.contains("mm pupil:"), "the blur sweep's rows");
     assert!(!md.contains("NaN"));
 }
 

@@ -57,6 +57,9 @@ pub fn error_against_blur(r: &mut Report, quick: bool) -> Result<()> {
     let text = std::fs::read_to_string(dir.join("default.toml")).context("reading default.toml")?;
     let (size, blurs): (&str, &[f64]) =
         if quick { ("[160, 120]", &[1.0]) } else { ("[320, 240]", &[0.5, 1.0, 1.5, 2.0, 3.0]) };
+    // The camera's depth of field alone: a thin lens in focus at the head's look-at
+    // distance, no floor, pupils of these diameters (mm).
+    let pupils: &[f64] = if quick { &[10.0] } else { &[5.0, 10.0, 20.0] };
     if !text.contains("defocus = false") {
         anyhow::bail!("default.toml no longer says \"defocus = false\": update report/blur_sweep.rs");
     }
@@ -80,7 +83,9 @@ pub fn error_against_blur(r: &mut Report, quick: bool) -> Result<()> {
          `examples/scenes/default.toml` at {size} (every effect it declares, noise included), \
          with one lens blurred by a constant Gaussian of the standard deviation given (the \
          other sharp): the camera's in camera pixels ({camera_mm:.2} mm on the face at \
-         {distance:.0} mm), the projector's in projector pixels ({projector_mm:.2} mm). Each \
+         {distance:.0} mm), the projector's in projector pixels ({projector_mm:.2} mm); then \
+         the camera's depth of field alone (a thin lens in focus at {distance:.0} mm, no \
+         floor: its blur over the face's skin pixels, from their true depths). Each \
          capture fitted with the blur modelled (as recorded) and ignored (`--no-optics`). \
          **x sharp**: the modelled row's median `ld` error over the sharp rig's, mean of R, G, \
          B. **Blurred out**: pixels whose stripes the blur left under 5 % of their first \
@@ -89,19 +94,26 @@ pub fn error_against_blur(r: &mut Report, quick: bool) -> Result<()> {
          |---|---|---|---|---|---|---|---|---|---|---|",
         rayon::current_num_threads()
     );
-    let rows = std::iter::once((Lens::Sharp, 0.0))
-        .chain(blurs.iter().map(|&b| (Lens::Camera, b)))
-        .chain(blurs.iter().map(|&b| (Lens::Projector, b)));
+    // (lens, constant blur px, camera pupil mm).
+    let rows = std::iter::once((Lens::Sharp, 0.0, 0.0))
+        .chain(blurs.iter().map(|&b| (Lens::Camera, b, 0.0)))
+        .chain(blurs.iter().map(|&b| (Lens::Projector, b, 0.0)))
+        .chain(pupils.iter().map(|&a| (Lens::Camera, 0.0, a)));
+    let camera_focal_px = base.scene.camera.view().pinhole().focal_px;
     let mut sharp_ld = f64::NAN;
     let mut series: Vec<(String, Vec<(f64, f64)>)> =
         ["camera, modelled", "camera, ignored", "projector, modelled", "projector, ignored"]
             .iter()
             .map(|n| (n.to_string(), Vec::new()))
             .collect();
-    for (lens, blur) in rows {
+    for (lens, blur, pupil_mm) in rows {
         let mut s = base.clone();
         s.scene.camera.blur_px = if lens == Lens::Camera { blur } else { 0.0 };
         s.scene.projector.blur_px = if lens == Lens::Projector { blur } else { 0.0 };
+        if pupil_mm > 0.0 {
+            s.scene.camera.focus_mm = distance;
+            s.scene.camera.aperture_mm = pupil_mm;
+        }
         let start = Instant::now();
         let mut sim = simulate(&s, &mesh, &Options::default(), &());
         let simulation_s = start.elapsed().as_secs_f64();
@@ -118,12 +130,30 @@ pub fn error_against_blur(r: &mut Report, quick: bool) -> Result<()> {
         }
         let name = match lens {
             Lens::Sharp => "both sharp",
+            Lens::Camera if pupil_mm > 0.0 => "camera, depth of field",
             Lens::Camera => "camera",
             Lens::Projector => "projector",
         };
+        let blur_cell = if pupil_mm > 0.0 {
+            let lens = s.scene.camera.defocus();
+            let mut sigmas: Vec<f64> = (0..sim.truth.mask.len())
+                .filter(|&i| sim.truth.mask[i] == 1.0)
+                .map(|i| lens.sigma_px(f64::from(sim.truth.depth_mm[i]), camera_focal_px))
+                .collect();
+            sigmas.sort_by(f64::total_cmp);
+            let at =
+                |q: f64| sigmas.get(((sigmas.len().max(1) - 1) as f64 * q) as usize).copied().unwrap_or(0.0);
+            format!(
+                "{pupil_mm:.0} mm pupil: {:.2} px median, {:.2} at the 95th percentile",
+                at(0.5),
+                at(0.95)
+            )
+        } else {
+            format!("{blur:.1} px")
+        };
         let _ = writeln!(
             r.md,
-            "| {name} | {blur:.1} px | {simulation_s:.1} s | {:.1} s | {} | {:.2} | {} | {} | {} | {} | {} |",
+            "| {name} | {blur_cell} | {simulation_s:.1} s | {:.1} s | {} | {:.2} | {} | {} | {} | {} | {} |",
             modelled.seconds,
             cell(modelled.median[0]),
             ld / sharp_ld,
@@ -134,8 +164,10 @@ pub fn error_against_blur(r: &mut Report, quick: bool) -> Result<()> {
             modelled.blurred_out,
         );
         let ignored_ld = ignored.as_ref().map_or(ld, |e| mean(e.median[0]));
+        // The plot: constant blurs only (a depth of field has no one blur).
         let lanes: &[usize] = match lens {
             Lens::Sharp => &[0, 1, 2, 3],
+            Lens::Camera if pupil_mm > 0.0 => &[],
             Lens::Camera => &[0, 1],
             Lens::Projector => &[2, 3],
         };
