@@ -41,12 +41,12 @@ pub struct Merged {
     pub standard: StandardReading,
 }
 
-/// A pixel of the standard reading under this share of its lit level (the 75th
-/// percentile of its readings over the irradiance: a shadow over up to about three
-/// quarters of the standard, or hot or broken pixels on up to a quarter, leave it on the
-/// lit pixels) is in a shadow (of the subject, a
-/// holder, a cable), not lit: the projector's falloff and the camera's vignetting,
-/// even unmodelled, leave more than this at the corners of the default rig (0.48).
+/// A pixel of the standard reading under this share of its lit level is in a shadow (of
+/// the subject, a holder, a cable), not lit: the projector's falloff and the camera's
+/// vignetting, even unmodelled, leave more than this at the corners of the default rig
+/// (0.48). The lit level is the 75th percentile of its readings over the irradiance: a
+/// shadow over up to about three quarters of the standard, or hot or broken pixels on up
+/// to a quarter of it, leave that on the lit pixels.
 pub const SHADOWED: f64 = 0.4;
 
 /// The reflectance standard's pixels, by what the gain made of them.
