@@ -83,6 +83,27 @@ fn camera(sim: Arc<Simulation>, scene: Arc<LoadedScene>, shown: Shown) -> FakeGv
     .unwrap()
 }
 
+/// The capture plan of `loaded`'s rig, patterns and exposures.
+fn plan_of(loaded: &LoadedScene) -> Plan {
+    let s = &loaded.scene;
+    Plan {
+        rig: Rig::of_scene(loaded),
+        patterns: Patterns::of_scene(&s.patterns),
+        exposures: s.capture.exposures.clone(),
+        base_exposure_us: BASE_US,
+    }
+}
+
+/// A fake camera rendering `sim` (plugged in: `Some`), and what the projector shows it.
+fn fake_camera(
+    sim: &Arc<Simulation>,
+    loaded: &Arc<LoadedScene>,
+) -> (Shown, Arc<Mutex<Option<FakeGvCamera>>>) {
+    let shown: Shown = Arc::new(Mutex::new((None, 0)));
+    let fake = Arc::new(Mutex::new(Some(camera(sim.clone(), loaded.clone(), shown.clone()))));
+    (shown, fake)
+}
+
 /// The simulated projector: it tells the fake camera what it shows, and pulls the
 /// camera's plug at show number `unplug_at`.
 struct SimProjector {
@@ -155,15 +176,8 @@ fn unplugged_camera_resumes_and_fits() {
         .unwrap();
     let sim = Arc::new(direct);
     let loaded = Arc::new(loaded);
-    let s = &loaded.scene;
-    let plan = Plan {
-        rig: Rig::of_scene(&loaded),
-        patterns: Patterns::of_scene(&s.patterns),
-        exposures: s.capture.exposures.clone(),
-        base_exposure_us: BASE_US,
-    };
-    let shown: Shown = Arc::new(Mutex::new((None, 0)));
-    let fake = Arc::new(Mutex::new(Some(camera(sim.clone(), loaded.clone(), shown.clone()))));
+    let plan = plan_of(&loaded);
+    let (shown, fake) = fake_camera(&sim, &loaded);
     let dir = temp("gige");
     let mut projector = SimProjector {
         sim: sim.clone(),
@@ -244,15 +258,8 @@ fn matte_target_reads_as_its_simulated_capture() {
     super::write::write_simulated(&direct_dir, &path, &loaded, &mut direct, &()).unwrap();
     let sim = Arc::new(direct);
     let loaded = Arc::new(loaded);
-    let s = &loaded.scene;
-    let plan = Plan {
-        rig: Rig::of_scene(&loaded),
-        patterns: Patterns::of_scene(&s.patterns),
-        exposures: s.capture.exposures.clone(),
-        base_exposure_us: BASE_US,
-    };
-    let shown: Shown = Arc::new(Mutex::new((None, 0)));
-    let fake = Arc::new(Mutex::new(Some(camera(sim.clone(), loaded.clone(), shown.clone()))));
+    let plan = plan_of(&loaded);
+    let (shown, fake) = fake_camera(&sim, &loaded);
     let mut projector =
         SimProjector { sim: sim.clone(), shown, shows: 0, unplug_at: None, fake: fake.clone() };
     let dir = temp("target-gige");
