@@ -118,6 +118,7 @@ fn matching(c: &mut Criterion) {
                 |_| {
                     for (rd, p, u) in order {
                         let input = ProfileInput {
+                            pixel: dipolar_core::camera::pixel_area::PixelFootprint::POINT,
                             rd: *rd,
                             pitch_mm: 0.3,
                             profile: p,

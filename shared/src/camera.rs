@@ -12,6 +12,7 @@ pub mod defocus;
 pub mod falloff;
 pub mod lens;
 pub mod measure;
+pub mod pixel_area;
 
 pub use defocus::Defocus;
 pub use falloff::Falloff;

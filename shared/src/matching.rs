@@ -10,6 +10,7 @@
 //! Bad input never panics and never yields NaN: it yields [`FitFlags`], and no
 //! [`Estimate`] where none can be made. Only a profile of the wrong length is an error.
 
+use crate::camera::pixel_area::{self, PixelFootprint};
 use crate::stripes::wrap;
 use crate::table::ScatterTable;
 use alloc::vec::Vec;
@@ -38,6 +39,10 @@ pub struct ProfileInput<'a> {
     /// [`crate::camera::defocus`]); 0 for sharp optics. The model profile is the
     /// skin's times the blur's transfer, harmonic by harmonic.
     pub blur_px: f64,
+    /// The camera pixel's footprint across the stripes (it records the light over its
+    /// area, [`crate::camera::pixel_area`]); [`PixelFootprint::POINT`] for a point
+    /// sample. Its transfer multiplies the model as the blur's does.
+    pub pixel: PixelFootprint,
 }
 
 /// Tuning of the search.
@@ -244,11 +249,16 @@ impl<'t> ProfileFitter<'t> {
         if !(input.blur_px >= 0.0 && input.blur_px.is_finite()) {
             return Ok(ProfileFit::failed(FitFlags::INVALID_BLUR));
         }
-        let first = crate::camera::defocus::gaussian_transfer(input.blur_px, 1.0 / p as f64);
+        if !input.pixel.is_finite() {
+            return Ok(ProfileFit::failed(FitFlags::INVALID_BLUR));
+        }
+        let per_period = 1.0 / p as f64;
+        let first = crate::camera::defocus::gaussian_transfer(input.blur_px, per_period)
+            * pixel_area::transfer(input.pixel, per_period);
         if first < MIN_BLUR_TRANSFER {
             return Ok(ProfileFit::failed(FitFlags::BLURRED_OUT));
         }
-        self.matcher.set_blur(input.blur_px);
+        self.matcher.set_blur(input.blur_px, input.pixel);
         // Work on readings scaled to a largest magnitude in [0.5, 2): no sum or DFT can
         // overflow. The scale is a power of two, so scaling is exact (and a product).
         let (lowest, highest) = lanes::min_max(input.profile);

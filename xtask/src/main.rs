@@ -127,7 +127,36 @@ fn setup() -> Result {
         }
     }
     ensure_capture_tools()?;
-    node_tools()
+    node_tools()?;
+    independent_renderer()
+}
+
+/// The independent renderer the tests fit (Mitsuba 3, `tools/independent/`): a Python
+/// virtual environment in `tools/independent/.venv` with `requirements.txt`.
+fn independent_renderer() -> Result {
+    let dir = root().join("tools/independent");
+    let python = dir.join(".venv/bin/python");
+    let probe = Command::new(&python)
+        .args(["-c", "import mitsuba, numpy"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status();
+    if probe.is_ok_and(|s| s.success()) {
+        return Ok(());
+    }
+    let venv = || {
+        let mut c = Command::new("python3");
+        c.args(["-m", "venv", ".venv"]).current_dir(&dir);
+        c
+    };
+    if run(venv(), "python3 -m venv tools/independent/.venv").is_err() {
+        apt_install(&["python3", "python3-venv"], "or install Python 3.9+ with venv yourself")?;
+        run(venv(), "python3 -m venv tools/independent/.venv")?;
+    }
+    let mut pip = Command::new(&python);
+    pip.args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check", "-r", "requirements.txt"])
+        .current_dir(&dir);
+    run(pip, "pip install -r tools/independent/requirements.txt (Mitsuba 3)")
 }
 
 /// Installs Debian `packages` (needs root); when the package lists are stale (a fresh

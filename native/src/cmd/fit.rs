@@ -71,6 +71,11 @@ pub struct Args {
     /// records from each pixel's angle; to measure what the angles buy.
     #[arg(long)]
     exitance: bool,
+    /// Take each camera pixel as a point at its centre instead of recording the light
+    /// over its area (its footprint across the stripes, from the decoded columns): as
+    /// fits did before; to measure what the pixel's area costs.
+    #[arg(long)]
+    point_pixels: bool,
     /// What each pixel's stripe profile is matched on: "profile" (every reading, least
     /// squares: the most accurate), "magnitudes" (the first --harmonics harmonic
     /// magnitudes), "ratio" (the ratio of the two lowest harmonics, no search: ~2.5x
@@ -114,6 +119,7 @@ impl Args {
             no_optics: false,
             optics: None,
             exitance: false,
+            point_pixels: false,
             match_mode: MatchMode::Profile,
             harmonics: 8,
             quiet,
@@ -135,6 +141,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         hdr: !args.no_hdr,
         optics: !args.no_optics,
         view: !args.exitance,
+        pixel_area: !args.point_pixels,
         ..Compensation::default()
     };
     if let Some(rig) = &args.optics {

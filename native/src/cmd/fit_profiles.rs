@@ -208,6 +208,7 @@ pub(crate) fn fit_line(
         },
     };
     let input = ProfileInput {
+        pixel: dipolar_core::camera::pixel_area::PixelFootprint::POINT,
         rd: line.rd,
         pitch_mm: line.pitch_mm,
         profile: &line.profile,

@@ -17,6 +17,7 @@
 
 use super::geometry::PixelGeometry;
 use crate::capture::{CameraCalibration, DefocusRecord, FalloffRecord, Manifest, ProjectorCalibration};
+use dipolar_core::camera::pixel_area::PixelFootprint;
 use dipolar_core::camera::{Defocus, Falloff, Pinhole};
 
 /// A rig's optics taken instead of those a capture records (`dipolar fit --optics RIG`:
@@ -87,9 +88,8 @@ pub fn line_spread(
 }
 
 /// `|grad u|` at pixel (`x`, `y`) of a `w` x `h` geometry: the decoded projector
-/// coordinate's change per camera pixel, by central differences (one-sided at an edge
-/// of the decoded region); `None` where the pixel or both neighbours on each axis have
-/// no geometry.
+/// coordinate's change per camera pixel ([`column_steps`]' length); `None` where the
+/// pixel or both neighbours on each axis have no geometry.
 pub fn column_gradient(
     geometry: &[Option<PixelGeometry>],
     w: usize,
@@ -97,6 +97,20 @@ pub fn column_gradient(
     x: usize,
     y: usize,
 ) -> Option<f64> {
+    column_steps(geometry, w, h, x, y).map(|s| s.along_x_px.hypot(s.along_y_px))
+}
+
+/// The decoded projector coordinate's change over one camera pixel along the image's
+/// `x` and `y` at pixel (`x`, `y`): by central differences (one-sided at an edge of the
+/// decoded region, 0 along an axis with no neighbour); the pixel's footprint across
+/// the stripes. `None` where the pixel or both neighbours on each axis have no geometry.
+pub fn column_steps(
+    geometry: &[Option<PixelGeometry>],
+    w: usize,
+    h: usize,
+    x: usize,
+    y: usize,
+) -> Option<PixelFootprint> {
     let column = |x: usize, y: usize| geometry[y * w + x].as_ref().map(|g| g.column_px);
     let here = column(x, y)?;
     let along = |back: Option<f64>, ahead: Option<f64>| match (back, ahead) {
@@ -109,8 +123,8 @@ pub fn column_gradient(
         along(x.checked_sub(1).and_then(|x| column(x, y)), (x + 1 < w).then(|| column(x + 1, y)).flatten());
     let gy =
         along(y.checked_sub(1).and_then(|y| column(x, y)), (y + 1 < h).then(|| column(x, y + 1)).flatten());
-    let g = gx.unwrap_or(0.0).hypot(gy.unwrap_or(0.0));
-    (g.is_finite() && (gx.is_some() || gy.is_some())).then_some(g)
+    let steps = PixelFootprint { along_x_px: gx.unwrap_or(0.0), along_y_px: gy.unwrap_or(0.0) };
+    (steps.is_finite() && (gx.is_some() || gy.is_some())).then_some(steps)
 }
 
 /// Multiplies each pixel's irradiance by the projector's relative brightness where it

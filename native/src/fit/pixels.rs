@@ -4,6 +4,7 @@
 
 use super::geometry::PixelGeometry;
 use super::hdr::Merged;
+use dipolar_core::camera::pixel_area::PixelFootprint;
 use dipolar_core::sequence::PatternImage;
 use dipolar_core::{FitFlags, FitOptions, ProfileFitter, ProfileInput, ScatterTable};
 use rayon::prelude::*;
@@ -30,6 +31,10 @@ pub struct Compensation {
     /// model with exit bands, `model::toward`); off: against the exitance, the light
     /// leaving in every direction, as fits did before. The dipole has no angles.
     pub view: bool,
+    /// Model each camera pixel as recording the light over its area (its footprint
+    /// across the stripes from the decoded columns, `dipolar_core::camera::pixel_area`);
+    /// off: as a point at its centre, as fits did before.
+    pub pixel_area: bool,
     /// Optics to take instead of the capture's record (`--optics RIG`).
     pub optics_from: Option<super::optics::RigOptics>,
     /// The core's fit options (indirect handling among them).
@@ -42,6 +47,7 @@ impl Default for Compensation {
             cosine: true,
             angle_aware_pitch: true,
             hdr: true,
+            pixel_area: true,
             optics: true,
             view: true,
             optics_from: None,
@@ -103,7 +109,7 @@ pub fn fit_pixels_into(
     let p = tables[0].spec().stripes.period_px();
     let (full, stripes) = stage_images(merged, p);
     let images: Vec<&[[f32; 3]]> = std::iter::once(full).chain(stripes).collect();
-    let inputs = Inputs { merged, images: &images, blur_px, compensation };
+    let inputs = Inputs { merged, images: &images, blur_px, compensation, geometry };
     let width = (merged.width as usize).max(1);
     // Row by row into the output, allocated once: each thread keeps its fitters'
     // buffers, the progress bar moves per row.
@@ -143,6 +149,8 @@ struct Inputs<'a> {
     /// Per pixel, the optics' line spread, projector pixels.
     blur_px: &'a [f64],
     compensation: &'a Compensation,
+    /// Every pixel's geometry (a pixel's footprint comes from its neighbours' columns).
+    geometry: &'a [Option<PixelGeometry>],
 }
 
 /// A thread's reusable buffers: one fitter per channel table, one profile.
@@ -190,7 +198,7 @@ fn fit_one(
     inputs: &Inputs<'_>,
     scratch: &mut Scratch<'_>,
 ) -> (PixelFit, Reason) {
-    let Inputs { merged, images, blur_px, compensation } = *inputs;
+    let Inputs { merged, images, blur_px, compensation, geometry } = *inputs;
     if merged.non_finite[i] {
         return (PixelFit::default(), Reason::NonFinite);
     }
@@ -214,6 +222,12 @@ fn fit_one(
     let (fitters, profile) = (&mut scratch.fitters, &mut scratch.profile);
     let per_irradiance = 1.0 / irradiance;
     let blur_px = if compensation.optics { blur_px.get(i).copied().unwrap_or(0.0) } else { 0.0 };
+    let pixel = if compensation.pixel_area {
+        let (w, h) = (merged.width as usize, merged.height as usize);
+        super::optics::column_steps(geometry, w, h, i % w, i / w).unwrap_or(PixelFootprint::POINT)
+    } else {
+        PixelFootprint::POINT
+    };
     for c in 0..3 {
         let rd = f64::from(full[i][c]) * per_irradiance;
         for (v, s) in profile.iter_mut().zip(stripes) {
@@ -221,7 +235,8 @@ fn fit_one(
         }
         // The decoded column fixes the phase: 3x faster than estimating it per channel,
         // at the same accuracy (measured on the default capture).
-        let input = ProfileInput { rd, pitch_mm: pitch, profile, column_px: Some(g.column_px), blur_px };
+        let input =
+            ProfileInput { pixel, rd, pitch_mm: pitch, profile, column_px: Some(g.column_px), blur_px };
         let Ok(result) = fitters[c].fit(&input, &compensation.options) else {
             return (PixelFit::default(), Reason::NoEstimate);
         };

@@ -125,6 +125,7 @@ pub fn evaluate(
             .zip(&inputs)
             .map(|(case, (c, profile))| {
                 let input = ProfileInput {
+                    pixel: dipolar_core::camera::pixel_area::PixelFootprint::POINT,
                     rd: case.truth.rd(),
                     pitch_mm,
                     profile,

@@ -86,6 +86,7 @@ fn phase_median(truth: &Medium, table: &dipolar_core::ScatterTable, pitch_mm: f6
         let column = (f64::from(phase) + 0.3) * f64::from(stripes.period_px()) / 4.0;
         let profile = synthesize_profile(truth, &stripes, column, pitch_mm)?;
         let input = ProfileInput {
+            pixel: dipolar_core::camera::pixel_area::PixelFootprint::POINT,
             rd: truth.rd(),
             pitch_mm,
             profile: &profile,

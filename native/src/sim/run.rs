@@ -18,6 +18,7 @@ use crate::sim::emission::Emission;
 use crate::sim::irradiance::{self, DirectIrradiance, direct_irradiance};
 use crate::sim::lens_blur::{VaryingBlur, blur_image};
 use crate::sim::light::LightSamples;
+use crate::sim::pixel_area;
 use crate::sim::subsurface::{self, Accuracy, Exit, Exitance};
 use crate::sim::{indirect, skin, specular};
 use dipolar_core::Medium;
@@ -132,6 +133,13 @@ pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &
         work.push(("subsurface: pyramid nodes".into(), counters.nodes.load(Ordering::Relaxed)));
         work.push(("subsurface: pixel patches".into(), counters.patches.load(Ordering::Relaxed)));
         lap("subsurface", &mut timings);
+        // A camera pixel records the light over its area, not at the centre the sum
+        // was evaluated at.
+        let mut r = r;
+        let orientation = scene.stripes.orientation();
+        let pixels = pixel_area::integrate(&mut r, &exits, &images, &camera, &projector, orientation);
+        work.push(("subsurface: pixel areas integrated".into(), pixels));
+        lap("pixel areas", &mut timings);
         r
     } else {
         let e = direct_footprint(&mut work);

@@ -207,6 +207,7 @@ mod tests {
                 Medium::from_rd_ld(0.2 + 0.02 * f64::from(k), 0.6 + 0.1 * f64::from(k), 1.3).unwrap();
             let profile = synthesize_profile(&medium, &StripePattern::default(), 3.0, 0.3).unwrap();
             let input = ProfileInput {
+                pixel: dipolar_core::camera::pixel_area::PixelFootprint::POINT,
                 rd: medium.rd(),
                 pitch_mm: 0.3,
                 profile: &profile,

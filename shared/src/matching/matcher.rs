@@ -8,6 +8,7 @@
 //! refinement, the paper's minimum method) [`exact`] builds the model's DFT itself.
 
 use super::{Estimate, FitFlags, FitOptions, ProfileFit, ProfileInput, SearchStart, lanes};
+use crate::camera::pixel_area::{self, PixelFootprint};
 use crate::medium::Medium;
 use crate::table::{ScatterTable, evaluate_form};
 use alloc::vec;
@@ -66,6 +67,8 @@ pub(super) struct Matcher<'t> {
     transfer: Vec<f64>,
     /// The optics' blur, projector pixels (0: sharp; the grid's stored forms then apply).
     blur_px: f64,
+    /// The camera pixel's footprint (a point: the stored forms apply).
+    pixel: PixelFootprint,
 }
 
 impl<'t> Matcher<'t> {
@@ -93,20 +96,24 @@ impl<'t> Matcher<'t> {
             exact: exact::Exact::new(spec.harmonics, bins),
             transfer: vec![1.0; spec.harmonics],
             blur_px: 0.0,
+            pixel: PixelFootprint::POINT,
         }
     }
 
     /// The optics' line spread for the next profile (Gaussian, `sigma_px` projector
-    /// pixels): every model harmonic `n` is multiplied by its transfer. A blurred model
-    /// is built harmonic by harmonic ([`exact`]): the stored forms hold the sharp one.
-    pub(super) fn set_blur(&mut self, sigma_px: f64) {
-        if sigma_px == self.blur_px {
+    /// pixels) and the camera pixel's footprint (`pixel`): every model harmonic `n` is
+    /// multiplied by their transfer. A blurred model is built harmonic by harmonic
+    /// ([`exact`]): the stored forms hold the sharp point-sampled one.
+    pub(super) fn set_blur(&mut self, sigma_px: f64, pixel: PixelFootprint) {
+        if sigma_px == self.blur_px && pixel == self.pixel {
             return;
         }
         self.blur_px = sigma_px;
+        self.pixel = pixel;
         let per_period = 1.0 / f64::from(self.table.spec().stripes.period_px());
         for (n, t) in self.transfer.iter_mut().enumerate() {
-            *t = crate::camera::defocus::gaussian_transfer(sigma_px, (n + 1) as f64 * per_period);
+            let f = (n + 1) as f64 * per_period;
+            *t = crate::camera::defocus::gaussian_transfer(sigma_px, f) * pixel_area::transfer(pixel, f);
         }
         self.exact.invalidate();
         self.invalidate_sums();
@@ -114,7 +121,7 @@ impl<'t> Matcher<'t> {
 
     /// Whether the model is blurred (and so built harmonic by harmonic).
     fn blurred(&self) -> bool {
-        self.blur_px > 0.0
+        self.blur_px > 0.0 || self.pixel != PixelFootprint::POINT
     }
 
     /// Starts a profile: its row by `rd`, its readings, its projector coordinate
@@ -285,12 +292,19 @@ impl<'t> Matcher<'t> {
         self.eval(j, free_offset).0
     }
 
+    /// The magnitudes of the optics' and the pixel's transfer at harmonics `a` and `b`;
+    /// `None` where either is too near a zero of the pixel's box to divide by.
+    fn low_transfers(&self, a: usize, b: usize) -> Option<(f64, f64)> {
+        let (ta, tb) = (libm::fabs(self.transfer[a]), libm::fabs(self.transfer[b]));
+        (ta > 1e-3 && tb > 1e-3).then_some((ta, tb))
+    }
+
     /// [`Self::ratio_column`] of the data: the search's start. `None` when the data's
     /// lower harmonic is empty or the pattern lacks two low harmonics.
     fn ratio_guess(&self) -> Option<f64> {
         let (a, b) = self.table.low_harmonics()?;
         // The table's ratio is the sharp model's: undo the blur's share of the data's.
-        let (ta, tb) = (self.transfer[a], self.transfer[b]);
+        let (ta, tb) = self.low_transfers(a, b)?;
         self.ratio_column(magnitude(self.data[a]) / ta, magnitude(self.data[b]) / tb)
     }
 
@@ -311,7 +325,8 @@ impl<'t> Matcher<'t> {
             db = (db.0 + even * row[2 * b], db.1 + odd * row[2 * b + 1]);
         }
         // The table's ratio is the sharp model's: undo the blur's share of the data's.
-        let (da, db) = (magnitude(da) / sum / self.transfer[a], magnitude(db) / sum / self.transfer[b]);
+        let (ta, tb) = self.low_transfers(a, b)?;
+        let (da, db) = (magnitude(da) / sum / ta, magnitude(db) / sum / tb);
         let x = self.ratio_column(da, db)?;
         // tau_a at (row, x), bilinear like every entry.
         let (i0, i1, f) = self.rows;

@@ -28,7 +28,8 @@ fn fit_with(
     column: Option<f64>,
     options: &FitOptions,
 ) -> ProfileFit {
-    let input = ProfileInput { rd, pitch_mm, profile, column_px: column, blur_px: 0.0 };
+    let input =
+        ProfileInput { pixel: PixelFootprint::POINT, rd, pitch_mm, profile, column_px: column, blur_px: 0.0 };
     fit_profile(table(channel), &input, options).unwrap()
 }
 
@@ -80,7 +81,7 @@ proptest! {
         let peak = profile.iter().cloned().fold(0.0, f64::max);
         let mut rng = XorShift::new(seed);
         profile.iter_mut().for_each(|v| *v += 0.02 * peak * rng.gaussian());
-        let input = ProfileInput { rd, pitch_mm: 0.3, profile: &profile, column_px: Some(u), blur_px: 0.0 };
+        let input = ProfileInput { pixel: PixelFootprint::POINT, rd, pitch_mm: 0.3, profile: &profile, column_px: Some(u), blur_px: 0.0 };
         let fast = fit_profile(table(channel), &input, &FitOptions::default()).unwrap();
         let exhaustive = FitOptions { coarse_step: 1, start: SearchStart::CoarseScan, ..FitOptions::default() };
         let full = fit_profile(table(channel), &input, &exhaustive).unwrap();
@@ -213,7 +214,14 @@ fn median_errors_with(noise_rel: f64, indirect_rel: f64, options: FitOptions) ->
         for v in &mut profile {
             *v += indirect_rel * mean + noise_rel * peak * rng.gaussian();
         }
-        let input = ProfileInput { rd, pitch_mm: 0.3, profile: &profile, column_px: Some(u), blur_px: 0.0 };
+        let input = ProfileInput {
+            pixel: PixelFootprint::POINT,
+            rd,
+            pitch_mm: 0.3,
+            profile: &profile,
+            column_px: Some(u),
+            blur_px: 0.0,
+        };
         let e = fit_profile(table(channel), &input, &options).unwrap().estimate.unwrap();
         errs[0].push(rel(e.ld_mm, ld));
         errs[1].push(rel(e.sigma_a, truth.sigma_a()));
@@ -354,11 +362,25 @@ fn hard_cases_give_flags_not_numbers() {
     // profile is equally well explained by a smaller ld plus constant light: the
     // ambiguity is real, and shows in the estimated indirect light.
     let no_indirect = FitOptions { indirect: Indirect::Off, ..FitOptions::default() };
-    let input = ProfileInput { rd: 0.4, pitch_mm: 0.3, profile: &far, column_px: None, blur_px: 0.0 };
+    let input = ProfileInput {
+        pixel: PixelFootprint::POINT,
+        rd: 0.4,
+        pitch_mm: 0.3,
+        profile: &far,
+        column_px: None,
+        blur_px: 0.0,
+    };
     let f = fit_profile(table(Channel::R), &input, &no_indirect).unwrap();
     assert!(f.flags.contains(FitFlags::LD_AT_TABLE_MAX), "{f:?}");
     // Wrong length is the one error.
-    let short = ProfileInput { rd: 0.4, pitch_mm: 0.3, profile: &good[..39], column_px: None, blur_px: 0.0 };
+    let short = ProfileInput {
+        pixel: PixelFootprint::POINT,
+        rd: 0.4,
+        pitch_mm: 0.3,
+        profile: &good[..39],
+        column_px: None,
+        blur_px: 0.0,
+    };
     assert_eq!(
         fit_profile(table(Channel::R), &short, &FitOptions::default()),
         Err(WrongLength { expected: 40, got: 39 })
@@ -471,8 +493,14 @@ fn odd_and_even_periods_fit_back() {
         let truth = Medium::from_rd_ld(0.3, 1.2, 1.3).unwrap();
         for u in [0.0, 3.7, p as f64 - 0.4] {
             let profile = synthesize_profile(&truth, &stripes, u, 0.3).unwrap();
-            let input =
-                ProfileInput { rd: 0.3, pitch_mm: 0.3, profile: &profile, column_px: Some(u), blur_px: 0.0 };
+            let input = ProfileInput {
+                pixel: PixelFootprint::POINT,
+                rd: 0.3,
+                pitch_mm: 0.3,
+                profile: &profile,
+                column_px: Some(u),
+                blur_px: 0.0,
+            };
             for options in [FitOptions::default(), RATIO] {
                 let f = fit_profile(&t, &input, &options).unwrap();
                 let ld = f.estimate.unwrap().ld_mm;
@@ -560,7 +588,7 @@ proptest! {
                                           u in 0.0f64..40.0, sigma in 0.0f64..3.0, known in any::<bool>()) {
         let truth = Medium::from_rd_ld(rd, ld, 1.3).unwrap();
         let profile = blurred_profile(&truth, u, pitch, sigma);
-        let input = ProfileInput { rd, pitch_mm: pitch, profile: &profile, column_px: known.then_some(u), blur_px: sigma };
+        let input = ProfileInput { pixel: PixelFootprint::POINT, rd, pitch_mm: pitch, profile: &profile, column_px: known.then_some(u), blur_px: sigma };
         let f = fit_profile(table(channel), &input, &FitOptions::default()).unwrap();
         let e = f.estimate.expect("an estimate");
         prop_assert!(rel(e.ld_mm, ld) < 0.015, "ld {} vs {ld}, flags {:?}", e.ld_mm, f.flags);
@@ -575,8 +603,14 @@ fn a_blur_the_fit_is_not_told_of_reads_as_translucency_and_the_told_one_does_not
     let truth = Medium::from_rd_ld(0.23, 1.37, 1.3).unwrap();
     let profile = blurred_profile(&truth, 7.3, 0.3, 1.5);
     let at = |blur_px: f64, options: &FitOptions| {
-        let input =
-            ProfileInput { rd: 0.23, pitch_mm: 0.3, profile: &profile, column_px: Some(7.3), blur_px };
+        let input = ProfileInput {
+            pixel: PixelFootprint::POINT,
+            rd: 0.23,
+            pitch_mm: 0.3,
+            profile: &profile,
+            column_px: Some(7.3),
+            blur_px,
+        };
         fit_profile(table(Channel::G), &input, options).unwrap().estimate.unwrap().ld_mm
     };
     let magnitudes = FitOptions { domain: MatchDomain::Magnitudes { harmonics: 6 }, ..FitOptions::default() };
@@ -599,8 +633,79 @@ fn blur_that_washes_out_the_stripes_or_is_not_a_width_is_flagged() {
         (f64::NAN, FitFlags::INVALID_BLUR),
         (-0.5, FitFlags::INVALID_BLUR),
     ] {
-        let input = ProfileInput { rd: 0.3, pitch_mm: 0.3, profile: &profile, column_px: Some(3.0), blur_px };
+        let input = ProfileInput {
+            pixel: PixelFootprint::POINT,
+            rd: 0.3,
+            pitch_mm: 0.3,
+            profile: &profile,
+            column_px: Some(3.0),
+            blur_px,
+        };
         let f = fit_profile(table(Channel::G), &input, &FitOptions::default()).unwrap();
         assert!(f.estimate.is_none() && f.flags.contains(flag), "{blur_px}: {:?}", f.flags);
     }
+}
+
+/// The profile a camera pixel records whose footprint spans `footprint` across the
+/// stripes: the point profile averaged over it (`camera::pixel_area`).
+fn pixel_area_profile(truth: &Medium, u: f64, pitch: f64, footprint: PixelFootprint) -> Vec<f64> {
+    let mut profile = synthesize_profile(truth, &StripePattern::default(), u, pitch).unwrap();
+    let mut scratch = vec![0.0; 2 * profile.len()];
+    crate::camera::pixel_area::integrate_profile(&mut profile, footprint, &mut scratch);
+    profile
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(12))]
+
+    /// A pixel whose footprint spans up to 4 projector pixels across the stripes (along
+    /// both image axes), given the footprint: ld within 1.5 %, sigma_a within 3 %.
+    #[test]
+    fn recovers_skin_over_a_pixels_area((channel, rd, ld) in skin_medium(), pitch in 0.2f64..0.5,
+                                        u in 0.0f64..40.0, a in -4.0f64..4.0, b in -2.0f64..2.0) {
+        let truth = Medium::from_rd_ld(rd, ld, 1.3).unwrap();
+        let pixel = PixelFootprint { along_x_px: a, along_y_px: b };
+        let profile = pixel_area_profile(&truth, u, pitch, pixel);
+        let input = ProfileInput { pixel, rd, pitch_mm: pitch, profile: &profile, column_px: Some(u), blur_px: 0.0 };
+        let f = fit_profile(table(channel), &input, &FitOptions::default()).unwrap();
+        let e = f.estimate.expect("an estimate");
+        prop_assert!(rel(e.ld_mm, ld) < 0.015, "ld {} vs {ld}, flags {:?}", e.ld_mm, f.flags);
+        prop_assert!(rel(e.sigma_a, truth.sigma_a()) < 0.03, "sigma_a {} vs {}", e.sigma_a, truth.sigma_a());
+    }
+}
+
+#[test]
+fn a_pixels_area_taken_for_a_point_reads_as_translucency_and_a_bad_footprint_is_flagged() {
+    // Skin1 blue (ld 0.68 mm) seen by pixels 3.2 projector pixels wide: the published
+    // rig's camera at a quarter of its resolution.
+    let truth = Medium::from_rd_ld(0.13, 0.68, 1.3).unwrap();
+    let pixel = PixelFootprint { along_x_px: 3.2, along_y_px: 0.3 };
+    let profile = pixel_area_profile(&truth, 7.3, 0.3, pixel);
+    let at = |pixel: PixelFootprint| {
+        let input = ProfileInput {
+            pixel,
+            rd: 0.13,
+            pitch_mm: 0.3,
+            profile: &profile,
+            column_px: Some(7.3),
+            blur_px: 0.0,
+        };
+        fit_profile(table(Channel::B), &input, &FitOptions::default()).unwrap()
+    };
+    let point = at(PixelFootprint::POINT).estimate.unwrap().ld_mm;
+    assert!(point > 1.1 * 0.68, "a point model lengthens ld: {point}");
+    let told = at(pixel).estimate.unwrap().ld_mm;
+    assert!(rel(told, 0.68) < 0.015, "{told}");
+    for (pixel, flag) in [
+        (PixelFootprint { along_x_px: f64::NAN, along_y_px: 0.0 }, FitFlags::INVALID_BLUR),
+        (PixelFootprint { along_x_px: 0.0, along_y_px: f64::INFINITY }, FitFlags::INVALID_BLUR),
+        // A pixel wider than a stripe period sees no stripes.
+        (PixelFootprint { along_x_px: 39.0, along_y_px: 0.0 }, FitFlags::BLURRED_OUT),
+    ] {
+        let f = at(pixel);
+        assert!(f.estimate.is_none() && f.flags.contains(flag), "{pixel:?}: {:?}", f.flags);
+    }
+    // Past the second harmonic's zero (20 pixels) the ratio start must not divide by it.
+    let f = at(PixelFootprint { along_x_px: 20.0, along_y_px: 0.0 });
+    assert!(f.estimate.is_none_or(|e| e.ld_mm.is_finite()), "{:?}", f.flags);
 }

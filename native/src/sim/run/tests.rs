@@ -182,8 +182,10 @@ fn uniform_maps_match_the_uniform_preset() {
     let mesh = preset.load_mesh().unwrap();
     let a = simulate(&preset, &mesh, &Options::default(), &());
     let b = simulate(&maps, &mesh, &Options::default(), &());
+    // Equal to rounding (f32 maps against f64 presets; the pixel-area filter mixes the
+    // phases, so the darkest readings carry the brightest's rounding).
     for (x, y) in a.radiance.data.iter().zip(&b.radiance.data) {
-        assert!((x - y).abs() <= 1e-5 * x.abs().max(1e-6), "{x} vs {y}");
+        assert!((x - y).abs() <= 1e-5 * x.abs().max(1e-4), "{x} vs {y}");
     }
     // One map alone, or a preset with maps, is refused with the key.
     let one = text.replace("preset = \"uniform:skin1\"", "sigma_a_map = \"a.exr\"");

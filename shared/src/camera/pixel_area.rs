@@ -1,0 +1,193 @@
+//! What a camera pixel records: the light over its whole area, not at its centre
+//! (docs/method.md section 4, "The pixel's area").
+//!
+//! Across the stripes a pixel's square maps to a parallelogram of projector
+//! coordinates, `u = u_0 + a s + b t` with `s, t` in `[-1/2, 1/2]`, where `a` and `b`
+//! are the projector coordinate's change over one camera pixel along the image's `x`
+//! and `y` (`u` locally linear). The reading is the stripe profile averaged over that
+//! footprint: the profile convolved with two boxes, of widths `|a|` and `|b|`
+//! projector pixels, so stripe harmonic `n` of a period of `P` pixels is multiplied by
+//! `sinc(n a / P) sinc(n b / P)`, `sinc(x) = sin(pi x) / (pi x)`.
+//!
+//! The simulator applies it to the point-sampled profiles it computes
+//! ([`integrate_profile`]); the fit multiplies it into its model ([`transfer`]).
+
+use core::f64::consts::PI;
+
+/// The footprint of a camera pixel across the stripes: the projector coordinate's
+/// change over one camera pixel along the image's `x` and `y`, projector pixels (signs
+/// do not matter).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PixelFootprint {
+    /// Change over one pixel along the image's `x` (its width).
+    pub along_x_px: f64,
+    /// Change over one pixel along the image's `y` (its height).
+    pub along_y_px: f64,
+}
+
+impl PixelFootprint {
+    /// A point (no area: the transfer is 1).
+    pub const POINT: Self = Self { along_x_px: 0.0, along_y_px: 0.0 };
+
+    /// Whether both widths are finite (a non-finite footprint is treated as a point by
+    /// [`transfer`], and refused by the matcher).
+    pub fn is_finite(&self) -> bool {
+        self.along_x_px.is_finite() && self.along_y_px.is_finite()
+    }
+
+    /// The variance of the footprint's spread across the stripes, projector pixels^2
+    /// (each box of width `w` adds `w^2 / 12`).
+    pub fn variance_px2(&self) -> f64 {
+        (self.along_x_px * self.along_x_px + self.along_y_px * self.along_y_px) / 12.0
+    }
+}
+
+/// `sin(pi x) / (pi x)`, 1 at 0 (a series below 1e-4, where the quotient loses digits).
+pub fn sinc(x: f64) -> f64 {
+    let px = PI * x;
+    if libm::fabs(px) < 1e-4 { 1.0 - px * px / 6.0 } else { libm::sin(px) / px }
+}
+
+/// The footprint's transfer at `cycles_per_px` (cycles per projector pixel): in
+/// `[-0.22, 1]`, negative past a box's first zero (the stripe's phase flips), 1 for a
+/// point or a non-finite footprint.
+pub fn transfer(footprint: PixelFootprint, cycles_per_px: f64) -> f64 {
+    if !footprint.is_finite() || !cycles_per_px.is_finite() {
+        return 1.0;
+    }
+    sinc(footprint.along_x_px * cycles_per_px) * sinc(footprint.along_y_px * cycles_per_px)
+}
+
+/// Replaces `profile` (one reading per stripe phase, one period of `profile.len()`
+/// projector pixels, point samples at the pixel's centre) by what the pixel's area
+/// records: each harmonic multiplied by [`transfer`]. Exact for a profile whose
+/// harmonics above the period's Nyquist are negligible (stripes of a few pixels under
+/// subsurface light). `scratch` holds `2 * profile.len()` values between calls.
+pub fn integrate_profile(profile: &mut [f64], footprint: PixelFootprint, scratch: &mut [f64]) {
+    let p = profile.len();
+    if p < 2 || footprint == PixelFootprint::POINT || !footprint.is_finite() || scratch.len() < 2 * p {
+        return;
+    }
+    let (re, im) = scratch.split_at_mut(p);
+    let step = 2.0 * PI / p as f64;
+    for n in 0..p {
+        let (mut sr, mut si) = (0.0, 0.0);
+        for (j, &v) in profile.iter().enumerate() {
+            // Index reduced mod p so the angle stays small and exact.
+            let angle = step * ((n * j) % p) as f64;
+            sr += v * libm::cos(angle);
+            si -= v * libm::sin(angle);
+        }
+        // Harmonic n and p - n are the same frequency, n' = min(n, p - n).
+        let t = transfer(footprint, n.min(p - n) as f64 / p as f64);
+        re[n] = sr * t;
+        im[n] = si * t;
+    }
+    for (j, out) in profile.iter_mut().enumerate() {
+        let mut s = 0.0;
+        for n in 0..p {
+            let angle = step * ((n * j) % p) as f64;
+            s += re[n] * libm::cos(angle) - im[n] * libm::sin(angle);
+        }
+        *out = s / p as f64;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A lit stripe of `width` pixels in a period of `p`, seen by a pixel whose footprint
+    /// spans `a` projector pixels along the stripes' normal: the lit fraction of the
+    /// footprint, integrated finely, for phase `k`.
+    fn box_average(p: usize, width: f64, a: f64, centre: f64, k: usize) -> f64 {
+        let samples = 4000;
+        (0..samples)
+            .map(|s| {
+                let u = centre + a * ((s as f64 + 0.5) / samples as f64 - 0.5);
+                let x = (u - k as f64).rem_euclid(p as f64);
+                if x < width { 1.0 } else { 0.0 }
+            })
+            .sum::<f64>()
+            / samples as f64
+    }
+
+    #[test]
+    fn a_box_footprint_turns_a_point_sampled_smooth_profile_into_the_area_average() {
+        // A smooth periodic profile (a few harmonics): exact.
+        let p = 40;
+        let f = |u: f64| {
+            let w = 2.0 * PI * u / p as f64;
+            1.0 + 0.6 * libm::cos(w - 0.3) + 0.25 * libm::cos(2.0 * w + 1.0) + 0.1 * libm::cos(3.0 * w)
+        };
+        let a = 3.2;
+        let footprint = PixelFootprint { along_x_px: a, along_y_px: 0.0 };
+        let mut profile: Vec<f64> = (0..p).map(|k| f(7.25 - k as f64)).collect();
+        integrate_profile(&mut profile, footprint, &mut vec![0.0; 2 * p]);
+        for (k, v) in profile.iter().enumerate() {
+            let n = 20_000;
+            let avg =
+                (0..n).map(|s| f(7.25 - k as f64 + a * ((s as f64 + 0.5) / n as f64 - 0.5))).sum::<f64>()
+                    / n as f64;
+            assert!((v - avg).abs() < 1e-6, "phase {k}: {v} against {avg}");
+        }
+    }
+
+    #[test]
+    fn the_transfer_is_the_product_of_two_boxes() {
+        let fp = PixelFootprint { along_x_px: 3.0, along_y_px: -1.5 };
+        let f = 1.0 / 40.0;
+        let expected = sinc(3.0 * f) * sinc(1.5 * f);
+        assert!((transfer(fp, f) - expected).abs() < 1e-15);
+        assert_eq!(transfer(PixelFootprint::POINT, 0.3), 1.0);
+        assert_eq!(transfer(PixelFootprint { along_x_px: f64::NAN, along_y_px: 0.0 }, 0.3), 1.0);
+        // The first zero of a 4-pixel box is at a quarter cycle per pixel.
+        assert!(transfer(PixelFootprint { along_x_px: 4.0, along_y_px: 0.0 }, 0.25).abs() < 1e-15);
+        // A pixel's footprint is a stripe's lit-fraction average: the matte profile.
+        let (p, width, a) = (20, 4.0, 3.2);
+        let mut point: Vec<f64> = (0..p).map(|k| box_average(p, width, 1e-9, 9.5, k)).collect();
+        // Point samples of a hard-edged stripe alias: the comparison is in harmonics 1-4.
+        integrate_profile(
+            &mut point,
+            PixelFootprint { along_x_px: a, along_y_px: 0.0 },
+            &mut vec![0.0; 2 * p],
+        );
+        let area: Vec<f64> = (0..p).map(|k| box_average(p, width, a, 9.5, k)).collect();
+        let harmonic = |v: &[f64], n: usize| {
+            let (mut re, mut im) = (0.0, 0.0);
+            for (j, x) in v.iter().enumerate() {
+                let t = 2.0 * PI * (n * j) as f64 / p as f64;
+                re += x * libm::cos(t);
+                im += x * libm::sin(t);
+            }
+            libm::hypot(re, im)
+        };
+        for n in 1..=3 {
+            let (got, want) = (harmonic(&point, n), harmonic(&area, n));
+            assert!((got / want - 1.0).abs() < 0.03, "harmonic {n}: {got} against {want}");
+        }
+    }
+
+    proptest! {
+        /// Over the whole domain: finite in, finite out; the DC (the pixel's total
+        /// light) is kept; the transfer stays in [-0.22, 1].
+        #[test]
+        fn keeps_the_total_and_stays_finite(
+            values in proptest::collection::vec(0.0f64..1e3, 2..64),
+            a in -50.0f64..50.0,
+            b in -50.0f64..50.0,
+            f in 0.0f64..0.5,
+        ) {
+            let fp = PixelFootprint { along_x_px: a, along_y_px: b };
+            let t = transfer(fp, f);
+            prop_assert!((-0.2173..=1.0).contains(&t), "{t}");
+            let mut v = values.clone();
+            let mut scratch = vec![0.0; 2 * v.len()];
+            integrate_profile(&mut v, fp, &mut scratch);
+            let (before, after): (f64, f64) = (values.iter().sum(), v.iter().sum());
+            prop_assert!(v.iter().all(|x| x.is_finite()));
+            prop_assert!((before - after).abs() <= 1e-9 * before.max(1.0));
+        }
+    }
+}
