@@ -9,6 +9,7 @@ mod blur_sweep;
 mod effects;
 mod fit_images;
 mod harness;
+mod independent;
 mod least_squares;
 mod models;
 mod relight;
@@ -101,6 +102,8 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     renderer::gpu_against_cpu(&mut r, args.quick)?;
     eprintln!("report: 9/9 beyond the dipole: the Monte Carlo model");
     models::beyond_the_dipole(&mut r, args.quick)?;
+    eprintln!("report: 9b/9 an independent renderer (Mitsuba 3)");
+    independent::independent_renderer(&mut r, args.quick)?;
 
     let _ = writeln!(r.md, "\n---\nGenerated in {:.0} s.", started.elapsed().as_secs_f64());
     let path = args.out.join("accuracy.md");
