@@ -72,10 +72,45 @@ pub fn gaussian_transfer(sigma: f64, cycles_per_px: f64) -> f64 {
     libm::exp(-2.0 * PI * PI * s * s)
 }
 
+/// [`gaussian_transfer`] at `n / period_px` cycles per pixel for `n = 1 ..= out.len()`,
+/// into `out`, by `g_n = g_{n-1} q^(2n - 1)` (`q = g_1`) instead of an `exp` per
+/// harmonic; values below 1e-300 are 0 (they would underflow anyway).
+pub fn gaussian_transfers(sigma: f64, period_px: f64, out: &mut [f64]) {
+    let q = gaussian_transfer(sigma, 1.0 / period_px);
+    if !q.is_finite() || q >= 1.0 {
+        out.fill(if q.is_finite() { 1.0 } else { 0.0 });
+        return;
+    }
+    let (mut g, mut step, q2) = (1.0f64, q, q * q);
+    for o in out.iter_mut() {
+        g *= step; // q^(n^2)
+        step *= q2; // q^(2n + 1)
+        if g < 1e-300 {
+            g = 0.0;
+        }
+        *o = g;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn the_recurrence_gives_the_gaussian_transfer() {
+        for sigma in [0.0, 0.3, 1.0, 2.5, 12.0] {
+            let mut out = vec![0.0; 400];
+            gaussian_transfers(sigma, 40.0, &mut out);
+            for (n, v) in out.iter().enumerate() {
+                let want = gaussian_transfer(sigma, (n + 1) as f64 / 40.0);
+                // q's own rounding grows as n^2 in q^(n^2): 1e-11 relative at n = 180,
+                // where the transfer is 1e-16.
+                let close = (v - want).abs() <= 1e-11 * want + 1e-20;
+                assert!(close, "sigma {sigma}, harmonic {}: {v} against {want}", n + 1);
+            }
+        }
+    }
 
     #[test]
     fn in_focus_is_the_floor_and_blur_grows_both_ways() {

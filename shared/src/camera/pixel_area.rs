@@ -58,6 +58,32 @@ pub fn transfer(footprint: PixelFootprint, cycles_per_px: f64) -> f64 {
     sinc(footprint.along_x_px * cycles_per_px) * sinc(footprint.along_y_px * cycles_per_px)
 }
 
+/// [`transfer`] at `n / period_px` cycles per pixel for `n = 1 ..= out.len()`, into
+/// `out`: the same values (to 1e-12 over 1024 harmonics), by the recurrence
+/// `sin((n + 1) x) = 2 cos(x) sin(n x) - sin((n - 1) x)` instead of two sines per
+/// harmonic (the matcher asks per pixel and channel).
+pub fn transfers(footprint: PixelFootprint, period_px: f64, out: &mut [f64]) {
+    if !footprint.is_finite() || period_px.is_nan() || period_px <= 0.0 || footprint == PixelFootprint::POINT
+    {
+        out.fill(1.0);
+        return;
+    }
+    out.fill(1.0);
+    for width in [footprint.along_x_px, footprint.along_y_px] {
+        let x = PI * width / period_px;
+        if libm::fabs(x) < 1e-9 {
+            continue;
+        }
+        let (s1, c1) = (libm::sin(x), libm::cos(x));
+        let (mut previous, mut current) = (0.0, s1); // sin(0 x), sin(1 x)
+        for (n, o) in out.iter_mut().enumerate() {
+            let nx = (n + 1) as f64 * x;
+            *o *= current / nx;
+            (previous, current) = (current, 2.0 * c1 * current - previous);
+        }
+    }
+}
+
 /// Replaces `profile` (one reading per stripe phase, one period of `profile.len()`
 /// projector pixels, point samples at the pixel's centre) by what the pixel's area
 /// records: each harmonic multiplied by [`transfer`]. Exact for a profile whose
@@ -167,6 +193,22 @@ mod tests {
             let (got, want) = (harmonic(&point, n), harmonic(&area, n));
             assert!((got / want - 1.0).abs() < 0.03, "harmonic {n}: {got} against {want}");
         }
+    }
+
+    #[test]
+    fn the_recurrence_gives_the_transfer() {
+        for (a, b) in [(3.2, 0.3), (-7.5, 1.25), (0.0, 2.0), (40.0, -39.0), (1e-12, 0.0)] {
+            let fp = PixelFootprint { along_x_px: a, along_y_px: b };
+            let mut out = vec![0.0; 1024];
+            transfers(fp, 40.0, &mut out);
+            for (n, v) in out.iter().enumerate() {
+                let want = transfer(fp, (n + 1) as f64 / 40.0);
+                assert!((v - want).abs() < 1e-12, "{fp:?} harmonic {}: {v} against {want}", n + 1);
+            }
+        }
+        let mut out = vec![0.0; 4];
+        transfers(PixelFootprint { along_x_px: f64::NAN, along_y_px: 0.0 }, 40.0, &mut out);
+        assert_eq!(out, [1.0; 4]);
     }
 
     proptest! {

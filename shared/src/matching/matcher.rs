@@ -69,6 +69,8 @@ pub(super) struct Matcher<'t> {
     blur_px: f64,
     /// The camera pixel's footprint (a point: the stored forms apply).
     pixel: PixelFootprint,
+    /// Its transfer per harmonic (a buffer of [`Self::set_blur`]).
+    pixel_transfer: Vec<f64>,
 }
 
 impl<'t> Matcher<'t> {
@@ -97,6 +99,7 @@ impl<'t> Matcher<'t> {
             transfer: vec![1.0; spec.harmonics],
             blur_px: 0.0,
             pixel: PixelFootprint::POINT,
+            pixel_transfer: vec![1.0; spec.harmonics],
         }
     }
 
@@ -110,10 +113,11 @@ impl<'t> Matcher<'t> {
         }
         self.blur_px = sigma_px;
         self.pixel = pixel;
-        let per_period = 1.0 / f64::from(self.table.spec().stripes.period_px());
-        for (n, t) in self.transfer.iter_mut().enumerate() {
-            let f = (n + 1) as f64 * per_period;
-            *t = crate::camera::defocus::gaussian_transfer(sigma_px, f) * pixel_area::transfer(pixel, f);
+        let period = f64::from(self.table.spec().stripes.period_px());
+        crate::camera::defocus::gaussian_transfers(sigma_px, period, &mut self.transfer);
+        pixel_area::transfers(pixel, period, &mut self.pixel_transfer);
+        for (t, p) in self.transfer.iter_mut().zip(&self.pixel_transfer) {
+            *t *= p;
         }
         self.exact.invalidate();
         self.invalidate_sums();
