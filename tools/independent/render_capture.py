@@ -172,15 +172,12 @@ def sha256(path):
 
 
 def write_exr(mi, path, pixels):
+    """`pixels` (H, W, 3) as channels R, G, B, or (H, W) as Y; 32-bit float, written
+    under a temporary name and renamed."""
+    pixels = np.ascontiguousarray(pixels if pixels.ndim == 3 else pixels[:, :, None], dtype=np.float32)
+    format = mi.Bitmap.PixelFormat.RGB if pixels.shape[2] == 3 else mi.Bitmap.PixelFormat.Y
     tmp = os.path.join(os.path.dirname(path), "." + os.path.basename(path) + ".tmp.exr")
-    mi.Bitmap(np.ascontiguousarray(pixels, dtype=np.float32), mi.Bitmap.PixelFormat.RGB).write(tmp)
-    os.replace(tmp, path)
-
-
-def write_mono_exr(mi, path, values):
-    tmp = os.path.join(os.path.dirname(path), "." + os.path.basename(path) + ".tmp.exr")
-    bitmap = mi.Bitmap(np.ascontiguousarray(values[:, :, None], dtype=np.float32), mi.Bitmap.PixelFormat.Y)
-    bitmap.write(tmp)
+    mi.Bitmap(pixels, format).write(tmp)
     os.replace(tmp, path)
 
 
@@ -315,7 +312,7 @@ def main():
         file = f"truth/{name}.exr"
         write_exr(mi, os.path.join(tmp_root, file), mask[:, :, None] * value[None, None, :])
         truth[name] = {"file": file, "sha256": sha256(os.path.join(tmp_root, file))}
-    write_mono_exr(mi, os.path.join(tmp_root, "truth/mask.exr"), mask)
+    write_exr(mi, os.path.join(tmp_root, "truth/mask.exr"), mask)
     truth["mask"] = {"file": "truth/mask.exr", "sha256": sha256(os.path.join(tmp_root, "truth/mask.exr"))}
 
     manifest = {

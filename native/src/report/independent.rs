@@ -48,31 +48,49 @@ fn render(case: &str, spp: u32, out: &Path) -> Result<f64> {
     Ok(started.elapsed().as_secs_f64())
 }
 
-/// Median over fitted skin pixels of `fitted / truth - 1` per channel, for `ld`,
-/// `sigma_a` and `sigma_s'`: the fit's bias (the renderer's noise scatters pixels
-/// around it).
-fn biases(capture: &Path, face: &crate::fit::Face) -> Result<[[f64; 3]; 3]> {
-    let truth = |name: &str| read_exr(&capture.join(format!("truth/{name}.exr")));
-    let mask = truth("mask")?;
-    let mask = mask.channel("Y").context("truth mask: no channel Y")?.to_vec();
-    let mut out = [[f64::NAN; 3]; 3];
-    for (q, name) in ["ld", "sigma_a", "sigma_s_prime"].iter().enumerate() {
-        let map = truth(name)?;
-        for (c, channel) in ["R", "G", "B"].iter().enumerate() {
-            let want = map.channel(channel).context("truth map channel")?;
-            let mut e: Vec<f64> = (0..face.mask.len())
-                .filter(|&i| face.mask[i] == Reason::Fitted && mask[i] == 1.0)
-                .map(|i| {
-                    let f = &face.fits[i];
-                    let got = [f.ld_mm, f.sigma_a, f.sigma_s_prime][q][c];
-                    f64::from(got) / f64::from(want[i]) - 1.0
-                })
-                .collect();
-            e.sort_by(f64::total_cmp);
-            out[q][c] = e.get(e.len() / 2).copied().unwrap_or(f64::NAN);
+/// A rendered capture's ground truth: where the medium is seen, and its `ld`,
+/// `sigma_a` and `sigma_s'` per channel (R, G, B) and pixel.
+struct Truth {
+    mask: Vec<f32>,
+    values: [[Vec<f32>; 3]; 3],
+}
+
+impl Truth {
+    fn read(capture: &Path) -> Result<Self> {
+        let map = |name: &str| read_exr(&capture.join(format!("truth/{name}.exr")));
+        let channel = |image: &crate::imageio::FloatImage, c: &str| {
+            image.channel(c).map(<[f32]>::to_vec).with_context(|| format!("truth map: no channel {c}"))
+        };
+        let mask = channel(&map("mask")?, "Y")?;
+        let mut values: [[Vec<f32>; 3]; 3] = Default::default();
+        for (q, name) in ["ld", "sigma_a", "sigma_s_prime"].iter().enumerate() {
+            let image = map(name)?;
+            for (c, name) in ["R", "G", "B"].iter().enumerate() {
+                values[q][c] = channel(&image, name)?;
+            }
         }
+        Ok(Self { mask, values })
     }
-    Ok(out)
+
+    /// Median over fitted skin pixels of `fitted / truth - 1` per channel, for `ld`,
+    /// `sigma_a` and `sigma_s'`: the fit's bias (the renderer's noise scatters pixels
+    /// around it).
+    fn biases(&self, face: &crate::fit::Face) -> [[f64; 3]; 3] {
+        [0, 1, 2].map(|q| {
+            [0, 1, 2].map(|c| {
+                let mut e: Vec<f64> = (0..face.mask.len())
+                    .filter(|&i| face.mask[i] == Reason::Fitted && self.mask[i] == 1.0)
+                    .map(|i| {
+                        let f = &face.fits[i];
+                        let got = [f.ld_mm, f.sigma_a, f.sigma_s_prime][q][c];
+                        f64::from(got) / f64::from(self.values[q][c][i]) - 1.0
+                    })
+                    .collect();
+                e.sort_by(f64::total_cmp);
+                e.get(e.len() / 2).copied().unwrap_or(f64::NAN)
+            })
+        })
+    }
 }
 
 /// Median over fitted pixels of the indirect light the fit removed, as a fraction of
@@ -144,9 +162,10 @@ pub fn independent_renderer(r: &mut Report, quick: bool) -> Result<()> {
         let capture =
             std::env::temp_dir().join(format!("dipolar-report-mitsuba-{}-{case}", std::process::id()));
         let seconds = render(case, spp, &capture)?;
+        let truth = Truth::read(&capture)?;
         for (name, model, compensation) in &variants {
             let face = fit_capture(&capture, 1.0, *model, compensation, &())?;
-            let b = biases(&capture, &face)?;
+            let b = truth.biases(&face);
             let fitted = face.mask.iter().filter(|&&m| m == Reason::Fitted).count();
             let _ = writeln!(
                 r.md,

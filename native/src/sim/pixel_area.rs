@@ -10,7 +10,7 @@
 use crate::sim::subsurface::{Exit, Exitance};
 use dipolar_core::Orientation;
 use dipolar_core::camera::Pinhole;
-use dipolar_core::camera::pixel_area::{PixelFootprint, integrate_profile};
+use dipolar_core::camera::pixel_area::{PixelFootprint, ProfileIntegrator};
 use dipolar_core::sequence::PatternImage;
 use glam::DVec2;
 use rayon::prelude::*;
@@ -72,25 +72,27 @@ pub fn integrate(
         .par_chunks_mut(3 * k)
         .zip(exits)
         .enumerate()
-        .map(|(i, (pixel, exit))| {
-            let Some(exit) = exit else { return 0 };
-            let (x, y) = (i as u32 % width, i as u32 / width);
-            let Some(fp) = footprint(camera, projector, orientation, exit, x, y) else { return 0 };
-            let mut profile = vec![0.0; p];
-            let mut scratch = vec![0.0; 2 * p];
-            for c in 0..3 {
-                let channel = &mut pixel[c * k..(c + 1) * k];
-                for (v, &(_, j)) in profile.iter_mut().zip(&stripes) {
-                    *v = f64::from(channel[j]);
+        // Each thread's integrator (twiddles and buffers) and profile, made once.
+        .map_init(
+            || (ProfileIntegrator::new(p), vec![0.0; p]),
+            |(integrator, profile), (i, (pixel, exit))| {
+                let Some(exit) = exit else { return 0 };
+                let (x, y) = (i as u32 % width, i as u32 / width);
+                let Some(fp) = footprint(camera, projector, orientation, exit, x, y) else { return 0 };
+                for c in 0..3 {
+                    let channel = &mut pixel[c * k..(c + 1) * k];
+                    for (v, &(_, j)) in profile.iter_mut().zip(&stripes) {
+                        *v = f64::from(channel[j]);
+                    }
+                    integrator.integrate(profile, fp);
+                    for (v, &(_, j)) in profile.iter().zip(&stripes) {
+                        // Ringing of a point-sampled hard edge may dip below zero: light is not negative.
+                        channel[j] = v.max(0.0) as f32;
+                    }
                 }
-                integrate_profile(&mut profile, fp, &mut scratch);
-                for (v, &(_, j)) in profile.iter().zip(&stripes) {
-                    // Ringing of a point-sampled hard edge may dip below zero: light is not negative.
-                    channel[j] = v.max(0.0) as f32;
-                }
-            }
-            1
-        })
+                1
+            },
+        )
         .sum()
 }
 

@@ -128,14 +128,13 @@ pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &
         let seen_count = exits.iter().filter(|e| e.is_some()).count() as u64;
         progress.stage("subsurface scattering", seen_count);
         let counters = subsurface::Counters::default();
-        let r =
+        let mut r =
             subsurface::exitance(light, &exits, w, h, options.accuracy, &counters, &|d| progress.advance(d));
         work.push(("subsurface: pyramid nodes".into(), counters.nodes.load(Ordering::Relaxed)));
         work.push(("subsurface: pixel patches".into(), counters.patches.load(Ordering::Relaxed)));
         lap("subsurface", &mut timings);
         // A camera pixel records the light over its area, not at the centre the sum
         // was evaluated at.
-        let mut r = r;
         let orientation = scene.stripes.orientation();
         let pixels = pixel_area::integrate(&mut r, &exits, &images, &camera, &projector, orientation);
         work.push(("subsurface: pixel areas integrated".into(), pixels));

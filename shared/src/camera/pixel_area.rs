@@ -10,7 +10,7 @@
 //! `sinc(n a / P) sinc(n b / P)`, `sinc(x) = sin(pi x) / (pi x)`.
 //!
 //! The simulator applies it to the point-sampled profiles it computes
-//! ([`integrate_profile`]); the fit multiplies it into its model ([`transfer`]).
+//! ([`ProfileIntegrator`]); the fit multiplies it into its model ([`transfer`]).
 
 use core::f64::consts::PI;
 
@@ -84,38 +84,62 @@ pub fn transfers(footprint: PixelFootprint, period_px: f64, out: &mut [f64]) {
     }
 }
 
-/// Replaces `profile` (one reading per stripe phase, one period of `profile.len()`
-/// projector pixels, point samples at the pixel's centre) by what the pixel's area
-/// records: each harmonic multiplied by [`transfer`]. Exact for a profile whose
-/// harmonics above the period's Nyquist are negligible (stripes of a few pixels under
-/// subsurface light). `scratch` holds `2 * profile.len()` values between calls.
-pub fn integrate_profile(profile: &mut [f64], footprint: PixelFootprint, scratch: &mut [f64]) {
-    let p = profile.len();
-    if p < 2 || footprint == PixelFootprint::POINT || !footprint.is_finite() || scratch.len() < 2 * p {
-        return;
-    }
-    let (re, im) = scratch.split_at_mut(p);
-    let step = 2.0 * PI / p as f64;
-    for n in 0..p {
-        let (mut sr, mut si) = (0.0, 0.0);
-        for (j, &v) in profile.iter().enumerate() {
-            // Index reduced mod p so the angle stays small and exact.
-            let angle = step * ((n * j) % p) as f64;
-            sr += v * libm::cos(angle);
-            si -= v * libm::sin(angle);
+/// Replaces a profile (one reading per stripe phase, one period of `P` projector
+/// pixels, point samples at the pixel's centre) by what the pixel's area records: each
+/// harmonic multiplied by [`transfer`]. Exact for a profile whose harmonics above the
+/// period's Nyquist are negligible (stripes of a few pixels under subsurface light).
+/// Made once per period (its twiddles and buffers), used for every pixel.
+#[derive(Debug, Clone)]
+pub struct ProfileIntegrator {
+    /// `cos(2 pi m / P)`, `sin(2 pi m / P)` for `m = 0 .. P`.
+    twiddles: Vec<(f64, f64)>,
+    /// Per harmonic `n = 1 ..= P/2`: the footprint's transfer.
+    transfer: Vec<f64>,
+    /// The profile's harmonics `n = 0 ..= P/2` (a real profile's others are conjugates).
+    harmonics: Vec<(f64, f64)>,
+}
+
+impl ProfileIntegrator {
+    /// For profiles of `period` readings.
+    pub fn new(period: usize) -> Self {
+        let step = 2.0 * PI / period.max(1) as f64;
+        Self {
+            twiddles: (0..period).map(|m| (libm::cos(step * m as f64), libm::sin(step * m as f64))).collect(),
+            transfer: vec![1.0; period / 2],
+            harmonics: vec![(0.0, 0.0); period / 2 + 1],
         }
-        // Harmonic n and p - n are the same frequency, n' = min(n, p - n).
-        let t = transfer(footprint, n.min(p - n) as f64 / p as f64);
-        re[n] = sr * t;
-        im[n] = si * t;
     }
-    for (j, out) in profile.iter_mut().enumerate() {
-        let mut s = 0.0;
-        for n in 0..p {
-            let angle = step * ((n * j) % p) as f64;
-            s += re[n] * libm::cos(angle) - im[n] * libm::sin(angle);
+
+    /// Averages `profile` over `footprint` in place; a profile of another length than
+    /// the period, a point or a non-finite footprint is left as it is.
+    pub fn integrate(&mut self, profile: &mut [f64], footprint: PixelFootprint) {
+        let p = self.twiddles.len();
+        if p < 2 || profile.len() != p || footprint == PixelFootprint::POINT || !footprint.is_finite() {
+            return;
         }
-        *out = s / p as f64;
+        transfers(footprint, p as f64, &mut self.transfer);
+        for (n, h) in self.harmonics.iter_mut().enumerate() {
+            let (mut re, mut im) = (0.0, 0.0);
+            for (j, &v) in profile.iter().enumerate() {
+                let (c, s) = self.twiddles[(n * j) % p];
+                re += v * c;
+                im -= v * s;
+            }
+            let t = if n == 0 { 1.0 } else { self.transfer[n - 1] };
+            *h = (re * t, im * t);
+        }
+        // Back to readings: harmonics 1 .. P/2 stand for their conjugates too, except
+        // the Nyquist harmonic of an even period, which is its own.
+        let nyquist = p.is_multiple_of(2).then_some(p / 2);
+        for (j, out) in profile.iter_mut().enumerate() {
+            let mut v = self.harmonics[0].0;
+            for (n, &(re, im)) in self.harmonics.iter().enumerate().skip(1) {
+                let (c, s) = self.twiddles[(n * j) % p];
+                let term = re * c - im * s;
+                v += if Some(n) == nyquist { term } else { 2.0 * term };
+            }
+            *out = v / p as f64;
+        }
     }
 }
 
@@ -150,7 +174,7 @@ mod tests {
         let a = 3.2;
         let footprint = PixelFootprint { along_x_px: a, along_y_px: 0.0 };
         let mut profile: Vec<f64> = (0..p).map(|k| f(7.25 - k as f64)).collect();
-        integrate_profile(&mut profile, footprint, &mut vec![0.0; 2 * p]);
+        ProfileIntegrator::new(p).integrate(&mut profile, footprint);
         for (k, v) in profile.iter().enumerate() {
             let n = 20_000;
             let avg =
@@ -174,11 +198,7 @@ mod tests {
         let (p, width, a) = (20, 4.0, 3.2);
         let mut point: Vec<f64> = (0..p).map(|k| box_average(p, width, 1e-9, 9.5, k)).collect();
         // Point samples of a hard-edged stripe alias: the comparison is in harmonics 1-4.
-        integrate_profile(
-            &mut point,
-            PixelFootprint { along_x_px: a, along_y_px: 0.0 },
-            &mut vec![0.0; 2 * p],
-        );
+        ProfileIntegrator::new(p).integrate(&mut point, PixelFootprint { along_x_px: a, along_y_px: 0.0 });
         let area: Vec<f64> = (0..p).map(|k| box_average(p, width, a, 9.5, k)).collect();
         let harmonic = |v: &[f64], n: usize| {
             let (mut re, mut im) = (0.0, 0.0);
@@ -225,8 +245,7 @@ mod tests {
             let t = transfer(fp, f);
             prop_assert!((-0.2173..=1.0).contains(&t), "{t}");
             let mut v = values.clone();
-            let mut scratch = vec![0.0; 2 * v.len()];
-            integrate_profile(&mut v, fp, &mut scratch);
+            ProfileIntegrator::new(v.len()).integrate(&mut v, fp);
             let (before, after): (f64, f64) = (values.iter().sum(), v.iter().sum());
             prop_assert!(v.iter().all(|x| x.is_finite()));
             prop_assert!((before - after).abs() <= 1e-9 * before.max(1.0));

@@ -650,8 +650,7 @@ fn blur_that_washes_out_the_stripes_or_is_not_a_width_is_flagged() {
 /// stripes: the point profile averaged over it (`camera::pixel_area`).
 fn pixel_area_profile(truth: &Medium, u: f64, pitch: f64, footprint: PixelFootprint) -> Vec<f64> {
     let mut profile = synthesize_profile(truth, &StripePattern::default(), u, pitch).unwrap();
-    let mut scratch = vec![0.0; 2 * profile.len()];
-    crate::camera::pixel_area::integrate_profile(&mut profile, footprint, &mut scratch);
+    crate::camera::pixel_area::ProfileIntegrator::new(profile.len()).integrate(&mut profile, footprint);
     profile
 }
 
