@@ -12,6 +12,8 @@
 //! The simulator applies it to the point-sampled profiles it computes
 //! ([`ProfileIntegrator`]); the fit multiplies it into its model ([`transfer`]).
 
+use alloc::vec;
+use alloc::vec::Vec;
 use core::f64::consts::PI;
 
 /// The footprint of a camera pixel across the stripes: the projector coordinate's
