@@ -20,7 +20,7 @@
 
 use crate::sim::light::{LightSamples, Node};
 use dipolar_core::Medium;
-use glam::DVec3;
+use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 use std::f64::consts::PI;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -207,26 +207,119 @@ fn second_order([_, slope, curvature]: [f64; 3], node: &Node, e: DVec3, d: f64) 
     0.5 * (huu * cuu + 2.0 * huv * cuv + hvv * cvv)
 }
 
-/// Mean of `Rd(|x_o - x|)` over a projector pixel's patch: the midpoint rule on
-/// `n x n` pieces no wider than `z_r / SUBDIVIDE_Z_R` (`Rd` is smooth on the scale of
-/// `z_r`), except the piece holding `x_o`, which takes the exact mean over its
-/// equal-area disc centred on `x_o` ([`Medium::rd_disc`]).
-fn patch_mean(m: &Medium, patch: &Node, x_o: DVec3) -> f64 {
+/// Mean of `Rd(|x_o - x|)` over a projector pixel's patch. Where the patch comes
+/// within [`EXACT_GAP`] patch widths of `x_o` (its own patch and the nearest of its
+/// neighbours, where `Rd` changes across the patch: near its peak, and for a Monte Carlo
+/// table at `eta = 1` near its `1 / r` single-scattering spike), exactly
+/// ([`patch_mean_exact`]); farther, by the midpoint rule on `n x n` pieces no wider than
+/// a third of the gap or of `z_r` (`Rd` is smooth on the scale of `z_r` away from its
+/// source, and on the scale of the distance to it near it).
+pub fn patch_mean(m: &Medium, patch: &Node, x_o: DVec3) -> f64 {
     let h = patch.area_mm2.sqrt();
-    let n = (SUBDIVIDE_Z_R * h / m.z_r_mm()).ceil().clamp(1.0, 8.0) as u32;
-    let piece = patch.area_mm2 / f64::from(n * n);
-    let a = (piece / PI).sqrt();
+    let gap = (nearest_on_patch(patch, x_o) - x_o).length();
+    if gap < EXACT_GAP * h {
+        return patch_mean_exact(m, patch, x_o);
+    }
+    let n = (SUBDIVIDE_Z_R * h / m.z_r_mm().min(gap)).ceil().clamp(1.0, 8.0) as u32;
     let mut sum = 0.0;
     for i in 0..n {
         for j in 0..n {
             let (fu, fv) =
                 ((f64::from(i) + 0.5) / f64::from(n) - 0.5, (f64::from(j) + 0.5) / f64::from(n) - 0.5);
             let q = patch.centre_mm + patch.tangent_u_mm * fu + patch.tangent_v_mm * fv;
-            let d = (q - x_o).length();
-            sum += if d < a { m.rd_disc(a) / piece } else { m.rd_radial(d) };
+            sum += m.rd_radial((q - x_o).length());
         }
     }
     sum / f64::from(n * n)
+}
+
+/// Patches that come nearer to the exit point than this many patch widths are
+/// integrated exactly: on average eight patches (the own and its nearest neighbours).
+const EXACT_GAP: f64 = 1.0;
+
+/// A point of the parallelogram `centre +- tangent_u / 2 +- tangent_v / 2` near `x`:
+/// `x`'s coordinates in the tangents, clamped to the patch (the nearest point for a
+/// rectangle; within the patch, and near enough to rank patches, for a sheared one).
+fn nearest_on_patch(patch: &Node, x: DVec3) -> DVec3 {
+    let (tu, tv, o) = (patch.tangent_u_mm, patch.tangent_v_mm, x - patch.centre_mm);
+    let (uu, uv, vv) = (tu.dot(tu), tu.dot(tv), tv.dot(tv));
+    let det = uu * vv - uv * uv;
+    if det.is_nan() || det <= 0.0 {
+        return patch.centre_mm;
+    }
+    let (ou, ov) = (o.dot(tu), o.dot(tv));
+    let a = ((vv * ou - uv * ov) / det).clamp(-0.5, 0.5);
+    let b = ((uu * ov - uv * ou) / det).clamp(-0.5, 0.5);
+    patch.centre_mm + tu * a + tv * b
+}
+
+/// Gauss-Legendre nodes per angular piece of [`patch_mean_exact`].
+const EDGE_NODES: usize = 3;
+
+/// Mean of `Rd(|x_o - x|)` over the parallelogram `centre +- tangent_u / 2 +- tangent_v / 2`,
+/// for `x_o` anywhere (inside, outside, off its plane by `z`). In polar coordinates
+/// about `x_o`'s foot `p` on the plane, the integral over the triangle `(p, a, b)` of an
+/// edge is `int G(R(phi)) dphi` with `R = h / cos phi` the distance to the edge's line
+/// (`h` from `p`, `phi` from the perpendicular) and `G(R) = F(sqrt(R^2 + z^2)) - F(|z|)`,
+/// `F(s) = int_0^s Rd(r) r dr = rd_disc(s) / 2 pi` (Medium::rd_disc: exact for either
+/// model). The edges' signed angles sum to the polygon's integral wherever `p` lies.
+/// Along an edge, `s = h sinh t` from the perpendicular's foot turns it into
+/// `int G(h cosh t) / cosh t dt`, smooth however near `p` is to the edge's line (in
+/// `phi` the integrand steepens as `h -> 0`); split at `t = 0`, by Gauss-Legendre.
+/// Nothing is sampled at `x_o` itself, so `Rd`'s peak (or spike) is never aliased by
+/// where a pixel centre falls within a patch.
+pub fn patch_mean_exact(m: &Medium, patch: &Node, x_o: DVec3) -> f64 {
+    static RULE: std::sync::LazyLock<Vec<(f64, f64)>> =
+        std::sync::LazyLock::new(|| dipolar_core::quadrature::gauss_legendre(EDGE_NODES));
+    let (tu, tv) = (patch.tangent_u_mm, patch.tangent_v_mm);
+    let normal = tu.cross(tv);
+    let area = normal.length();
+    if area.is_nan() || area <= 0.0 {
+        return m.rd_radial((patch.centre_mm - x_o).length());
+    }
+    let normal = normal / area;
+    let (e1, offset) = (tu.normalize(), x_o - patch.centre_mm);
+    let e2 = normal.cross(e1);
+    let z = offset.dot(normal).abs();
+    // Corners relative to the foot of x_o, counter-clockwise about the normal.
+    let foot = DVec2::new(offset.dot(e1), offset.dot(e2));
+    let corner = |su: f64, sv: f64| {
+        let q = (tu * su + tv * sv) * 0.5;
+        DVec2::new(q.dot(e1), q.dot(e2)) - foot
+    };
+    let corners = [corner(-1.0, -1.0), corner(1.0, -1.0), corner(1.0, 1.0), corner(-1.0, 1.0)];
+    let f_of = |s: f64| m.rd_disc(s) / (2.0 * PI);
+    let f_z = f_of(z);
+    let g = |r: f64| f_of((r * r + z * z).sqrt()) - f_z;
+    let mut total = 0.0;
+    for i in 0..4 {
+        let (a, b) = (corners[i], corners[(i + 1) % 4]);
+        let edge = b - a;
+        let length2 = edge.length_squared();
+        if length2.is_nan() || length2 <= 0.0 {
+            continue;
+        }
+        // The perpendicular's foot on the edge's line; each end's place along it.
+        let along = edge / length2.sqrt();
+        let perpendicular = a - along * a.dot(along);
+        let h = perpendicular.length();
+        if h.is_nan() || h <= 1e-12 * length2.sqrt() {
+            continue; // p on the edge's line: a triangle of no area
+        }
+        // phi = sign atan(s / h) with s = h sinh t: dphi = dt / cosh t, R = h cosh t.
+        let sign = perpendicular.perp_dot(along).signum();
+        let (t_a, t_b) = ((a.dot(along) / h).asinh(), (b.dot(along) / h).asinh());
+        let piece = |lo: f64, hi: f64| {
+            dipolar_core::quadrature::integrate(&RULE, lo, hi, |t| {
+                let c = t.cosh();
+                g(h * c) / c
+            })
+        };
+        let span = if t_a * t_b < 0.0 { piece(t_a, 0.0) + piece(0.0, t_b) } else { piece(t_a, t_b) };
+        total += sign * span;
+    }
+    // Counter-clockwise corners: a positive sum (clamped against rounding far away).
+    total.max(0.0) / area
 }
 
 #[cfg(test)]
