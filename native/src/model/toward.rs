@@ -16,9 +16,12 @@ use std::sync::{Mutex, OnceLock};
 /// the band-to-band interpolation already spans.
 pub const RENDER_NODES: usize = 32;
 
-/// View groups of the fit: one per exit band (`cos^2` steps of 1/8), each fitted with
-/// tables toward its centre; a group's pixels are a band's width of angles apart at most.
-pub const FIT_NODES: usize = 8;
+/// View groups of the fit: the simulator's nodes (`cos^2` steps of 1/32), each fitted
+/// with tables toward its centre. Near the normal what a camera records changes fast
+/// with the angle (toward the exact angle, not the band's mean: `McTable::toward`), so
+/// groups a band wide read our own plane0-skin1 capture's green `ld` 3 % short at 16
+/// groups; 32 groups cost about 0.45 s of tables each (docs/performance.md).
+pub const FIT_NODES: usize = RENDER_NODES;
 
 /// The node of `nodes` (uniform in `cos^2`) nearest to `cos_view`.
 pub fn node(cos_view: f64, nodes: usize) -> usize {
@@ -113,7 +116,7 @@ mod tests {
         assert_eq!(node(node_cos(3, 8), 8), 3);
         let mc = Model::monte_carlo();
         assert!(resolves_views(mc) && !resolves_views(Model::Dipole));
-        let (a, b) = (toward(mc, 0.99, FIT_NODES), toward(mc, 0.97, FIT_NODES));
+        let (a, b) = (toward(mc, 0.995, FIT_NODES), toward(mc, 0.991, FIT_NODES));
         assert_eq!(a, b, "one node, one table");
         assert_ne!(a, mc);
         assert_eq!(toward(Model::Dipole, 0.5, FIT_NODES), Model::Dipole);
@@ -121,7 +124,7 @@ mod tests {
         // at every angle; a camera sees 0.357 in the grazing band (cos^2 < 1/8), 0.458 at
         // 48 degrees, 0.447 on the normal (the bands' mean is the exitance: core tests).
         let rd = |m: Model| Medium::from_coefficients_in(m, 0.032, 0.74, 1.3).unwrap().rd();
-        let bands: Vec<f64> = (0..FIT_NODES).map(|n| rd(toward_node(mc, n, FIT_NODES))).collect();
+        let bands: Vec<f64> = (0..8).map(|n| rd(toward_node(mc, n, 8))).collect();
         let all = rd(mc);
         assert!(bands[7] > 1.01 * all && bands[0] < 0.85 * all && bands[3] > bands[7], "{bands:?} {all}");
         let (seen, all) = (

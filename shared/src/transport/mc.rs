@@ -209,8 +209,13 @@ impl McTable {
     /// the normal): per radial bin `pi L(mu) / E`, the escaping fraction per unit
     /// projected solid angle times `pi`, from the walk's exit bands (each `1 / views`
     /// of the projected solid angle, so a band holding `m` reads `views m`), linear in
-    /// `mu^2` between band centres and flat beyond the first and last (the nearest
-    /// band's mean: a weight outside `[0, 1]` could break the totals' fall with `u`).
+    /// `mu^2` between band centres and continued linearly beyond the first and last to
+    /// `mu^2 = 0` and `1` (clamped at zero). Near the normal the radiance changes fast
+    /// with the angle, and differently near the source and far from it: the last band's
+    /// mean (what this returned before, flat beyond its centre) read an independent path
+    /// tracer's plane 1-4 % low in the stripe harmonics of green and blue, the linear
+    /// continuation within 0.5 % (docs/accuracy.md). Averaged over every direction the
+    /// result is the exitance up to the ends' slopes over `8 views`.
     /// `None` for a table without exit bands (`views = 1`, or already derived) or
     /// `mu_out` outside `(0, 1]`.
     pub fn toward(&self, mu_out: f64) -> Option<McTable> {
@@ -218,12 +223,12 @@ impl McTable {
         if views < 2 || self.exit != Exit::AllDirections || !(mu_out > 0.0 && mu_out <= 1.0) {
             return None;
         }
-        let x = (mu_out * mu_out * views as f64 - 0.5).clamp(0.0, (views - 1) as f64);
-        let v = (x as usize).min(views - 2);
+        let x = (mu_out * mu_out * views as f64 - 0.5).clamp(-0.5, views as f64 - 0.5);
+        let v = (x.max(0.0) as usize).min(views - 2);
         let f = x - v as f64;
         let row = self.spec.bins + 1;
         let scale = views as f64;
-        let mix = |a: f32, b: f32| (scale * ((1.0 - f) * f64::from(a) + f * f64::from(b))) as f32;
+        let mix = |a: f32, b: f32| (scale * ((1.0 - f) * f64::from(a) + f * f64::from(b))).max(0.0) as f32;
         let mut view_mass = Vec::with_capacity(self.spec.u_nodes * row);
         let mut std_err = Vec::with_capacity(self.spec.u_nodes);
         for (node, errs) in self.view_mass.chunks(self.spec.node_len()).zip(self.view_std_err.chunks(views)) {

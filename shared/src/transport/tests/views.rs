@@ -33,8 +33,10 @@ fn exit_bands_sum_to_the_exitance() {
 }
 
 /// Averaged over the projected solid angle (uniform in `mu^2`), what the cameras of
-/// every direction record is the exitance: exactly, for the interpolation between band
-/// centres and the flat ends (each band's share integrates to `1 / views`).
+/// every direction record is the exitance, up to what the linear continuation of the
+/// end intervals to `mu^2 = 0` and `1` adds: exactly `(m_last - m_before) / (8 views)`
+/// at the normal's end and `-(m_1 - m_0) / (8 views)` at the grazing one (between band
+/// centres the interpolant's integral telescopes to the bands' mean).
 #[test]
 fn every_direction_together_is_the_exitance() {
     let t = walked(coarse(1.3), 11, 3000);
@@ -52,9 +54,25 @@ fn every_direction_together_is_the_exitance() {
             *s += weight * f64::from(*m);
         }
     }
-    for (s, m) in sum.iter().zip(t.mass()) {
-        assert!((s - f64::from(*m)).abs() <= 2e-6 * f64::from(*m).max(1e-4), "{s} vs {m}");
+    let row = t.spec().bins + 1;
+    let node_len = views * row;
+    let mut checked = 0;
+    for (i, (s, m)) in sum.iter().zip(t.mass()).enumerate() {
+        // This bin's band values (each band holding `1 / views` of the projected solid
+        // angle reads `views` times its share).
+        let (node, bin) = (i / row, i % row);
+        let band = |v: usize| views as f64 * f64::from(t.view_mass()[node * node_len + v * row + bin]);
+        let (top, bottom) = (1.5 * band(views - 1) - 0.5 * band(views - 2), 1.5 * band(0) - 0.5 * band(1));
+        if top < 0.0 || bottom < 0.0 {
+            continue; // an end clamped at zero (a sparse bin): no longer linear there
+        }
+        checked += 1;
+        let ends = (band(views - 1) - band(views - 2) - (band(1) - band(0))) / (8.0 * views as f64);
+        let want = f64::from(*m) + ends;
+        let tolerance = 2e-6 * f64::from(*m).max(1e-4) + 1e-6 * ends.abs();
+        assert!((s - want).abs() <= tolerance, "{s} vs {want} ({m} + {ends})");
     }
+    assert!(checked > t.mass().len() / 2, "{checked} of {} bins checked", t.mass().len());
     assert!(t.toward(0.0).is_none() && t.toward(1.5).is_none() && t.toward(f64::NAN).is_none());
     let derived = t.toward(0.9).unwrap();
     assert!(derived.toward(0.9).is_none(), "a derived table has no bands left");
