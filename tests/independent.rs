@@ -70,13 +70,22 @@ fn an_index_matched_plane_of_skin1_rendered_by_mitsuba() {
 
     let ld = fitted_ld(&capture, "plane0-skin1-face", &[]);
     let bias = |c: usize, ld: &[f64; 3]| ld[c] / SKIN1_LD_MM[c] - 1.0;
-    // Measured at 256 samples per pixel (docs/accuracy.md, "An independent renderer"):
-    // blue -2.5 %, green -9 %; red -36 %, of which Mitsuba's own noise at this budget
-    // (23 % per reading in red at 1024 samples, where red reads -29 %) is a part and a
-    // model mismatch the rest (the target, 5 %, is not met in red or green).
-    assert!(bias(2, &ld).abs() < 0.06, "blue ld {ld:?}");
-    assert!(bias(1, &ld).abs() < 0.15, "green ld {ld:?}");
-    assert!(bias(0, &ld).abs() < 0.45, "red ld {ld:?}");
+    // Measured at 256 samples per pixel (docs/accuracy.md, "An independent renderer"),
+    // 2026-12-25, toward each pixel's exact angle: R / G / B -23.6 / -3.4 / +2.1 % (before
+    // it, toward the last exit band's mean: -36 / -9 / -2.5 %). At 1024 samples -14.3 /
+    // -0.6 / +2.5 %: red's shortfall is mostly Mitsuba's noise (23 % per reading in red
+    // at 1024 samples) taken as indirect light by each pixel's free offset; without the
+    // offset red reads -11 % (256) and -7 % (1024). The 5 % is met in green and
+    // blue, not in red.
+    assert!(bias(2, &ld).abs() < 0.05, "blue ld {ld:?}");
+    assert!(bias(1, &ld).abs() < 0.06, "green ld {ld:?}");
+    assert!(bias(0, &ld).abs() < 0.30, "red ld {ld:?}");
+
+    // The indirect light pooled over 5 mm of skin: noise averages out of it instead of
+    // each pixel's clamped offset keeping it (red -17.5 % measured).
+    let pooled = fitted_ld(&capture, "plane0-skin1-pooled", &["--indirect-pool-mm", "5"]);
+    assert!(bias(0, &pooled).abs() < bias(0, &ld).abs() - 0.03, "red ld pooled {pooled:?} vs {ld:?}");
+    assert!(bias(1, &pooled).abs() < 0.05 && bias(2, &pooled).abs() < 0.05, "pooled {pooled:?}");
 
     // What a camera records: each pixel integrates over its area (3.2 projector pixels
     // across the stripes here). Taken for a point, the same capture reads blue ld half

@@ -109,7 +109,7 @@ impl Default for FitOptions {
 }
 
 /// How constant indirect light `b` (the same in every reading) is handled.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Indirect {
     /// Assume there is none.
     Off,
@@ -124,6 +124,19 @@ pub enum Indirect {
     /// match the harmonics alone, with a free scale (variable projection), and read
     /// `b` off the DC term. No iteration; uses every reading.
     Harmonics,
+    /// The estimate of [`Indirect::Harmonics`] as it comes, for pooling over
+    /// neighbours: `b` may come out negative (noise, a model that differs from the
+    /// light), and the match stays the free-offset one. Clamping each pixel's `b` at zero
+    /// would bias any average of them upward; the pool is clamped instead.
+    Free,
+    /// A known `b` per reading, in the input profile's unit (for example pooled from
+    /// the neighbours' [`Indirect::Free`] estimates): subtracted from every reading
+    /// before a match with no offset. Where it would leave under 5 % of the light,
+    /// nothing is subtracted and the fit says [`FitFlags::INDIRECT_DOMINATES`].
+    Given {
+        /// Indirect light in each reading, the input profile's unit.
+        per_reading: f64,
+    },
 }
 
 /// The fitted medium of one pixel and channel.
@@ -273,8 +286,22 @@ impl<'t> ProfileFitter<'t> {
         raw.clear();
         raw.extend(input.profile.iter().map(|v| v * scale));
         // Rounding is monotone, so the scaled extremes are the extremes scaled.
-        let (min, max) = (lowest * scale, highest * scale);
-        let sum = lanes::sum(raw);
+        let (mut min, mut max) = (lowest * scale, highest * scale);
+        let mut sum = lanes::sum(raw);
+        let mut given = 0.0;
+        if let Indirect::Given { per_reading } = options.indirect {
+            if !per_reading.is_finite() {
+                return Ok(ProfileFit::failed(FitFlags::NON_FINITE_INPUT));
+            }
+            let b = per_reading * scale;
+            let left = sum - p as f64 * b;
+            if left < MIN_MODULATED_FRACTION * sum {
+                flags |= FitFlags::INDIRECT_DOMINATES;
+            } else if b != 0.0 {
+                raw.iter_mut().for_each(|v| *v -= b);
+                (min, max, sum, given) = (min - b, max - b, left, b);
+            }
+        }
         if min < 0.0 {
             flags |= FitFlags::NEGATIVE_SAMPLES;
         }
@@ -292,12 +319,13 @@ impl<'t> ProfileFitter<'t> {
                 return Ok(ProfileFit::failed(flags | FitFlags::NO_ESTIMATE));
             };
             // As for the harmonics: normalised readings p / sum = kappa m + b / sum.
-            let mut indirect = 0.0;
-            if options.indirect == Indirect::Harmonics {
+            let mut indirect = given;
+            if matches!(options.indirect, Indirect::Harmonics | Indirect::Free) {
                 let b = (1.0 - scale) / p as f64 * sum;
+                let free = options.indirect == Indirect::Free;
                 if scale < MIN_MODULATED_FRACTION {
                     flags |= FitFlags::INDIRECT_DOMINATES;
-                } else if b > 0.0 && b.is_finite() {
+                } else if b.is_finite() && (b > 0.0 || free) {
                     indirect = b;
                 }
             }
@@ -321,8 +349,8 @@ impl<'t> ProfileFitter<'t> {
         let matcher = &mut self.matcher;
         matcher.start(input.rd, raw, column, magnitudes, &mut flags);
 
-        let mut indirect = 0.0;
-        let free_offset = options.indirect == Indirect::Harmonics;
+        let mut indirect = given;
+        let free_offset = matches!(options.indirect, Indirect::Harmonics | Indirect::Free);
         let mut best = matcher.search(options, free_offset, None);
         if flags.contains(FitFlags::PHASE_ESTIMATED) && options.domain == MatchDomain::Profile {
             // The first harmonic's phase is biased for sharp profiles (aliasing): refine
@@ -340,7 +368,15 @@ impl<'t> ProfileFitter<'t> {
         }
         let column = matcher.column;
         match options.indirect {
-            Indirect::Off => {}
+            Indirect::Off | Indirect::Given { .. } => {}
+            Indirect::Free => {
+                let b = (1.0 - best.scale) / p as f64 * sum;
+                if best.scale < MIN_MODULATED_FRACTION {
+                    flags |= FitFlags::INDIRECT_DOMINATES;
+                } else if b.is_finite() {
+                    indirect = b;
+                }
+            }
             Indirect::Harmonics => {
                 // Normalised readings p / sum = kappa m + b / sum, and they sum to 1.
                 let b = (1.0 - best.scale) / p as f64 * sum;

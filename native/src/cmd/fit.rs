@@ -48,6 +48,12 @@ pub struct Args {
     /// Do not compensate constant indirect light (fit the profile as it is).
     #[arg(long)]
     no_indirect: bool,
+    /// Pool each pixel's indirect light (the free offset of its profile) with its
+    /// neighbours' over this radius of skin, mm: their median, clamped at zero, then
+    /// every pixel matched again with it given (twice the per-pixel work). 0: each
+    /// pixel's own offset. Measured on simulated and independent captures: docs/accuracy.md.
+    #[arg(long, value_name = "MM", default_value_t = 0.0, conflicts_with = "no_indirect")]
+    indirect_pool_mm: f64,
     /// Do not divide by the cosine to the projector (as if every pixel faced it).
     #[arg(long)]
     no_cosine: bool,
@@ -113,6 +119,7 @@ impl Args {
             eta: 1.3,
             model: ModelKind::Dipole,
             no_indirect: false,
+            indirect_pool_mm: 0.0,
             no_cosine: false,
             no_angle_aware_pitch: false,
             no_hdr: false,
@@ -152,6 +159,13 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     if args.no_indirect {
         compensation.options.indirect = Indirect::Off;
     }
+    if args.indirect_pool_mm.is_nan() || args.indirect_pool_mm < 0.0 || args.indirect_pool_mm.is_infinite() {
+        bail!(
+            "--indirect-pool-mm {}: give a radius of skin in mm, 0 or more (0: each pixel's own)",
+            args.indirect_pool_mm
+        );
+    }
+    compensation.indirect_pool_mm = args.indirect_pool_mm;
     compensation.options.domain = match args.match_mode {
         MatchMode::Profile => MatchDomain::Profile,
         MatchMode::Magnitudes => MatchDomain::Magnitudes { harmonics: usize::from(args.harmonics) },

@@ -8,6 +8,7 @@ pub mod decode;
 pub mod geometry;
 pub mod glb;
 pub mod hdr;
+pub mod indirect;
 pub mod optics;
 pub mod pixels;
 pub mod target;
@@ -19,6 +20,7 @@ use crate::capture::{self, Manifest};
 use crate::model::toward;
 use crate::progress::Progress;
 use anyhow::Result;
+use dipolar_core::{FitOptions, Indirect};
 use geometry::PixelGeometry;
 use hdr::Merged;
 use pixels::{Compensation, PixelFit, Reason};
@@ -106,29 +108,42 @@ pub fn fit_capture(
         manifest.projector.defocus.map(|d| d.defocus()),
         &geometry,
     );
-    let (fits, mask) = if compensation.view && toward::resolves_views(model) {
-        fit_toward_the_camera(
-            &merged,
-            &geometry,
-            &blur_px,
-            sequence.stripes,
-            eta,
-            model,
-            compensation,
-            progress,
-            &mut timings,
-        )?
-    } else {
-        progress.stage("lookup tables", 1);
-        let start = Instant::now();
-        let tables = crate::tables::build_channels_cached(sequence.stripes, eta, model)?;
-        timings.push(("lookup tables (3 channels)".into(), start.elapsed().as_secs_f64()));
-        progress.stage("fitting pixels", geometry.len() as u64);
-        let start = Instant::now();
-        let fitted =
-            pixels::fit_pixels(&merged, &geometry, &blur_px, &tables, compensation, &|n| progress.advance(n));
-        timings.push(("per-pixel fit".into(), start.elapsed().as_secs_f64()));
-        fitted
+    let pixels = PixelStage {
+        merged: &merged,
+        geometry: &geometry,
+        blur_px: &blur_px,
+        stripes: sequence.stripes,
+        eta,
+        model,
+    };
+    let pool_px = (compensation.options.indirect == Indirect::Harmonics
+        && compensation.indirect_pool_mm > 0.0)
+        .then(|| indirect::radius_px(&geometry, camera.focal_px, compensation.indirect_pool_mm))
+        .flatten();
+    let (fits, mask) = match pool_px {
+        None => pixels.fit(compensation, None, "", progress, &mut timings)?,
+        Some(radius_px) => {
+            // Each pixel's own estimate, unclamped; their median over the pool; every
+            // pixel matched again with it given.
+            let options = FitOptions { indirect: Indirect::Free, ..compensation.options };
+            let free = Compensation { options, ..*compensation };
+            let (first, first_mask) =
+                pixels.fit(&free, None, " (1 of 2: each pixel's indirect light)", progress, &mut timings)?;
+            let start = Instant::now();
+            let pooled =
+                indirect::pool(&first, &first_mask, merged.width as usize, merged.height as usize, radius_px);
+            timings.push((
+                format!("indirect light pooled ({radius_px} px radius)"),
+                start.elapsed().as_secs_f64(),
+            ));
+            pixels.fit(
+                compensation,
+                Some(&pooled),
+                " (2 of 2: pooled indirect light)",
+                progress,
+                &mut timings,
+            )?
+        }
     };
     let stream_input_s = pixels::stream_input_seconds(&merged, &geometry, sequence.stripes.period_px());
     let truth = truth::compare(&manifest, dir, !lensed.is_ideal(), &fits, &mask)?;
@@ -149,51 +164,107 @@ pub fn fit_capture(
     })
 }
 
-/// The per-pixel stage against what the camera records from each pixel's angle: the
-/// pixels grouped by the fit's view node of their `cos_camera`
-/// (`model::toward::FIT_NODES`, one per exit band), each group matched against tables
-/// toward its centre, built one group at a time (a group's three tables are as large
-/// as the exitance's, so the memory stays that of one set).
-#[allow(clippy::too_many_arguments)]
-fn fit_toward_the_camera(
-    merged: &Merged,
-    geometry: &[Option<PixelGeometry>],
-    blur_px: &[f64],
+/// What the per-pixel stage reads besides its options.
+struct PixelStage<'a> {
+    merged: &'a Merged,
+    geometry: &'a [Option<PixelGeometry>],
+    blur_px: &'a [f64],
     stripes: dipolar_core::StripePattern,
     eta: f64,
     model: dipolar_core::Model,
-    compensation: &Compensation,
-    progress: &dyn Progress,
-    timings: &mut Vec<(String, f64)>,
-) -> Result<(Vec<PixelFit>, Vec<Reason>)> {
-    let nodes = toward::FIT_NODES;
-    let node_of: Vec<Option<usize>> =
-        geometry.iter().map(|g| g.as_ref().map(|g| toward::node(g.cos_camera, nodes))).collect();
-    let mut fits = vec![PixelFit::default(); geometry.len()];
-    let mut mask = vec![Reason::Undecodable; geometry.len()];
-    let (mut table_s, mut fit_s) = (0.0, 0.0);
-    progress.stage("fitting pixels (tables per view angle)", geometry.len() as u64);
-    // Pixels without geometry are written as such by any group's pass: the first.
-    let first = node_of.iter().flatten().min().copied().unwrap_or(0);
-    for node in 0..nodes {
-        let chosen = |i: usize| node_of[i] == Some(node) || (node == first && node_of[i].is_none());
-        if !(0..geometry.len()).any(chosen) {
-            continue;
+}
+
+impl PixelStage<'_> {
+    /// Fits every pixel (with `given` indirect light per pixel, if pooled), timing the
+    /// tables and the fit under names ending in `pass`.
+    fn fit(
+        &self,
+        compensation: &Compensation,
+        given: Option<&[Option<[f32; 3]>]>,
+        pass: &str,
+        progress: &dyn Progress,
+        timings: &mut Vec<(String, f64)>,
+    ) -> Result<(Vec<PixelFit>, Vec<Reason>)> {
+        if compensation.view && toward::resolves_views(self.model) {
+            return self.fit_toward_the_camera(compensation, given, pass, progress, timings);
         }
+        progress.stage("lookup tables", 1);
         let start = Instant::now();
-        let tables =
-            crate::tables::build_channels_cached(stripes, eta, toward::toward_node(model, node, nodes))?;
-        table_s += start.elapsed().as_secs_f64();
+        let tables = crate::tables::build_channels_cached(self.stripes, self.eta, self.model)?;
+        timings.push((format!("lookup tables (3 channels){pass}"), start.elapsed().as_secs_f64()));
+        progress.stage(&format!("fitting pixels{pass}"), self.geometry.len() as u64);
         let start = Instant::now();
+        let mut fits = vec![PixelFit::default(); self.geometry.len()];
+        let mut mask = vec![Reason::Undecodable; self.geometry.len()];
         let out = pixels::Outputs { fits: &mut fits, mask: &mut mask };
-        pixels::fit_pixels_into(merged, geometry, blur_px, &tables, compensation, &chosen, out, &|n| {
-            progress.advance(n)
-        });
-        fit_s += start.elapsed().as_secs_f64();
+        let (merged, geometry, blur_px) = (self.merged, self.geometry, self.blur_px);
+        pixels::fit_pixels_into(
+            merged,
+            geometry,
+            blur_px,
+            &tables,
+            compensation,
+            given,
+            &|_| true,
+            out,
+            &|n| progress.advance(n),
+        );
+        timings.push((format!("per-pixel fit{pass}"), start.elapsed().as_secs_f64()));
+        Ok((fits, mask))
     }
-    timings.push((format!("lookup tables (3 channels per view group, {nodes} groups at most)"), table_s));
-    timings.push(("per-pixel fit".into(), fit_s));
-    Ok((fits, mask))
+
+    /// The per-pixel stage against what the camera records from each pixel's angle: the
+    /// pixels grouped by the fit's view node of their `cos_camera`
+    /// (`model::toward::FIT_NODES`, one per exit band), each group matched against tables
+    /// toward its centre, built one group at a time (a group's three tables are as large
+    /// as the exitance's, so the memory stays that of one set).
+    fn fit_toward_the_camera(
+        &self,
+        compensation: &Compensation,
+        given: Option<&[Option<[f32; 3]>]>,
+        pass: &str,
+        progress: &dyn Progress,
+        timings: &mut Vec<(String, f64)>,
+    ) -> Result<(Vec<PixelFit>, Vec<Reason>)> {
+        let (geometry, nodes) = (self.geometry, toward::FIT_NODES);
+        let node_of: Vec<Option<usize>> =
+            geometry.iter().map(|g| g.as_ref().map(|g| toward::node(g.cos_camera, nodes))).collect();
+        let mut fits = vec![PixelFit::default(); geometry.len()];
+        let mut mask = vec![Reason::Undecodable; geometry.len()];
+        let (mut table_s, mut fit_s) = (0.0, 0.0);
+        progress.stage(&format!("fitting pixels (tables per view angle){pass}"), geometry.len() as u64);
+        // Pixels without geometry are written as such by any group's pass: the first.
+        let first = node_of.iter().flatten().min().copied().unwrap_or(0);
+        for node in 0..nodes {
+            let chosen = |i: usize| node_of[i] == Some(node) || (node == first && node_of[i].is_none());
+            if !(0..geometry.len()).any(chosen) {
+                continue;
+            }
+            let start = Instant::now();
+            let model = toward::toward_node(self.model, node, nodes);
+            let tables = crate::tables::build_channels_cached(self.stripes, self.eta, model)?;
+            table_s += start.elapsed().as_secs_f64();
+            let start = Instant::now();
+            let out = pixels::Outputs { fits: &mut fits, mask: &mut mask };
+            let (merged, blur_px) = (self.merged, self.blur_px);
+            pixels::fit_pixels_into(
+                merged,
+                geometry,
+                blur_px,
+                &tables,
+                compensation,
+                given,
+                &chosen,
+                out,
+                &|n| progress.advance(n),
+            );
+            fit_s += start.elapsed().as_secs_f64();
+        }
+        let groups = format!("3 channels per view group, {nodes} groups at most");
+        timings.push((format!("lookup tables ({groups}){pass}"), table_s));
+        timings.push((format!("per-pixel fit{pass}"), fit_s));
+        Ok((fits, mask))
+    }
 }
 
 #[cfg(test)]

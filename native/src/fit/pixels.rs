@@ -6,7 +6,7 @@ use super::geometry::PixelGeometry;
 use super::hdr::Merged;
 use dipolar_core::camera::pixel_area::PixelFootprint;
 use dipolar_core::sequence::PatternImage;
-use dipolar_core::{FitFlags, FitOptions, ProfileFitter, ProfileInput, ScatterTable};
+use dipolar_core::{FitFlags, FitOptions, Indirect, ProfileFitter, ProfileInput, ScatterTable};
 use rayon::prelude::*;
 
 /// Smallest cosine to the projector or camera that is fitted (75 degrees).
@@ -37,6 +37,10 @@ pub struct Compensation {
     pub pixel_area: bool,
     /// Optics to take instead of the capture's record (`--optics RIG`).
     pub optics_from: Option<super::optics::RigOptics>,
+    /// With `options.indirect` the free offset (`Indirect::Harmonics`): pool the
+    /// indirect light over this radius of skin, mm ([`super::indirect`]); 0: each
+    /// pixel's own offset, as fits did before.
+    pub indirect_pool_mm: f64,
     /// The core's fit options (indirect handling among them).
     pub options: FitOptions,
 }
@@ -51,6 +55,7 @@ impl Default for Compensation {
             optics: true,
             view: true,
             optics_from: None,
+            indirect_pool_mm: 0.0,
             options: FitOptions::default(),
         }
     }
@@ -81,7 +86,7 @@ pub fn fit_pixels(
     let mut fits = vec![PixelFit::default(); geometry.len()];
     let mut mask = vec![Reason::Undecodable; geometry.len()];
     let out = Outputs { fits: &mut fits, mask: &mut mask };
-    fit_pixels_into(merged, geometry, blur_px, tables, compensation, &|_| true, out, progress);
+    fit_pixels_into(merged, geometry, blur_px, tables, compensation, None, &|_| true, out, progress);
     (fits, mask)
 }
 
@@ -94,7 +99,9 @@ pub struct Outputs<'a> {
 /// [`fit_pixels`] of the pixels `chosen(i)` accepts, written into `out` (the others
 /// are left as they are; `progress` counts them too, so the calls over a partition of
 /// the pixels count each once only if each call is given only its share: it is given
-/// the chosen pixels' count per row).
+/// the chosen pixels' count per row). `given`: per pixel, indirect light per reading
+/// to remove (`PixelFit::indirect`'s unit, [`super::indirect::pool`]); a pixel without
+/// one is matched with `compensation.options` as they are.
 #[allow(clippy::too_many_arguments)]
 pub fn fit_pixels_into(
     merged: &Merged,
@@ -102,6 +109,7 @@ pub fn fit_pixels_into(
     blur_px: &[f64],
     tables: &[ScatterTable; 3],
     compensation: &Compensation,
+    given: Option<&[Option<[f32; 3]>]>,
     chosen: &(dyn Fn(usize) -> bool + Sync),
     out: Outputs<'_>,
     progress: &(dyn Fn(u64) + Sync),
@@ -109,7 +117,7 @@ pub fn fit_pixels_into(
     let p = tables[0].spec().stripes.period_px();
     let (full, stripes) = stage_images(merged, p);
     let images: Vec<&[[f32; 3]]> = std::iter::once(full).chain(stripes).collect();
-    let inputs = Inputs { merged, images: &images, blur_px, compensation, geometry };
+    let inputs = Inputs { merged, images: &images, blur_px, compensation, geometry, given };
     let width = (merged.width as usize).max(1);
     // Row by row into the output, allocated once: each thread keeps its fitters'
     // buffers, the progress bar moves per row.
@@ -151,6 +159,8 @@ struct Inputs<'a> {
     compensation: &'a Compensation,
     /// Every pixel's geometry (a pixel's footprint comes from its neighbours' columns).
     geometry: &'a [Option<PixelGeometry>],
+    /// Per pixel, indirect light per reading to remove, if pooled.
+    given: Option<&'a [Option<[f32; 3]>]>,
 }
 
 /// A thread's reusable buffers: one fitter per channel table, one profile.
@@ -198,7 +208,8 @@ fn fit_one(
     inputs: &Inputs<'_>,
     scratch: &mut Scratch<'_>,
 ) -> (PixelFit, Reason) {
-    let Inputs { merged, images, blur_px, compensation, geometry } = *inputs;
+    let Inputs { merged, images, blur_px, compensation, geometry, given } = *inputs;
+    let given = given.and_then(|g| g[i]);
     if merged.non_finite[i] {
         return (PixelFit::default(), Reason::NonFinite);
     }
@@ -237,7 +248,11 @@ fn fit_one(
         // at the same accuracy (measured on the default capture).
         let input =
             ProfileInput { pixel, rd, pitch_mm: pitch, profile, column_px: Some(g.column_px), blur_px };
-        let Ok(result) = fitters[c].fit(&input, &compensation.options) else {
+        let mut options = compensation.options;
+        if let Some(given) = given {
+            options.indirect = Indirect::Given { per_reading: f64::from(given[c]) * per_irradiance };
+        }
+        let Ok(result) = fitters[c].fit(&input, &options) else {
             return (PixelFit::default(), Reason::NoEstimate);
         };
         let Some(e) = result.estimate else {

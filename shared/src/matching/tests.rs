@@ -708,3 +708,56 @@ fn a_pixels_area_taken_for_a_point_reads_as_translucency_and_a_bad_footprint_is_
     let f = at(PixelFootprint { along_x_px: 20.0, along_y_px: 0.0 });
     assert!(f.estimate.is_none_or(|e| e.ld_mm.is_finite()), "{:?}", f.flags);
 }
+
+/// Pooling the indirect light over neighbours needs each pixel's estimate unclamped:
+/// on noisy translucent profiles with no indirect light, [`Indirect::Free`]'s estimates
+/// average near zero, while the clamped [`Indirect::Harmonics`] ones average well above
+/// it (the bias a pool of them would inherit).
+#[test]
+fn free_indirect_estimates_average_to_zero_where_clamped_ones_do_not() {
+    let truth = Medium::from_rd_ld(0.5, 3.5, 1.3).unwrap();
+    let clean = synthesize_profile(&truth, &StripePattern::default(), 13.3, 0.2).unwrap();
+    let mean = clean.iter().sum::<f64>() / 40.0;
+    let peak = clean.iter().cloned().fold(0.0, f64::max);
+    let mut rng = XorShift::new(0x2545_f491_4f6c_dd1d);
+    let (mut free, mut clamped) = (0.0, 0.0);
+    let draws = 400;
+    for _ in 0..draws {
+        let profile: alloc::vec::Vec<f64> = clean.iter().map(|v| v + 0.02 * peak * rng.gaussian()).collect();
+        let with = |indirect| {
+            let options = FitOptions { indirect, ..FitOptions::default() };
+            fit_with(Channel::R, 0.5, 0.2, &profile, Some(13.3), &options).indirect
+        };
+        free += with(Indirect::Free) / mean;
+        clamped += with(Indirect::Harmonics) / mean;
+    }
+    let (free, clamped) = (free / draws as f64, clamped / draws as f64);
+    std::println!(
+        "2 % noise, no indirect: mean estimate free {free:.4}, clamped {clamped:.4} of the mean reading"
+    );
+    assert!(free.abs() < 0.01, "free {free}");
+    assert!(clamped > 3.0 * free.abs() && clamped > 0.01, "clamped {clamped} vs free {free}");
+}
+
+/// A given indirect light is subtracted before the match: 10 % of the mean reading
+/// given exactly is as good as none at all; given as more than the light, nothing is
+/// subtracted and the fit says so.
+#[test]
+fn given_indirect_light_is_removed_before_the_match() {
+    let truth = Medium::from_rd_ld(0.45, 2.0, 1.3).unwrap();
+    let clean = synthesize_profile(&truth, &StripePattern::default(), 7.0, 0.25).unwrap();
+    let b = 0.1 * clean.iter().sum::<f64>() / 40.0;
+    let lit: alloc::vec::Vec<f64> = clean.iter().map(|v| v + b).collect();
+    let given = FitOptions { indirect: Indirect::Given { per_reading: b }, ..FitOptions::default() };
+    let f = fit_with(Channel::R, 0.45, 0.25, &lit, Some(7.0), &given);
+    assert!(rel(f.estimate.unwrap().ld_mm, 2.0) < 0.01, "{f:?}");
+    assert!(rel(f.indirect, b) < 1e-9, "reported {} vs {b}", f.indirect);
+    let too_much =
+        FitOptions { indirect: Indirect::Given { per_reading: 20.0 * b }, ..FitOptions::default() };
+    let f = fit_with(Channel::R, 0.45, 0.25, &lit, Some(7.0), &too_much);
+    assert!(f.flags.contains(FitFlags::INDIRECT_DOMINATES) && f.indirect == 0.0, "{f:?}");
+    let nan = FitOptions { indirect: Indirect::Given { per_reading: f64::NAN }, ..FitOptions::default() };
+    assert!(
+        fit_with(Channel::R, 0.45, 0.25, &lit, Some(7.0), &nan).flags.contains(FitFlags::NON_FINITE_INPUT)
+    );
+}
