@@ -176,7 +176,12 @@ struct PixelStage<'a> {
 
 impl PixelStage<'_> {
     /// Fits every pixel (with `given` indirect light per pixel, if pooled), timing the
-    /// tables and the fit under names ending in `pass`.
+    /// tables and the fit under names ending in `pass`. Against what the camera records
+    /// from each pixel's angle (a model with exit bands, unless `compensation.view` is
+    /// off) the pixels are grouped by the fit's view node of their `cos_camera`
+    /// (`model::toward::FIT_NODES`), each group matched against tables toward its
+    /// centre, built one group at a time (a group's three tables are as large as the
+    /// exitance's, so the memory stays that of one set); else one group, the model's.
     fn fit(
         &self,
         compensation: &Compensation,
@@ -185,54 +190,18 @@ impl PixelStage<'_> {
         progress: &dyn Progress,
         timings: &mut Vec<(String, f64)>,
     ) -> Result<(Vec<PixelFit>, Vec<Reason>)> {
-        if compensation.view && toward::resolves_views(self.model) {
-            return self.fit_toward_the_camera(compensation, given, pass, progress, timings);
-        }
-        progress.stage("lookup tables", 1);
-        let start = Instant::now();
-        let tables = crate::tables::build_channels_cached(self.stripes, self.eta, self.model)?;
-        timings.push((format!("lookup tables (3 channels){pass}"), start.elapsed().as_secs_f64()));
-        progress.stage(&format!("fitting pixels{pass}"), self.geometry.len() as u64);
-        let start = Instant::now();
-        let mut fits = vec![PixelFit::default(); self.geometry.len()];
-        let mut mask = vec![Reason::Undecodable; self.geometry.len()];
-        let out = pixels::Outputs { fits: &mut fits, mask: &mut mask };
-        let (merged, geometry, blur_px) = (self.merged, self.geometry, self.blur_px);
-        pixels::fit_pixels_into(
-            merged,
-            geometry,
-            blur_px,
-            &tables,
-            compensation,
-            given,
-            &|_| true,
-            out,
-            &|n| progress.advance(n),
-        );
-        timings.push((format!("per-pixel fit{pass}"), start.elapsed().as_secs_f64()));
-        Ok((fits, mask))
-    }
-
-    /// The per-pixel stage against what the camera records from each pixel's angle: the
-    /// pixels grouped by the fit's view node of their `cos_camera`
-    /// (`model::toward::FIT_NODES`, one per exit band), each group matched against tables
-    /// toward its centre, built one group at a time (a group's three tables are as large
-    /// as the exitance's, so the memory stays that of one set).
-    fn fit_toward_the_camera(
-        &self,
-        compensation: &Compensation,
-        given: Option<&[Option<[f32; 3]>]>,
-        pass: &str,
-        progress: &dyn Progress,
-        timings: &mut Vec<(String, f64)>,
-    ) -> Result<(Vec<PixelFit>, Vec<Reason>)> {
-        let (geometry, nodes) = (self.geometry, toward::FIT_NODES);
-        let node_of: Vec<Option<usize>> =
-            geometry.iter().map(|g| g.as_ref().map(|g| toward::node(g.cos_camera, nodes))).collect();
+        let geometry = self.geometry;
+        let views = compensation.view && toward::resolves_views(self.model);
+        let nodes = if views { toward::FIT_NODES } else { 1 };
+        let node_of: Vec<Option<usize>> = geometry
+            .iter()
+            .map(|g| g.as_ref().map(|g| if views { toward::node(g.cos_camera, nodes) } else { 0 }))
+            .collect();
         let mut fits = vec![PixelFit::default(); geometry.len()];
         let mut mask = vec![Reason::Undecodable; geometry.len()];
         let (mut table_s, mut fit_s) = (0.0, 0.0);
-        progress.stage(&format!("fitting pixels (tables per view angle){pass}"), geometry.len() as u64);
+        let angles = if views { " (tables per view angle)" } else { "" };
+        progress.stage(&format!("fitting pixels{angles}{pass}"), geometry.len() as u64);
         // Pixels without geometry are written as such by any group's pass: the first.
         let first = node_of.iter().flatten().min().copied().unwrap_or(0);
         for node in 0..nodes {
@@ -241,7 +210,7 @@ impl PixelStage<'_> {
                 continue;
             }
             let start = Instant::now();
-            let model = toward::toward_node(self.model, node, nodes);
+            let model = if views { toward::toward_node(self.model, node, nodes) } else { self.model };
             let tables = crate::tables::build_channels_cached(self.stripes, self.eta, model)?;
             table_s += start.elapsed().as_secs_f64();
             let start = Instant::now();
@@ -260,8 +229,8 @@ impl PixelStage<'_> {
             );
             fit_s += start.elapsed().as_secs_f64();
         }
-        let groups = format!("3 channels per view group, {nodes} groups at most");
-        timings.push((format!("lookup tables ({groups}){pass}"), table_s));
+        let groups = if views { format!(" per view group, {nodes} groups at most") } else { String::new() };
+        timings.push((format!("lookup tables (3 channels{groups}){pass}"), table_s));
         timings.push((format!("per-pixel fit{pass}"), fit_s));
         Ok((fits, mask))
     }
