@@ -38,7 +38,7 @@ pub struct Compensation {
     /// Optics to take instead of the capture's record (`--optics RIG`).
     pub optics_from: Option<super::optics::RigOptics>,
     /// With `options.indirect` the free offset (`Indirect::Harmonics`): pool the
-    /// indirect light over this radius of skin, mm ([`super::indirect`]); 0: each
+    /// indirect light over this radius of skin, mm (`fit::indirect`); 0: each
     /// pixel's own offset, as fits did before.
     pub indirect_pool_mm: f64,
     /// The core's fit options (indirect handling among them).
@@ -100,7 +100,7 @@ pub struct Outputs<'a> {
 /// are left as they are; `progress` counts them too, so the calls over a partition of
 /// the pixels count each once only if each call is given only its share: it is given
 /// the chosen pixels' count per row). `given`: per pixel, indirect light per reading
-/// to remove (`PixelFit::indirect`'s unit, [`super::indirect::pool`]); a pixel without
+/// to remove (`PixelFit::indirect`'s unit, `fit::indirect::pool`); a pixel without
 /// one is matched with `compensation.options` as they are.
 #[allow(clippy::too_many_arguments)]
 pub fn fit_pixels_into(
