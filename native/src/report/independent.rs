@@ -133,9 +133,10 @@ pub fn independent_renderer(r: &mut Report, quick: bool) -> Result<()> {
          it biases the fit (red: compare the 256 and 1024 samples rows). Variants: the \
          Monte Carlo tables toward the camera over each pixel's area (the default), as a \
          point at the pixel's centre (`--point-pixels`), the exitance (`--exitance`), and \
-         the dipole. The renderer puts no inter-reflection in these scenes, so the indirect \
-         light the fit removes (its median share of the mean stripe reading) is model error \
-         absorbed by the per-pixel offset.\n"
+         the dipole; and the default's indirect light pooled over 5 mm of skin \
+         (`--indirect-pool-mm 5`) or not removed (`--no-indirect`). The renderer puts no \
+         inter-reflection in these scenes, so the indirect light the fit removes (its median \
+         share of the mean stripe reading) is model error or noise absorbed by the offset.\n"
     );
     let python = tools().join(".venv/bin/python");
     if !python.is_file() {
@@ -150,8 +151,15 @@ pub fn independent_renderer(r: &mut Report, quick: bool) -> Result<()> {
     let mc = resolve(ModelKind::Mc, 1.0, &())?;
     let point = Compensation { pixel_area: false, ..Compensation::default() };
     let exitance = Compensation { view: false, ..Compensation::default() };
-    let variants: [(&str, dipolar_core::Model, Compensation); 4] = [
+    let pooled = Compensation { indirect_pool_mm: 5.0, ..Compensation::default() };
+    let no_indirect = Compensation {
+        options: dipolar_core::FitOptions { indirect: dipolar_core::Indirect::Off, ..Default::default() },
+        ..Compensation::default()
+    };
+    let variants: [(&str, dipolar_core::Model, Compensation); 6] = [
         ("Monte Carlo toward the camera, over the pixel", mc, Compensation::default()),
+        ("the same, indirect light pooled over 5 mm", mc, pooled),
+        ("the same, no indirect light removed", mc, no_indirect),
         ("the same as points", mc, point),
         ("Monte Carlo exitance", mc, exitance),
         ("dipole", dipolar_core::Model::Dipole, Compensation::default()),
