@@ -914,3 +914,15 @@ fn measure_optics_from_target_captures_into_a_rig_the_fit_takes() {
         written
     );
 }
+
+#[test]
+fn fit_rejects_a_negative_pool_radius_before_reading_anything() {
+    let out = std::env::temp_dir().join(format!("dipolar-pool-{}", std::process::id()));
+    let o = dipolar(&["fit", "no-such-capture", "--out", out.to_str().unwrap(), "--indirect-pool-mm=-1"], "");
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--indirect-pool-mm -1") && err.contains("0 or more"), "{err}");
+    assert!(!out.exists(), "nothing written");
+    let o = dipolar(&["fit", "no-such-capture", "--out", "x", "--indirect-pool-mm", "5", "--no-indirect"], "");
+    assert_eq!(o.status.code(), Some(2), "pooling what is not removed: a usage error");
+}

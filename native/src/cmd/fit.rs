@@ -232,7 +232,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     outln!("time per stage:");
     for (stage, seconds) in &face.timings {
         outln!("  {stage:38} {seconds:8.2} s");
-        if stage == "per-pixel fit" && face.stream_input_s > 0.0 {
+        if stage.starts_with("per-pixel fit") && face.stream_input_s > 0.0 {
             outln!(
                 "    ({:.1}x the {:.3} s it takes to read its input once)",
                 seconds / face.stream_input_s,

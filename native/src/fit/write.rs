@@ -153,7 +153,8 @@ fn report(
 
 /// The per-pixel stage against its floor, streaming its input once.
 fn speed(face: &Face) -> serde_json::Value {
-    let stage = face.timings.iter().find(|(s, _)| s == "per-pixel fit").map_or(0.0, |t| t.1);
+    // Both passes when the indirect light is pooled ("per-pixel fit (1 of 2: ...)").
+    let stage: f64 = face.timings.iter().filter(|(s, _)| s.starts_with("per-pixel fit")).map(|t| t.1).sum();
     let pixels = face.geometry.iter().filter(|g| g.is_some()).count();
     json!({
         "stage_s": stage,
