@@ -923,6 +923,7 @@ fn fit_rejects_a_negative_pool_radius_before_reading_anything() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("--indirect-pool-mm -1") && err.contains("0 or more"), "{err}");
     assert!(!out.exists(), "nothing written");
-    let o = dipolar(&["fit", "no-such-capture", "--out", "x", "--indirect-pool-mm", "5", "--no-indirect"], "");
+    let o =
+        dipolar(&["fit", "no-such-capture", "--out", "x", "--indirect-pool-mm", "5", "--no-indirect"], "");
     assert_eq!(o.status.code(), Some(2), "pooling what is not removed: a usage error");
 }
