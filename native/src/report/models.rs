@@ -176,7 +176,7 @@ fn toward_the_camera(r: &mut Report, mc: Model, quick: bool) -> Result<()> {
          medium as a camera at angle theta to the normal records them (the table toward the \
          simulator's nearest view node: {RENDER_NODES} nodes uniform in cos^2), fitted with the \
          exitance's tables and with the fit's tables toward the pixel's view group ({FIT_NODES} \
-         groups, one per band; what `dipolar fit --model mc` does, `--exitance` the other); \
+         groups, the simulator's nodes; what `dipolar fit --model mc` does, `--exitance` the other); \
          median relative `ld` error over four phases, R / G / B, pitch 0.3 mm, eta 1.3.\n\n\
          | medium | theta | exitance tables: ld | sigma_a | tables toward the camera: ld | sigma_a |\n\
          |---|---|---|---|---|---|"
