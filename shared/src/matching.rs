@@ -321,7 +321,7 @@ impl<'t> ProfileFitter<'t> {
             // As for the harmonics: normalised readings p / sum = kappa m + b / sum.
             let mut indirect = given;
             if matches!(options.indirect, Indirect::Harmonics | Indirect::Free) {
-                let b = (1.0 - scale) / p as f64 * sum;
+                let b = offset_from_scale(scale, sum, p);
                 let free = options.indirect == Indirect::Free;
                 if scale < MIN_MODULATED_FRACTION {
                     flags |= FitFlags::INDIRECT_DOMINATES;
@@ -370,7 +370,7 @@ impl<'t> ProfileFitter<'t> {
         match options.indirect {
             Indirect::Off | Indirect::Given { .. } => {}
             Indirect::Free => {
-                let b = (1.0 - best.scale) / p as f64 * sum;
+                let b = offset_from_scale(best.scale, sum, p);
                 if best.scale < MIN_MODULATED_FRACTION {
                     flags |= FitFlags::INDIRECT_DOMINATES;
                 } else if b.is_finite() {
@@ -378,8 +378,7 @@ impl<'t> ProfileFitter<'t> {
                 }
             }
             Indirect::Harmonics => {
-                // Normalised readings p / sum = kappa m + b / sum, and they sum to 1.
-                let b = (1.0 - best.scale) / p as f64 * sum;
+                let b = offset_from_scale(best.scale, sum, p);
                 if best.scale < MIN_MODULATED_FRACTION {
                     // Under 5 % of the light would be the stripes' own: not a fit to trust.
                     flags |= FitFlags::INDIRECT_DOMINATES;
@@ -413,6 +412,12 @@ impl<'t> ProfileFitter<'t> {
         }
         Ok(matcher.finish(best, input, indirect * magnitude, column, flags))
     }
+}
+
+/// The constant `b` per reading a free-offset match implies: normalised readings
+/// `p / sum = kappa m + b / sum` sum to 1, and the shape `m` to 1, so `P b = (1 - kappa) sum`.
+fn offset_from_scale(kappa: f64, sum: f64, p: usize) -> f64 {
+    (1.0 - kappa) / p as f64 * sum
 }
 
 /// Nayar-style `b` from the minima: `(min p - S' m_min) / (1 - P m_min)`.

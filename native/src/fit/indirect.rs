@@ -80,20 +80,17 @@ pub fn pool(
                 (0, 1, (1.0 - fx) * fy),
                 (1, 1, fx * fy),
             ];
-            let near: Vec<([f32; 3], f64)> = corners
-                .iter()
-                .filter(|(dx, _, _)| gx + dx < nx)
-                .filter_map(|&(dx, dy, w)| {
-                    nodes.get((gy + dy) * nx + gx + dx).copied().flatten().map(|v| (v, w))
-                })
-                .collect();
-            let total: f64 = near.iter().map(|(_, w)| w).sum();
-            let weight = |w: f64| if total > 1e-9 { w } else { 1.0 };
-            let mut sum = [0.0f64; 3];
-            for &(v, w) in &near {
-                (0..3).for_each(|c| sum[c] += weight(w) * f64::from(v[c]));
+            let (mut sum, mut weight, mut plain, mut count) = ([0.0f64; 3], 0.0, [0.0f64; 3], 0.0);
+            for (dx, dy, w) in corners {
+                let node = if gx + dx < nx { nodes.get((gy + dy) * nx + gx + dx) } else { None };
+                let Some(Some(v)) = node else { continue };
+                for c in 0..3 {
+                    sum[c] += w * f64::from(v[c]);
+                    plain[c] += f64::from(v[c]);
+                }
+                (weight, count) = (weight + w, count + 1.0);
             }
-            let weight: f64 = near.iter().map(|&(_, w)| weight(w)).sum();
+            let (sum, weight) = if weight > 1e-9 { (sum, weight) } else { (plain, count) };
             (weight > 0.0).then(|| sum.map(|s| (s / weight) as f32))
         })
         .collect()

@@ -214,7 +214,7 @@ fn second_order([_, slope, curvature]: [f64; 3], node: &Node, e: DVec3, d: f64) 
 /// ([`patch_mean_exact`]); farther, by the midpoint rule on `n x n` pieces no wider than
 /// a third of the gap or of `z_r` (`Rd` is smooth on the scale of `z_r` away from its
 /// source, and on the scale of the distance to it near it).
-pub fn patch_mean(m: &Medium, patch: &Node, x_o: DVec3) -> f64 {
+fn patch_mean(m: &Medium, patch: &Node, x_o: DVec3) -> f64 {
     let h = patch.area_mm2.sqrt();
     let gap = (nearest_on_patch(patch, x_o) - x_o).length();
     if gap < EXACT_GAP * h {
@@ -268,7 +268,7 @@ const EDGE_NODES: usize = 3;
 /// `phi` the integrand steepens as `h -> 0`); split at `t = 0`, by Gauss-Legendre.
 /// Nothing is sampled at `x_o` itself, so `Rd`'s peak (or spike) is never aliased by
 /// where a pixel centre falls within a patch.
-pub fn patch_mean_exact(m: &Medium, patch: &Node, x_o: DVec3) -> f64 {
+fn patch_mean_exact(m: &Medium, patch: &Node, x_o: DVec3) -> f64 {
     static RULE: std::sync::LazyLock<Vec<(f64, f64)>> =
         std::sync::LazyLock::new(|| dipolar_core::quadrature::gauss_legendre(EDGE_NODES));
     let (tu, tv) = (patch.tangent_u_mm, patch.tangent_v_mm);

@@ -214,3 +214,13 @@ fn version_1_files_still_read() {
     assert!(back.toward(1.0).is_none());
     assert_eq!(back.spec(), t.spec());
 }
+
+/// The shipped table toward any angle, ends continued linearly included, still has
+/// totals that fall with `u` (what inverting `rd` to an albedo relies on).
+#[test]
+fn toward_every_angle_the_totals_still_fall() {
+    let t = McTable::parse(crate::transport::SHIPPED_MC_TABLE).unwrap();
+    for mu2 in [1e-6, 0.01, 0.03, 0.0625, 0.5, 0.9375, 0.97, 0.99, 1.0] {
+        assert!(t.toward(libm::sqrt(mu2)).unwrap().totals_fall(), "cos^2 {mu2}");
+    }
+}
