@@ -386,7 +386,7 @@ fn simulate_writes_a_capture_that_checks_and_tampering_is_caught() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(
         stdout(&o)
-            .contains("valid dipolar-capture/3 capture (simulated), 148 frames + 2 standard, 8 truth maps")
+            .contains("valid dipolar-capture/4 capture (simulated), 148 frames + 2 standard, 8 truth maps")
     );
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("capture.json")).unwrap()).unwrap();
@@ -851,14 +851,18 @@ fn measure_optics_from_target_captures_into_a_rig_the_fit_takes() {
         assert!(text.contains(needle), "{needle}: {text}");
     }
     let written: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&rig).unwrap()).unwrap();
-    assert_eq!(written["format"], "dipolar-rig/3");
-    // Declared: both lenses in focus at 600 mm with 10 mm pupils, 30 % and 20 % corners.
+    assert_eq!(written["format"], "dipolar-rig/4");
+    // Declared: both lenses in focus at 600 mm with 10 mm pupils; radial falloffs and
+    // brightness maps (how the flat field splits between the two devices is checked on
+    // their product, in fit::tests).
     for device in ["camera", "projector"] {
         let focus = written[device]["defocus"]["focus_mm"].as_f64().unwrap();
         assert!((focus - 600.0).abs() < 30.0, "{device} focus {focus}: {text}");
+        let map = &written[device]["falloff"]["map"];
+        assert_eq!(map["columns"], 16, "{device}: {text}");
+        assert_eq!(map["values"].as_array().map(Vec::len), Some(16 * 12), "{device}");
     }
-    let corner = |d: &str| written[d]["falloff"]["corner"].as_f64().unwrap();
-    assert!((corner("projector") - 0.3).abs() < 0.05 && (corner("camera") - 0.2).abs() < 0.05, "{text}");
+    assert!(text.contains("brightness maps: projector 16 x 12 nodes"), "{text}");
 
     // The face through the same rig, fitted with the measured optics.
     let scene = example_at_160(&dir, "optics");

@@ -70,7 +70,7 @@ fn a_corpus_of_broken_captures_ends_cleanly_and_keeps_earlier_faces() {
         );
     }
     type Edit<'a> = &'a dyn Fn(&mut serde_json::Value);
-    let edits: [(&str, Edit, &str); 13] = [
+    let edits: [(&str, Edit, &str); 16] = [
         ("exposures of the wrong type", &|m| m["exposures"] = "one".into(), "capture.json"),
         ("unknown field", &|m| m["colour"] = "blue".into(), "capture.json"),
         (
@@ -123,6 +123,28 @@ fn a_corpus_of_broken_captures_ends_cleanly_and_keeps_earlier_faces() {
                 m["camera"]["defocus"] = serde_json::json!({"floor_px": 0.5});
             },
             "dipolar-capture/3",
+        ),
+        (
+            "a brightness map in a version 3 manifest",
+            &|m| {
+                m["format"] = "dipolar-capture/3".into();
+                m["projector"]["falloff"] = serde_json::json!({"corner": 0.1, "map": {"columns": 2, "rows": 2, "values": [1, 1, 1, 1]}});
+            },
+            "dipolar-capture/4",
+        ),
+        (
+            "a brightness map with fewer values than nodes",
+            &|m| {
+                m["camera"]["falloff"] = serde_json::json!({"corner": 0.1, "map": {"columns": 3, "rows": 2, "values": [1, 1, 1, 1]}});
+            },
+            "falloff.map",
+        ),
+        (
+            "a brightness map that is dark at a node",
+            &|m| {
+                m["projector"]["falloff"] = serde_json::json!({"corner": 0.0, "map": {"columns": 2, "rows": 2, "values": [1, 0, 1, 1]}});
+            },
+            "falloff.map",
         ),
     ];
     for (name, edit, names) in edits {

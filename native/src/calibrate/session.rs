@@ -1,5 +1,5 @@
 //! A calibration session: views of the board, recorded through the capture loop's
-//! camera and projector, solved into a rig file (`dipolar-rig/3`).
+//! camera and projector, solved into a rig file (`dipolar-rig/4`).
 
 use super::views::{self, View};
 use super::{Calibration, Intrinsics, Pose, calibrate, relative_pose};

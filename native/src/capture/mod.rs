@@ -1,4 +1,4 @@
-//! The capture directory (`dipolar-capture/3`, `docs/capture-format.md`): what a
+//! The capture directory (`dipolar-capture/4`, `docs/capture-format.md`): what a
 //! capture, real or simulated, leaves for the fit. A manifest (`capture.json`) with the
 //! rig's calibration, the pattern sequence, exposures, black levels and a checksum per
 //! file, and the frames: linear, one file per pattern and exposure. The simulator adds
@@ -39,7 +39,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The format version this build writes (and reads).
-pub const FORMAT: &str = "dipolar-capture/3";
+pub const FORMAT: &str = "dipolar-capture/4";
+/// The third version, still read: defocus and a radial falloff, no brightness map.
+pub const FORMAT_V3: &str = "dipolar-capture/3";
 /// The second version, still read: lenses, no defocus.
 pub const FORMAT_V2: &str = "dipolar-capture/2";
 /// The first version, still read: pinholes without a lens.
@@ -109,7 +111,7 @@ pub struct CameraCalibration {
     /// The lens's blur (version 3; none: sharp, or not known).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub defocus: Option<DefocusRecord>,
-    /// Brightness across the image (version 3; none: uniform, or not known).
+    /// Brightness across the image (version 3, its map version 4; none: uniform, or not known).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub falloff: Option<FalloffRecord>,
 }
@@ -124,7 +126,7 @@ pub struct ProjectorCalibration {
     /// The lens's blur (version 3; none: sharp, or not known).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub defocus: Option<DefocusRecord>,
-    /// Brightness across the image (version 3; none: uniform, or not known).
+    /// Brightness across the image (version 3, its map version 4; none: uniform, or not known).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub falloff: Option<FalloffRecord>,
 }
@@ -161,8 +163,9 @@ impl DefocusRecord {
 }
 
 /// Brightness across an image as the capture and rig files record it: the radial model
-/// of `dipolar_core::camera::falloff` (a projector's falloff, a camera's vignetting).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// of `dipolar_core::camera::falloff` (a projector's falloff, a camera's vignetting),
+/// times an optional grid for what is not radial (version 4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FalloffRecord {
     /// Fraction of the light lost at the image's farthest corner, 0 to 0.95.
@@ -170,17 +173,52 @@ pub struct FalloffRecord {
     /// With the natural `cos^4` falloff on top (a camera lens).
     #[serde(default)]
     pub natural: bool,
+    /// Relative brightness on a grid over the image, multiplying the radial model
+    /// (`dipolar_core::camera::falloff::BrightnessMap`; version 4).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub map: Option<BrightnessMapRecord>,
+}
+
+/// A [`dipolar_core::camera::falloff::BrightnessMap`] as the files record it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BrightnessMapRecord {
+    /// Nodes across the image (the first at its left edge, the last at its right).
+    pub columns: usize,
+    /// Nodes down the image (the first at its top edge).
+    pub rows: usize,
+    /// `columns * rows` relative brightnesses, row-major from the top row.
+    pub values: Vec<f64>,
 }
 
 impl FalloffRecord {
-    /// The record of `f`.
-    pub fn of(f: dipolar_core::camera::Falloff) -> Self {
-        Self { corner: f.corner, natural: f.natural }
+    /// The record of `f` (its map's values to 5 significant digits: a flat field is not
+    /// known better, and the files stay readable).
+    pub fn of(f: &dipolar_core::camera::Falloff) -> Self {
+        let round =
+            |v: f64| if v.is_finite() && v != 0.0 { format!("{v:.4e}").parse().unwrap_or(v) } else { v };
+        Self {
+            corner: f.corner,
+            natural: f.natural,
+            map: f.map.as_ref().map(|m| BrightnessMapRecord {
+                columns: m.columns,
+                rows: m.rows,
+                values: m.values.iter().map(|v| round(*v)).collect(),
+            }),
+        }
     }
 
     /// The model it records.
     pub fn falloff(&self) -> dipolar_core::camera::Falloff {
-        dipolar_core::camera::Falloff { corner: self.corner, natural: self.natural }
+        dipolar_core::camera::Falloff {
+            corner: self.corner,
+            natural: self.natural,
+            map: self.map.as_ref().map(|m| dipolar_core::camera::falloff::BrightnessMap {
+                columns: m.columns,
+                rows: m.rows,
+                values: m.values.clone(),
+            }),
+        }
     }
 }
 
@@ -296,9 +334,9 @@ pub fn validate_with(dir: &Path, contents: Contents) -> Result<Manifest> {
     let version: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
     match version.get("format").and_then(|f| f.as_str()) {
-        Some(FORMAT | FORMAT_V2 | FORMAT_V1) => {}
+        Some(FORMAT | FORMAT_V3 | FORMAT_V2 | FORMAT_V1) => {}
         Some(other) => bail!(
-            "{}: format \"{other}\": this build reads \"{FORMAT}\", \"{FORMAT_V2}\" and \"{FORMAT_V1}\"",
+            "{}: format \"{other}\": this build reads \"{FORMAT}\", \"{FORMAT_V3}\", \"{FORMAT_V2}\" and \"{FORMAT_V1}\"",
             path.display()
         ),
         None => bail!("{}: no \"format\" field", path.display()),
@@ -322,8 +360,16 @@ pub fn validate_with(dir: &Path, contents: Contents) -> Result<Manifest> {
         || m.projector.defocus.is_some()
         || m.camera.falloff.is_some()
         || m.projector.falloff.is_some();
-    if m.format != FORMAT && optics {
-        bail!("{}", at(&format!("defocus and falloff are {FORMAT} keys; this manifest says {}", m.format)));
+    if [FORMAT_V2, FORMAT_V1].contains(&m.format.as_str()) && optics {
+        bail!(
+            "{}",
+            at(&format!("defocus and falloff are {FORMAT_V3} keys; this manifest says {}", m.format))
+        );
+    }
+    let mapped =
+        [&m.camera.falloff, &m.projector.falloff].iter().any(|f| f.as_ref().is_some_and(|f| f.map.is_some()));
+    if m.format != FORMAT && mapped {
+        bail!("{}", at(&format!("a falloff's map is a {FORMAT} key; this manifest says {}", m.format)));
     }
     // The calibration is a rig file's: one set of checks for both.
     let rig = rig::Rig {

@@ -1,4 +1,4 @@
-//! The rig file (`dipolar-rig/3`, reading `dipolar-rig/2` and `dipolar-rig/1`; `docs/capture-format.md`): a camera-projector rig's
+//! The rig file (`dipolar-rig/4`, reading `dipolar-rig/3`, `dipolar-rig/2` and `dipolar-rig/1`; `docs/capture-format.md`): a camera-projector rig's
 //! calibration, exactly the fields a capture manifest embeds. `dipolar calibrate`
 //! writes one for a real rig; `dipolar scene FILE --rig OUT` writes a simulated rig's;
 //! `dipolar capture --rig FILE` reads one.
@@ -10,7 +10,9 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The rig format version.
-pub const RIG_FORMAT: &str = "dipolar-rig/3";
+pub const RIG_FORMAT: &str = "dipolar-rig/4";
+/// The third version, still read: defocus and a radial falloff, no brightness map.
+pub const RIG_FORMAT_V3: &str = "dipolar-rig/3";
 /// The second version, still read: lenses, no defocus.
 pub const RIG_FORMAT_V2: &str = "dipolar-rig/2";
 /// The first version, still read: pinholes without a lens.
@@ -20,7 +22,7 @@ pub const RIG_FORMAT_V1: &str = "dipolar-rig/1";
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Rig {
-    /// `dipolar-rig/3`.
+    /// `dipolar-rig/4`.
     pub format: String,
     /// The camera (its `bit_depth` is replaced by the pixel format's at capture).
     pub camera: CameraCalibration,
@@ -71,14 +73,14 @@ impl Rig {
                 black_level: s.camera.black_level,
                 channels: vec!["R".into(), "G".into(), "B".into()],
                 defocus: lens(s.camera.defocus()),
-                falloff: (s.effects.vignetting).then(|| super::FalloffRecord::of(s.camera.vignetting())),
+                falloff: (s.effects.vignetting).then(|| super::FalloffRecord::of(&s.camera.vignetting())),
             },
             projector: ProjectorCalibration {
                 pinhole: pinhole(&s.projector.view()),
                 black_level: if s.effects.projector_black { s.projector.black_level } else { 0.0 },
                 defocus: lens(s.projector.defocus()),
                 falloff: (s.effects.falloff && !s.projector.falloff().is_flat())
-                    .then(|| super::FalloffRecord::of(s.projector.falloff())),
+                    .then(|| super::FalloffRecord::of(&s.projector.falloff())),
             },
             reflectance_standard: s.capture.reflectance_standard,
             reflectance_standard_plane: Plane { point_mm: look_at.to_array(), normal: normal.to_array() },
@@ -102,9 +104,9 @@ impl Rig {
 
     /// What every reader relies on.
     pub fn check(&self) -> Result<()> {
-        if ![RIG_FORMAT, RIG_FORMAT_V2, RIG_FORMAT_V1].contains(&self.format.as_str()) {
+        if ![RIG_FORMAT, RIG_FORMAT_V3, RIG_FORMAT_V2, RIG_FORMAT_V1].contains(&self.format.as_str()) {
             bail!(
-                "format \"{}\": this build reads {RIG_FORMAT}, {RIG_FORMAT_V2} and {RIG_FORMAT_V1}",
+                "format \"{}\": this build reads {RIG_FORMAT}, {RIG_FORMAT_V3}, {RIG_FORMAT_V2} and {RIG_FORMAT_V1}",
                 self.format
             );
         }
@@ -113,12 +115,30 @@ impl Rig {
             ("projector", &self.projector.defocus, &self.projector.falloff),
         ];
         for (name, defocus, falloff) in optics {
-            if (defocus.is_some() || falloff.is_some()) && self.format != RIG_FORMAT {
-                bail!("{name}: defocus and falloff are {RIG_FORMAT} keys; this file says {}", self.format);
+            if (defocus.is_some() || falloff.is_some())
+                && [RIG_FORMAT_V2, RIG_FORMAT_V1].contains(&self.format.as_str())
+            {
+                bail!("{name}: defocus and falloff are {RIG_FORMAT_V3} keys; this file says {}", self.format);
+            }
+            if falloff.as_ref().is_some_and(|f| f.map.is_some()) && self.format != RIG_FORMAT {
+                bail!("{name}: falloff.map is a {RIG_FORMAT} key; this file says {}", self.format);
             }
             if let Some(f) = falloff
                 && !f.falloff().is_valid()
             {
+                if let Some(m) = f.map.as_ref().filter(|_| (0.0..=0.95).contains(&f.corner)) {
+                    let range = dipolar_core::camera::falloff::BrightnessMap::RANGE;
+                    bail!(
+                        "{name}.falloff.map ({} x {} nodes, {} values): 2 to {} nodes per axis, one value per node, \
+                         each from {} to {}",
+                        m.columns,
+                        m.rows,
+                        m.values.len(),
+                        dipolar_core::camera::falloff::BrightnessMap::MAX_NODES,
+                        range.start(),
+                        range.end()
+                    );
+                }
                 bail!(
                     "{name}.falloff.corner {}: the fraction of light lost at the corners, 0 to 0.95",
                     f.corner

@@ -1,5 +1,5 @@
 //! `dipolar calibrate`: camera and projector calibration from views of a checkerboard,
-//! written as a rig file (`dipolar-rig/3`) for `dipolar capture --rig`.
+//! written as a rig file (`dipolar-rig/4`) for `dipolar capture --rig`.
 
 use super::capture::{AravisCamera, Terminal};
 use crate::calibrate::session::{self, Board};

@@ -35,7 +35,7 @@ const PUBLISHED_S: f64 = 18.0;
     dipolar capture --resume capture --camera 127.0.0.1 --projector headless --patterns patterns\n  \
     dipolar capture --projector-list\n  \
     dipolar capture --camera 127.0.0.1 --rig rig.json --projector HDMI-1 --out capture\n\n\
-    The rig file (dipolar-rig/3) is the calibration; `dipolar scene SCENE --rig rig.json` writes a\n\
+    The rig file (dipolar-rig/4) is the calibration; `dipolar scene SCENE --rig rig.json` writes a\n\
     simulated rig's. With --projector headless, each pattern is announced on stdout as\n\
     `show FILE [red|green|blue]` for the software that drives the projector.")]
 pub struct Args {
@@ -62,7 +62,7 @@ pub struct Args {
     /// Finish an interrupted capture (its settings come from its journal).
     #[arg(long, value_name = "DIR")]
     resume: Option<PathBuf>,
-    /// The rig's calibration (dipolar-rig/3 JSON), for a new capture.
+    /// The rig's calibration (dipolar-rig/4 JSON), for a new capture.
     #[arg(long, value_name = "FILE", required_unless_present_any = ["resume", "projector_list"])]
     rig: Option<PathBuf>,
     #[command(flatten)]

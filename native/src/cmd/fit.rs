@@ -67,7 +67,7 @@ pub struct Args {
     /// stripes taken as sharp and light as uniform, to measure what modelling them buys.
     #[arg(long)]
     no_optics: bool,
-    /// Take the lenses' blur and the flat field from this rig file (`dipolar-rig/3`,
+    /// Take the lenses' blur and the flat field from this rig file (`dipolar-rig/4`,
     /// for example what `dipolar measure-optics` wrote) instead of what the capture
     /// records: for captures made before the rig's optics were measured.
     #[arg(long, value_name = "RIG", conflicts_with = "no_optics")]

@@ -11,7 +11,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Measure the rig's optics (each lens's blur against distance, the projector's
-/// brightness falloff and the camera's vignetting) from captures of a flat matte target,
+/// brightness falloff and the camera's vignetting: a radial model each, and a brightness
+/// map of 16 nodes across for what is not radial, such as a lamp's hot spot off the
+/// centre) from captures of a flat matte target,
 /// and write them into a rig file for `dipolar capture --rig` (and `dipolar fit
 /// --optics` for captures made before).
 ///
@@ -24,8 +26,10 @@ use std::process::ExitCode;
 /// background far behind, or a printed dark band): the camera's blur is measured there,
 /// under uniform light, and taken off the stripes' blur to leave the projector's. Two
 /// or more captures at different distances across the depth a face will stand in give
-/// each lens's depth of field; one gives a constant blur. The board's own brightness
-/// must be uniform.
+/// each lens's depth of field (one gives a constant blur), and separate the projector's
+/// brightness map from the camera's by parallax. The board's own brightness must be
+/// uniform, and it should fill the part of the image a face will: the maps beyond it are
+/// only their neighbours' continuation.
 ///
 /// The method: docs/method.md section 4, "Measuring the optics".
 #[derive(clap::Args, Debug)]
@@ -40,7 +44,7 @@ pub struct Args {
     /// The rig file to add the optics to (default: the rig the first capture records).
     #[arg(long)]
     rig: Option<PathBuf>,
-    /// The rig file to write (dipolar-rig/3; replaced atomically).
+    /// The rig file to write (dipolar-rig/4; replaced atomically).
     #[arg(long)]
     out: PathBuf,
     /// No progress bar.
@@ -145,8 +149,20 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         "flat field: projector {:.1} % dimmer at its corners, camera {:.1} % beyond its natural cos^4; rms misfit {:.2} %",
         100.0 * measured.projector_falloff.corner,
         100.0 * measured.camera_falloff.corner,
-        100.0 * measured.flat_rms
+        100.0 * measured.flat_rms_radial
     );
+    let span = |f: &dipolar_core::camera::Falloff| {
+        f.map.as_ref().map(|m| {
+            let (lo, hi) = m.values.iter().fold((f64::MAX, 0.0f64), |(a, b), v| (a.min(*v), b.max(*v)));
+            format!("{} x {} nodes, {lo:.3} to {hi:.3}", m.columns, m.rows)
+        })
+    };
+    if let (Some(p), Some(c)) = (span(&measured.projector_falloff), span(&measured.camera_falloff)) {
+        outln!(
+            "  beyond the radial models, brightness maps: projector {p}, camera {c}; rms misfit {:.2} %",
+            100.0 * measured.flat_rms
+        );
+    }
     rig.format = RIG_FORMAT.into();
     measured.optics().apply_to(&mut rig.camera, &mut rig.projector);
     rig.check().context("the measured optics do not make a valid rig file")?;

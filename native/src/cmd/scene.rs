@@ -30,7 +30,7 @@ pub struct Args {
     /// preview of the rig.
     #[arg(long, value_name = "FILE")]
     camera_png: Option<PathBuf>,
-    /// Also write the scene's rig as a rig file (dipolar-rig/3 JSON: camera and
+    /// Also write the scene's rig as a rig file (dipolar-rig/4 JSON: camera and
     /// projector calibration, reflectance standard), for `dipolar capture --rig`.
     #[arg(long, value_name = "FILE")]
     rig: Option<PathBuf>,

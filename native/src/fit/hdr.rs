@@ -186,7 +186,7 @@ pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool, flat_field: bool) -> 
         data.push(pattern.image);
     }
     // The camera's vignetting, per pixel (1 without a recorded one).
-    let vignetting: Option<Vec<f32>> = m.camera.falloff.filter(|_| flat_field).map(|f| {
+    let vignetting: Option<Vec<f32>> = m.camera.falloff.as_ref().filter(|_| flat_field).map(|f| {
         let (falloff, cam) = (f.falloff(), m.camera.pinhole.pinhole());
         (0..n)
             .map(|i| {
@@ -198,8 +198,9 @@ pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool, flat_field: bool) -> 
     if let Some(v) = &vignetting {
         standard.image.iter_mut().zip(v).for_each(|(p, v)| p.iter_mut().for_each(|x| *x /= v));
     }
-    let projector_falloff = m.projector.falloff.filter(|_| flat_field).map(|f| f.falloff());
-    let (gain, standard_reading) = standard_gain(m, &standard.image, &standard_saturated, projector_falloff)?;
+    let projector_falloff = m.projector.falloff.as_ref().filter(|_| flat_field).map(|f| f.falloff());
+    let (gain, standard_reading) =
+        standard_gain(m, &standard.image, &standard_saturated, projector_falloff.as_ref())?;
     // Less the projector's black image (its light where it shows black, over the share
     // `1 - b` of its range the patterns modulate), over the camera's gain: one pass per
     // image, the images in parallel.
@@ -235,7 +236,7 @@ fn standard_gain(
     m: &Manifest,
     standard: &[[f32; 3]],
     saturated: &[bool],
-    falloff: Option<dipolar_core::camera::Falloff>,
+    falloff: Option<&dipolar_core::camera::Falloff>,
 ) -> Result<([f64; 3], StandardReading)> {
     let cam = m.camera.pinhole.pinhole();
     let projector = DVec3::from(m.projector.pinhole.position_mm);

@@ -5,6 +5,7 @@
 //! face directory (`docs/face-format.md`).
 
 pub mod decode;
+pub mod flat_map;
 pub mod geometry;
 pub mod glb;
 pub mod hdr;
@@ -74,7 +75,7 @@ pub fn fit_capture(
     lap("verify (checksums, sizes, order)", &mut timings);
     progress.stage("loading and merging exposures", 1);
     let mut manifest = manifest;
-    if let Some(optics) = compensation.optics_from {
+    if let Some(optics) = &compensation.optics_from {
         optics.apply(&mut manifest);
     }
     let mut merged: Merged = hdr::load_and_merge(dir, &manifest, compensation.hdr, compensation.optics)?;
@@ -96,9 +97,9 @@ pub fn fit_capture(
     let camera = manifest.camera.pinhole.pinhole();
     let projector = manifest.projector.pinhole.pinhole();
     let mut geometry = geometry::triangulate(&camera, &projector, sequence.stripes.orientation(), &columns);
-    if let (true, Some(falloff)) = (compensation.optics, manifest.projector.falloff) {
+    if let (true, Some(falloff)) = (compensation.optics, &manifest.projector.falloff) {
         // The projector's falloff where it lit each point: part of the irradiance.
-        optics::dim_by_falloff(&mut geometry, &projector, falloff.falloff());
+        optics::dim_by_falloff(&mut geometry, &projector, &falloff.falloff());
     }
     lap("geometry", &mut timings);
     let blur_px = optics::line_spread(
@@ -126,7 +127,7 @@ pub fn fit_capture(
             // Each pixel's own estimate, unclamped; their median over the pool; every
             // pixel matched again with it given.
             let options = FitOptions { indirect: Indirect::Free, ..compensation.options };
-            let free = Compensation { options, ..*compensation };
+            let free = Compensation { options, ..compensation.clone() };
             let (first, first_mask) =
                 pixels.fit(&free, None, " (1 of 2: each pixel's indirect light)", progress, &mut timings)?;
             let start = Instant::now();

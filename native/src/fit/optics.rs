@@ -22,7 +22,7 @@ use dipolar_core::camera::{Defocus, Falloff, Pinhole};
 
 /// A rig's optics taken instead of those a capture records (`dipolar fit --optics RIG`:
 /// optics measured after the capture, `dipolar measure-optics`).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct RigOptics {
     pub camera_defocus: Option<Defocus>,
     pub camera_falloff: Option<Falloff>,
@@ -50,9 +50,9 @@ impl RigOptics {
     /// their own.
     pub fn apply_to(&self, camera: &mut CameraCalibration, projector: &mut ProjectorCalibration) {
         camera.defocus = self.camera_defocus.map(DefocusRecord::of);
-        camera.falloff = self.camera_falloff.map(FalloffRecord::of);
+        camera.falloff = self.camera_falloff.as_ref().map(FalloffRecord::of);
         projector.defocus = self.projector_defocus.map(DefocusRecord::of);
-        projector.falloff = self.projector_falloff.map(FalloffRecord::of);
+        projector.falloff = self.projector_falloff.as_ref().map(FalloffRecord::of);
     }
 }
 
@@ -130,7 +130,7 @@ pub fn column_steps(
 /// Multiplies each pixel's irradiance by the projector's relative brightness where it
 /// lit the pixel's point (the point projected into the projector; unchanged where it
 /// projects nowhere).
-pub fn dim_by_falloff(geometry: &mut [Option<PixelGeometry>], projector: &Pinhole, falloff: Falloff) {
+pub fn dim_by_falloff(geometry: &mut [Option<PixelGeometry>], projector: &Pinhole, falloff: &Falloff) {
     for g in geometry.iter_mut().flatten() {
         if let Some(q) = projector.project(g.position_mm) {
             g.irradiance *= falloff.relative(projector, q);

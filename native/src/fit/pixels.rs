@@ -16,7 +16,7 @@ pub const MIN_COSINE: f64 = 0.25;
 pub use dipolar_face::Reason;
 
 /// What compensations the fit applies (each can be switched off to measure what it buys).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Compensation {
     /// Divide by `cos(theta) / d^2` (off: by `1 / d^2`, as if facing the projector).
     pub cosine: bool,

@@ -11,14 +11,15 @@
 //!   camera's part, known from the edges, taken off;
 //! - *the flat field* from the fully lit image over the irradiance the geometry gives:
 //!   `reading / E = s B_p(q) B_c(x)` (`dipolar_core::camera::falloff`), the projector's
-//!   corner loss and the camera's (on its natural `cos^4`) found by a grid search.
+//!   corner loss and the camera's (on its natural `cos^4`) found by a grid search, then
+//!   what that radial model leaves as a coarse map per device (`flat_map.rs`).
 //!
 //! Each lens's thin-lens model is fitted over the distances measured
 //! (`dipolar_core::camera::measure::fit_thin_lens`), so captures at two or more depths
 //! across the range a face will stand in give its depth of field.
 
 use super::geometry::{self, PixelGeometry};
-use super::{decode, hdr, optics, undistort};
+use super::{decode, flat_map, hdr, optics, undistort};
 use crate::capture::{self, Manifest};
 use crate::progress::Progress;
 use anyhow::{Context, Result, bail};
@@ -59,9 +60,8 @@ pub struct TargetSamples {
     pub profiles: Vec<ProfileSample>,
     /// Per edge crossing: the camera's blur (camera px) and the edge's depth (mm).
     pub edges: Vec<(f64, f64)>,
-    /// Per flat-field point: `ln(reading / irradiance)`, the camera's and the
-    /// projector's `rho^2` there, and `ln` of the camera's natural `cos^4`.
-    pub flat: Vec<[f64; 4]>,
+    /// Per flat-field point, what the fully lit image read there.
+    pub flat: Vec<FlatSample>,
     /// Median misfit of the profiles beyond their noise (`MatteSpread::misfit`).
     pub median_misfit: f64,
     /// Pixels with geometry.
@@ -77,6 +77,23 @@ pub struct ProfileSample {
     pub projector_distance_mm: f64,
 }
 
+/// One flat-field point of a target capture.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlatSample {
+    /// `ln(reading / irradiance)`, the irradiance from the target's fitted plane.
+    pub log_ratio: f64,
+    /// The camera's `rho^2` at the point (`dipolar_core::camera::falloff`).
+    pub camera_rho2: f64,
+    /// The projector's `rho^2` where it lit the point.
+    pub projector_rho2: f64,
+    /// `ln` of the camera's natural `cos^4` there.
+    pub log_natural: f64,
+    /// The camera pixel, continuous.
+    pub camera_px: DVec2,
+    /// The projector pixel that lit it, continuous.
+    pub projector_px: DVec2,
+}
+
 /// The rig's optics, measured.
 #[derive(Debug, Clone)]
 pub struct MeasuredOptics {
@@ -86,6 +103,8 @@ pub struct MeasuredOptics {
     pub projector_falloff: Falloff,
     /// Root-mean-square misfit of the flat field, as a fraction of the reading.
     pub flat_rms: f64,
+    /// The same with the radial models alone (no maps).
+    pub flat_rms_radial: f64,
 }
 
 impl MeasuredOptics {
@@ -94,9 +113,9 @@ impl MeasuredOptics {
         let lens = |d: dipolar_core::camera::Defocus| (!d.is_sharp()).then_some(d);
         optics::RigOptics {
             camera_defocus: lens(self.camera.defocus),
-            camera_falloff: Some(self.camera_falloff),
+            camera_falloff: Some(self.camera_falloff.clone()),
             projector_defocus: lens(self.projector.defocus),
-            projector_falloff: Some(self.projector_falloff),
+            projector_falloff: Some(self.projector_falloff.clone()),
         }
     }
 }
@@ -183,9 +202,8 @@ pub fn read_validated_target(
         let (y0, y1) = (y.saturating_sub(FLAT_MARGIN), (y + FLAT_MARGIN).min(h - 1));
         (y0..=y1).any(|yy| (x0..=x1).any(|xx| geometry[yy * w + xx].is_none()))
     };
-    let rho2 =
-        |pinhole: &Pinhole, px: DVec2| 1.0 - Falloff { corner: 1.0, natural: false }.relative(pinhole, px);
-    let natural = Falloff { corner: 0.0, natural: true };
+    let rho2 = |pinhole: &Pinhole, px: DVec2| 1.0 - Falloff::radial(1.0, false).relative(pinhole, px);
+    let natural = Falloff::radial(0.0, true);
     for y in (0..h).step_by(FLAT_STRIDE) {
         for x in (0..w).step_by(FLAT_STRIDE) {
             let i = y * w + x;
@@ -202,13 +220,16 @@ pub fn read_validated_target(
             if !(reading > 0.0 && irradiance > 0.0) {
                 continue;
             }
-            let sample = [
-                (reading / irradiance).ln(),
-                rho2(&camera, px),
-                rho2(&projector, q),
-                natural.relative(&camera, px).ln(),
-            ];
-            if sample.iter().all(|v| v.is_finite()) {
+            let sample = FlatSample {
+                log_ratio: (reading / irradiance).ln(),
+                camera_rho2: rho2(&camera, px),
+                projector_rho2: rho2(&projector, q),
+                log_natural: natural.relative(&camera, px).ln(),
+                camera_px: px,
+                projector_px: q,
+            };
+            let values = [sample.log_ratio, sample.camera_rho2, sample.projector_rho2, sample.log_natural];
+            if values.iter().all(|v| v.is_finite()) && q.is_finite() {
                 samples.flat.push(sample);
             }
         }
@@ -359,19 +380,29 @@ pub fn measure(targets: &[TargetSamples], camera: &Pinhole, projector: &Pinhole)
     }
     let projector_lens =
         measure::fit_thin_lens(&projector_obs, projector.focal_px).context("no usable stripe profiles")?;
-    let flat: Vec<&[[f64; 4]]> =
+    let flat: Vec<&[FlatSample]> =
         targets.iter().map(|t| t.flat.as_slice()).filter(|f| !f.is_empty()).collect();
     let points: usize = flat.iter().map(|f| f.len()).sum();
     if points < 10 {
         bail!("{points} flat-field points on the targets (at least 10 needed)");
     }
-    let (camera_corner, projector_corner, flat_rms) = flat_field(&flat);
+    let (camera_corner, projector_corner, flat_rms_radial) = flat_field(&flat);
+    let mut camera_falloff = Falloff::radial(camera_corner, true);
+    let mut projector_falloff = Falloff::radial(projector_corner, false);
+    let size = |p: &Pinhole| DVec2::new(f64::from(p.width), f64::from(p.height));
+    let maps = flat_map::fit(&flat, &camera_falloff, &projector_falloff, size(camera), size(projector));
+    let flat_rms = maps.as_ref().map_or(flat_rms_radial, |m| m.rms);
+    if let Some(maps) = maps {
+        camera_falloff.map = Some(maps.camera);
+        projector_falloff.map = Some(maps.projector);
+    }
     Ok(MeasuredOptics {
         camera: camera_lens,
         projector: projector_lens,
-        camera_falloff: Falloff { corner: camera_corner, natural: true },
-        projector_falloff: Falloff { corner: projector_corner, natural: false },
+        camera_falloff,
+        projector_falloff,
         flat_rms,
+        flat_rms_radial,
     })
 }
 
@@ -379,14 +410,17 @@ pub fn measure(targets: &[TargetSamples], camera: &Pinhole, projector: &Pinhole)
 /// `ln(reading / E) = ln s + ln(1 - c_p rho_p^2) + ln(1 - c_c rho_c^2) + ln cos^4`,
 /// `s` free per capture (its exposure and the irradiance's unit), by grids of 0.05, 0.005 and 0.0005 over [0, 0.95]; and the root-mean-square
 /// misfit, as a fraction.
-fn flat_field(captures: &[&[[f64; 4]]]) -> (f64, f64, f64) {
+pub(super) fn flat_field(captures: &[&[FlatSample]]) -> (f64, f64, f64) {
     let points: usize = captures.iter().map(|c| c.len()).sum();
     let cost = |camera: f64, projector: f64| {
         let mut total = 0.0;
         for flat in captures {
             let (mut sum, mut sum_sq) = (0.0, 0.0);
-            for [y, rc, rp, n] in flat.iter() {
-                let r = y - n - (1.0 - camera * rc).ln() - (1.0 - projector * rp).ln();
+            for f in flat.iter() {
+                let r = f.log_ratio
+                    - f.log_natural
+                    - (1.0 - camera * f.camera_rho2).ln()
+                    - (1.0 - projector * f.projector_rho2).ln();
                 sum += r;
                 sum_sq += r * r;
             }
@@ -425,16 +459,24 @@ mod tests {
     fn the_flat_field_search_finds_both_corners_where_parallax_separates_them() {
         // rho^2 of camera and projector vary independently over the samples.
         let (camera, projector) = (0.2, 0.3);
-        let flat: Vec<[f64; 4]> = (0..400)
+        let flat: Vec<FlatSample> = (0..400)
             .map(|i| {
                 let (rc, rp) = (f64::from(i % 20) / 20.0, f64::from(i / 20) / 20.0);
                 let n = -0.1 * rc;
                 let y = 0.7f64.ln() + n + (1.0 - camera * rc).ln() + (1.0 - projector * rp).ln();
-                [y, rc, rp, n]
+                FlatSample {
+                    log_ratio: y,
+                    camera_rho2: rc,
+                    projector_rho2: rp,
+                    log_natural: n,
+                    camera_px: DVec2::ZERO,
+                    projector_px: DVec2::ZERO,
+                }
             })
             .collect();
         // Two captures of different exposure.
-        let other: Vec<[f64; 4]> = flat.iter().map(|f| [f[0] + 0.4, f[1], f[2], f[3]]).collect();
+        let other: Vec<FlatSample> =
+            flat.iter().map(|f| FlatSample { log_ratio: f.log_ratio + 0.4, ..*f }).collect();
         let (c, p, rms) = flat_field(&[&flat, &other]);
         assert!((c - camera).abs() < 1e-3 && (p - projector).abs() < 1e-3 && rms < 1e-3, "{c} {p} {rms}");
     }

@@ -4,7 +4,9 @@
 use super::*;
 use crate::scene::{self, LoadedScene, raster::Raster, regions};
 use crate::sim::run::{Options, exit_points, simulate};
+use dipolar_core::camera::Falloff;
 use dipolar_core::presets::preset;
+use glam::{DVec2, DVec3};
 
 /// The default rig at 320 x 240 with `effects`, `skin` in place of the female preset.
 fn scene_with(effects: &str, skin: &str) -> LoadedScene {
@@ -413,7 +415,7 @@ fn lens_distortion_is_undone_before_the_fit() {
     let resample = undistort::Resample::to_ideal(&lensed);
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("capture.json")).unwrap()).unwrap();
-    assert_eq!(manifest["format"], "dipolar-capture/3");
+    assert_eq!(manifest["format"], "dipolar-capture/4");
     assert!(manifest["camera"]["distortion"].is_array() && manifest["projector"]["distortion"].is_array());
     // Truth on the ideal camera's grid (skin where every pixel read is skin).
     let t = &sim.truth;
@@ -600,9 +602,39 @@ fn optics_measured_on_a_matte_target_are_the_declared_ones_and_fit_as_well() {
             );
         }
     }
-    assert!((m.projector_falloff.corner - 0.3).abs() < 0.03, "{:?}", m.projector_falloff);
-    assert!((m.camera_falloff.corner - 0.2).abs() < 0.03, "{:?}", m.camera_falloff);
-    assert!(m.flat_rms < 0.01, "flat field misfit {}", m.flat_rms);
+    // The flat field: what the fit uses is the product of both devices' brightness along
+    // each ray (how it splits between them parallax does not wholly settle), up to one
+    // scale (the reflectance standard's gain): over the middle of the image, at the
+    // face's distances.
+    let declared = (face_scene.scene.camera.vignetting(), face_scene.scene.projector.falloff());
+    let product = |(c, p): (&Falloff, &Falloff), px: DVec2, z: f64| {
+        let point = camera.ray_on_plane(px, DVec3::new(0.0, 0.0, 600.0 - z), DVec3::Z)?;
+        Some(c.relative(&camera, px) * p.relative(&projector, projector.project(point)?))
+    };
+    let mut ratios = Vec::new();
+    for z in [520.0, 600.0, 680.0] {
+        for y in (60..=180).step_by(10) {
+            for x in (80..=240).step_by(10) {
+                let px = DVec2::new(f64::from(x), f64::from(y));
+                let (Some(got), Some(want)) = (
+                    product((&m.camera_falloff, &m.projector_falloff), px, z),
+                    product((&declared.0, &declared.1), px, z),
+                ) else {
+                    continue;
+                };
+                ratios.push(got / want);
+            }
+        }
+    }
+    let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
+    let worst = ratios.iter().map(|r| (r / mean - 1.0).abs()).fold(0.0, f64::max);
+    eprintln!(
+        "flat field: product within {:.2} % of the declared one over {} rays",
+        100.0 * worst,
+        ratios.len()
+    );
+    assert!(worst < 0.02, "flat field: the measured product is {:.2} % off the declared one", 100.0 * worst);
+    assert!(m.flat_rms < 0.01 && m.flat_rms < 0.5 * m.flat_rms_radial, "flat field misfit {m:?}");
 
     // A face captured through the same optics, fitted with the optics it records (the
     // simulator's), with the measured ones instead (`dipolar fit --optics`), and with
@@ -614,7 +646,19 @@ fn optics_measured_on_a_matte_target_are_the_declared_ones_and_fit_as_well() {
         let face = fit_capture(&dir, 1.3, dipolar_core::Model::Dipole, &compensation, &()).unwrap();
         Run { scene: scene.clone(), sim: sim.clone(), face }
     };
+    // The same measured optics without the flat field's maps (the radial models alone).
+    let mut radial = measured.clone();
+    for f in [&mut radial.camera_falloff, &mut radial.projector_falloff].into_iter().flatten() {
+        f.map = None;
+    }
     let (recorded, from_target, ignored) = (fit(true, None), fit(true, Some(measured)), fit(false, None));
+    let radial = median_errors(&fit(true, Some(radial)), |f| f.sigma_a, &sim.truth.sigma_a);
+    let mapped = median_errors(&from_target, |f| f.sigma_a, &sim.truth.sigma_a);
+    eprintln!(
+        "sigma_a: median error with the measured radial falloffs alone {radial:.4?}, with their maps {mapped:.4?}"
+    );
+    // Measured: 6.8 / 5.5 / 4.8 % without the maps, 3.6 / 3.4 / 3.4 % with them.
+    assert!(mapped.iter().zip(&radial).all(|(m, r)| *m < *r) && mapped[0] < 0.7 * radial[0]);
     blur_wider_than_the_stripes_is_a_reason_not_a_nan(&dir, &recorded.face);
     a_shadowed_or_saturated_standard_is_left_out_or_refused(&dir, &recorded.face);
     for (name, pick, truth, bound) in [
@@ -638,5 +682,73 @@ fn optics_measured_on_a_matte_target_are_the_declared_ones_and_fit_as_well() {
             );
             assert!(off[c] > 4.0 * a[c], "{name} channel {c}: ignoring the optics costs only {:.4}", off[c]);
         }
+    }
+}
+
+/// `optics.toml` with both lenses focused at 1.5 m, far behind the head: every point is
+/// out of focus (camera about 1.7 px, projector about 5 px at 600 mm). The fit models it
+/// from the recorded lenses: every number finite, each skin pixel fitted or given a
+/// reason, what it fits within 20 % of the truth (a blur of 1.9 camera px costs that
+/// much: docs/accuracy.md, "Error against each lens's blur") and said to be uncertain
+/// (its confidence), not a silently wrong map.
+#[test]
+fn a_focus_plane_behind_the_head_is_modelled_or_flagged_never_nan() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
+    let text = std::fs::read_to_string(dir.join("optics.toml")).unwrap();
+    assert_eq!(text.matches("focus_mm = 600.0").count(), 2);
+    let text = text
+        .replace("resolution = [640, 480]", "resolution = [320, 240]")
+        .replace("focus_mm = 600.0", "focus_mm = 1500.0");
+    let scene = scene::parse(&text, &dir.join("optics.toml")).unwrap();
+    let camera_blur =
+        scene.scene.camera.defocus().sigma_px(600.0, scene.scene.camera.view().pinhole().focal_px);
+    let projector_blur =
+        scene.scene.projector.defocus().sigma_px(600.0, scene.scene.projector.view().pinhole().focal_px);
+    assert!(camera_blur > 1.5 && projector_blur > 4.0, "{camera_blur} {projector_blur}");
+    let (capture, scene, sim) = simulate_capture("focus-behind", scene);
+    let fit = |optics: bool| {
+        let compensation = Compensation { optics, ..Compensation::default() };
+        let face = fit_capture(&capture, 1.3, dipolar_core::Model::Dipole, &compensation, &()).unwrap();
+        Run { scene: scene.clone(), sim: sim.clone(), face }
+    };
+    let (modelled, ignored) = (fit(true), fit(false));
+    let skin = sim.truth.mask.iter().filter(|m| **m == 1.0).count();
+    let fitted = modelled
+        .face
+        .mask
+        .iter()
+        .zip(&sim.truth.mask)
+        .filter(|(r, m)| **m == 1.0 && **r == Reason::Fitted)
+        .count();
+    for f in &modelled.face.fits {
+        assert!(f.ld_mm.iter().chain(&f.sigma_a).chain(&f.sigma_s_prime).all(|v| v.is_finite()));
+    }
+    let [a, off] = [&modelled, &ignored].map(|run| median_errors(run, |f| f.ld_mm, &sim.truth.ld_mm));
+    eprintln!(
+        "focus at 1.5 m (camera {camera_blur:.2} px, projector {projector_blur:.2} px at 600 mm): {fitted} of {skin} skin pixels fitted; \
+         median ld error modelled {a:.4?}, ignored {off:.4?}"
+    );
+    // The fit says how uncertain it is: confidence exp(-u / 0.05) from the error minimum.
+    let confidence = |run: &Run| {
+        let mut c: Vec<f32> = (0..run.face.mask.len())
+            .filter(|&i| run.face.mask[i] == Reason::Fitted && sim.truth.mask[i] == 1.0)
+            .map(|i| run.face.fits[i].confidence[1])
+            .collect();
+        c.sort_by(f32::total_cmp);
+        c[c.len() / 2]
+    };
+    let sharp = female_subsurface();
+    let (blurred_confidence, sharp_confidence) = (confidence(&modelled), confidence(sharp));
+    eprintln!("median green confidence {blurred_confidence:.3} (sharp rig, no noise: {sharp_confidence:.3})");
+    // Measured: 22374 of 34156 fitted, ld 11.0 / 13.3 / 13.5 % (modelled), 360-430 % (ignored).
+    assert!(fitted > skin / 2, "{fitted} of {skin}");
+    assert!(blurred_confidence < sharp_confidence, "{blurred_confidence} vs {sharp_confidence}");
+    for c in 0..3 {
+        assert!(
+            a[c] < 0.2 && off[c] > 10.0 * a[c],
+            "channel {c}: modelled {:.4}, ignored {:.4}",
+            a[c],
+            off[c]
+        );
     }
 }

@@ -63,11 +63,14 @@ pub fn leaving_effects_out(r: &mut Report, quick: bool) -> Result<()> {
          by harmonic; so are the projector's falloff and the camera's vignetting (`falloff`), \
          divided out of the irradiance and the images. Each such capture is fitted again \
          with the optics ignored (`--no-optics`), what the fit did before it modelled them. \
-         The last three rows: `examples/scenes/optics.toml` (this scene through both thin \
-         lenses, the falloff and the vignetting at once) fitted with the optics it records, \
+         The last four rows: `examples/scenes/optics.toml` (this scene through both thin \
+         lenses, the falloff and the vignetting at once, each device's brightness also \
+         uneven beyond its radial model: a projector hot spot 12 % above its surroundings \
+         below the centre, a sensor 3-7 % uneven) fitted with the optics it records, \
          with the optics `dipolar measure-optics` finds on captures of the three example \
          matte targets at 450, 600 and 750 mm (`optics-target-*.toml`, one ray per pixel; \
-         the time to simulate them and to measure), and with none. \
+         the time to simulate them and to measure), with those measured optics less the \
+         flat field's brightness maps (the radial models alone), and with none. \
          **Fit**: the whole `dipolar fit`.\n\n\
          | scene | simulation | its stages | fit | median ld | median sigma_a | median sigma_s' | fitted pixels |\n\
          |---|---|---|---|---|---|---|---|",
@@ -193,23 +196,32 @@ fn measured_optics(r: &mut Report, size: &str) -> Result<()> {
         format!("{:.2} px at {:.0} mm, {:.1} mm pupil", d.floor_px, d.focus_mm, d.aperture_mm)
     };
     let stages = format!(
-        "targets {target_s:.1} s; measured in {measure_s:.1} s: camera {}, projector {}, corners {:.3} / {:.3}",
+        "targets {target_s:.1} s; measured in {measure_s:.1} s: camera {}, projector {}, corners {:.3} / {:.3}, \
+         brightness maps of 16 nodes across (flat field misfit {:.2} %, radial models alone {:.2} %)",
         lens(m.camera.defocus),
         lens(m.projector.defocus),
         m.camera_falloff.corner,
-        m.projector_falloff.corner
+        m.projector_falloff.corner,
+        100.0 * m.flat_rms,
+        100.0 * m.flat_rms_radial
     );
+    let mut radial = measured.clone();
+    for f in [&mut radial.camera_falloff, &mut radial.projector_falloff].into_iter().flatten() {
+        f.map = None;
+    }
     let face_scene = load("optics")?.scene;
     let declared = format!(
-        "declared: camera {}, projector {}, corners {:.3} / {:.3}",
+        "declared: camera {}, projector {}, corners {:.3} / {:.3}, brightness maps of {} / {} nodes",
         lens(face_scene.camera.defocus()),
         lens(face_scene.projector.defocus()),
         face_scene.camera.vignetting_corner,
-        face_scene.projector.falloff_corner
+        face_scene.projector.falloff_corner,
+        face_scene.camera.vignetting().map.map_or(0, |m| m.values.len()),
+        face_scene.projector.falloff().map.map_or(0, |m| m.values.len())
     );
     for (row, optics, optics_from, stage) in [
         (
-            "every optic of `optics.toml` (both thin lenses, falloff, vignetting), as recorded",
+            "every optic of `optics.toml` (both thin lenses, falloff, vignetting, brightness maps), as recorded",
             true,
             None,
             declared,
@@ -219,6 +231,12 @@ fn measured_optics(r: &mut Report, size: &str) -> Result<()> {
             true,
             Some(measured),
             stages,
+        ),
+        (
+            "the same, measured, without the brightness maps (radial falloffs alone)",
+            true,
+            Some(radial),
+            String::new(),
         ),
         ("the same, not modelled (`--no-optics`)", false, None, String::new()),
     ] {

@@ -9,6 +9,7 @@ pub mod regions;
 pub mod skin_maps;
 
 use anyhow::{Context, Result, bail};
+use dipolar_core::camera::falloff::BrightnessMap;
 use dipolar_core::camera::{Defocus, Distortion, Falloff, Pinhole};
 use dipolar_core::{Orientation, StripePattern};
 use serde::Deserialize;
@@ -115,6 +116,12 @@ pub struct Camera {
     /// `cos^4` (used when `effects.vignetting`; `dipolar_core::camera::falloff`).
     #[serde(default)]
     pub vignetting_corner: f64,
+    /// What of the lens's falloff is not radial (and the sensor's uneven gain): relative
+    /// brightness on a grid over the image, rows from the top, each at least 2 numbers
+    /// (`dipolar_core::camera::falloff::BrightnessMap`), multiplying the radial model;
+    /// used when `effects.vignetting`. Default none.
+    #[serde(default)]
+    pub brightness_map: Option<Vec<Vec<f64>>>,
     /// Lens distortion `[k1, k2, p1, p2, k3]` (Brown-Conrady, OpenCV's order; default
     /// none): the simulator renders through it, the fit undoes it.
     #[serde(default)]
@@ -148,6 +155,11 @@ pub struct Projector {
     /// `effects.falloff`; `dipolar_core::camera::falloff`).
     #[serde(default)]
     pub falloff_corner: f64,
+    /// What of the projector's brightness is not radial (a hot spot off its centre, a
+    /// lamp's uneven light): relative brightness on a grid over its image, rows from the
+    /// top, as `camera.brightness_map`; used when `effects.falloff`. Default none.
+    #[serde(default)]
+    pub brightness_map: Option<Vec<Vec<f64>>>,
     /// Lens distortion `[k1, k2, p1, p2, k3]` (Brown-Conrady, OpenCV's order; default
     /// none): the simulator renders through it, the fit undoes it.
     #[serde(default)]
@@ -316,10 +328,26 @@ impl View {
     }
 }
 
+/// A scene's `brightness_map` rows as the grid they declare (ragged rows give a grid
+/// that is not valid, which the scene's check refuses).
+fn grid(rows: &[Vec<f64>]) -> BrightnessMap {
+    let columns = rows.first().map_or(0, Vec::len);
+    let ragged = rows.iter().any(|r| r.len() != columns);
+    BrightnessMap {
+        columns: if ragged { 0 } else { columns },
+        rows: rows.len(),
+        values: rows.iter().flatten().copied().collect(),
+    }
+}
+
 impl Camera {
     /// The lens's vignetting, as declared (whether the scene uses it: `effects.vignetting`).
     pub fn vignetting(&self) -> Falloff {
-        Falloff { corner: self.vignetting_corner, natural: true }
+        Falloff {
+            corner: self.vignetting_corner,
+            natural: true,
+            map: self.brightness_map.as_deref().map(grid),
+        }
     }
 
     /// The lens's defocus, as declared (whether the scene uses it: `effects.defocus`).
@@ -343,7 +371,7 @@ impl Camera {
 impl Projector {
     /// The brightness falloff, as declared (whether the scene uses it: `effects.falloff`).
     pub fn falloff(&self) -> Falloff {
-        Falloff { corner: self.falloff_corner, natural: false }
+        Falloff { corner: self.falloff_corner, natural: false, map: self.brightness_map.as_deref().map(grid) }
     }
 
     /// The lens's defocus, as declared (whether the scene uses it: `effects.defocus`).
@@ -546,8 +574,24 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
         (c.vignetting(), "camera.vignetting_corner"),
         (scene.projector.falloff(), "projector.falloff_corner"),
     ] {
-        if !f.is_valid() {
+        if !(f.corner.is_finite() && (0.0..=0.95).contains(&f.corner)) {
             bail!("{}: {}: the fraction of light lost at the corners, 0 to 0.95", at(key), f.corner);
+        }
+        if let Some(map) = f.map.as_ref().filter(|m| !m.is_valid()) {
+            let (lo, hi) = (BrightnessMap::RANGE.start(), BrightnessMap::RANGE.end());
+            let shape = if map.columns == 0 {
+                format!("{} rows of different lengths", map.rows)
+            } else {
+                format!("{} rows of {} numbers", map.rows, map.columns)
+            };
+            let device = key.split('.').next().unwrap_or(key);
+            bail!(
+                "{}: {shape}: a grid of relative brightness over the image, rows from the top, 2 to {} rows \
+                 of the same 2 to {} numbers each, every one from {lo} to {hi}",
+                at(&format!("{device}.brightness_map")),
+                BrightnessMap::MAX_NODES,
+                BrightnessMap::MAX_NODES,
+            );
         }
     }
     for (d, name) in [(c.defocus(), "camera"), (scene.projector.defocus(), "projector")] {

@@ -77,6 +77,14 @@ fn errors_name_the_file_the_key_and_the_fix() {
         ),
         ("[skin]", "[skin]\ncolour = 3", "unknown field"),
         ("[head]", "[effects]\nsubsurfac = true\n[head]", "unknown field"),
+        ("[projector]", "brightness_map = [[1.0, 1.0], [1.0]]\n[projector]", "camera.brightness_map"),
+        ("[projector]", "brightness_map = [[1.0, 0.0], [1.0, 1.0]]\n[projector]", "camera.brightness_map"),
+        ("[projector]", "brightness_map = [[1.0, 1.0]]\n[projector]", "camera.brightness_map"),
+        (
+            "[projector]\n",
+            "[projector]\nbrightness_map = [[1.0, 25.0], [1.0, 1.0]]\n",
+            "projector.brightness_map",
+        ),
     ] {
         assert!(MINIMAL.contains(from), "{from}");
         let text = MINIMAL.replacen(from, to, 1);
