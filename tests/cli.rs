@@ -390,22 +390,45 @@ fn simulate_writes_a_capture_that_checks_and_tampering_is_caught() {
     );
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("capture.json")).unwrap()).unwrap();
-    assert_eq!(manifest["frame_encoding"], "png16", "saturation declared: frames fit in full scale");
+    assert_eq!(
+        manifest["frame_encoding"], "pnm16",
+        "saturation declared: frames fit in full scale (PPM by default)"
+    );
     assert_eq!(manifest["frames"][0]["pattern"], "black");
     assert_eq!(manifest["camera"]["bit_depth"], 12);
     assert!(manifest["timings_s"].as_array().unwrap().iter().any(|t| t["stage"] == "subsurface"));
     for map in ["sigma_a", "sigma_s_prime", "ld", "rd", "depth", "normal", "indirect", "mask"] {
         assert!(out.join(format!("truth/{map}.exr")).is_file(), "{map}");
     }
+    // The same capture with its frames as PNG: the same 16-bit samples, so the fit reads
+    // the same numbers from either (its maps are equal to the bit).
+    let png = dir.join("capture-png");
+    let o = dipolar(
+        &["simulate", scene.to_str().unwrap(), "--out", png.to_str().unwrap(), "-q", "--frames", "png"],
+        "",
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let png_manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(png.join("capture.json")).unwrap()).unwrap();
+    assert_eq!(png_manifest["frame_encoding"], "png16");
+    assert!(png.join("frames/stripe-03-e1.png").is_file());
+    let mut faces = Vec::new();
+    for capture in [&out, &png] {
+        let face = dir.join(format!("face-{}", capture.file_name().unwrap().to_str().unwrap()));
+        let o = dipolar(&["fit", capture.to_str().unwrap(), "--out", face.to_str().unwrap(), "-q"], "");
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        faces.push(std::fs::read(face.join("maps/ld.exr")).unwrap());
+    }
+    assert!(faces[0] == faces[1], "the PPM and PNG captures fit differently");
     // A changed frame is caught, with its name.
-    let frame = out.join("frames/stripe-03-e1.png");
+    let frame = out.join("frames/stripe-03-e1.ppm");
     let mut bytes = std::fs::read(&frame).unwrap();
     bytes.push(0);
     std::fs::write(&frame, bytes).unwrap();
     let o = dipolar(&["check", out.to_str().unwrap()], "");
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("stripe-03-e1.png") && err.contains("checksum"), "{err}");
+    assert!(err.contains("stripe-03-e1.ppm") && err.contains("checksum"), "{err}");
     // Not a capture directory.
     let o = dipolar(&["check", dir.to_str().unwrap()], "");
     assert_eq!(o.status.code(), Some(1));

@@ -70,3 +70,24 @@ pub fn same_length(a: (&str, &[f64]), b: (&str, &[f64])) -> Result<()> {
 pub fn json_number(v: f64) -> serde_json::Value {
     serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, serde_json::Value::Number)
 }
+
+/// How frames that clip at full scale are written (`--frames`).
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Frames {
+    /// 16-bit binary PPM: uncompressed, read as fast as the disk gives it (about 20 % more
+    /// disk than PNG on noisy frames; `frame_encoding` `pnm16`).
+    #[default]
+    Ppm,
+    /// 16-bit PNG: deflate-compressed, several times slower to read and write (`png16`).
+    Png,
+}
+
+impl Frames {
+    /// The capture's frame encoding.
+    pub fn encoding(self) -> crate::capture::FrameEncoding {
+        match self {
+            Self::Ppm => crate::capture::FrameEncoding::Pnm16,
+            Self::Png => crate::capture::FrameEncoding::Png16,
+        }
+    }
+}

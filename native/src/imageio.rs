@@ -1,7 +1,7 @@
 //! Image files of the capture directory and the face bundle: float EXR with named
 //! channels (linear data, ground truth; the format's one reader and writer is
-//! `dipolar_face::exr`, shared with the viewer) and 16-bit PNG (camera frames that fit in
-//! full scale). Encoders return bytes, so that callers write them atomically
+//! `dipolar_face::exr`, shared with the viewer), and 16-bit PNG and binary PPM
+//! ([`ppm`]) for camera frames that fit in full scale. Encoders return bytes, so that callers write them atomically
 //! ([`crate::files::write_atomic`]) and checksum exactly what they wrote.
 
 use anyhow::{Context, Result, bail};
@@ -10,6 +10,8 @@ use image::{ImageEncoder, codecs::png::PngEncoder};
 use std::path::Path;
 
 pub use dipolar_face::exr::FloatImage;
+
+pub mod ppm;
 
 /// Named channels of one image (`R`, `G`, `B` or `Y`...), each row-major.
 pub type Channels = Vec<(&'static str, Vec<f32>)>;

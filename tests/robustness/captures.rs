@@ -8,7 +8,15 @@ fn a_corpus_of_broken_captures_ends_cleanly_and_keeps_earlier_faces() {
     let exr_capture = simulate(&root, "subsurface = true");
     let png_root = root.join("png");
     std::fs::create_dir_all(&png_root).unwrap();
-    let png_capture = simulate(&png_root, "subsurface = true\nsaturation = true");
+    let png_capture = simulate_with(&png_root, "subsurface = true\nsaturation = true", &["--frames", "png"]);
+    let ppm_root = root.join("ppm");
+    std::fs::create_dir_all(&ppm_root).unwrap();
+    let ppm_capture = simulate(&ppm_root, "subsurface = true\nsaturation = true");
+    assert_eq!(
+        json(&ppm_capture.join("capture.json"))["frame_encoding"],
+        "pnm16",
+        "the default for frames that clip"
+    );
     let face = root.join("face");
     let o = Command::new(BIN).args(["fit", s(&exr_capture), "--out", s(&face), "-q"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -266,6 +274,36 @@ fn a_corpus_of_broken_captures_ends_cleanly_and_keeps_earlier_faces() {
         "not an image",
         &png_capture,
         &|d| replace_frame(d, 5, b"GIF89a, or rather not"),
+        (true, true),
+    );
+    case(
+        "frames",
+        "PPM declaring 100000 x 100000",
+        &ppm_capture,
+        &|d| replace_frame(d, 5, b"P6\n100000 100000\n65535\n\0\0\0\0\0\0"),
+        (true, true),
+    );
+    case(
+        "frames",
+        "PPM truncated",
+        &ppm_capture,
+        &|d| {
+            let m = json(&manifest(d));
+            let file = m["frames"][5]["file"].as_str().unwrap().to_string();
+            let bytes = std::fs::read(d.join(&file)).unwrap();
+            replace_frame(d, 5, &bytes[..bytes.len() / 3])
+        },
+        (true, true),
+    );
+    case(
+        "frames",
+        "PPM of another size",
+        &ppm_capture,
+        &|d| {
+            let mut bytes = b"P6\n64 48\n65535\n".to_vec();
+            bytes.resize(bytes.len() + 64 * 48 * 6, 0x40);
+            replace_frame(d, 5, &bytes)
+        },
         (true, true),
     );
     eprintln!("{}", lines.join("\n"));

@@ -111,6 +111,11 @@ fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
 }
 
 fn simulate(dir: &Path, effects: &str) -> PathBuf {
+    simulate_with(dir, effects, &[])
+}
+
+/// [`simulate`] with more options of `dipolar simulate` (`--frames png`).
+fn simulate_with(dir: &Path, effects: &str, options: &[&str]) -> PathBuf {
     let text =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/scenes/default.toml"))
             .unwrap()
@@ -119,7 +124,11 @@ fn simulate(dir: &Path, effects: &str) -> PathBuf {
     let scene = dir.join("scene.toml");
     std::fs::write(&scene, text).unwrap();
     let capture = dir.join("capture");
-    let o = Command::new(BIN).args(["simulate", s(&scene), "--out", s(&capture), "-q"]).output().unwrap();
+    let o = Command::new(BIN)
+        .args(["simulate", s(&scene), "--out", s(&capture), "-q"])
+        .args(options)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     capture
 }

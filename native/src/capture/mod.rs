@@ -245,8 +245,66 @@ pub struct Patterns {
 pub enum FrameEncoding {
     /// 16-bit RGB PNG, fractions of full scale (frames that clip at full scale).
     Png16,
+    /// Binary PPM (Netpbm `P6`), `sample / maxval` fractions of full scale: frames that
+    /// clip at full scale, uncompressed, decoded as fast as they are read (version 4).
+    Pnm16,
     /// 32-bit float RGB EXR, fractions of full scale, unbounded.
     Exr,
+}
+
+impl FrameEncoding {
+    /// Whether frames hold integers of full scale, so that a reading at full scale is
+    /// saturated (PNG, PPM); EXR holds unbounded floats.
+    pub fn clips_at_full_scale(self) -> bool {
+        matches!(self, Self::Png16 | Self::Pnm16)
+    }
+
+    /// The file extension frames of this encoding are written with.
+    pub fn extension(self) -> &'static str {
+        match self {
+            Self::Png16 => "png",
+            Self::Pnm16 => "ppm",
+            Self::Exr => "exr",
+        }
+    }
+
+    /// A frame's bytes: `rgb` as fractions of full scale (clamped to [0, 1] where the
+    /// encoding clips).
+    pub fn bytes(self, width: u32, height: u32, rgb: &[[f32; 3]]) -> Result<Vec<u8>> {
+        match self {
+            Self::Png16 => crate::imageio::png16_rgb_bytes(width, height, rgb),
+            Self::Pnm16 => crate::imageio::ppm::bytes(width, height, rgb),
+            Self::Exr => {
+                let [r, g, b] = [0, 1, 2].map(|c| rgb.iter().map(|p| p[c]).collect::<Vec<f32>>());
+                crate::imageio::exr_bytes(width, height, &[("R", &r), ("G", &g), ("B", &b)])
+            }
+        }
+    }
+
+    /// A frame's size from its header, without decoding its pixels (EXR: decoded).
+    pub fn dimensions(self, path: &Path) -> Result<(u32, u32)> {
+        match self {
+            Self::Png16 => crate::imageio::png16_rgb_dimensions(path),
+            Self::Pnm16 => crate::imageio::ppm::dimensions(path),
+            Self::Exr => self.read(path).map(|(w, h, _)| (w, h)),
+        }
+    }
+
+    /// A frame's pixels as fractions of full scale.
+    pub fn read(self, path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>)> {
+        match self {
+            Self::Png16 => crate::imageio::read_png16_rgb(path),
+            Self::Pnm16 => crate::imageio::ppm::read(path),
+            Self::Exr => {
+                let img = crate::imageio::read_exr(path)?;
+                let (Some(r), Some(g), Some(b)) = (img.channel("R"), img.channel("G"), img.channel("B"))
+                else {
+                    bail!("{}: needs channels R, G, B", path.display());
+                };
+                Ok((img.width, img.height, (0..r.len()).map(|i| [r[i], g[i], b[i]]).collect()))
+            }
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -371,6 +429,12 @@ pub fn validate_with(dir: &Path, contents: Contents) -> Result<Manifest> {
     if m.format != FORMAT && mapped {
         bail!("{}", at(&format!("a falloff's map is a {FORMAT} key; this manifest says {}", m.format)));
     }
+    if m.format != FORMAT && m.frame_encoding == FrameEncoding::Pnm16 {
+        bail!(
+            "{}",
+            at(&format!("frame_encoding pnm16 is a {FORMAT} encoding; this manifest says {}", m.format))
+        );
+    }
     // The calibration is a rig file's: one set of checks for both.
     let rig = rig::Rig {
         format: rig::RIG_FORMAT.into(),
@@ -417,21 +481,9 @@ pub fn validate_with(dir: &Path, contents: Contents) -> Result<Manifest> {
     let check_frame = |f: &Frame| -> Result<()> {
         check_file(dir, &f.file, &f.sha256)?;
         let file = dir.join(&f.file);
-        let (fw, fh) = match (m.frame_encoding, contents) {
-            (FrameEncoding::Png16, Contents::Headers) => crate::imageio::png16_rgb_dimensions(&file)?,
-            (FrameEncoding::Png16, Contents::Decoded) => {
-                let (fw, fh, _) = crate::imageio::read_png16_rgb(&file)?;
-                (fw, fh)
-            }
-            (FrameEncoding::Exr, _) => {
-                let img = crate::imageio::read_exr(&file)?;
-                for c in ["R", "G", "B"] {
-                    if img.channel(c).is_none() {
-                        bail!("{}: no channel {c}", file.display());
-                    }
-                }
-                (img.width, img.height)
-            }
+        let (fw, fh) = match contents {
+            Contents::Headers => m.frame_encoding.dimensions(&file)?,
+            Contents::Decoded => m.frame_encoding.read(&file).map(|(w, h, _)| (w, h))?,
         };
         if (fw, fh) != (w, h) {
             bail!("{}: {fw} x {fh}, the camera is {w} x {h}", file.display());

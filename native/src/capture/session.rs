@@ -12,7 +12,6 @@ use super::projector::{Cue, Primary, Projector};
 use super::rig::Rig;
 use super::{FORMAT, Frame, FrameEncoding, MANIFEST, Manifest, Patterns, Source, Timing};
 use crate::files::{sha256_hex, write_atomic};
-use crate::imageio::png16_rgb_bytes;
 use crate::progress::Progress;
 use anyhow::{Context, Result, bail};
 use dipolar_core::sequence::PatternImage;
@@ -60,6 +59,8 @@ pub struct Plan {
     pub exposures: Vec<f64>,
     /// Exposure time of relative exposure 1, µs.
     pub base_exposure_us: f64,
+    /// How the frames are written (PNG or PPM: a camera's frames clip at full scale).
+    pub frame_encoding: FrameEncoding,
 }
 
 impl Plan {
@@ -72,6 +73,9 @@ impl Plan {
             bail!("--exposure-us {}: must be > 0", self.base_exposure_us);
         }
         self.rig.check()?;
+        if !self.frame_encoding.clips_at_full_scale() {
+            bail!("a camera's frames are written as PNG or PPM, not {:?}", self.frame_encoding);
+        }
         let manifest = Manifest {
             format: FORMAT.into(),
             software: format!("dipolar {}", env!("CARGO_PKG_VERSION")),
@@ -82,7 +86,7 @@ impl Plan {
             exposures: self.exposures.clone(),
             reflectance_standard: self.rig.reflectance_standard,
             reflectance_standard_plane: self.rig.reflectance_standard_plane,
-            frame_encoding: FrameEncoding::Png16,
+            frame_encoding: self.frame_encoding,
             frames: Vec::new(),
             standard_frames: Vec::new(),
             truth: Default::default(),
@@ -235,8 +239,9 @@ fn land(
     }
     let [w, h] = journal.manifest.camera.pinhole.resolution;
     for &e in which {
-        let file = format!("frames/{name}-e{e}.png");
-        let bytes = png16_rgb_bytes(w, h, &frames[e])?;
+        let encoding = journal.manifest.frame_encoding;
+        let file = format!("frames/{name}-e{e}.{}", encoding.extension());
+        let bytes = encoding.bytes(w, h, &frames[e])?;
         write_atomic(&dir.join(&file), &bytes)?;
         journal.add(Frame { pattern: name.to_string(), exposure_index: e, file, sha256: sha256_hex(&bytes) });
     }

@@ -9,7 +9,7 @@ use super::journal::{JOURNAL, Journal};
 use super::projector::{Cue, Projector};
 use super::rig::Rig;
 use super::session::{self, Operator, Plan};
-use super::{MANIFEST, Patterns};
+use super::{FrameEncoding, MANIFEST, Patterns};
 use crate::cmd::capture::AravisCamera;
 use crate::fit::fit_capture;
 use crate::fit::pixels::{Compensation, Reason};
@@ -91,6 +91,7 @@ fn plan_of(loaded: &LoadedScene) -> Plan {
         patterns: Patterns::of_scene(&s.patterns),
         exposures: s.capture.exposures.clone(),
         base_exposure_us: BASE_US,
+        frame_encoding: FrameEncoding::Pnm16,
     }
 }
 
@@ -356,6 +357,7 @@ fn full_disk_stops_the_capture_and_loses_nothing() {
         },
         exposures: vec![1.0],
         base_exposure_us: BASE_US,
+        frame_encoding: FrameEncoding::Png16,
     };
     struct Nothing;
     impl Projector for Nothing {

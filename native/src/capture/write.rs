@@ -4,7 +4,7 @@
 
 use super::{FORMAT, FileRef, Frame, FrameEncoding, MANIFEST, Manifest, Patterns, Source, Timing};
 use crate::files::{sha256_hex, write_atomic};
-use crate::imageio::{Channels, exr_bytes, png16_rgb_bytes, rgb_channels};
+use crate::imageio::{Channels, exr_bytes, rgb_channels};
 use crate::progress::Progress;
 use crate::scene::LoadedScene;
 use crate::sim::camera::{self, expose};
@@ -22,13 +22,28 @@ fn seed(frame: usize, channel: usize) -> u64 {
     0x5eed_0000_0000 + (frame as u64) * 3 + channel as u64
 }
 
-/// Writes `sim` of `scene` (read from `scene_path`) as a capture directory `dir`.
-/// Returns the manifest; `work` gains camera counters and `timings` the writing time.
+/// Writes `sim` of `scene` (read from `scene_path`) as a capture directory `dir`, frames
+/// that clip at full scale (`effects.saturation`) as PPM ([`FrameEncoding::Pnm16`], the
+/// encoding that decodes fastest). Returns the manifest; `work` gains camera counters
+/// and `timings` the writing time.
 pub fn write_simulated(
     dir: &Path,
     scene_path: &Path,
     scene: &LoadedScene,
     sim: &mut Simulation,
+    progress: &dyn Progress,
+) -> Result<Manifest> {
+    write_simulated_as(dir, scene_path, scene, sim, FrameEncoding::Pnm16, progress)
+}
+
+/// [`write_simulated`] with frames that clip at full scale in `clipping` (PNG or PPM;
+/// frames that do not clip are EXR whatever it says).
+pub fn write_simulated_as(
+    dir: &Path,
+    scene_path: &Path,
+    scene: &LoadedScene,
+    sim: &mut Simulation,
+    clipping: FrameEncoding,
     progress: &dyn Progress,
 ) -> Result<Manifest> {
     let s = &scene.scene;
@@ -46,7 +61,8 @@ pub fn write_simulated(
     let start = Instant::now();
     let (w, h) = (sim.radiance.width, sim.radiance.height);
     let n = (w * h) as usize;
-    let encoding = if s.effects.saturation { FrameEncoding::Png16 } else { FrameEncoding::Exr };
+    let encoding =
+        if s.effects.saturation && clipping.clips_at_full_scale() { clipping } else { FrameEncoding::Exr };
     let counters = camera::Counters::default();
     let exposures = &s.capture.exposures;
     // (pattern name, exposure index, radiance per channel) of every frame, then the standard.
@@ -73,21 +89,10 @@ pub fn write_simulated(
                     expose(&plane, exposures[*e], &s.camera, &s.effects, seed(index, c), &counters)
                 })
                 .collect();
-            let ext = match encoding {
-                FrameEncoding::Png16 => "png",
-                FrameEncoding::Exr => "exr",
-            };
-            let file = format!("frames/{pattern}-e{e}.{ext}");
-            let bytes = match encoding {
-                FrameEncoding::Png16 => {
-                    let rgb: Vec<[f32; 3]> =
-                        (0..n).map(|i| [channels[0][i], channels[1][i], channels[2][i]]).collect();
-                    png16_rgb_bytes(w, h, &rgb)?
-                }
-                FrameEncoding::Exr => {
-                    exr_bytes(w, h, &[("R", &channels[0]), ("G", &channels[1]), ("B", &channels[2])])?
-                }
-            };
+            let file = format!("frames/{pattern}-e{e}.{}", encoding.extension());
+            let rgb: Vec<[f32; 3]> =
+                (0..n).map(|i| [channels[0][i], channels[1][i], channels[2][i]]).collect();
+            let bytes = encoding.bytes(w, h, &rgb)?;
             write_atomic(&dir.join(&file), &bytes)?;
             progress.advance(1);
             Ok(Frame { pattern: pattern.clone(), exposure_index: *e, file, sha256: sha256_hex(&bytes) })

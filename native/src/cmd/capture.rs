@@ -103,6 +103,10 @@ pub struct Args {
     /// Do not wait for Enter before the standard and before the sequence.
     #[arg(long)]
     no_prompt: bool,
+    /// Encoding of the frames: ppm (16-bit binary PPM) decodes at disk speed, png
+    /// (16-bit PNG) takes less disk and several times longer to write and read.
+    #[arg(long, value_enum, default_value_t)]
+    frames: crate::args::Frames,
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
@@ -239,6 +243,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
                 },
                 exposures: (0..args.brackets).map(|i| args.bracket_ratio.powi(i as i32)).collect(),
                 base_exposure_us: args.exposure_us,
+                frame_encoding: args.frames.encoding(),
             };
             (dir.clone(), plan.journal()?)
         }

@@ -39,6 +39,10 @@ pub struct Args {
     /// without subsurface scattering and for the specular leak).
     #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=16))]
     supersample: u32,
+    /// Encoding of frames that clip at full scale (a scene with `effects.saturation`;
+    /// the others are float EXR): ppm decodes at disk speed, png takes less disk.
+    #[arg(long, value_enum, default_value_t)]
+    frames: crate::args::Frames,
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
@@ -64,7 +68,14 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     };
     let bars = Bars::new(args.quiet);
     let mut sim = simulate(&loaded, &mesh, &options, &bars);
-    let manifest = capture::write::write_simulated(&args.out, &args.scene, &loaded, &mut sim, &bars)?;
+    let manifest = capture::write::write_simulated_as(
+        &args.out,
+        &args.scene,
+        &loaded,
+        &mut sim,
+        args.frames.encoding(),
+        &bars,
+    )?;
     bars.stage("", 0);
     let s = &loaded.scene;
     let on: Vec<&str> = s.effects.list().iter().filter(|(_, on)| *on).map(|(e, _)| *e).collect();

@@ -12,7 +12,6 @@
 //! unit distance... in the capture's own consistent units, see `geometry`).
 
 use crate::capture::{FrameEncoding, Manifest};
-use crate::imageio::{read_exr, read_png16_rgb};
 use anyhow::{Result, bail};
 use dipolar_core::sequence::PatternImage;
 use glam::DVec3;
@@ -72,16 +71,7 @@ impl Merged {
 /// One frame's pixels as fractions of full scale.
 fn read_frame(dir: &Path, file: &str, encoding: FrameEncoding, (w, h): (u32, u32)) -> Result<Vec<[f32; 3]>> {
     let path = dir.join(file);
-    let pixels = match encoding {
-        FrameEncoding::Png16 => read_png16_rgb(&path)?.2,
-        FrameEncoding::Exr => {
-            let img = read_exr(&path)?;
-            let (Some(r), Some(g), Some(b)) = (img.channel("R"), img.channel("G"), img.channel("B")) else {
-                bail!("{}: needs channels R, G, B", path.display());
-            };
-            (0..r.len()).map(|i| [r[i], g[i], b[i]]).collect()
-        }
-    };
+    let (_, _, pixels) = encoding.read(&path)?;
     if pixels.len() != (w * h) as usize {
         bail!("{}: {} pixels, the camera has {w} x {h}", path.display(), pixels.len());
     }
@@ -102,7 +92,7 @@ struct MergedPattern {
 fn merge_exposures(dir: &Path, m: &Manifest, files: &[&str]) -> Result<MergedPattern> {
     let [w, h] = m.camera.pinhole.resolution;
     let black = m.camera.black_level as f32;
-    let png = m.frame_encoding == FrameEncoding::Png16;
+    let clips = m.frame_encoding.clips_at_full_scale();
     let mut frames = files
         .iter()
         .map(|file| read_frame(dir, file, m.frame_encoding, (w, h)))
@@ -127,7 +117,7 @@ fn merge_exposures(dir: &Path, m: &Manifest, files: &[&str]) -> Result<MergedPat
                     bad = true;
                     continue;
                 }
-                if png && v >= SATURATED {
+                if clips && v >= SATURATED {
                     brightest = brightest.max((v - black) / t);
                     continue;
                 }

@@ -500,7 +500,10 @@ fn blur_wider_than_the_stripes_is_a_reason_not_a_nan(dir: &Path, sharper: &Face)
 fn a_shadowed_or_saturated_standard_is_left_out_or_refused(dir: &Path, lit: &Face) {
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("capture.json")).unwrap()).unwrap();
-    assert_eq!(manifest["frame_encoding"], "png16");
+    // Frames that clip at full scale, in whichever encoding the simulator wrote them.
+    let encoding: crate::capture::FrameEncoding =
+        serde_json::from_value(manifest["frame_encoding"].clone()).unwrap();
+    assert!(encoding.clips_at_full_scale(), "{encoding:?}");
     let files: Vec<std::path::PathBuf> = manifest["standard_frames"]
         .as_array()
         .unwrap()
@@ -513,10 +516,10 @@ fn a_shadowed_or_saturated_standard_is_left_out_or_refused(dir: &Path, lit: &Fac
     let rewrite = |change: &dyn Fn(u32, [f32; 3]) -> [f32; 3]| {
         let mut edited = manifest.clone();
         for (k, file) in files.iter().enumerate() {
-            let (w, h, pixels) = crate::imageio::read_png16_rgb(file).unwrap();
+            let (w, h, pixels) = encoding.read(file).unwrap();
             let changed: Vec<[f32; 3]> =
                 pixels.iter().enumerate().map(|(i, p)| change(i as u32 % w, *p)).collect();
-            let bytes = crate::imageio::png16_rgb_bytes(w, h, &changed).unwrap();
+            let bytes = encoding.bytes(w, h, &changed).unwrap();
             edited["standard_frames"][k]["sha256"] = crate::files::sha256_hex(&bytes).into();
             std::fs::write(file, bytes).unwrap();
         }
