@@ -244,18 +244,14 @@ fn a_corpus_of_broken_captures_ends_cleanly_and_keeps_earlier_faces() {
         &|d| replace_frame(d, 5, &png_declaring(100_000, 100_000)),
         (true, true),
     );
-    case(
-        "frames",
-        "PNG truncated",
-        &png_capture,
-        &|d| {
-            let m = json(&manifest(d));
-            let file = m["frames"][5]["file"].as_str().unwrap().to_string();
-            let bytes = std::fs::read(d.join(&file)).unwrap();
-            replace_frame(d, 5, &bytes[..bytes.len() / 3])
-        },
-        (true, true),
-    );
+    // A frame cut to a third of its bytes (checksum updated: only the content is wrong).
+    let truncated = |d: &Path| {
+        let m = json(&manifest(d));
+        let file = m["frames"][5]["file"].as_str().unwrap().to_string();
+        let bytes = std::fs::read(d.join(&file)).unwrap();
+        replace_frame(d, 5, &bytes[..bytes.len() / 3])
+    };
+    case("frames", "PNG truncated", &png_capture, &truncated, (true, true));
     case(
         "frames",
         "PNG of 8-bit RGB",
@@ -283,18 +279,7 @@ fn a_corpus_of_broken_captures_ends_cleanly_and_keeps_earlier_faces() {
         &|d| replace_frame(d, 5, b"P6\n100000 100000\n65535\n\0\0\0\0\0\0"),
         (true, true),
     );
-    case(
-        "frames",
-        "PPM truncated",
-        &ppm_capture,
-        &|d| {
-            let m = json(&manifest(d));
-            let file = m["frames"][5]["file"].as_str().unwrap().to_string();
-            let bytes = std::fs::read(d.join(&file)).unwrap();
-            replace_frame(d, 5, &bytes[..bytes.len() / 3])
-        },
-        (true, true),
-    );
+    case("frames", "PPM truncated", &ppm_capture, &truncated, (true, true));
     case(
         "frames",
         "PPM of another size",
