@@ -18,8 +18,9 @@ use std::hint::black_box;
 use std::path::PathBuf;
 use std::process::Command;
 
-/// Simulates the default scene at 320 x 240 into a temporary capture directory.
-fn capture() -> PathBuf {
+/// Simulates the default scene at 320 x 240 into a temporary capture directory, its
+/// frames in `frames` (`ppm` or `png`, `dipolar simulate --frames`).
+fn capture(frames: &str) -> PathBuf {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let dir = std::env::temp_dir().join(format!("dipolar-bench-stages-{}", std::process::id()));
     let text = std::fs::read_to_string(root.join("examples/scenes/default.toml")).expect("default scene");
@@ -27,10 +28,18 @@ fn capture() -> PathBuf {
     let scene = dir.join("scene.toml");
     std::fs::write(&scene, text.replace("resolution = [640, 480]", "resolution = [320, 240]"))
         .expect("scene");
-    let out = dir.join("capture");
+    let out = dir.join(format!("capture-{frames}"));
     let _ = std::fs::remove_dir_all(&out);
     let status = Command::new(env!("CARGO_BIN_EXE_dipolar"))
-        .args(["simulate", scene.to_str().unwrap_or(""), "--out", out.to_str().unwrap_or(""), "-q"])
+        .args([
+            "simulate",
+            scene.to_str().unwrap_or(""),
+            "--out",
+            out.to_str().unwrap_or(""),
+            "-q",
+            "--frames",
+            frames,
+        ])
         .status()
         .expect("the dipolar binary runs");
     assert!(status.success(), "simulating the bench capture");
@@ -38,7 +47,9 @@ fn capture() -> PathBuf {
 }
 
 fn stages(c: &mut Criterion) {
-    let dir = capture();
+    let dir = capture("ppm");
+    let png = capture("png");
+    let png_manifest = validate(&png).expect("a valid capture");
     let manifest = validate(&dir).expect("a valid capture");
     let sequence = manifest.sequence().expect("its sequence");
     let merged = load_and_merge(&dir, &manifest, true, true).expect("merge");
@@ -52,8 +63,18 @@ fn stages(c: &mut Criterion) {
     let mut g = c.benchmark_group("fit_stages_320x240");
     g.sample_size(10);
     g.throughput(Throughput::Elements(pixels));
+    // The frames as PPM (the default) and as PNG, and reading the PPM files alone.
     g.bench_function("load_and_hdr_merge", |b| {
         b.iter(|| load_and_merge(black_box(&dir), &manifest, true, true).unwrap())
+    });
+    g.bench_function("load_and_hdr_merge_png", |b| {
+        b.iter(|| load_and_merge(black_box(&png), &png_manifest, true, true).unwrap())
+    });
+    // The floor under loading: every frame file read once (from the page cache).
+    let files: Vec<PathBuf> =
+        manifest.frames.iter().chain(&manifest.standard_frames).map(|f| dir.join(&f.file)).collect();
+    g.bench_function("read_frame_files_once", |b| {
+        b.iter(|| files.iter().map(|f| std::fs::read(black_box(f)).map_or(0, |b| b.len())).sum::<usize>())
     });
     g.bench_function("decode_structured_light", |b| b.iter(|| columns(black_box(&merged), &sequence)));
     g.bench_function("triangulate", |b| {

@@ -86,56 +86,109 @@ struct MergedPattern {
     non_finite: Vec<u32>,
 }
 
-/// Merges the exposures of one pattern (`files`, in exposure order), pixel by pixel into
-/// the first exposure's buffer (no other image-sized buffer: at 2700 x 1700 that is
-/// what the page faults cost).
+/// A frame being merged: decoded whole (PNG, EXR), or read a run of pixels at a time
+/// (PPM: no buffer of the whole frame's bytes or pixels).
+enum FrameSource {
+    Whole(Vec<[f32; 3]>),
+    Runs(crate::imageio::ppm::Pixels),
+}
+
+impl FrameSource {
+    fn open(dir: &Path, file: &str, encoding: FrameEncoding, (w, h): (u32, u32)) -> Result<Self> {
+        if encoding != FrameEncoding::Pnm16 {
+            return read_frame(dir, file, encoding, (w, h)).map(Self::Whole);
+        }
+        let path = dir.join(file);
+        let pixels = crate::imageio::ppm::Pixels::open(&path)?;
+        let header = pixels.header();
+        if (header.width, header.height) != (w, h) {
+            bail!(
+                "{}: {} x {} pixels, the camera has {w} x {h}",
+                path.display(),
+                header.width,
+                header.height
+            );
+        }
+        Ok(Self::Runs(pixels))
+    }
+
+    /// Pixels `start..start + out.len()` (runs are read in order).
+    fn fill(&mut self, start: usize, out: &mut [[f32; 3]]) -> Result<()> {
+        match self {
+            Self::Whole(pixels) => out.copy_from_slice(&pixels[start..start + out.len()]),
+            Self::Runs(pixels) => pixels.read(out)?,
+        }
+        Ok(())
+    }
+}
+
+/// Pixels merged per run: the other exposures' readings of a run stay in cache.
+const MERGE_RUN: usize = 1 << 14;
+
+/// Merges the exposures of one pattern (`files`, in exposure order), a run of pixels at
+/// a time, into the first exposure's buffer when it was decoded whole, else into the one
+/// image-sized buffer the merge allocates (no other: at 2700 x 1700 that is what the
+/// page faults cost).
 fn merge_exposures(dir: &Path, m: &Manifest, files: &[&str]) -> Result<MergedPattern> {
     let [w, h] = m.camera.pinhole.resolution;
+    let n = (w as usize) * (h as usize);
     let black = m.camera.black_level as f32;
     let clips = m.frame_encoding.clips_at_full_scale();
     let mut frames = files
         .iter()
-        .map(|file| read_frame(dir, file, m.frame_encoding, (w, h)))
+        .map(|file| FrameSource::open(dir, file, m.frame_encoding, (w, h)))
         .collect::<Result<Vec<_>>>()?;
     let exposures: Vec<f32> = m.exposures.iter().take(frames.len()).map(|&t| t as f32).collect();
-    if frames.is_empty() {
+    let Some((first, rest)) = frames.split_first_mut() else {
         bail!("no exposures to merge");
-    }
-    let (first, rest) = frames.split_at_mut(1);
-    let image = &mut first[0];
+    };
+    let mut image = match first {
+        FrameSource::Whole(pixels) => std::mem::take(pixels),
+        FrameSource::Runs(_) => vec![[0f32; 3]; n],
+    };
+    let mut others = vec![vec![[0f32; 3]; MERGE_RUN.min(n)]; rest.len()];
     let (mut saturated, mut non_finite) = (Vec::new(), Vec::new());
-    for (i, pixel) in image.iter_mut().enumerate() {
-        let (mut bad, mut empty) = (false, false);
-        let mut merged = [0f32; 3];
-        for (c, out) in merged.iter_mut().enumerate() {
-            // Each reading estimates the radiance as `(v - black) / t`; weighted by `t`
-            // they merge to `sum (v - black) / sum t` (no division per reading).
-            let (mut sum, mut weight, mut brightest) = (0f32, 0f32, 0f32);
-            for (e, &t) in exposures.iter().enumerate() {
-                let v = if e == 0 { pixel[c] } else { rest[e - 1][i][c] };
-                if !v.is_finite() {
-                    bad = true;
-                    continue;
-                }
-                if clips && v >= SATURATED {
-                    brightest = brightest.max((v - black) / t);
-                    continue;
-                }
-                sum += v - black;
-                weight += t;
-            }
-            // Every exposure saturated (or unreadable): the brightest, flagged below.
-            empty |= weight == 0.0;
-            *out = if weight > 0.0 { sum / weight } else { brightest };
+    for (run, pixels) in image.chunks_mut(MERGE_RUN).enumerate() {
+        let start = run * MERGE_RUN;
+        if let FrameSource::Runs(source) = first {
+            source.read(pixels)?;
         }
-        *pixel = merged;
-        if bad {
-            non_finite.push(i as u32);
-        } else if empty {
-            saturated.push(i as u32);
+        for (frame, buffer) in rest.iter_mut().zip(&mut others) {
+            frame.fill(start, &mut buffer[..pixels.len()])?;
+        }
+        for (j, pixel) in pixels.iter_mut().enumerate() {
+            let (mut bad, mut empty) = (false, false);
+            let mut merged = [0f32; 3];
+            for (c, out) in merged.iter_mut().enumerate() {
+                // Each reading estimates the radiance as `(v - black) / t`; weighted by `t`
+                // they merge to `sum (v - black) / sum t` (no division per reading).
+                let (mut sum, mut weight, mut brightest) = (0f32, 0f32, 0f32);
+                for (e, &t) in exposures.iter().enumerate() {
+                    let v = if e == 0 { pixel[c] } else { others[e - 1][j][c] };
+                    if !v.is_finite() {
+                        bad = true;
+                        continue;
+                    }
+                    if clips && v >= SATURATED {
+                        brightest = brightest.max((v - black) / t);
+                        continue;
+                    }
+                    sum += v - black;
+                    weight += t;
+                }
+                // Every exposure saturated (or unreadable): the brightest, flagged below.
+                empty |= weight == 0.0;
+                *out = if weight > 0.0 { sum / weight } else { brightest };
+            }
+            *pixel = merged;
+            let i = (start + j) as u32;
+            if bad {
+                non_finite.push(i);
+            } else if empty {
+                saturated.push(i);
+            }
         }
     }
-    let image = std::mem::take(&mut frames[0]);
     Ok(MergedPattern { image, saturated, non_finite })
 }
 

@@ -136,6 +136,59 @@ pub fn read(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>)> {
     decode(&bytes).with_context(|| format!("{}", path.display()))
 }
 
+/// A PPM read a run of pixels at a time, in order (its header checked first, as by
+/// [`read_header`]): a frame is merged without a buffer of its whole bytes or pixels.
+pub struct Pixels {
+    file: std::io::BufReader<std::fs::File>,
+    header: Header,
+    left: u64,
+    bytes: Vec<u8>,
+    path: std::path::PathBuf,
+}
+
+impl Pixels {
+    /// Opens the PPM at `path` after its header.
+    pub fn open(path: &Path) -> Result<Self> {
+        use std::io::{Seek, SeekFrom};
+        let header = read_header(path)?;
+        let mut file = std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
+        file.seek(SeekFrom::Start(header.data_offset as u64))
+            .with_context(|| format!("reading {}", path.display()))?;
+        let left = u64::from(header.width) * u64::from(header.height);
+        let file = std::io::BufReader::with_capacity(1 << 16, file);
+        Ok(Self { file, header, left, bytes: Vec::new(), path: path.to_path_buf() })
+    }
+
+    /// The header read.
+    pub fn header(&self) -> Header {
+        self.header
+    }
+
+    /// The next `out.len()` pixels, as fractions of full scale (`sample / maxval`, as
+    /// [`decode`]).
+    pub fn read(&mut self, out: &mut [[f32; 3]]) -> Result<()> {
+        if out.len() as u64 > self.left {
+            bail!("{}: {} pixels asked for, {} left", self.path.display(), out.len(), self.left);
+        }
+        let wide = self.header.maxval >= 256;
+        self.bytes.resize(out.len() * if wide { 6 } else { 3 }, 0);
+        self.file.read_exact(&mut self.bytes).with_context(|| format!("reading {}", self.path.display()))?;
+        let maxval = self.header.maxval as f32;
+        if wide {
+            for (p, c) in out.iter_mut().zip(self.bytes.chunks_exact(6)) {
+                *p = [[c[0], c[1]], [c[2], c[3]], [c[4], c[5]]]
+                    .map(|s| f32::from(u16::from_be_bytes(s)) / maxval);
+            }
+        } else {
+            for (p, c) in out.iter_mut().zip(self.bytes.chunks_exact(3)) {
+                *p = [c[0], c[1], c[2]].map(|s| f32::from(s) / maxval);
+            }
+        }
+        self.left -= out.len() as u64;
+        Ok(())
+    }
+}
+
 /// Decodes a whole PPM held in memory.
 pub fn decode(bytes: &[u8]) -> Result<(u32, u32, Vec<[f32; 3]>)> {
     let h = parse_header(bytes)?;
@@ -196,6 +249,23 @@ mod tests {
         let img = image::load_from_memory(&bytes(5, 3, &rgb).unwrap()).unwrap();
         let image::DynamicImage::ImageRgb16(buf) = img else { panic!("not 16-bit RGB") };
         assert_eq!(buf.get_pixel(4, 2).0, [65535, 32768, 65535]);
+    }
+
+    #[test]
+    fn read_a_run_at_a_time_it_is_the_whole_decode() {
+        let rgb: Vec<[f32; 3]> = (0..35).map(|i| [i as f32 / 34.0, 1.0 - i as f32 / 34.0, 0.25]).collect();
+        let path = std::env::temp_dir().join(format!("dipolar-ppm-runs-{}.ppm", std::process::id()));
+        std::fs::write(&path, bytes(7, 5, &rgb).unwrap()).unwrap();
+        let (_, _, whole) = read(&path).unwrap();
+        let mut pixels = Pixels::open(&path).unwrap();
+        assert_eq!((pixels.header().width, pixels.header().height), (7, 5));
+        let mut runs = vec![[0.0; 3]; 35];
+        let (a, b) = runs.split_at_mut(12);
+        pixels.read(a).unwrap();
+        pixels.read(b).unwrap();
+        assert_eq!(runs, whole);
+        assert!(pixels.read(&mut [[0.0; 3]]).is_err(), "past the end");
+        std::fs::remove_file(&path).unwrap();
     }
 
     #[test]
