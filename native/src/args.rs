@@ -78,7 +78,8 @@ pub enum Frames {
     /// disk than PNG on noisy frames; `frame_encoding` `pnm16`).
     #[default]
     Ppm,
-    /// 16-bit PNG: deflate-compressed, several times slower to read and write (`png16`).
+    /// 16-bit PNG: deflate-compressed, about a sixth less disk, twice as slow to read
+    /// (`png16`).
     Png,
 }
 

@@ -371,8 +371,8 @@ impl Manifest {
 pub enum Contents {
     /// Decode every frame (`dipolar check`).
     Decoded,
-    /// PNG frames: the header's encoding and size only, for a caller that decodes them
-    /// next anyway (`dipolar fit`); EXR frames are decoded.
+    /// PNG and PPM frames: the header's encoding and size only, for a caller that decodes
+    /// them next anyway (`dipolar fit`); EXR frames are decoded.
     Headers,
 }
 

@@ -104,7 +104,7 @@ pub struct Args {
     #[arg(long)]
     no_prompt: bool,
     /// Encoding of the frames: ppm (16-bit binary PPM) decodes at disk speed, png
-    /// (16-bit PNG) takes less disk and several times longer to write and read.
+    /// (16-bit PNG) takes about a sixth less disk and twice as long to read.
     #[arg(long, value_enum, default_value_t)]
     frames: crate::args::Frames,
     /// No progress bars.

@@ -18,7 +18,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 use std::path::Path;
 
-/// Readings at or above this fraction of full scale count as saturated (`png16`).
+/// Readings at or above this fraction of full scale count as saturated (`pnm16`, `png16`).
 const SATURATED: f32 = 0.999;
 
 /// The merged, calibrated images of a capture.
