@@ -173,17 +173,7 @@ impl Pixels {
         let wide = self.header.maxval >= 256;
         self.bytes.resize(out.len() * if wide { 6 } else { 3 }, 0);
         self.file.read_exact(&mut self.bytes).with_context(|| format!("reading {}", self.path.display()))?;
-        let maxval = self.header.maxval as f32;
-        if wide {
-            for (p, c) in out.iter_mut().zip(self.bytes.chunks_exact(6)) {
-                *p = [[c[0], c[1]], [c[2], c[3]], [c[4], c[5]]]
-                    .map(|s| f32::from(u16::from_be_bytes(s)) / maxval);
-            }
-        } else {
-            for (p, c) in out.iter_mut().zip(self.bytes.chunks_exact(3)) {
-                *p = [c[0], c[1], c[2]].map(|s| f32::from(s) / maxval);
-            }
-        }
+        samples_into(&self.bytes, self.header.maxval, out);
         self.left -= out.len() as u64;
         Ok(())
     }
@@ -206,19 +196,26 @@ pub fn decode(bytes: &[u8]) -> Result<(u32, u32, Vec<[f32; 3]>)> {
             h.data_len()
         );
     }
-    // A division, not a multiply by the reciprocal: the same numbers as the PNG reader's
-    // `v / 65535`, so that a capture fits to the bit alike in either encoding.
-    let maxval = h.maxval as f32;
-    let pixels = if h.maxval >= 256 {
-        data.chunks_exact(6)
-            .map(|c| {
-                [[c[0], c[1]], [c[2], c[3]], [c[4], c[5]]].map(|s| f32::from(u16::from_be_bytes(s)) / maxval)
-            })
-            .collect()
-    } else {
-        data.chunks_exact(3).map(|c| [c[0], c[1], c[2]].map(|s| f32::from(s) / maxval)).collect()
-    };
+    let mut pixels = vec![[0f32; 3]; (h.width as usize) * (h.height as usize)];
+    samples_into(data, h.maxval, &mut pixels);
     Ok((h.width, h.height, pixels))
+}
+
+/// Pixels from `bytes` of samples (two big-endian bytes each when `maxval` is 256 or
+/// more, else one), as `sample / maxval`, into `out` (as many as both hold). A
+/// division, not a multiply by the reciprocal: the same numbers as the PNG reader's
+/// `v / 65535`, so that a capture fits to the bit alike in either encoding.
+fn samples_into(bytes: &[u8], maxval: u32, out: &mut [[f32; 3]]) {
+    let scale = maxval as f32;
+    if maxval >= 256 {
+        for (p, c) in out.iter_mut().zip(bytes.chunks_exact(6)) {
+            *p = [[c[0], c[1]], [c[2], c[3]], [c[4], c[5]]].map(|s| f32::from(u16::from_be_bytes(s)) / scale);
+        }
+    } else {
+        for (p, c) in out.iter_mut().zip(bytes.chunks_exact(3)) {
+            *p = [c[0], c[1], c[2]].map(|s| f32::from(s) / scale);
+        }
+    }
 }
 
 #[cfg(test)]

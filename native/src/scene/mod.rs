@@ -570,12 +570,16 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
             bail!("{}: {v}: blur sigma in pixels, 0 to 50", at(key));
         }
     }
-    for (f, key) in [
-        (c.vignetting(), "camera.vignetting_corner"),
-        (scene.projector.falloff(), "projector.falloff_corner"),
+    for (f, device, corner) in [
+        (c.vignetting(), "camera", "vignetting_corner"),
+        (scene.projector.falloff(), "projector", "falloff_corner"),
     ] {
         if !(f.corner.is_finite() && (0.0..=0.95).contains(&f.corner)) {
-            bail!("{}: {}: the fraction of light lost at the corners, 0 to 0.95", at(key), f.corner);
+            bail!(
+                "{}: {}: the fraction of light lost at the corners, 0 to 0.95",
+                at(&format!("{device}.{corner}")),
+                f.corner
+            );
         }
         if let Some(map) = f.map.as_ref().filter(|m| !m.is_valid()) {
             let (lo, hi) = (BrightnessMap::RANGE.start(), BrightnessMap::RANGE.end());
@@ -584,7 +588,6 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
             } else {
                 format!("{} rows of {} numbers", map.rows, map.columns)
             };
-            let device = key.split('.').next().unwrap_or(key);
             bail!(
                 "{}: {shape}: a grid of relative brightness over the image, rows from the top, 2 to {} rows \
                  of the same 2 to {} numbers each, every one from {lo} to {hi}",
