@@ -35,6 +35,11 @@ pub fn manifest(data: &[u8]) {
     let _ = dipolar::fuzz::manifest(data);
 }
 
+/// A capture frame in binary PPM (`pnm16`), as the fit decodes it.
+pub fn ppm_frame(data: &[u8]) {
+    let _ = dipolar::fuzz::ppm_frame(data);
+}
+
 /// Builds what [`profile_line`] needs once (its tables), before the first input.
 pub fn prepare_profile_line() {
     dipolar::fuzz::prepare_profile_line();
@@ -53,12 +58,13 @@ mod tests {
 
     #[test]
     fn every_body_takes_empty_hostile_and_plausible_input() {
-        let inputs: [&[u8]; 5] = [
+        let inputs: [&[u8]; 6] = [
             b"",
             b"\xff\xfe\x00garbage",
             b"glTF\x02\x00\x00\x00",
             b"{\"format\":\"dipolar-view/2\"}",
             b"[camera]\n",
+            b"P6\n2 1\n255\n\x01\x02\x03\x04\x05\x06",
         ];
         prepare_profile_line();
         for input in inputs {
@@ -68,6 +74,7 @@ mod tests {
             lights(input);
             manifest(input);
             profile_line(input);
+            ppm_frame(input);
         }
     }
 }

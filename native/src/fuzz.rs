@@ -30,6 +30,12 @@ pub fn manifest(bytes: &[u8]) -> bool {
         && crate::capture::validate(dir).is_ok()
 }
 
+/// A PPM frame's bytes, decoded as the fit reads `pnm16` frames (the whole decode; the
+/// run reader shares its header checks and sample conversion).
+pub fn ppm_frame(bytes: &[u8]) -> bool {
+    crate::imageio::ppm::decode(bytes).is_ok()
+}
+
 static TABLES: OnceLock<Tables> = OnceLock::new();
 
 /// Builds what [`profile_line`] fits against (seconds under coverage instrumentation:

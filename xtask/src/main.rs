@@ -338,7 +338,8 @@ fn bench_viewer() -> Result {
 }
 
 /// The fuzz targets (`fuzz/fuzz_targets/`), each with the seeds its corpus starts from.
-const FUZZ_TARGETS: [&str; 6] = ["bundle", "state", "scene", "lights", "manifest", "profile_line"];
+const FUZZ_TARGETS: [&str; 7] =
+    ["bundle", "state", "scene", "lights", "manifest", "ppm_frame", "profile_line"];
 
 /// Runs every fuzz target for `seconds` (libFuzzer through cargo-fuzz, on the stable
 /// toolchain with `RUSTC_BOOTSTRAP=1` and no sanitizer: these machines reach no
@@ -487,6 +488,10 @@ fn seed_corpora(fuzz_dir: &Path) -> Result {
         &std::fs::read(capture.join("capture.json")).map_err(|e| e.to_string())?,
     )?;
     put("bundle", "face.glb", &std::fs::read(face.join("face.glb")).map_err(|e| e.to_string())?)?;
+    // One frame of that capture (PPM, as frames that clip are written) and a small one.
+    let frame = capture.join("frames/full-e0.ppm");
+    put("ppm_frame", "frame.ppm", &std::fs::read(&frame).map_err(|e| format!("{}: {e}", frame.display()))?)?;
+    put("ppm_frame", "tiny.ppm", b"P6\n# a comment\n2 1\n255\n\x00\x80\xff\x10\x20\x30")?;
     Ok(())
 }
 
