@@ -259,6 +259,13 @@ impl FrameEncoding {
         matches!(self, Self::Png16 | Self::Pnm16)
     }
 
+    /// Whether a band of rows can be read from a frame without decoding the rows above
+    /// it (PPM: a seek), so that the fit can merge a capture a band at a time; PNG and
+    /// EXR frames are decoded whole, so the fit merges them whole (one band).
+    pub fn reads_in_bands(self) -> bool {
+        matches!(self, Self::Pnm16)
+    }
+
     /// The file extension frames of this encoding are written with.
     pub fn extension(self) -> &'static str {
         match self {

@@ -92,6 +92,13 @@ pub struct Args {
     /// Harmonics compared by --match magnitudes.
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u16).range(1..))]
     harmonics: u16,
+    /// Camera rows merged and fitted at a time: the fit holds a band of merged images
+    /// in memory, not the whole capture (4.5 GB at 2700 x 1700). Default: as many rows
+    /// as 256 MiB of merged images hold, for PPM frames; PNG and EXR frames decode only
+    /// whole, so they are merged whole. 0: the whole image at once. The maps are the same
+    /// to the bit whatever the band (docs/performance.md measures time and memory).
+    #[arg(long, value_name = "ROWS")]
+    band_rows: Option<usize>,
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
@@ -129,6 +136,7 @@ impl Args {
             point_pixels: false,
             match_mode: MatchMode::Profile,
             harmonics: 8,
+            band_rows: None,
             quiet,
         }
     }
@@ -149,6 +157,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         optics: !args.no_optics,
         view: !args.exitance,
         pixel_area: !args.point_pixels,
+        band_rows: args.band_rows,
         ..Compensation::default()
     };
     if let Some(rig) = &args.optics {
@@ -230,8 +239,9 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         Err(NotCompared::NoTruth) => {}
     }
     outln!("time per stage:");
+    let column = face.timings.iter().map(|(stage, _)| stage.chars().count()).max().unwrap_or(0).max(38);
     for (stage, seconds) in &face.timings {
-        outln!("  {stage:38} {seconds:8.2} s");
+        outln!("  {stage:column$} {seconds:8.2} s");
         if stage.starts_with("per-pixel fit") && face.stream_input_s > 0.0 {
             outln!(
                 "    ({:.1}x the {:.3} s it takes to read its input once)",
@@ -240,6 +250,6 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             );
         }
     }
-    outln!("  {:38} {:8.2} s", "total", start.elapsed().as_secs_f64());
+    outln!("  {:column$} {:8.2} s", "total", start.elapsed().as_secs_f64());
     Ok(ExitCode::SUCCESS)
 }

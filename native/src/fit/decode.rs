@@ -22,8 +22,29 @@ pub const MIN_LIT: f64 = 0.02;
 /// hot pixel) cannot raise the floor and unlight the whole face.
 pub const MAX_PLAUSIBLE: f64 = 100.0;
 
-/// Per pixel: the continuous projector column across the stripes (`None`: undecodable).
+/// Per pixel: the continuous projector column across the stripes (`None`: undecodable),
+/// of a whole image.
 pub fn columns(merged: &Merged, sequence: &SequenceSpec) -> Vec<Option<f64>> {
+    let floor = merged.of(PatternImage::FullyLit).map_or(0.0, lit_floor);
+    columns_in(merged, sequence, floor)
+}
+
+fn brightness(v: &[f32; 3]) -> f64 {
+    f64::from(v[0]) + f64::from(v[1]) + f64::from(v[2])
+}
+
+/// The fully lit brightness (summed channels) under which a pixel is not lit skin:
+/// [`MIN_LIT`] of the whole image's 99th percentile of plausible readings.
+pub fn lit_floor(full: &[[f32; 3]]) -> f64 {
+    let mut b: Vec<f64> =
+        full.iter().map(brightness).filter(|v| v.is_finite() && *v <= MAX_PLAUSIBLE).collect();
+    b.sort_by(f64::total_cmp);
+    MIN_LIT * b.get(b.len() * 99 / 100).copied().unwrap_or(0.0)
+}
+
+/// [`columns`] of the rows `merged` holds (a band of the image), with the whole image's
+/// [`lit_floor`].
+pub fn columns_in(merged: &Merged, sequence: &SequenceSpec, floor: f64) -> Vec<Option<f64>> {
     let stripes = sequence.stripes;
     let p = stripes.period_px() as usize;
     let (axis, n) = match stripes.orientation() {
@@ -35,7 +56,6 @@ pub fn columns(merged: &Merged, sequence: &SequenceSpec) -> Vec<Option<f64>> {
         Axis::Column => sequence.gray_columns,
         Axis::Row => sequence.gray_rows,
     };
-    let brightness = |v: &[f32; 3]| f64::from(v[0]) + f64::from(v[1]) + f64::from(v[2]);
     let full = merged.of(PatternImage::FullyLit);
     let stripe_images: Vec<&[[f32; 3]]> =
         (0..p as u32).filter_map(|index| merged.of(PatternImage::Stripe { index })).collect();
@@ -55,12 +75,6 @@ pub fn columns(merged: &Merged, sequence: &SequenceSpec) -> Vec<Option<f64>> {
     };
     let (Some(full), true, true) = (full, stripe_images.len() == p, code.len() == bits as usize) else {
         return vec![None; (merged.width * merged.height) as usize];
-    };
-    let floor = {
-        let mut b: Vec<f64> =
-            full.iter().map(brightness).filter(|v| v.is_finite() && *v <= MAX_PLAUSIBLE).collect();
-        b.sort_by(f64::total_cmp);
-        MIN_LIT * b.get(b.len() * 99 / 100).copied().unwrap_or(0.0)
     };
     (0..(merged.width * merged.height) as usize)
         .into_par_iter()

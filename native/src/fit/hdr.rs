@@ -11,28 +11,34 @@
 //! every image in units of irradiance (1 = a white diffuser facing the projector at
 //! unit distance... in the capture's own consistent units, see `geometry`).
 
+use super::undistort::Resample;
 use crate::capture::{FrameEncoding, Manifest};
 use anyhow::{Result, bail};
 use dipolar_core::sequence::PatternImage;
 use glam::DVec3;
 use rayon::prelude::*;
+use std::ops::Range;
 use std::path::Path;
 
 /// Readings at or above this fraction of full scale count as saturated (`pnm16`, `png16`).
 const SATURATED: f32 = 0.999;
 
-/// The merged, calibrated images of a capture.
+/// The merged, calibrated images of a capture, or of a band of its rows.
 #[derive(Debug, Clone)]
 pub struct Merged {
     pub width: u32,
+    /// Rows held (the camera's height when whole).
     pub height: u32,
+    /// The camera row of the first row held (0 when whole).
+    pub first_row: u32,
     pub images: Vec<PatternImage>,
-    /// Per image, per pixel, RGB: exitance in irradiance units, black levels removed.
+    /// Per image, per pixel of the rows held, RGB: exitance in irradiance units, black
+    /// levels removed.
     pub data: Vec<Vec<[f32; 3]>>,
-    /// Per pixel: some channel of some image was saturated at every exposure.
+    /// Per pixel held: some channel of some image was saturated at every exposure.
     pub saturated: Vec<bool>,
-    /// Per pixel: some frame read NaN or an infinity there (a broken writer or camera);
-    /// such readings are left out of the merge and the pixel is not fitted.
+    /// Per pixel held: some frame read NaN or an infinity there (a broken writer or
+    /// camera); such readings are left out of the merge and the pixel is not fitted.
     pub non_finite: Vec<bool>,
     /// Camera gain per channel from the reflectance standard (reading per unit exitance).
     pub gain: [f64; 3],
@@ -62,9 +68,14 @@ pub struct StandardReading {
 }
 
 impl Merged {
-    /// The image of `pattern`.
+    /// The image of `pattern` (the rows held).
     pub fn of(&self, pattern: PatternImage) -> Option<&[[f32; 3]]> {
         self.images.iter().position(|&p| p == pattern).map(|k| self.data[k].as_slice())
+    }
+
+    /// The camera rows held.
+    pub fn rows(&self) -> Range<usize> {
+        self.first_row as usize..(self.first_row + self.height) as usize
     }
 }
 
@@ -78,8 +89,9 @@ fn read_frame(dir: &Path, file: &str, encoding: FrameEncoding, (w, h): (u32, u32
     Ok(pixels)
 }
 
-/// One pattern's merged image, with the pixels saturated at every exposure (some
-/// channel) and those where some reading was NaN or infinite.
+/// One pattern's merged image (of a range of pixels), with the pixels saturated at every
+/// exposure (some channel) and those where some reading was NaN or infinite (indices
+/// from the range's start).
 struct MergedPattern {
     image: Vec<[f32; 3]>,
     saturated: Vec<u32>,
@@ -87,19 +99,27 @@ struct MergedPattern {
 }
 
 /// A frame being merged: decoded whole (PNG, EXR), or read a run of pixels at a time
-/// (PPM: no buffer of the whole frame's bytes or pixels).
+/// (PPM: no buffer of the whole frame's bytes or pixels, and a band of rows read from
+/// its first pixel).
 enum FrameSource {
     Whole(Vec<[f32; 3]>),
     Runs(crate::imageio::ppm::Pixels),
 }
 
 impl FrameSource {
-    fn open(dir: &Path, file: &str, encoding: FrameEncoding, (w, h): (u32, u32)) -> Result<Self> {
+    /// The frame `file`, positioned at pixel `start`.
+    fn open(
+        dir: &Path,
+        file: &str,
+        encoding: FrameEncoding,
+        (w, h): (u32, u32),
+        start: usize,
+    ) -> Result<Self> {
         if encoding != FrameEncoding::Pnm16 {
             return read_frame(dir, file, encoding, (w, h)).map(Self::Whole);
         }
         let path = dir.join(file);
-        let pixels = crate::imageio::ppm::Pixels::open(&path)?;
+        let mut pixels = crate::imageio::ppm::Pixels::open(&path)?;
         let header = pixels.header();
         if (header.width, header.height) != (w, h) {
             bail!(
@@ -109,10 +129,11 @@ impl FrameSource {
                 header.height
             );
         }
+        pixels.skip(start as u64)?;
         Ok(Self::Runs(pixels))
     }
 
-    /// Pixels `start..start + out.len()` (runs are read in order).
+    /// Pixels `start..start + out.len()` (runs are read in order from the opening pixel).
     fn fill(&mut self, start: usize, out: &mut [[f32; 3]]) -> Result<()> {
         match self {
             Self::Whole(pixels) => out.copy_from_slice(&pixels[start..start + out.len()]),
@@ -125,28 +146,30 @@ impl FrameSource {
 /// Pixels merged per run: the other exposures' readings of a run stay in cache.
 const MERGE_RUN: usize = 1 << 14;
 
-/// Merges the exposures of one pattern (`files`, in exposure order), a run of pixels at
-/// a time, into the first exposure's buffer when it was decoded whole, else into the one
-/// image-sized buffer the merge allocates (no other: at 2700 x 1700 that is what the
-/// page faults cost).
-fn merge_exposures(dir: &Path, m: &Manifest, files: &[&str]) -> Result<MergedPattern> {
+/// Merges the exposures of one pattern (`files`, in exposure order) over the camera's
+/// pixels `range`, a run of pixels at a time, into the first exposure's buffer when it
+/// was decoded whole and the range is the whole frame, else into the one buffer the
+/// size of the range the merge allocates (no other: at 2700 x 1700 that is what the page
+/// faults cost).
+fn merge_exposures(dir: &Path, m: &Manifest, files: &[&str], range: Range<usize>) -> Result<MergedPattern> {
     let [w, h] = m.camera.pinhole.resolution;
-    let n = (w as usize) * (h as usize);
+    let whole = range == (0..(w as usize) * (h as usize));
     let black = m.camera.black_level as f32;
     let clips = m.frame_encoding.clips_at_full_scale();
     let mut frames = files
         .iter()
-        .map(|file| FrameSource::open(dir, file, m.frame_encoding, (w, h)))
+        .map(|file| FrameSource::open(dir, file, m.frame_encoding, (w, h), range.start))
         .collect::<Result<Vec<_>>>()?;
     let exposures: Vec<f32> = m.exposures.iter().take(frames.len()).map(|&t| t as f32).collect();
     let Some((first, rest)) = frames.split_first_mut() else {
         bail!("no exposures to merge");
     };
     let mut image = match first {
-        FrameSource::Whole(pixels) => std::mem::take(pixels),
-        FrameSource::Runs(_) => vec![[0f32; 3]; n],
+        FrameSource::Whole(pixels) if whole => std::mem::take(pixels),
+        FrameSource::Whole(pixels) => pixels[range.clone()].to_vec(),
+        FrameSource::Runs(_) => vec![[0f32; 3]; range.len()],
     };
-    let mut others = vec![vec![[0f32; 3]; MERGE_RUN.min(n)]; rest.len()];
+    let mut others = vec![vec![[0f32; 3]; MERGE_RUN.min(range.len())]; rest.len()];
     let (mut saturated, mut non_finite) = (Vec::new(), Vec::new());
     for (run, pixels) in image.chunks_mut(MERGE_RUN).enumerate() {
         let start = run * MERGE_RUN;
@@ -154,7 +177,7 @@ fn merge_exposures(dir: &Path, m: &Manifest, files: &[&str]) -> Result<MergedPat
             source.read(pixels)?;
         }
         for (frame, buffer) in rest.iter_mut().zip(&mut others) {
-            frame.fill(start, &mut buffer[..pixels.len()])?;
+            frame.fill(range.start + start, &mut buffer[..pixels.len()])?;
         }
         for (j, pixel) in pixels.iter_mut().enumerate() {
             let (mut bad, mut empty) = (false, false);
@@ -192,79 +215,201 @@ fn merge_exposures(dir: &Path, m: &Manifest, files: &[&str]) -> Result<MergedPat
     Ok(MergedPattern { image, saturated, non_finite })
 }
 
-/// Loads and merges every pattern of the capture in `dir` (validated manifest `m`);
-/// with `hdr` off only the first exposure of each pattern is used (to measure what
-/// merging buys; the reflectance standard is merged regardless). With `flat_field`,
-/// the brightness falloff the capture records is divided out: the camera's vignetting
-/// from every image and the standard, the projector's from the irradiance the standard
-/// received (the fit's geometry divides the face's by it).
-pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool, flat_field: bool) -> Result<Merged> {
-    let [w, h] = m.camera.pinhole.resolution;
-    let n = (w * h) as usize;
-    let images = m.sequence()?.images();
-    let exposures = m.exposures.len();
-    let per_pattern: Vec<MergedPattern> = (0..images.len())
-        .into_par_iter()
-        .map(|k| {
-            let used = if hdr { exposures } else { 1 };
-            let files: Vec<&str> =
-                m.frames[k * exposures..k * exposures + used].iter().map(|f| f.file.as_str()).collect();
-            merge_exposures(dir, m, &files)
-        })
-        .collect::<Result<_>>()?;
-    // The standard is a calibration: always merged (at the long exposure alone it clips).
-    let standard_files: Vec<&str> = m.standard_frames.iter().map(|f| f.file.as_str()).collect();
-    let mut standard = merge_exposures(dir, m, &standard_files)?;
-    // Unreadable standard pixels: left out of the gain like saturated ones.
-    let mut standard_saturated = vec![false; n];
-    for &i in standard.saturated.iter().chain(&standard.non_finite) {
-        standard_saturated[i as usize] = true;
-    }
-    let mut saturated = vec![false; n];
-    let mut non_finite = vec![false; n];
-    let mut data = Vec::with_capacity(images.len());
-    for pattern in per_pattern {
-        pattern.saturated.iter().for_each(|&i| saturated[i as usize] = true);
-        pattern.non_finite.iter().for_each(|&i| non_finite[i as usize] = true);
-        data.push(pattern.image);
-    }
-    // The camera's vignetting, per pixel (1 without a recorded one).
-    let vignetting: Option<Vec<f32>> = m.camera.falloff.as_ref().filter(|_| flat_field).map(|f| {
-        let (falloff, cam) = (f.falloff(), m.camera.pinhole.pinhole());
-        (0..n)
-            .map(|i| {
-                let px = glam::DVec2::new(f64::from(i as u32 % w) + 0.5, f64::from(i as u32 / w) + 0.5);
-                falloff.relative(&cam, px) as f32
-            })
-            .collect()
-    });
-    if let Some(v) = &vignetting {
-        standard.image.iter_mut().zip(v).for_each(|(p, v)| p.iter_mut().for_each(|x| *x /= v));
-    }
-    let projector_falloff = m.projector.falloff.as_ref().filter(|_| flat_field).map(|f| f.falloff());
-    let (gain, standard_reading) =
-        standard_gain(m, &standard.image, &standard_saturated, projector_falloff.as_ref())?;
-    // Less the projector's black image (its light where it shows black, over the share
-    // `1 - b` of its range the patterns modulate), over the camera's gain: one pass per
-    // image, the images in parallel.
-    let black = images.iter().position(|&p| p == PatternImage::Black).map(|k| data[k].clone());
-    let per_range = 1.0 / (1.0 - m.projector.black_level as f32).max(1e-6);
-    let per_gain = gain.map(|g| 1.0 / g);
-    data.par_iter_mut().for_each(|image| {
-        for (i, p) in image.iter_mut().enumerate() {
-            for c in 0..3 {
-                let v = match &black {
-                    Some(black) => (p[c] - black[i][c]) * per_range,
-                    None => p[c],
-                };
-                p[c] = (f64::from(v) * per_gain[c]) as f32;
-            }
-            if let Some(vignetting) = &vignetting {
-                p.iter_mut().for_each(|x| *x /= vignetting[i]);
-            }
+/// Merged images of at most about this many bytes per band of rows, when the frames can
+/// be read in bands ([`FrameEncoding::reads_in_bands`]) and no band height is asked for:
+/// the fit's memory then holds a band, not the whole capture (4.5 GB at 2700 x 1700).
+pub const BAND_BYTES: usize = 256 << 20;
+
+/// Reads a validated capture's patterns merged and calibrated, for any band of rows:
+/// the reflectance standard's gain and the camera's vignetting are found once when it
+/// opens; each band is then merged from the frames on demand (docs/method.md section
+/// 4). With a lens, bands are of the ideal pinhole's rows (`undistort`), merged from
+/// the real rows their resampling reads.
+pub struct Loader<'a> {
+    dir: &'a Path,
+    manifest: &'a Manifest,
+    hdr: bool,
+    images: Vec<PatternImage>,
+    gain: [f64; 3],
+    standard: StandardReading,
+    /// The camera's vignetting per pixel (real camera), when divided out.
+    vignetting: Option<Vec<f32>>,
+    resample: Option<Resample>,
+}
+
+impl<'a> Loader<'a> {
+    /// Opens the capture in `dir` (validated manifest `m`); with `hdr` off only the
+    /// first exposure of each pattern is used (to measure what merging buys; the
+    /// reflectance standard is merged regardless). With `flat_field`, the brightness
+    /// falloff the capture records is divided out: the camera's vignetting from every
+    /// image and the standard, the projector's from the irradiance the standard received
+    /// (the fit's geometry divides the face's by it). With `resample`, every band is
+    /// resampled onto the ideal pinhole.
+    pub fn open(
+        dir: &'a Path,
+        m: &'a Manifest,
+        hdr: bool,
+        flat_field: bool,
+        resample: Option<Resample>,
+    ) -> Result<Self> {
+        let [w, h] = m.camera.pinhole.resolution;
+        let n = (w * h) as usize;
+        let images = m.sequence()?.images();
+        // The standard is a calibration: always merged (at the long exposure alone it clips).
+        let standard_files: Vec<&str> = m.standard_frames.iter().map(|f| f.file.as_str()).collect();
+        let mut standard = merge_exposures(dir, m, &standard_files, 0..n)?;
+        // Unreadable standard pixels: left out of the gain like saturated ones.
+        let mut standard_saturated = vec![false; n];
+        for &i in standard.saturated.iter().chain(&standard.non_finite) {
+            standard_saturated[i as usize] = true;
         }
-    });
-    Ok(Merged { width: w, height: h, images, data, saturated, non_finite, gain, standard: standard_reading })
+        // The camera's vignetting, per pixel (1 without a recorded one).
+        let vignetting: Option<Vec<f32>> = m.camera.falloff.as_ref().filter(|_| flat_field).map(|f| {
+            let (falloff, cam) = (f.falloff(), m.camera.pinhole.pinhole());
+            (0..n)
+                .map(|i| {
+                    let px = glam::DVec2::new(f64::from(i as u32 % w) + 0.5, f64::from(i as u32 / w) + 0.5);
+                    falloff.relative(&cam, px) as f32
+                })
+                .collect()
+        });
+        if let Some(v) = &vignetting {
+            standard.image.iter_mut().zip(v).for_each(|(p, v)| p.iter_mut().for_each(|x| *x /= v));
+        }
+        let projector_falloff = m.projector.falloff.as_ref().filter(|_| flat_field).map(|f| f.falloff());
+        let (gain, standard) =
+            standard_gain(m, &standard.image, &standard_saturated, projector_falloff.as_ref())?;
+        Ok(Self { dir, manifest: m, hdr, images, gain, standard, vignetting, resample })
+    }
+
+    /// The sequence's images, in capture order.
+    pub fn images(&self) -> &[PatternImage] {
+        &self.images
+    }
+
+    /// The camera's gain per channel, from the reflectance standard.
+    pub fn gain(&self) -> [f64; 3] {
+        self.gain
+    }
+
+    /// Which of the standard's pixels the gain came from.
+    pub fn standard(&self) -> StandardReading {
+        self.standard
+    }
+
+    /// Rows per band for bands of `patterns` images: `asked` if given (0: the whole
+    /// image), else as many as [`BAND_BYTES`] holds where the frames read in bands, else
+    /// the whole image.
+    pub fn band_rows(&self, patterns: usize, asked: Option<usize>) -> usize {
+        let [w, h] = self.manifest.camera.pinhole.resolution;
+        let whole = h as usize;
+        match asked {
+            Some(0) => whole,
+            Some(rows) => rows.min(whole),
+            None if !self.manifest.frame_encoding.reads_in_bands() => whole,
+            None => (BAND_BYTES / (patterns.max(1) * (w as usize).max(1) * 12)).clamp(1, whole),
+        }
+    }
+
+    /// The bands of `rows` rows that cover the image, top to bottom.
+    pub fn bands(&self, rows: usize) -> Vec<Range<usize>> {
+        let h = self.manifest.camera.pinhole.resolution[1] as usize;
+        let rows = rows.max(1);
+        (0..h.div_ceil(rows)).map(|b| b * rows..((b + 1) * rows).min(h)).collect()
+    }
+
+    /// The images `patterns` over the camera rows `rows`, merged and calibrated: less the
+    /// projector's black image (merged alongside when the sequence has one), over the
+    /// camera's gain and vignetting, then resampled onto the ideal pinhole if the
+    /// loader has a lens to undo. Each pixel's values are those of a whole-image merge,
+    /// to the bit, whatever the band.
+    pub fn merge(&self, rows: Range<usize>, patterns: &[PatternImage]) -> Result<Merged> {
+        let m = self.manifest;
+        let w = m.camera.pinhole.resolution[0] as usize;
+        let exposures = m.exposures.len();
+        let used = if self.hdr { exposures } else { 1 };
+        let source_rows = self.resample.as_ref().map_or(rows.clone(), |r| r.source_rows(rows.clone()));
+        let range = source_rows.start * w..source_rows.end * w;
+        // The black image too, for the calibration (dropped after it unless asked for).
+        let black_k = self.images.iter().position(|&p| p == PatternImage::Black);
+        let mut wanted: Vec<usize> =
+            patterns.iter().filter_map(|p| self.images.iter().position(|q| q == p)).collect();
+        let black_at = black_k.map(|k| match wanted.iter().position(|&j| j == k) {
+            Some(at) => at,
+            None => {
+                wanted.push(k);
+                wanted.len() - 1
+            }
+        });
+        let per_pattern: Vec<MergedPattern> = wanted
+            .par_iter()
+            .map(|&k| {
+                let files: Vec<&str> =
+                    m.frames[k * exposures..k * exposures + used].iter().map(|f| f.file.as_str()).collect();
+                merge_exposures(self.dir, m, &files, range.clone())
+            })
+            .collect::<Result<_>>()?;
+        let n = range.len();
+        let mut saturated = vec![false; n];
+        let mut non_finite = vec![false; n];
+        let mut data = Vec::with_capacity(per_pattern.len());
+        for pattern in per_pattern {
+            pattern.saturated.iter().for_each(|&i| saturated[i as usize] = true);
+            pattern.non_finite.iter().for_each(|&i| non_finite[i as usize] = true);
+            data.push(pattern.image);
+        }
+        // Less the projector's black image (its light where it shows black, over the share
+        // `1 - b` of its range the patterns modulate), over the camera's gain: one pass per
+        // image, the images in parallel.
+        let black = black_at.map(|k| data[k].clone());
+        let per_range = 1.0 / (1.0 - m.projector.black_level as f32).max(1e-6);
+        let per_gain = self.gain.map(|g| 1.0 / g);
+        let vignetting = self.vignetting.as_ref().map(|v| &v[range.clone()]);
+        data.par_iter_mut().for_each(|image| {
+            for (i, p) in image.iter_mut().enumerate() {
+                for c in 0..3 {
+                    let v = match &black {
+                        Some(black) => (p[c] - black[i][c]) * per_range,
+                        None => p[c],
+                    };
+                    p[c] = (f64::from(v) * per_gain[c]) as f32;
+                }
+                if let Some(vignetting) = vignetting {
+                    p.iter_mut().for_each(|x| *x /= vignetting[i]);
+                }
+            }
+        });
+        let mut images: Vec<PatternImage> = wanted.iter().map(|&k| self.images[k]).collect();
+        if let (Some(at), false) = (black_at, patterns.contains(&PatternImage::Black)) {
+            data.swap_remove(at);
+            images.swap_remove(at);
+        }
+        let band = Merged {
+            width: w as u32,
+            height: source_rows.len() as u32,
+            first_row: source_rows.start as u32,
+            images,
+            data,
+            saturated,
+            non_finite,
+            gain: self.gain,
+            standard: self.standard,
+        };
+        Ok(match &self.resample {
+            Some(r) => r.band(&band, rows),
+            None => band,
+        })
+    }
+}
+
+/// Loads and merges every pattern of the capture in `dir` (validated manifest `m`),
+/// whole: [`Loader::merge`] over every row (`hdr` and `flat_field` as
+/// [`Loader::open`]'s).
+pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool, flat_field: bool) -> Result<Merged> {
+    let loader = Loader::open(dir, m, hdr, flat_field, None)?;
+    let h = m.camera.pinhole.resolution[1] as usize;
+    let images = loader.images().to_vec();
+    loader.merge(0..h, &images)
 }
 
 /// The camera's gain per channel: median over the standard's lit pixels of its reading

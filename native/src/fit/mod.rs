@@ -21,10 +21,13 @@ use crate::capture::{self, Manifest};
 use crate::model::toward;
 use crate::progress::Progress;
 use anyhow::Result;
+use dipolar_core::sequence::PatternImage;
 use dipolar_core::{FitOptions, Indirect};
 use geometry::PixelGeometry;
 use hdr::Merged;
 use pixels::{Compensation, PixelFit, Reason};
+use std::borrow::Cow;
+use std::ops::Range;
 use std::path::Path;
 use std::time::Instant;
 
@@ -57,6 +60,13 @@ pub struct Face {
 /// Runs the whole fit on the capture in `dir`.
 /// `eta` is the skin's relative index of refraction the tables assume, `model` the
 /// transport model they are built from.
+///
+/// The capture is read in bands of rows (`compensation.band_rows`, [`hdr::Loader`]):
+/// a first pass merges every pattern of a band and decodes its columns; the geometry
+/// is then found for the whole image (its smoothing and its scale are the image's);
+/// a second pass merges each band's fully lit and stripe images again and fits its
+/// pixels. Only a band of merged images is held at a time; with one band (frames that
+/// decode only whole, or `--band-rows 0`) the first pass's images serve the second.
 pub fn fit_capture(
     dir: &Path,
     eta: f64,
@@ -66,42 +76,88 @@ pub fn fit_capture(
 ) -> Result<Face> {
     let mut timings = Vec::new();
     let mut clock = Instant::now();
-    let mut lap = |name: &str, timings: &mut Vec<(String, f64)>| {
+    let lap = |name: &str, clock: &mut Instant, timings: &mut Vec<(String, f64)>| {
         timings.push((name.to_string(), clock.elapsed().as_secs_f64()));
-        clock = Instant::now();
+        *clock = Instant::now();
     };
     progress.stage("verifying the capture", 1);
     let manifest = capture::validate_with(dir, capture::Contents::Headers)?;
-    lap("verify (checksums, sizes, order)", &mut timings);
-    progress.stage("loading and merging exposures", 1);
+    lap("verify (checksums, sizes, order)", &mut clock, &mut timings);
+    progress.stage("calibrating by the reflectance standard", 1);
     let mut manifest = manifest;
     if let Some(optics) = &compensation.optics_from {
         optics.apply(&mut manifest);
     }
-    let mut merged: Merged = hdr::load_and_merge(dir, &manifest, compensation.hdr, compensation.optics)?;
-    lap("load and HDR merge", &mut timings);
-    // A camera with a lens: from here on, the ideal pinhole's images (and the face's
-    // camera is that pinhole).
+    // A camera with a lens: every band is resampled onto the ideal pinhole, and from here
+    // on the face's camera is that pinhole. The loader reads the real camera's frames.
     let lensed = manifest.camera.pinhole.pinhole();
+    let resample = (!lensed.is_ideal()).then(|| undistort::Resample::to_ideal(&lensed));
+    let recorded = manifest.clone();
+    let loader = hdr::Loader::open(dir, &recorded, compensation.hdr, compensation.optics, resample)?;
     if !lensed.is_ideal() {
-        progress.stage("undoing the camera's lens distortion", 1);
-        merged = undistort::Resample::to_ideal(&lensed).merged(merged);
         manifest.camera.pinhole = dipolar_face::PinholeRecord::of(&lensed.ideal());
-        lap("lens undistortion", &mut timings);
     }
+    lap("reflectance standard (merge, gain)", &mut clock, &mut timings);
     let sequence = manifest.sequence()?;
-    progress.stage("decoding structured light", 1);
-    let columns = decode::columns(&merged, &sequence);
-    lap("structured light decoding", &mut timings);
+    let [width, height] = manifest.camera.pinhole.resolution;
+    let (w, h) = (width as usize, height as usize);
+    let all = loader.images().to_vec();
+    let bands = loader.bands(loader.band_rows(all.len(), compensation.band_rows));
+    let mut frames = Frames {
+        loader: &loader,
+        bands,
+        whole: None,
+        saturated: vec![false; w * h],
+        non_finite: vec![false; w * h],
+        width: w,
+        period: sequence.stripes.period_px(),
+    };
+    let floor = if frames.bands.len() > 1 {
+        loader.merge(0..h, &[PatternImage::FullyLit])?.of(PatternImage::FullyLit).map(decode::lit_floor)
+    } else {
+        None
+    };
+    let undistorted = if lensed.is_ideal() { "" } else { ", lens undistortion" };
+    progress.stage(
+        &format!("merging exposures{undistorted} and decoding, band by band"),
+        frames.bands.len() as u64,
+    );
+    let (mut merge_s, mut decode_s) = (clock.elapsed().as_secs_f64(), 0.0);
+    let mut columns = Vec::with_capacity(w * h);
+    for rows in frames.bands.clone() {
+        let start = Instant::now();
+        let merged = loader.merge(rows.clone(), &all)?;
+        merge_s += start.elapsed().as_secs_f64();
+        let start = Instant::now();
+        let floor = floor.or_else(|| merged.of(PatternImage::FullyLit).map(decode::lit_floor)).unwrap_or(0.0);
+        columns.extend(decode::columns_in(&merged, &sequence, floor));
+        let pixels = rows.start * w..rows.end * w;
+        frames.saturated[pixels.clone()].copy_from_slice(&merged.saturated);
+        frames.non_finite[pixels].copy_from_slice(&merged.non_finite);
+        decode_s += start.elapsed().as_secs_f64();
+        if frames.bands.len() == 1 {
+            frames.whole = Some(merged);
+        }
+        progress.advance(1);
+    }
+    let rows = frames.bands.first().map_or(0, |b| b.len());
+    let bands = match frames.bands.len() {
+        1 => "whole".to_string(),
+        n => format!("{n} bands of {rows} rows"),
+    };
+    timings.push((format!("load and HDR merge{undistorted} ({bands})"), merge_s));
+    timings.push(("structured light decoding".to_string(), decode_s));
+    clock = Instant::now();
     progress.stage("triangulating", 1);
     let camera = manifest.camera.pinhole.pinhole();
     let projector = manifest.projector.pinhole.pinhole();
     let mut geometry = geometry::triangulate(&camera, &projector, sequence.stripes.orientation(), &columns);
+    drop(columns);
     if let (true, Some(falloff)) = (compensation.optics, &manifest.projector.falloff) {
         // The projector's falloff where it lit each point: part of the irradiance.
         optics::dim_by_falloff(&mut geometry, &projector, &falloff.falloff());
     }
-    lap("geometry", &mut timings);
+    lap("geometry", &mut clock, &mut timings);
     let blur_px = optics::line_spread(
         &camera,
         &projector,
@@ -110,7 +166,7 @@ pub fn fit_capture(
         &geometry,
     );
     let pixels = PixelStage {
-        merged: &merged,
+        frames: &frames,
         geometry: &geometry,
         blur_px: &blur_px,
         stripes: sequence.stripes,
@@ -121,18 +177,17 @@ pub fn fit_capture(
         && compensation.indirect_pool_mm > 0.0)
         .then(|| indirect::radius_px(&geometry, camera.focal_px, compensation.indirect_pool_mm))
         .flatten();
-    let (fits, mask) = match pool_px {
+    let (fits, mask, stream_input_s) = match pool_px {
         None => pixels.fit(compensation, None, "", progress, &mut timings)?,
         Some(radius_px) => {
             // Each pixel's own estimate, unclamped; their median over the pool; every
             // pixel matched again with it given.
             let options = FitOptions { indirect: Indirect::Free, ..compensation.options };
             let free = Compensation { options, ..compensation.clone() };
-            let (first, first_mask) =
+            let (first, first_mask, _) =
                 pixels.fit(&free, None, " (1 of 2: each pixel's indirect light)", progress, &mut timings)?;
             let start = Instant::now();
-            let pooled =
-                indirect::pool(&first, &first_mask, merged.width as usize, merged.height as usize, radius_px);
+            let pooled = indirect::pool(&first, &first_mask, w, h, radius_px);
             timings.push((
                 format!("indirect light pooled ({radius_px} px radius)"),
                 start.elapsed().as_secs_f64(),
@@ -146,17 +201,16 @@ pub fn fit_capture(
             )?
         }
     };
-    let stream_input_s = pixels::stream_input_seconds(&merged, &geometry, sequence.stripes.period_px());
     let truth = truth::compare(&manifest, dir, !lensed.is_ideal(), &fits, &mask)?;
     Ok(Face {
-        width: merged.width,
-        height: merged.height,
+        width,
+        height,
         manifest,
         geometry,
         fits,
         mask,
-        gain: merged.gain,
-        standard: merged.standard,
+        gain: loader.gain(),
+        standard: loader.standard(),
         eta,
         model,
         timings,
@@ -165,9 +219,43 @@ pub fn fit_capture(
     })
 }
 
+/// The capture's merged images, band by band, for the per-pixel stage.
+struct Frames<'a> {
+    loader: &'a hdr::Loader<'a>,
+    /// The camera rows of each band, top to bottom.
+    bands: Vec<Range<usize>>,
+    /// With one band: the first pass's merged images (every pattern).
+    whole: Option<Merged>,
+    /// Per pixel, from the first pass: saturated, or unreadable, in some pattern.
+    saturated: Vec<bool>,
+    non_finite: Vec<bool>,
+    /// The camera's width, pixels.
+    width: usize,
+    /// The stripe period, images.
+    period: u32,
+}
+
+impl Frames<'_> {
+    /// The fully lit and stripe images of the band `rows`, with the first pass's flags.
+    fn band(&self, rows: Range<usize>) -> Result<Cow<'_, Merged>> {
+        if let Some(whole) = &self.whole {
+            return Ok(Cow::Borrowed(whole));
+        }
+        let images: Vec<PatternImage> = std::iter::once(PatternImage::FullyLit)
+            .chain((0..self.period).map(|index| PatternImage::Stripe { index }))
+            .collect();
+        let mut merged = self.loader.merge(rows.clone(), &images)?;
+        let w = self.width;
+        let pixels = rows.start * w..rows.end * w;
+        merged.saturated.copy_from_slice(&self.saturated[pixels.clone()]);
+        merged.non_finite.copy_from_slice(&self.non_finite[pixels]);
+        Ok(Cow::Owned(merged))
+    }
+}
+
 /// What the per-pixel stage reads besides its options.
 struct PixelStage<'a> {
-    merged: &'a Merged,
+    frames: &'a Frames<'a>,
     geometry: &'a [Option<PixelGeometry>],
     blur_px: &'a [f64],
     stripes: dipolar_core::StripePattern,
@@ -177,12 +265,15 @@ struct PixelStage<'a> {
 
 impl PixelStage<'_> {
     /// Fits every pixel (with `given` indirect light per pixel, if pooled), timing the
-    /// tables and the fit under names ending in `pass`. Against what the camera records
-    /// from each pixel's angle (a model with exit bands, unless `compensation.view` is
-    /// off) the pixels are grouped by the fit's view node of their `cos_camera`
-    /// (`model::toward::FIT_NODES`), each group matched against tables toward its
-    /// centre, built one group at a time (a group's three tables are as large as the
-    /// exitance's, so the memory stays that of one set); else one group, the model's.
+    /// tables and the fit under names ending in `pass`; returns the fits, the mask and
+    /// the seconds merely reading the stage's input takes (its floor: the fastest of
+    /// three [`pixels::stream_input`] passes, summed over the bands). Against what the
+    /// camera records from each pixel's angle (a model with exit bands, unless
+    /// `compensation.view` is off) the pixels are grouped by the fit's view node of their
+    /// `cos_camera` (`model::toward::FIT_NODES`), each group matched against tables
+    /// toward its centre, built one group at a time (a group's three tables are as large
+    /// as the exitance's, so the memory stays that of one set), each group's bands merged
+    /// in turn; else one group, the model's.
     fn fit(
         &self,
         compensation: &Compensation,
@@ -190,8 +281,10 @@ impl PixelStage<'_> {
         pass: &str,
         progress: &dyn Progress,
         timings: &mut Vec<(String, f64)>,
-    ) -> Result<(Vec<PixelFit>, Vec<Reason>)> {
+    ) -> Result<(Vec<PixelFit>, Vec<Reason>, f64)> {
         let geometry = self.geometry;
+        let frames = self.frames;
+        let stripes = self.stripes;
         let views = compensation.view && toward::resolves_views(self.model);
         let nodes = if views { toward::FIT_NODES } else { 1 };
         let node_of: Vec<Option<usize>> = geometry
@@ -200,7 +293,8 @@ impl PixelStage<'_> {
             .collect();
         let mut fits = vec![PixelFit::default(); geometry.len()];
         let mut mask = vec![Reason::Undecodable; geometry.len()];
-        let (mut table_s, mut fit_s) = (0.0, 0.0);
+        let (mut table_s, mut fit_s, mut merge_s, mut stream_s) = (0.0, 0.0, 0.0, 0.0);
+        let mut measured = vec![false; frames.bands.len()];
         let angles = if views { " (tables per view angle)" } else { "" };
         progress.stage(&format!("fitting pixels{angles}{pass}"), geometry.len() as u64);
         // Pixels without geometry are written as such by any group's pass: the first.
@@ -212,28 +306,43 @@ impl PixelStage<'_> {
             }
             let start = Instant::now();
             let model = if views { toward::toward_node(self.model, node, nodes) } else { self.model };
-            let tables = crate::tables::build_channels_cached(self.stripes, self.eta, model)?;
+            let tables = crate::tables::build_channels_cached(stripes, self.eta, model)?;
             table_s += start.elapsed().as_secs_f64();
-            let start = Instant::now();
-            let out = pixels::Outputs { fits: &mut fits, mask: &mut mask };
-            let (merged, blur_px) = (self.merged, self.blur_px);
-            pixels::fit_pixels_into(
-                merged,
-                geometry,
-                blur_px,
-                &tables,
-                compensation,
-                given,
-                &chosen,
-                out,
-                &|n| progress.advance(n),
-            );
-            fit_s += start.elapsed().as_secs_f64();
+            for (b, rows) in frames.bands.iter().enumerate() {
+                let w = frames.width;
+                if !(rows.start * w..rows.end * w).any(chosen) {
+                    continue;
+                }
+                let start = Instant::now();
+                let merged = frames.band(rows.clone())?;
+                merge_s += start.elapsed().as_secs_f64();
+                let start = Instant::now();
+                let out = pixels::Outputs { fits: &mut fits, mask: &mut mask };
+                pixels::fit_pixels_into(
+                    &merged,
+                    geometry,
+                    self.blur_px,
+                    &tables,
+                    compensation,
+                    given,
+                    &chosen,
+                    out,
+                    &|n| progress.advance(n),
+                );
+                fit_s += start.elapsed().as_secs_f64();
+                if !measured[b] {
+                    stream_s += pixels::stream_input_seconds(&merged, geometry, frames.period);
+                    measured[b] = true;
+                }
+            }
         }
         let groups = if views { format!(" per view group, {nodes} groups at most") } else { String::new() };
         timings.push((format!("lookup tables (3 channels{groups}){pass}"), table_s));
+        if frames.whole.is_none() {
+            timings.push((format!("load and HDR merge again, lit and stripes{pass}"), merge_s));
+        }
         timings.push((format!("per-pixel fit{pass}"), fit_s));
-        Ok((fits, mask))
+        Ok((fits, mask, stream_s))
     }
 }
 

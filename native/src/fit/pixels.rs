@@ -43,6 +43,10 @@ pub struct Compensation {
     pub indirect_pool_mm: f64,
     /// The core's fit options (indirect handling among them).
     pub options: FitOptions,
+    /// Camera rows merged at a time (`--band-rows`): `None` as many as
+    /// [`super::hdr::BAND_BYTES`] holds (the whole image for frames that read only
+    /// whole), `Some(0)` the whole image. The maps are the same to the bit either way.
+    pub band_rows: Option<usize>,
 }
 
 impl Default for Compensation {
@@ -57,6 +61,7 @@ impl Default for Compensation {
             optics_from: None,
             indirect_pool_mm: 0.0,
             options: FitOptions::default(),
+            band_rows: None,
         }
     }
 }
@@ -119,10 +124,12 @@ pub fn fit_pixels_into(
     let images: Vec<&[[f32; 3]]> = std::iter::once(full).chain(stripes).collect();
     let inputs = Inputs { merged, images: &images, blur_px, compensation, geometry, given };
     let width = (merged.width as usize).max(1);
-    // Row by row into the output, allocated once: each thread keeps its fitters'
-    // buffers, the progress bar moves per row.
-    (out.fits.par_chunks_mut(width).zip(out.mask.par_chunks_mut(width)))
-        .zip(geometry.par_chunks(width))
+    // The rows `merged` holds, row by row into the output, allocated once: each thread
+    // keeps its fitters' buffers, the progress bar moves per row.
+    let rows = merged.rows();
+    let band = rows.start * width..rows.end * width;
+    (out.fits[band.clone()].par_chunks_mut(width).zip(out.mask[band.clone()].par_chunks_mut(width)))
+        .zip(geometry[band].par_chunks(width))
         .enumerate()
         .for_each_init(
             || Scratch { fitters: tables.each_ref().map(ProfileFitter::new), profile: vec![0.0; p as usize] },
@@ -130,15 +137,22 @@ pub fn fit_pixels_into(
                 let outputs = fits.iter_mut().zip(mask.iter_mut());
                 let mut done = 0;
                 for (x, (g, (fit, reason))) in row.iter().zip(outputs).enumerate() {
-                    let i = y * width + x;
-                    if chosen(i) {
-                        (*fit, *reason) = fit_one(i, g.as_ref(), &inputs, scratch);
+                    let at = Held { i: (rows.start + y) * width + x, j: y * width + x };
+                    if chosen(at.i) {
+                        (*fit, *reason) = fit_one(at, g.as_ref(), &inputs, scratch);
                         done += 1;
                     }
                 }
                 progress(done);
             },
         );
+}
+
+/// A pixel by its index in the camera image (`i`) and in the rows the merged band holds (`j`).
+#[derive(Clone, Copy)]
+struct Held {
+    i: usize,
+    j: usize,
 }
 
 /// The images the per-pixel stage reads: the fully lit one and the `period` stripes.
@@ -175,15 +189,16 @@ struct Scratch<'t> {
 pub fn stream_input(merged: &Merged, geometry: &[Option<PixelGeometry>], period: u32) -> f64 {
     let (full, stripes) = stage_images(merged, period);
     let width = (merged.width as usize).max(1);
-    geometry
+    let rows = merged.rows();
+    geometry[rows.start * width..rows.end * width]
         .par_chunks(width)
         .enumerate()
         .map(|(y, row)| {
             let mut s = [0.0f32; 3];
-            for i in (0..row.len()).filter(|&x| row[x].is_some()).map(|x| y * width + x) {
+            for j in (0..row.len()).filter(|&x| row[x].is_some()).map(|x| y * width + x) {
                 for image in std::iter::once(&full).chain(&stripes) {
                     for c in 0..3 {
-                        s[c] += image[i][c];
+                        s[c] += image[j][c];
                     }
                 }
             }
@@ -203,14 +218,14 @@ pub fn stream_input_seconds(merged: &Merged, geometry: &[Option<PixelGeometry>],
 }
 
 fn fit_one(
-    i: usize,
+    Held { i, j }: Held,
     g: Option<&PixelGeometry>,
     inputs: &Inputs<'_>,
     scratch: &mut Scratch<'_>,
 ) -> (PixelFit, Reason) {
     let Inputs { merged, images, blur_px, compensation, geometry, given } = *inputs;
     let given = given.and_then(|g| g[i]);
-    if merged.non_finite[i] {
+    if merged.non_finite[j] {
         return (PixelFit::default(), Reason::NonFinite);
     }
     let Some(g) = g else { return (PixelFit::default(), Reason::Undecodable) };
@@ -220,7 +235,7 @@ fn fit_one(
     if g.cos_camera < MIN_COSINE {
         return (PixelFit::default(), Reason::GrazingCamera);
     }
-    if merged.saturated[i] {
+    if merged.saturated[j] {
         return (PixelFit::default(), Reason::Saturated);
     }
     // Without the cosine correction the pixel is taken to face the projector (the
@@ -234,15 +249,16 @@ fn fit_one(
     let per_irradiance = 1.0 / irradiance;
     let blur_px = if compensation.optics { blur_px.get(i).copied().unwrap_or(0.0) } else { 0.0 };
     let pixel = if compensation.pixel_area {
-        let (w, h) = (merged.width as usize, merged.height as usize);
+        let w = merged.width as usize;
+        let h = geometry.len() / w.max(1);
         super::optics::column_steps(geometry, w, h, i % w, i / w).unwrap_or(PixelFootprint::POINT)
     } else {
         PixelFootprint::POINT
     };
     for c in 0..3 {
-        let rd = f64::from(full[i][c]) * per_irradiance;
+        let rd = f64::from(full[j][c]) * per_irradiance;
         for (v, s) in profile.iter_mut().zip(stripes) {
-            *v = f64::from(s[i][c]) * per_irradiance;
+            *v = f64::from(s[j][c]) * per_irradiance;
         }
         // The decoded column fixes the phase: 3x faster than estimating it per channel,
         // at the same accuracy (measured on the default capture).

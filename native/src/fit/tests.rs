@@ -338,10 +338,38 @@ fn regions_on_a_plane_are_recovered_within_ten_percent() {
     }
 }
 
+/// Fitted in bands of 29 rows (the last one shorter) and whole, the capture in `dir` gives
+/// the whole image's `face` to the bit: maps, mask and geometry (each pixel's values
+/// depend on its own frames' readings, its lens resampling taps and the whole image's
+/// geometry, which every band reads alike).
+fn bands_fit_as_the_whole_image(dir: &Path, face: &Face) {
+    for rows in [29, 0] {
+        let banded = Compensation { band_rows: Some(rows), ..Compensation::default() };
+        let got = fit_capture(dir, 1.3, dipolar_core::Model::Dipole, &banded, &()).unwrap();
+        let at = |what: &str| format!("bands of {rows} rows: {what}");
+        assert_eq!(got.mask, face.mask, "{}", at("mask"));
+        assert!(got.fits == face.fits, "{}", at("fits"));
+        assert!(
+            got.geometry
+                .iter()
+                .zip(&face.geometry)
+                .all(|(a, b)| a.map(|g| g.depth_mm.to_bits()) == b.map(|g| g.depth_mm.to_bits())),
+            "{}",
+            at("geometry")
+        );
+        assert_eq!((got.gain, got.standard), (face.gain, face.standard), "{}", at("standard"));
+        let merges = got.timings.iter().filter(|(stage, _)| stage.starts_with("load and HDR merge")).count();
+        assert_eq!(merges, if rows == 0 { 1 } else { 2 }, "{}: {:?}", at("stages"), got.timings);
+    }
+}
+
 #[test]
 fn every_effect_stays_within_targets_and_the_male_regions_keep_their_order() {
     let effects = "subsurface = true\nindirect = true\nshadows = true\nnoise = true\nsaturation = true\nprojector_black = true";
-    let run = simulate_and_fit("male-every", scene_with(effects, "male"), &Compensation::default());
+    let (dir, scene, sim) = simulate_capture("male-every", scene_with(effects, "male"));
+    let face = fit_capture(&dir, 1.3, dipolar_core::Model::Dipole, &Compensation::default(), &()).unwrap();
+    bands_fit_as_the_whole_image(&dir, &face);
+    let run = Run { scene, sim, face };
     check_accuracy(&run, 0.08);
     // Table 2 has stubble more absorbing and less translucent than lips in red; in green
     // and blue the two differ by under 10 % (green sigma_a even the other way).
@@ -430,6 +458,7 @@ fn lens_distortion_is_undone_before_the_fit() {
         mask: resample.scalar(&t.mask).iter().map(|m| if *m > 0.9999 { 1.0 } else { 0.0 }).collect(),
     };
     let face = fit_capture(&dir, 1.3, dipolar_core::Model::Dipole, &Compensation::default(), &()).unwrap();
+    bands_fit_as_the_whole_image(&dir, &face);
     let camera = face.manifest.camera.pinhole.pinhole();
     assert!(camera.is_ideal(), "the face's camera is the ideal pinhole: {camera:?}");
     assert!((camera.position_mm - lensed.position_mm).length() < 1e-9 && camera.focal_px == lensed.focal_px);

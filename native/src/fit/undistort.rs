@@ -11,6 +11,7 @@ use super::hdr::Merged;
 use dipolar_core::camera::Pinhole;
 use glam::DVec2;
 use rayon::prelude::*;
+use std::ops::Range;
 
 /// Where each ideal pixel reads the real image: the real image's continuous pixel-centre
 /// coordinates there (`None` outside the image).
@@ -67,15 +68,28 @@ impl Resample {
         }
     }
 
-    /// An RGB image resampled.
-    pub fn rgb(&self, image: &[[f32; 3]]) -> Vec<[f32; 3]> {
-        self.at
+    /// The rows of the real image whose samples make the ideal image's `rows` (edges
+    /// clamped as [`Self::taps`] clamps them; empty where none of them is inside).
+    pub fn source_rows(&self, rows: Range<usize>) -> Range<usize> {
+        let clamp = |v: f32| (v.max(0.0) as usize).min(self.height - 1);
+        let at = &self.at[rows.start * self.width..rows.end * self.width];
+        let (lo, hi) = at.iter().flatten().fold((usize::MAX, 0), |(lo, hi), a| {
+            let y0 = a[1].floor();
+            (lo.min(clamp(y0 - 1.0)), hi.max(clamp(y0 + 2.0) + 1))
+        });
+        if lo > hi { 0..0 } else { lo..hi }
+    }
+
+    /// Ideal pixels `rows` of an image whose real rows `from` are held in `image`.
+    fn rgb_rows(&self, image: &[[f32; 3]], from: usize, rows: Range<usize>) -> Vec<[f32; 3]> {
+        let offset = from * self.width;
+        self.at[rows.start * self.width..rows.end * self.width]
             .par_iter()
             .map(|a| {
                 let mut out = [0.0f32; 3];
                 if let Some(a) = a {
                     self.taps(*a, |k, w| {
-                        for (o, v) in out.iter_mut().zip(image[k]) {
+                        for (o, v) in out.iter_mut().zip(image[k - offset]) {
                             *o += w * v;
                         }
                     });
@@ -83,6 +97,15 @@ impl Resample {
                 out
             })
             .collect()
+    }
+
+    /// An RGB image resampled (the tests' truth maps; the fit resamples bands).
+    #[cfg_attr(
+        not(test),
+        expect(dead_code, reason = "the fit resamples bands; whole images are the tests' truth")
+    )]
+    pub fn rgb(&self, image: &[[f32; 3]]) -> Vec<[f32; 3]> {
+        self.rgb_rows(image, 0, 0..self.height)
     }
 
     /// A single-channel image resampled (the tests' truth maps).
@@ -103,28 +126,40 @@ impl Resample {
             .collect()
     }
 
-    /// A per-pixel flag resampled: set where any sample read is (saturation spreads).
-    pub fn any(&self, flags: &[bool]) -> Vec<bool> {
-        self.at
+    /// Ideal pixels `rows` of a per-pixel flag whose real rows `from` are held in
+    /// `flags`: set where any sample read is (saturation spreads).
+    fn any_rows(&self, flags: &[bool], from: usize, rows: Range<usize>) -> Vec<bool> {
+        let offset = from * self.width;
+        self.at[rows.start * self.width..rows.end * self.width]
             .par_iter()
             .map(|a| {
                 let mut set = false;
                 if let Some(a) = a {
-                    self.taps(*a, |k, w| set |= w != 0.0 && flags[k]);
+                    self.taps(*a, |k, w| set |= w != 0.0 && flags[k - offset]);
                 }
                 set
             })
             .collect()
     }
 
+    /// The ideal camera's rows `rows` of merged images that hold the real rows
+    /// [`Self::source_rows`] gives for them.
+    pub fn band(&self, m: &Merged, rows: Range<usize>) -> Merged {
+        let from = m.first_row as usize;
+        Merged {
+            data: m.data.iter().map(|image| self.rgb_rows(image, from, rows.clone())).collect(),
+            saturated: self.any_rows(&m.saturated, from, rows.clone()),
+            non_finite: self.any_rows(&m.non_finite, from, rows.clone()),
+            height: rows.len() as u32,
+            first_row: rows.start as u32,
+            images: m.images.clone(),
+            ..*m
+        }
+    }
+
     /// The merged images as the ideal camera would have taken them.
     pub fn merged(&self, m: Merged) -> Merged {
-        Merged {
-            data: m.data.iter().map(|image| self.rgb(image)).collect(),
-            saturated: self.any(&m.saturated),
-            non_finite: self.any(&m.non_finite),
-            ..m
-        }
+        self.band(&m, 0..self.height)
     }
 }
 

@@ -164,6 +164,19 @@ impl Pixels {
         self.header
     }
 
+    /// Passes over the next `pixels` pixels without converting them (a band of rows
+    /// further down the frame is read from its first pixel).
+    pub fn skip(&mut self, pixels: u64) -> Result<()> {
+        if pixels > self.left {
+            bail!("{}: {pixels} pixels skipped, {} left", self.path.display(), self.left);
+        }
+        let per_pixel: u64 = if self.header.maxval >= 256 { 6 } else { 3 };
+        let bytes = i64::try_from(pixels * per_pixel).context("a skip past 2^63 bytes")?;
+        self.file.seek_relative(bytes).with_context(|| format!("reading {}", self.path.display()))?;
+        self.left -= pixels;
+        Ok(())
+    }
+
     /// The next `out.len()` pixels, as fractions of full scale (`sample / maxval`, as
     /// [`decode`]).
     pub fn read(&mut self, out: &mut [[f32; 3]]) -> Result<()> {
