@@ -215,6 +215,42 @@ fn merge_exposures(dir: &Path, m: &Manifest, files: &[&str], range: Range<usize>
     Ok(MergedPattern { image, saturated, non_finite })
 }
 
+/// [`merge_exposures`] of `range` in `parts` pieces in parallel (each with its own file
+/// readers), put back together: for the few patterns merged whole (the standard, the
+/// lit floor), which would otherwise keep one thread busy. The same values, to the bit.
+fn merge_in_parts(
+    dir: &Path,
+    m: &Manifest,
+    files: &[&str],
+    range: Range<usize>,
+    parts: usize,
+) -> Result<MergedPattern> {
+    let per_part = range.len().div_ceil(parts.max(1)).div_ceil(MERGE_RUN).max(1) * MERGE_RUN;
+    if per_part >= range.len() {
+        return merge_exposures(dir, m, files, range);
+    }
+    let pieces: Vec<Range<usize>> = (range.start..range.end)
+        .step_by(per_part)
+        .map(|start| start..(start + per_part).min(range.end))
+        .collect();
+    let merged: Vec<MergedPattern> = pieces
+        .par_iter()
+        .map(|piece| merge_exposures(dir, m, files, piece.clone()))
+        .collect::<Result<_>>()?;
+    let mut whole = MergedPattern {
+        image: Vec::with_capacity(range.len()),
+        saturated: Vec::new(),
+        non_finite: Vec::new(),
+    };
+    for (piece, part) in pieces.iter().zip(merged) {
+        let offset = (piece.start - range.start) as u32;
+        whole.image.extend_from_slice(&part.image);
+        whole.saturated.extend(part.saturated.iter().map(|i| i + offset));
+        whole.non_finite.extend(part.non_finite.iter().map(|i| i + offset));
+    }
+    Ok(whole)
+}
+
 /// Merged images of at most about this many bytes per band of rows, when the frames can
 /// be read in bands ([`FrameEncoding::reads_in_bands`]) and no band height is asked for:
 /// the fit's memory then holds a band, not the whole capture (4.5 GB at 2700 x 1700).
@@ -257,7 +293,8 @@ impl<'a> Loader<'a> {
         let images = m.sequence()?.images();
         // The standard is a calibration: always merged (at the long exposure alone it clips).
         let standard_files: Vec<&str> = m.standard_frames.iter().map(|f| f.file.as_str()).collect();
-        let mut standard = merge_exposures(dir, m, &standard_files, 0..n)?;
+        let threads = rayon::current_num_threads();
+        let mut standard = merge_in_parts(dir, m, &standard_files, 0..n, threads)?;
         // Unreadable standard pixels: left out of the gain like saturated ones.
         let mut standard_saturated = vec![false; n];
         for &i in standard.saturated.iter().chain(&standard.non_finite) {
@@ -341,12 +378,14 @@ impl<'a> Loader<'a> {
                 wanted.len() - 1
             }
         });
+        // Few patterns (the lit floor's): each in pieces, so that every thread merges.
+        let parts = rayon::current_num_threads().div_ceil(wanted.len().max(1));
         let per_pattern: Vec<MergedPattern> = wanted
             .par_iter()
             .map(|&k| {
                 let files: Vec<&str> =
                     m.frames[k * exposures..k * exposures + used].iter().map(|f| f.file.as_str()).collect();
-                merge_exposures(self.dir, m, &files, range.clone())
+                merge_in_parts(self.dir, m, &files, range.clone(), parts)
             })
             .collect::<Result<_>>()?;
         let n = range.len();
@@ -431,36 +470,52 @@ fn standard_gain(
     let plane = m.reflectance_standard_plane;
     let (p0, normal) = (DVec3::from(plane.point_mm), DVec3::from(plane.normal));
     let proj = m.projector.pinhole.pinhole();
-    let mut ratios: Vec<[f64; 3]> = Vec::new();
-    let mut reading_of = StandardReading::default();
-    let mut dark = 0;
-    for (i, reading) in standard.iter().enumerate() {
-        let (x, y) = (i as u32 % cam.width, i as u32 / cam.width);
-        let pixel = glam::DVec2::new(f64::from(x) + 0.5, f64::from(y) + 0.5);
-        let Some(p) = cam.ray_on_plane(pixel, p0, normal) else { continue };
-        let Some(q) = proj.project(p) else { continue };
-        // Inside the projector's image, away from its edge (half-lit border pixels).
-        if q.x < 1.0 || q.y < 1.0 || q.x > f64::from(proj.width) - 1.0 || q.y > f64::from(proj.height) - 1.0 {
-            continue;
-        }
-        let to_projector = projector - p;
-        let d2 = to_projector.length_squared();
-        let brightness = falloff.map_or(1.0, |f| f.relative(&proj, q));
-        let e = brightness * normal.dot(to_projector / d2.sqrt()).max(0.0) / d2;
-        if e <= 0.0 {
-            continue;
-        }
-        if saturated[i] || reading.iter().any(|v| !v.is_finite()) {
-            reading_of.saturated += 1;
-            continue;
-        }
-        if reading.iter().any(|v| *v <= 0.0) {
-            // No light at all in some channel: the deepest shadow.
-            dark += 1;
-            continue;
-        }
-        ratios.push(reading.map(|v| f64::from(v) / (m.reflectance_standard * e)));
-    }
+    // Row by row in parallel: each row's ratios (in any order: only their quantiles are
+    // used), and its saturated and dark pixels counted.
+    let w = cam.width.max(1) as usize;
+    let rows: Vec<(Vec<[f64; 3]>, usize, usize)> = standard
+        .par_chunks(w)
+        .enumerate()
+        .map(|(y, row)| {
+            let (mut ratios, mut saturated_here, mut dark) = (Vec::new(), 0, 0);
+            for (x, reading) in row.iter().enumerate() {
+                let i = y * w + x;
+                let pixel = glam::DVec2::new(x as f64 + 0.5, y as f64 + 0.5);
+                let Some(p) = cam.ray_on_plane(pixel, p0, normal) else { continue };
+                let Some(q) = proj.project(p) else { continue };
+                // Inside the projector's image, away from its edge (half-lit border pixels).
+                if q.x < 1.0
+                    || q.y < 1.0
+                    || q.x > f64::from(proj.width) - 1.0
+                    || q.y > f64::from(proj.height) - 1.0
+                {
+                    continue;
+                }
+                let to_projector = projector - p;
+                let d2 = to_projector.length_squared();
+                let brightness = falloff.map_or(1.0, |f| f.relative(&proj, q));
+                let e = brightness * normal.dot(to_projector / d2.sqrt()).max(0.0) / d2;
+                if e <= 0.0 {
+                    continue;
+                }
+                if saturated[i] || reading.iter().any(|v| !v.is_finite()) {
+                    saturated_here += 1;
+                    continue;
+                }
+                if reading.iter().any(|v| *v <= 0.0) {
+                    // No light at all in some channel: the deepest shadow.
+                    dark += 1;
+                    continue;
+                }
+                ratios.push(reading.map(|v| f64::from(v) / (m.reflectance_standard * e)));
+            }
+            (ratios, saturated_here, dark)
+        })
+        .collect();
+    let mut reading_of =
+        StandardReading { saturated: rows.iter().map(|r| r.1).sum(), ..StandardReading::default() };
+    let dark: usize = rows.iter().map(|r| r.2).sum();
+    let mut ratios: Vec<[f64; 3]> = rows.into_iter().flat_map(|r| r.0).collect();
     let level = |r: &[f64; 3]| r.iter().sum::<f64>() / 3.0;
     let mut levels: Vec<f64> = ratios.iter().map(level).collect();
     levels.sort_by(f64::total_cmp);

@@ -7,6 +7,7 @@ use super::pixels::Reason;
 use crate::files::{sha256_hex, write_atomic};
 use crate::imageio::{Channels, exr_bytes, rgb_channels};
 use anyhow::{Context, Result};
+use rayon::prelude::*;
 use serde_json::json;
 use std::path::Path;
 
@@ -64,19 +65,26 @@ fn write_into(dir: &Path, face: &Face, capture_dir: &Path) -> Result<serde_json:
             other => unreachable!("the face format's map {other} has no writer"),
         }
     };
-    let mut files = serde_json::Map::new();
-    let mut embedded = Vec::new();
-    for spec in &dipolar_face::maps::MAPS {
-        let channels = channels_of(spec.name);
-        debug_assert!(channels.iter().map(|(c, _)| *c).eq(spec.channels.iter().copied()));
-        let refs: Vec<(&str, &[f32])> = channels.iter().map(|(c, v)| (*c, v.as_slice())).collect();
-        let bytes = exr_bytes(w, h, &refs)?;
-        let file = format!("maps/{}.exr", spec.name);
-        write_atomic(&dir.join(&file), &bytes)?;
-        let sha256 = sha256_hex(&bytes);
-        files.insert(spec.name.into(), json!({ "file": file, "sha256": sha256 }));
-        embedded.push((spec.name, file, sha256, bytes));
-    }
+    // The maps encoded, written and hashed in parallel (at 2700 x 1700 one after the
+    // other took 4-5 s), kept in the format's order.
+    let embedded = dipolar_face::maps::MAPS
+        .par_iter()
+        .map(|spec| {
+            let channels = channels_of(spec.name);
+            debug_assert!(channels.iter().map(|(c, _)| *c).eq(spec.channels.iter().copied()));
+            let refs: Vec<(&str, &[f32])> = channels.iter().map(|(c, v)| (*c, v.as_slice())).collect();
+            let bytes = exr_bytes(w, h, &refs)?;
+            drop(channels);
+            let file = format!("maps/{}.exr", spec.name);
+            write_atomic(&dir.join(&file), &bytes)?;
+            let sha256 = sha256_hex(&bytes);
+            Ok((spec.name, file, sha256, bytes))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let files: serde_json::Map<String, serde_json::Value> = embedded
+        .iter()
+        .map(|(name, file, sha256, _)| (name.to_string(), json!({ "file": file, "sha256": sha256 })))
+        .collect();
     let report = report(face, capture_dir, files.clone());
     let medians: serde_json::Value = ["sigma_a", "sigma_s_prime", "ld", "rd"]
         .iter()
