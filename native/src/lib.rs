@@ -31,6 +31,7 @@ mod exit;
 mod files;
 mod fit;
 mod imageio;
+mod memory;
 mod model;
 mod progress;
 mod render;
@@ -97,6 +98,7 @@ enum Command {
     View(cmd::view::Args),
     Site(cmd::site::Args),
     Report(report::Args),
+    Stages(cmd::stages::Args),
 }
 
 /// Parses the command line and runs the subcommand: the whole `dipolar` program
@@ -129,6 +131,7 @@ pub fn run() -> ExitCode {
         Command::View(a) => cmd::view::run(&a),
         Command::Site(a) => cmd::site::run(&a),
         Command::Report(a) => report::run(&a),
+        Command::Stages(a) => cmd::stages::run(&a),
     };
     match result {
         Ok(code) => code,

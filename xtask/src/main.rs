@@ -5,6 +5,7 @@
 //! - `cargo xtask test`: installs what the checks need (idempotently), then runs every
 //!   check CI runs: formatting, clippy, the no-std wasm build, docs, tidy rules, tests.
 //! - `cargo xtask report`: regenerates `docs/accuracy.md` (what accuracy costs in time).
+//! - `cargo xtask stages`: regenerates the stage table of `docs/performance.md`.
 //!
 //! Only `std`: this crate must build before anything else is installed.
 #![expect(
@@ -28,6 +29,7 @@ fn main() -> ExitCode {
         Some("setup") => setup(),
         Some("tidy") => tidy::check(&root()),
         Some("report") => report(),
+        Some("stages") => stages(&args[1..]),
         Some("web") => web(),
         Some("bench-viewer") => bench_viewer(),
         Some("fuzz") => fuzz(args.get(1).map(String::as_str), &args[2.min(args.len())..]),
@@ -39,6 +41,7 @@ fn main() -> ExitCode {
                  setup  only the set-up step of `test`\n  \
                  tidy   only the invariants a tool checks (module docs, layering, references)\n  \
                  report measure accuracy against time and write docs/accuracy.md (+ SVG plots)\n  \
+                 stages [--published]  time every stage of simulate and fit (and peak memory) into docs/performance.md\n  \
                  web    build the web viewer (release wasm, wasm-bindgen, wasm-opt) into www/pkg/\n  \
                  bench-viewer  frame times of the viewer in headless Chromium on the demo face (after `demo`)\n  \
                  fuzz [SECONDS [TARGET...]]  run the fuzz targets (fuzz/; all by default) for SECONDS each (default 60) and report"
@@ -564,6 +567,20 @@ fn report() -> Result {
     let mut report = Command::new(release_binary());
     report.args(["report", "--out"]).arg(root().join("docs"));
     run(report, "dipolar report --out docs")
+}
+
+/// `dipolar stages` on the release build: the generated stage table of docs/performance.md.
+fn stages(extra: &[String]) -> Result {
+    let mut build = cargo();
+    build.args(["build", "--release", "--quiet", "-p", "dipolar"]);
+    run(build, "cargo build --release -p dipolar")?;
+    let mut stages = Command::new(release_binary());
+    stages
+        .current_dir(root())
+        .args(["stages", "examples/scenes/default.toml", "--doc", "docs/performance.md", "--work"])
+        .arg(target_dir().join("stages"))
+        .args(extra);
+    run(stages, "dipolar stages")
 }
 
 /// The wasm-bindgen CLI must match the `wasm-bindgen` crate the viewer links exactly.

@@ -251,5 +251,8 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         }
     }
     outln!("  {:column$} {:8.2} s", "total", start.elapsed().as_secs_f64());
+    if let Some(peak) = crate::memory::peak_bytes() {
+        outln!("peak memory: {} ({peak} bytes)", crate::memory::human(peak));
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -23,4 +23,5 @@ pub mod scene;
 pub mod simulate;
 pub mod site;
 pub mod sog;
+pub mod stages;
 pub mod view;

@@ -23,6 +23,7 @@ use std::time::Instant;
     dipolar simulate examples/scenes/default.toml --out capture\n  \
     dipolar simulate examples/scenes/no-effects.toml --out plain\n  \
     dipolar simulate examples/scenes/flat-slab.toml --out slab --theta 0.15\n  \
+    dipolar simulate examples/scenes/default.toml --out big --camera-resolution 2700x1700\n  \
     dipolar check capture")]
 pub struct Args {
     /// The scene file (TOML, docs/scene-format.md).
@@ -43,9 +44,24 @@ pub struct Args {
     /// the others are float EXR): ppm decodes at disk speed, png takes less disk.
     #[arg(long, value_enum, default_value_t)]
     frames: crate::args::Frames,
+    /// The camera's resolution instead of the scene's, WIDTHxHEIGHT (the same field of
+    /// view, so smaller or larger pixels): a quick preview, or the published 2700x1700 of
+    /// a scene made at 640x480. The capture's manifest records the resolution it has.
+    #[arg(long, value_name = "WxH", value_parser = parse_resolution)]
+    camera_resolution: Option<[u32; 2]>,
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
+}
+
+fn parse_resolution(s: &str) -> Result<[u32; 2], String> {
+    let bad = || format!("'{s}': WIDTHxHEIGHT, each 2 to 16384 pixels (for example 2700x1700)");
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?);
+    if !(2..=16384).contains(&w) || !(2..=16384).contains(&h) {
+        return Err(bad());
+    }
+    Ok([w, h])
 }
 
 fn parse_theta(s: &str) -> Result<f64, String> {
@@ -60,7 +76,10 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         bail!("--out {}: is a file; give a directory", args.out.display());
     }
     let start = Instant::now();
-    let loaded = scene::load(&args.scene)?;
+    let mut loaded = scene::load(&args.scene)?;
+    if let Some(resolution) = args.camera_resolution {
+        loaded.scene.camera.resolution = resolution;
+    }
     let mesh = loaded.load_mesh()?;
     let options = Options {
         supersample: args.supersample,
@@ -95,9 +114,26 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         outln!("  {stage:38} {seconds:8.2} s");
     }
     outln!("  {:38} {:8.2} s", "total (with loading)", start.elapsed().as_secs_f64());
+    if let Some(peak) = crate::memory::peak_bytes() {
+        outln!("peak memory: {} ({peak} bytes)", crate::memory::human(peak));
+    }
     outln!("work per effect:");
     for (what, count) in &sim.work {
         outln!("  {what:52} {count:>12}");
     }
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn camera_resolutions_are_width_by_height_within_bounds() {
+        assert_eq!(parse_resolution("2700x1700"), Ok([2700, 1700]));
+        assert_eq!(parse_resolution("640X480"), Ok([640, 480]));
+        for bad in ["2700", "x", "0x480", "640x1", "99999x2", "640x-4", "axb", "640x480x3"] {
+            assert!(parse_resolution(bad).is_err(), "{bad}");
+        }
+    }
 }

@@ -155,6 +155,7 @@ fn report(
         },
         "maps": maps,
         "per_pixel_speed": speed(face),
+        "peak_memory_bytes": crate::memory::peak_bytes(),
         "truth_errors": truth_errors(face),
     })
 }
