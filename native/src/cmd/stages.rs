@@ -137,14 +137,7 @@ fn simulate(exe: &Path, scene: &Path, out: &Path, frames: &str, [w, h]: [u32; 2]
     let mut cmd = Command::new(exe);
     cmd.arg("simulate").arg(scene).arg("--out").arg(out);
     cmd.args(["--frames", frames, "--camera-resolution", &format!("{w}x{h}"), "-q"]);
-    let start = Instant::now();
-    let output = cmd.output().context("running dipolar simulate")?;
-    let wall_s = start.elapsed().as_secs_f64();
-    if !output.status.success() {
-        bail!("dipolar simulate failed: {}", String::from_utf8_lossy(&output.stderr));
-    }
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    Ok(Measured { stages: printed_stages(&stdout), wall_s, peak_bytes: printed_peak(&stdout) })
+    measure(cmd, "simulate")
 }
 
 fn fit(exe: &Path, capture: &Path, face: &Path, band_rows: Option<&str>) -> Result<Measured> {
@@ -153,11 +146,16 @@ fn fit(exe: &Path, capture: &Path, face: &Path, band_rows: Option<&str>) -> Resu
     if let Some(rows) = band_rows {
         cmd.args(["--band-rows", rows]);
     }
+    measure(cmd, "fit")
+}
+
+/// Runs `dipolar <what>` as `cmd`, reading the stages and the peak memory it prints.
+fn measure(mut cmd: Command, what: &str) -> Result<Measured> {
     let start = Instant::now();
-    let output = cmd.output().context("running dipolar fit")?;
+    let output = cmd.output().with_context(|| format!("running dipolar {what}"))?;
     let wall_s = start.elapsed().as_secs_f64();
     if !output.status.success() {
-        bail!("dipolar fit failed: {}", String::from_utf8_lossy(&output.stderr));
+        bail!("dipolar {what} failed: {}", String::from_utf8_lossy(&output.stderr));
     }
     let stdout = String::from_utf8_lossy(&output.stdout);
     Ok(Measured { stages: printed_stages(&stdout), wall_s, peak_bytes: printed_peak(&stdout) })
