@@ -681,6 +681,51 @@ fn render_relights_the_face(dir: &std::path::Path, face: &std::path::Path) {
         assert_eq!(o.status.code(), Some(1));
         assert!(String::from_utf8_lossy(&o.stderr).contains("cargo xtask web"));
     }
+    // `dipolar view` without --www serves the page built into the binary, from any folder.
+    let www = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../www");
+    if built {
+        let mut server = Command::new(env!("CARGO_BIN_EXE_dipolar"))
+            .args(["view", face_arg, "--port", "0"])
+            .current_dir(std::env::temp_dir())
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let port = view_port(&mut server);
+        for (path, file) in [("/", "index.html"), ("/pkg/dipolar_web_bg.wasm", "pkg/dipolar_web_bg.wasm")] {
+            let (head, body) = http_get(port, path);
+            assert!(head.starts_with("HTTP/1.1 200"), "{path}: {head}");
+            assert!(body == std::fs::read(www.join(file)).unwrap(), "{path}: the embedded page is www/'s");
+        }
+        let _ = server.kill();
+        let _ = server.wait();
+    } else {
+        let o = dipolar(&["view", face_arg, "--port", "0"], "");
+        assert!(
+            String::from_utf8_lossy(&o.stderr).contains("cargo xtask web"),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+}
+
+/// The port of a `dipolar view --port 0` child, from the link it prints first.
+fn view_port(server: &mut std::process::Child) -> u16 {
+    use std::io::{BufRead, BufReader};
+    let mut link = String::new();
+    BufReader::new(server.stdout.take().expect("stdout piped")).read_line(&mut link).unwrap();
+    let port = link.trim().split(':').nth(2).and_then(|p| p.split('/').next());
+    port.and_then(|p| p.parse().ok()).unwrap_or_else(|| panic!("no port in {link:?}"))
+}
+
+/// `GET path` from a server on 127.0.0.1:`port`: the status line and headers, and the body.
+fn http_get(port: u16, path: &str) -> (String, Vec<u8>) {
+    use std::io::Read;
+    let mut client = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
+    write!(client, "GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").unwrap();
+    let mut response = Vec::new();
+    client.read_to_end(&mut response).unwrap();
+    let split = response.windows(4).position(|w| w == b"\r\n\r\n").expect("a header block");
+    (String::from_utf8_lossy(&response[..split]).into_owned(), response[split + 4..].to_vec())
 }
 
 /// Khronos glTF-Validator on a face bundle (installed into tools/ by `cargo xtask test`;
@@ -953,4 +998,90 @@ fn fit_rejects_a_negative_pool_radius_before_reading_anything() {
     let o =
         dipolar(&["fit", "no-such-capture", "--out", "x", "--indirect-pool-mm", "5", "--no-indirect"], "");
     assert_eq!(o.status.code(), Some(2), "pooling what is not removed: a usage error");
+}
+
+/// `dipolar view` under load: 24 clients download a 64 MiB bundle at once (a third of
+/// them by byte ranges) from 6 workers. Every download completes with the right bytes,
+/// none is refused (those beyond the workers wait their turn), and the server's peak
+/// memory stays under one bundle (it streams from disk; the hand-written server it
+/// replaced read the whole file per request: 24 x 64 MiB).
+#[test]
+fn the_viewer_streams_a_large_bundle_to_many_clients_in_bounded_memory() {
+    use std::io::{BufRead, BufReader, Read};
+    let dir = scratch("serve");
+    let www = dir.join("www");
+    std::fs::create_dir_all(www.join("pkg")).unwrap();
+    std::fs::write(www.join("index.html"), "<!doctype html>").unwrap();
+    std::fs::write(www.join("pkg/dipolar_web_bg.wasm"), b"\0asm").unwrap();
+    const SIZE: usize = 64 << 20;
+    let byte = |i: usize| (i % 251) as u8;
+    let bundle = dir.join("face.glb");
+    std::fs::write(&bundle, (0..SIZE).map(byte).collect::<Vec<u8>>()).unwrap();
+    let mut server = Command::new(env!("CARGO_BIN_EXE_dipolar"))
+        .args([
+            "view",
+            bundle.to_str().unwrap(),
+            "--port",
+            "0",
+            "--workers",
+            "6",
+            "--www",
+            www.to_str().unwrap(),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let port = view_port(&mut server);
+    let clients: Vec<_> = (0..24usize)
+        .map(|k| {
+            std::thread::spawn(move || {
+                let range = (k % 3 == 0)
+                    .then(|| (k * 1_000_003 % SIZE, (k * 1_000_003 % SIZE + 9_999_999).min(SIZE - 1)));
+                let mut c = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
+                let ask = range.map_or(String::new(), |(a, b)| format!("Range: bytes={a}-{b}\r\n"));
+                write!(c, "GET /face.glb HTTP/1.1\r\nHost: x\r\n{ask}Connection: close\r\n\r\n").unwrap();
+                let mut r = BufReader::with_capacity(1 << 16, c);
+                let mut status = String::new();
+                r.read_line(&mut status).unwrap();
+                loop {
+                    let mut h = String::new();
+                    r.read_line(&mut h).unwrap();
+                    if h == "\r\n" || h.is_empty() {
+                        break;
+                    }
+                }
+                let (first, expected) = range.map_or((0, SIZE), |(a, b)| (a, b - a + 1));
+                let (mut got, mut buffer, mut wrong) = (0usize, vec![0u8; 1 << 16], 0usize);
+                loop {
+                    let n = r.read(&mut buffer).unwrap();
+                    if n == 0 {
+                        break;
+                    }
+                    wrong +=
+                        buffer[..n].iter().enumerate().filter(|(j, b)| **b != byte(first + got + j)).count();
+                    got += n;
+                }
+                let status = format!("{} (got {got} of {expected} bytes, {wrong} wrong)", status.trim_end());
+                (status, got == expected && wrong == 0, range.is_some())
+            })
+        })
+        .collect();
+    let results: Vec<_> = clients.into_iter().map(|c| c.join().unwrap()).collect();
+    let status = std::fs::read_to_string(format!("/proc/{}/status", server.id())).unwrap_or_default();
+    let peak_kib: Option<u64> = status
+        .lines()
+        .find(|l| l.starts_with("VmHWM:"))
+        .and_then(|l| l.split_whitespace().nth(1)?.parse().ok());
+    let _ = server.kill();
+    let _ = server.wait();
+    for (status, whole, ranged) in &results {
+        let want = if *ranged { "HTTP/1.1 206" } else { "HTTP/1.1 200" };
+        assert!(status.starts_with(want) && *whole, "{status}: every byte, in order");
+    }
+    if let Some(kib) = peak_kib {
+        eprintln!("dipolar view: peak memory {} MiB serving 24 downloads of a 64 MiB bundle", kib >> 10);
+        assert!(kib < (SIZE as u64 >> 10), "peak {kib} KiB: bounded, under one bundle");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

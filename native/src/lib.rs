@@ -33,6 +33,8 @@ mod fit;
 mod imageio;
 mod memory;
 mod model;
+mod page;
+mod page_files;
 mod progress;
 mod render;
 mod report;

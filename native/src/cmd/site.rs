@@ -1,12 +1,12 @@
 //! `dipolar site`: a self-contained static folder (viewer + bundles + an index of faces).
 
 use crate::files::write_atomic;
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-/// Write a static site any web host can serve: the viewer (www/, built by
-/// `cargo xtask web`), each face's self-contained bundle under faces/, and faces.html,
+/// Write a static site any web host can serve: the viewer (the copy built into this
+/// binary, or --www), each face's self-contained bundle under faces/, and faces.html,
 /// an index linking each face in the viewer. Upload the folder; share
 /// `https://HOST/PATH/index.html?face=faces/NAME.glb`.
 ///
@@ -23,7 +23,8 @@ pub struct Args {
     /// The folder to write (replaced whole if it exists).
     #[arg(long)]
     out: PathBuf,
-    /// The viewer's site (default: this checkout's www/).
+    /// Copy the viewer from this directory (laid out as www/, with pkg/ built) instead of
+    /// the copy built into this binary.
     #[arg(long)]
     www: Option<PathBuf>,
 }
@@ -41,31 +42,15 @@ fn face_name(path: &Path) -> String {
 }
 
 pub fn run(args: &Args) -> Result<ExitCode> {
-    let www = args.www.clone().unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../www"));
-    if !www.join("pkg/dipolar_web_bg.wasm").is_file() {
-        bail!("{}: the viewer is not built; run `cargo xtask web`", www.join("pkg").display());
-    }
+    let page = crate::page::Page::choose(args.www.as_deref())?;
     let name = args.out.file_name().and_then(|n| n.to_str()).context("--out has no folder name")?;
     let staging = args.out.with_file_name(format!(".{name}.partial-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&staging);
     let result = (|| -> Result<Vec<String>> {
         std::fs::create_dir_all(staging.join("pkg")).context("creating the site folder")?;
         std::fs::create_dir_all(staging.join("faces"))?;
-        // The page: every HTML, script and style sheet at the top of www/ (the viewer's
-        // modules import each other by relative path).
-        for entry in std::fs::read_dir(&www).with_context(|| format!("reading {}", www.display()))? {
-            let entry = entry?;
-            let name = entry.file_name();
-            let page = Path::new(&name).extension().is_some_and(|e| e == "html" || e == "js" || e == "css");
-            if entry.file_type()?.is_file() && page {
-                copy(&entry.path(), &staging.join(&name))?;
-            }
-        }
-        for entry in std::fs::read_dir(www.join("pkg"))? {
-            let entry = entry?;
-            if entry.file_type()?.is_file() {
-                copy(&entry.path(), &staging.join("pkg").join(entry.file_name()))?;
-            }
+        for (relative, bytes) in page.files()? {
+            write_atomic(&staging.join(&relative), &bytes)?;
         }
         let mut names = Vec::new();
         for face in &args.faces {
@@ -109,11 +94,6 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         outln!("  index.html?face=faces/{n}.glb");
     }
     Ok(ExitCode::SUCCESS)
-}
-
-fn copy(from: &Path, to: &Path) -> Result<()> {
-    let bytes = std::fs::read(from).with_context(|| format!("reading {}", from.display()))?;
-    write_atomic(to, &bytes)
 }
 
 #[cfg(test)]

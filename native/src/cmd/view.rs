@@ -1,16 +1,22 @@
-//! `dipolar view`: serves the web viewer and one face bundle on 127.0.0.1.
+//! `dipolar view`: serves the web viewer and one face bundle on 127.0.0.1 (tiny_http):
+//! files streamed from disk or from the page embedded in the binary (`crate::page`),
+//! `Range` requests answered, at most `--workers` responses at a time (the rest wait
+//! their turn; none is refused for it).
 
-use anyhow::{Context, Result, bail};
-use std::io::{BufRead, BufReader, Write};
-use std::net::{TcpListener, TcpStream};
+use crate::page::{self, Page};
+use anyhow::{Result, bail};
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::Arc;
 
-/// Open a fitted face in the browser: serves the viewer (www/) and the face's bundle
-/// on 127.0.0.1 and prints the link to open. Ctrl-C stops it.
+/// Open a fitted face in the browser: serves the viewer and the face's bundle on
+/// 127.0.0.1 and prints the link to open. Ctrl-C stops it.
 ///
-/// The viewer needs WebGPU (a current Chrome, Edge or Safari). Build it first with
-/// `cargo xtask web` (wasm, in www/pkg/).
+/// The viewer needs WebGPU (a current Chrome, Edge or Safari). It is built into this
+/// binary when `cargo xtask web` ran before dipolar was built; --www serves another copy.
+/// Files are streamed from disk (a large bundle is never held in memory) and `Range`
+/// requests are answered, so downloads resume.
 #[derive(clap::Args, Debug)]
 #[command(after_help = "Examples:\n  \
     dipolar view target/demo/face            (then open the printed link)\n  \
@@ -21,7 +27,8 @@ pub struct Args {
     /// Port on 127.0.0.1 (0: any free port).
     #[arg(long, default_value_t = 8017)]
     port: u16,
-    /// The viewer's site (default: this checkout's www/).
+    /// Serve the viewer from this directory (laid out as www/, with pkg/ built) instead
+    /// of the copy built into this binary.
     #[arg(long)]
     www: Option<PathBuf>,
     /// Address to listen on. The default, 127.0.0.1, serves this machine only; another
@@ -32,6 +39,10 @@ pub struct Args {
     /// `/face.glb` only), to share it by a link to another viewer.
     #[arg(long)]
     share: bool,
+    /// Responses sent at a time: the memory and the disk reads stay bounded however many
+    /// viewers connect; further requests wait for a free worker.
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u16).range(1..=1024))]
+    workers: u16,
 }
 
 impl Args {
@@ -41,7 +52,14 @@ impl Args {
         expect(dead_code, reason = "`dipolar scan` serves the face; it needs the `camera` feature")
     )]
     pub fn new(face: PathBuf) -> Args {
-        Args { face, port: 8017, www: None, host: std::net::Ipv4Addr::LOCALHOST.into(), share: false }
+        Args {
+            face,
+            port: 8017,
+            www: None,
+            host: std::net::Ipv4Addr::LOCALHOST.into(),
+            share: false,
+            workers: 16,
+        }
     }
 }
 
@@ -53,79 +71,198 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             bundle.display()
         );
     }
-    let www = args.www.clone().unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../www"));
-    if !www.join("index.html").is_file() {
-        bail!("{}: no viewer site (give --www DIR)", www.display());
-    }
-    if !www.join("pkg/dipolar_web_bg.wasm").is_file() {
-        bail!("{}: the viewer is not built; run `cargo xtask web`", www.join("pkg").display());
-    }
-    let listener = TcpListener::bind((args.host, args.port)).with_context(|| {
-        format!("{}:{}: cannot listen (another server there? try --port 0)", args.host, args.port)
+    let page = Page::choose(args.www.as_deref())?;
+    let server = tiny_http::Server::http((args.host, args.port)).map_err(|e| {
+        anyhow::anyhow!(
+            "{}:{}: cannot listen ({e}; another server there? try --port 0)",
+            args.host,
+            args.port
+        )
     })?;
     if !args.host.is_loopback() {
         eprintln!("serving {} to the network on {} (not only this machine)", bundle.display(), args.host);
     }
-    let port = listener.local_addr()?.port();
+    let port = server.server_addr().to_ip().map_or(args.port, |a| a.port());
     let shown = if args.host.is_unspecified() { "127.0.0.1".to_string() } else { args.host.to_string() };
     outln!("http://{shown}:{port}/?face=/face.glb");
     std::io::stdout().flush()?;
-    let share = args.share;
-    for stream in listener.incoming().flatten() {
-        let (www, bundle) = (www.clone(), bundle.clone());
-        std::thread::spawn(move || {
-            let _ = serve(stream, &www, &bundle, share);
-        });
+    let site = Arc::new(Site { page, bundle, share: args.share });
+    for worker in serve(Arc::new(server), site, usize::from(args.workers)) {
+        let _ = worker.join();
     }
     Ok(ExitCode::SUCCESS)
 }
 
-/// Answers one request (GET or HEAD of a file under `www`, or `/face.glb`, which other
-/// origins may read when `share`).
-fn serve(stream: TcpStream, www: &Path, bundle: &Path, share: bool) -> std::io::Result<()> {
-    // Requests are a line and headers: 16 KB is plenty, and bounds what a client can make us hold.
-    let mut reader = BufReader::new(std::io::Read::take(stream.try_clone()?, 16 * 1024));
-    let mut line = String::new();
-    reader.read_line(&mut line)?;
-    loop {
-        let mut header = String::new();
-        if reader.read_line(&mut header)? == 0 || header == "\r\n" || header == "\n" {
-            break;
-        }
+/// What the server serves.
+struct Site {
+    page: Page,
+    bundle: PathBuf,
+    /// Other origins may read the bundle.
+    share: bool,
+}
+
+/// `workers` threads answering `server`'s requests, one response each at a time, until
+/// the server is unblocked.
+fn serve(
+    server: Arc<tiny_http::Server>,
+    site: Arc<Site>,
+    workers: usize,
+) -> Vec<std::thread::JoinHandle<()>> {
+    (0..workers.max(1))
+        .map(|_| {
+            let (server, site) = (Arc::clone(&server), Arc::clone(&site));
+            std::thread::spawn(move || {
+                while let Ok(request) = server.recv() {
+                    // A client that went away mid-response is no error of ours.
+                    let _ = answer(request, &site);
+                }
+            })
+        })
+        .collect()
+}
+
+/// A body to send: a file's bytes `start..start + len`.
+struct Body {
+    reader: Box<dyn Read + Send>,
+    len: u64,
+}
+
+/// Opens what `path` names: `/face.glb`, or a file of the page.
+fn open(path: &str, site: &Site) -> Option<(page::File, &'static str)> {
+    if path == "/face.glb" {
+        let file = std::fs::File::open(&site.bundle).ok()?;
+        let len = file.metadata().ok()?.len();
+        return Some((page::File::Disk(file, len), "model/gltf-binary"));
     }
-    let mut parts = line.split_whitespace();
-    let (method, target) = (parts.next().unwrap_or(""), parts.next().unwrap_or(""));
-    let path = target.split(['?', '#']).next().unwrap_or("/");
-    let mut out = stream;
-    if method != "GET" && method != "HEAD" {
-        return respond(&mut out, "405 Method Not Allowed", "text/plain", b"GET or HEAD only\n", true, false);
+    let relative = resolve(path)?;
+    let kind = content_type(Path::new(relative));
+    site.page.open(relative).map(|f| (f, kind))
+}
+
+/// Answers one request: GET or HEAD of the bundle or a file of the page, whole or the
+/// one byte range it asks for.
+fn answer(request: tiny_http::Request, site: &Site) -> std::io::Result<()> {
+    use tiny_http::Method;
+    let path = request.url().split(['?', '#']).next().unwrap_or("/").to_string();
+    if !matches!(request.method(), Method::Get | Method::Head) {
+        let response = text(405, "GET or HEAD only\n").with_header(header("Allow", "GET, HEAD"));
+        return request.respond(response);
     }
-    let file = match resolve(path, www, bundle) {
-        Some(f) => f,
-        None => {
-            return respond(&mut out, "404 Not Found", "text/plain", b"not found\n", method == "GET", false);
+    let Some((file, kind)) = open(&path, site) else {
+        return request.respond(text(404, "not found\n"));
+    };
+    let cors = site.share && path == "/face.glb";
+    let total = file.len();
+    let range =
+        request.headers().iter().find(|h| h.field.equiv("Range")).map(|h| h.value.as_str().to_string());
+    let (status, start, len) = match range.as_deref().map(|r| byte_range(r, total)) {
+        None | Some(Range::Ignored) => (200, 0, total),
+        Some(Range::Bytes(start, end)) => (206, start, end - start + 1),
+        Some(Range::Unsatisfiable) => {
+            let response = text(416, "range not satisfiable\n")
+                .with_header(header("Content-Range", &format!("bytes */{total}")));
+            return request.respond(response);
         }
     };
-    let cors = share && path == "/face.glb";
-    match std::fs::read(&file) {
-        Ok(bytes) => respond(&mut out, "200 OK", content_type(&file), &bytes, method == "GET", cors),
-        Err(_) => respond(&mut out, "404 Not Found", "text/plain", b"not found\n", method == "GET", false),
+    let body = match body(file, start, len) {
+        Ok(b) => b,
+        Err(_) => return request.respond(text(404, "not found\n")),
+    };
+    let mut headers = vec![
+        header("Content-Type", kind),
+        header("Cache-Control", "no-store"),
+        header("X-Content-Type-Options", "nosniff"),
+        header("Accept-Ranges", "bytes"),
+    ];
+    if status == 206 {
+        headers.push(header("Content-Range", &format!("bytes {start}-{}/{total}", start + len - 1)));
+    }
+    if cors {
+        headers.push(header("Access-Control-Allow-Origin", "*"));
+        headers.push(header("Access-Control-Expose-Headers", "Content-Length, Content-Range, Accept-Ranges"));
+    }
+    let length = usize::try_from(body.len).ok();
+    // A Content-Length whatever the size (tiny_http would chunk bodies over 32 KiB): the
+    // viewer's progress and a download's resumption need the length.
+    let response =
+        tiny_http::Response::new(tiny_http::StatusCode(status), headers, body.reader, length, None)
+            .with_chunked_threshold(usize::MAX);
+    request.respond(response)
+}
+
+/// The bytes `start..start + len` of `file`, streamed.
+fn body(file: page::File, start: u64, len: u64) -> std::io::Result<Body> {
+    Ok(match file {
+        page::File::Embedded(bytes) => {
+            let slice = &bytes[start as usize..(start + len) as usize];
+            Body { reader: Box::new(std::io::Cursor::new(slice)), len }
+        }
+        page::File::Disk(mut file, _) => {
+            file.seek(SeekFrom::Start(start))?;
+            Body { reader: Box::new(std::io::BufReader::with_capacity(1 << 16, file).take(len)), len }
+        }
+    })
+}
+
+fn header(field: &str, value: &str) -> tiny_http::Header {
+    tiny_http::Header::from_bytes(field.as_bytes(), value.as_bytes()).expect("ASCII header names and values")
+}
+
+/// A short plain-text answer.
+fn text(status: u16, body: &str) -> tiny_http::Response<std::io::Cursor<Vec<u8>>> {
+    tiny_http::Response::from_string(body)
+        .with_status_code(status)
+        .with_header(header("Content-Type", "text/plain; charset=utf-8"))
+}
+
+/// What a `Range` header asks of a body of `total` bytes.
+#[derive(Debug, PartialEq, Eq)]
+enum Range {
+    /// The inclusive byte range `first..=last`.
+    Bytes(u64, u64),
+    /// No single byte range (several, another unit, malformed): the whole body is sent,
+    /// as RFC 9110 allows.
+    Ignored,
+    /// A range wholly past the end: 416.
+    Unsatisfiable,
+}
+
+/// Parses `bytes=A-B`, `bytes=A-` and `bytes=-N` (the last N bytes) against `total`.
+fn byte_range(value: &str, total: u64) -> Range {
+    let Some(spec) = value.trim().strip_prefix("bytes=") else { return Range::Ignored };
+    if spec.contains(',') {
+        return Range::Ignored;
+    }
+    let Some((a, b)) = spec.trim().split_once('-') else { return Range::Ignored };
+    let (a, b) = (a.trim(), b.trim());
+    let number = |s: &str| if s.bytes().all(|c| c.is_ascii_digit()) { s.parse::<u64>().ok() } else { None };
+    match (a.is_empty(), b.is_empty()) {
+        (true, true) => Range::Ignored,
+        (true, false) => match number(b) {
+            Some(0) => Range::Unsatisfiable,
+            Some(n) if total > 0 => Range::Bytes(total.saturating_sub(n), total - 1),
+            Some(_) => Range::Unsatisfiable,
+            None => Range::Ignored,
+        },
+        (false, _) => {
+            let Some(first) = number(a) else { return Range::Ignored };
+            let last = if b.is_empty() { Some(u64::MAX) } else { number(b) };
+            match last {
+                None => Range::Ignored,
+                Some(last) if last < first => Range::Ignored,
+                Some(_) if first >= total => Range::Unsatisfiable,
+                Some(last) => Range::Bytes(first, last.min(total - 1)),
+            }
+        }
     }
 }
 
-/// The file a request path names: `/face.glb`, or a file under `www` (no `..`, no
-/// hidden names, no backslashes).
-fn resolve(path: &str, www: &Path, bundle: &Path) -> Option<PathBuf> {
-    if path == "/face.glb" {
-        return Some(bundle.to_path_buf());
-    }
+/// The page file a request path names (`/` is `index.html`; no `..`, no hidden names,
+/// no backslashes, no escapes).
+fn resolve(path: &str) -> Option<&str> {
     let relative = if path == "/" { "index.html" } else { path.strip_prefix('/')? };
     let ok = |part: &str| !part.is_empty() && !part.starts_with('.') && !part.contains(['\\', '%', ':']);
-    if !relative.split('/').all(ok) {
-        return None;
-    }
-    let file = www.join(relative);
-    file.is_file().then_some(file)
+    relative.split('/').all(ok).then_some(relative)
 }
 
 fn content_type(file: &Path) -> &'static str {
@@ -141,38 +278,16 @@ fn content_type(file: &Path) -> &'static str {
     }
 }
 
-fn respond(
-    out: &mut TcpStream,
-    status: &str,
-    kind: &str,
-    body: &[u8],
-    with_body: bool,
-    cors: bool,
-) -> std::io::Result<()> {
-    let cors = if cors { "Access-Control-Allow-Origin: *\r\n" } else { "" };
-    write!(
-        out,
-        "HTTP/1.1 {status}\r\nContent-Type: {kind}\r\nContent-Length: {}\r\nCache-Control: no-store\r\n\
-         X-Content-Type-Options: nosniff\r\n{cors}Connection: close\r\n\r\n",
-        body.len()
-    )?;
-    if with_body {
-        out.write_all(body)?;
-    }
-    out.flush()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::net::TcpStream;
 
     #[test]
-    fn only_files_of_the_site_and_the_bundle_are_served() {
-        let www = Path::new(env!("CARGO_MANIFEST_DIR")).join("../www");
-        let bundle = Path::new("/tmp/face.glb");
-        assert_eq!(resolve("/face.glb", &www, bundle).as_deref(), Some(bundle));
-        assert_eq!(resolve("/", &www, bundle), Some(www.join("index.html")));
-        assert_eq!(resolve("/main.js", &www, bundle), Some(www.join("main.js")));
+    fn only_files_of_the_page_are_named() {
+        assert_eq!(resolve("/"), Some("index.html"));
+        assert_eq!(resolve("/main.js"), Some("main.js"));
+        assert_eq!(resolve("/pkg/dipolar_web.js"), Some("pkg/dipolar_web.js"));
         for hostile in [
             "/../Cargo.toml",
             "/%2e%2e/Cargo.toml",
@@ -180,42 +295,108 @@ mod tests {
             "//etc/passwd",
             "/a\\..\\b",
             "/C:/x",
-            "/nope.js",
+            "x",
         ] {
-            assert_eq!(resolve(hostile, &www, bundle), None, "{hostile}");
+            assert_eq!(resolve(hostile), None, "{hostile}");
         }
     }
 
-    /// The response headers to `GET path` from a server with `share`.
-    fn headers(path: &str, share: bool) -> String {
-        use std::io::Read;
-        let www = Path::new(env!("CARGO_MANIFEST_DIR")).join("../www");
-        let bundle = std::env::temp_dir().join(format!("dipolar-view-{}.glb", std::process::id()));
-        std::fs::write(&bundle, b"glTF").unwrap();
-        let listener = TcpListener::bind(("127.0.0.1", 0)).unwrap();
-        let address = listener.local_addr().unwrap();
-        let server = std::thread::spawn(move || {
-            let (stream, _) = listener.accept().unwrap();
-            serve(stream, &www, &bundle, share).unwrap();
-        });
-        let mut client = TcpStream::connect(address).unwrap();
-        write!(client, "GET {path} HTTP/1.1\r\nHost: x\r\n\r\n").unwrap();
-        let mut response = String::new();
-        client.read_to_string(&mut response).unwrap();
-        server.join().unwrap();
-        response.split("\r\n\r\n").next().unwrap().to_string()
+    #[test]
+    fn byte_ranges_follow_rfc_9110() {
+        assert_eq!(byte_range("bytes=0-99", 1000), Range::Bytes(0, 99));
+        assert_eq!(byte_range("bytes=900-", 1000), Range::Bytes(900, 999));
+        assert_eq!(byte_range("bytes=900-5000", 1000), Range::Bytes(900, 999));
+        assert_eq!(byte_range("bytes=-100", 1000), Range::Bytes(900, 999));
+        assert_eq!(byte_range("bytes=-5000", 1000), Range::Bytes(0, 999));
+        assert_eq!(byte_range("bytes=1000-", 1000), Range::Unsatisfiable);
+        assert_eq!(byte_range("bytes=-0", 1000), Range::Unsatisfiable);
+        assert_eq!(byte_range("bytes=0-", 0), Range::Unsatisfiable);
+        for ignored in ["bytes=5-2", "bytes=0-1,5-6", "items=0-1", "bytes=a-b", "bytes=-", "bytes=+1-2", ""] {
+            assert_eq!(byte_range(ignored, 1000), Range::Ignored, "{ignored}");
+        }
+    }
+
+    /// A server of `www` and a bundle of `bundle` bytes on a free port, `workers` wide.
+    fn server(bundle: &[u8], share: bool, workers: usize) -> (Arc<tiny_http::Server>, u16, PathBuf) {
+        let www = std::env::temp_dir().join(format!("dipolar-view-www-{}-{share}", std::process::id()));
+        std::fs::create_dir_all(www.join("pkg")).unwrap();
+        std::fs::write(www.join("index.html"), "<!doctype html>").unwrap();
+        std::fs::write(www.join("main.js"), "export {};").unwrap();
+        std::fs::write(www.join("pkg/dipolar_web_bg.wasm"), b"\0asm").unwrap();
+        let glb = www.join(".face.glb");
+        std::fs::write(&glb, bundle).unwrap();
+        let site = Site { page: Page::choose(Some(&www)).unwrap(), bundle: glb, share };
+        let server = Arc::new(tiny_http::Server::http(("127.0.0.1", 0)).unwrap());
+        let port = server.server_addr().to_ip().unwrap().port();
+        serve(Arc::clone(&server), Arc::new(site), workers);
+        (server, port, www)
+    }
+
+    /// The status line, headers and body of `request` (sent as is).
+    fn exchange(port: u16, request: &str) -> (String, Vec<u8>) {
+        let mut client = TcpStream::connect(("127.0.0.1", port)).unwrap();
+        client.write_all(request.as_bytes()).unwrap();
+        let mut response = Vec::new();
+        client.read_to_end(&mut response).unwrap();
+        let split = response.windows(4).position(|w| w == b"\r\n\r\n").unwrap();
+        (String::from_utf8_lossy(&response[..split]).into_owned(), response[split + 4..].to_vec())
+    }
+
+    fn get(port: u16, path: &str, extra: &str) -> (String, Vec<u8>) {
+        exchange(port, &format!("GET {path} HTTP/1.1\r\nHost: x\r\n{extra}Connection: close\r\n\r\n"))
     }
 
     #[test]
-    fn content_types_and_cors_only_when_sharing_the_bundle() {
-        let plain = headers("/face.glb", false);
-        assert!(plain.contains("Content-Type: model/gltf-binary"), "{plain}");
-        assert!(!plain.contains("Access-Control"), "{plain}");
-        let shared = headers("/face.glb", true);
-        assert!(shared.contains("Access-Control-Allow-Origin: *"), "{shared}");
-        let page = headers("/index.html", true);
-        assert!(page.contains("text/html") && !page.contains("Access-Control"), "{page}");
-        assert!(headers("/main.js", false).contains("text/javascript"));
-        assert!(headers("/../Cargo.toml", true).starts_with("HTTP/1.1 404"));
+    fn content_types_ranges_and_cors_only_when_sharing_the_bundle() {
+        let bundle: Vec<u8> = (0..=255u8).cycle().take(10_000).collect();
+        let (plain_server, plain, www) = server(&bundle, false, 2);
+        let (head, body) = get(plain, "/face.glb", "");
+        assert!(
+            head.starts_with("HTTP/1.1 200") && head.contains("Content-Type: model/gltf-binary"),
+            "{head}"
+        );
+        assert!(head.contains("Accept-Ranges: bytes") && !head.contains("Access-Control"), "{head}");
+        assert!(head.contains("Content-Length: 10000") && !head.contains("chunked"), "{head}");
+        assert_eq!(body, bundle);
+        let (head, body) = get(plain, "/face.glb", "Range: bytes=100-199\r\n");
+        assert!(
+            head.starts_with("HTTP/1.1 206") && head.contains("Content-Range: bytes 100-199/10000"),
+            "{head}"
+        );
+        assert_eq!(body, &bundle[100..200]);
+        let (head, body) = get(plain, "/face.glb", "Range: bytes=-10\r\n");
+        assert!(head.contains("Content-Range: bytes 9990-9999/10000"), "{head}");
+        assert_eq!(body, &bundle[9990..]);
+        let (head, _) = get(plain, "/face.glb", "Range: bytes=20000-\r\n");
+        assert!(head.starts_with("HTTP/1.1 416") && head.contains("Content-Range: bytes */10000"), "{head}");
+        let (head, body) = exchange(plain, "HEAD /face.glb HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+        assert!(
+            head.starts_with("HTTP/1.1 200") && head.contains("Content-Length: 10000") && body.is_empty(),
+            "{head}"
+        );
+        let (head, _) = exchange(
+            plain,
+            "POST /face.glb HTTP/1.1\r\nHost: x\r\nContent-Length: 0\r\nConnection: close\r\n\r\n",
+        );
+        assert!(head.starts_with("HTTP/1.1 405") && head.contains("Allow: GET, HEAD"), "{head}");
+        let (head, body) = get(plain, "/", "");
+        assert!(head.contains("text/html") && body == b"<!doctype html>", "{head}");
+        assert!(get(plain, "/main.js", "").0.contains("text/javascript"));
+        assert!(get(plain, "/../Cargo.toml", "").0.starts_with("HTTP/1.1 404"));
+        assert!(
+            get(plain, "/.face.glb", "").0.starts_with("HTTP/1.1 404"),
+            "hidden files are not the page's"
+        );
+        let (shared_server, shared, _) = server(&bundle, true, 1);
+        let (head, _) = get(shared, "/face.glb", "");
+        assert!(head.contains("Access-Control-Allow-Origin: *"), "{head}");
+        let (page, _) = get(shared, "/index.html", "");
+        assert!(!page.contains("Access-Control"), "{page}");
+        for s in [plain_server, shared_server] {
+            for _ in 0..2 {
+                s.unblock();
+            }
+        }
+        let _ = std::fs::remove_dir_all(www);
     }
 }
