@@ -442,8 +442,8 @@ impl<'a> Loader<'a> {
 }
 
 /// Loads and merges every pattern of the capture in `dir` (validated manifest `m`),
-/// whole: [`Loader::merge`] over every row (`hdr` and `flat_field` as
-/// [`Loader::open`]'s).
+/// whole: `Loader::merge` over every row (`hdr` and `flat_field` as
+/// `Loader::open`'s).
 pub fn load_and_merge(dir: &Path, m: &Manifest, hdr: bool, flat_field: bool) -> Result<Merged> {
     let loader = Loader::open(dir, m, hdr, flat_field, None)?;
     let h = m.camera.pinhole.resolution[1] as usize;

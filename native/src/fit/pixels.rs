@@ -44,7 +44,7 @@ pub struct Compensation {
     /// The core's fit options (indirect handling among them).
     pub options: FitOptions,
     /// Camera rows merged at a time (`--band-rows`): `None` as many as
-    /// [`super::hdr::BAND_BYTES`] holds (the whole image for frames that read only
+    /// `fit::hdr::BAND_BYTES` holds (the whole image for frames that read only
     /// whole), `Some(0)` the whole image. The maps are the same to the bit either way.
     pub band_rows: Option<usize>,
 }
