@@ -27,7 +27,8 @@ pub use mask::Reason;
 pub const FORMAT: &str = "dipolar-face/1";
 /// The glTF vendor extension on `face.glb`'s material that makes it a face bundle.
 pub const EXTENSION: &str = "DIPOLAR_subsurface";
-/// The extension version this build writes, and the newest it reads (3 added `model`).
-pub const VERSION: u64 = 3;
+/// The extension version this build writes, and the newest it reads (3 added `model`;
+/// 4 embeds the maps as compactly as their values allow, `storage`).
+pub const VERSION: u64 = 4;
 /// The oldest extension version this build reads (2: no `model`, so the dipole).
 pub const MIN_VERSION: u64 = 2;

@@ -1,6 +1,9 @@
 //! The face's maps: one EXR each, in the capture camera's pixel grid, named and
-//! channelled as below. `maps/NAME.exr` of a face directory and the maps embedded in
-//! `face.glb` are the same bytes (`docs/face-format.md`).
+//! channelled as below. `maps/NAME.exr` of a face directory holds 32-bit floats; the
+//! same map embedded in `face.glb` is stored as compactly as its values allow (its
+//! `bundle` storage: half floats for all but depth; `docs/face-format.md`).
+
+use crate::exr::Storage;
 
 /// One map of a face.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -15,6 +18,8 @@ pub struct MapSpec {
     pub required: bool,
     /// Whether the viewer can overlay it in false colour (a share link may name it).
     pub overlay: bool,
+    /// How `face.glb` stores it.
+    pub bundle: Storage,
 }
 
 const RGB: &[&str] = &["R", "G", "B"];
@@ -22,16 +27,38 @@ const Y: &[&str] = &["Y"];
 
 /// Every map a face has, in the order they are written.
 pub const MAPS: [MapSpec; 10] = [
-    MapSpec { name: "sigma_a", channels: RGB, unit: "1/mm", required: true, overlay: true },
-    MapSpec { name: "sigma_s_prime", channels: RGB, unit: "1/mm", required: true, overlay: true },
-    MapSpec { name: "ld", channels: RGB, unit: "mm", required: false, overlay: true },
-    MapSpec { name: "rd", channels: RGB, unit: "fraction of the light in", required: false, overlay: true },
+    MapSpec {
+        name: "sigma_a",
+        channels: RGB,
+        unit: "1/mm",
+        required: true,
+        overlay: true,
+        bundle: Storage::Half,
+    },
+    MapSpec {
+        name: "sigma_s_prime",
+        channels: RGB,
+        unit: "1/mm",
+        required: true,
+        overlay: true,
+        bundle: Storage::Half,
+    },
+    MapSpec { name: "ld", channels: RGB, unit: "mm", required: false, overlay: true, bundle: Storage::Half },
+    MapSpec {
+        name: "rd",
+        channels: RGB,
+        unit: "fraction of the light in",
+        required: false,
+        overlay: true,
+        bundle: Storage::Half,
+    },
     MapSpec {
         name: "residual",
         channels: RGB,
         unit: "relative to the mean reading",
         required: false,
         overlay: true,
+        bundle: Storage::Half8,
     },
     MapSpec {
         name: "indirect",
@@ -39,6 +66,7 @@ pub const MAPS: [MapSpec; 10] = [
         unit: "irradiance-normalised exitance",
         required: false,
         overlay: true,
+        bundle: Storage::Half,
     },
     MapSpec {
         name: "confidence",
@@ -46,10 +74,25 @@ pub const MAPS: [MapSpec; 10] = [
         unit: "1 sharp, 0.37 at 5 % uncertainty",
         required: false,
         overlay: true,
+        bundle: Storage::Half8,
     },
-    MapSpec { name: "mask", channels: Y, unit: "", required: true, overlay: true },
-    MapSpec { name: "depth", channels: Y, unit: "mm", required: true, overlay: false },
-    MapSpec { name: "normal", channels: RGB, unit: "", required: true, overlay: false },
+    MapSpec { name: "mask", channels: Y, unit: "", required: true, overlay: true, bundle: Storage::Half },
+    MapSpec {
+        name: "depth",
+        channels: Y,
+        unit: "mm",
+        required: true,
+        overlay: false,
+        bundle: Storage::Float24,
+    },
+    MapSpec {
+        name: "normal",
+        channels: RGB,
+        unit: "",
+        required: true,
+        overlay: false,
+        bundle: Storage::Half,
+    },
 ];
 
 /// The map called `name`, if a face has one.

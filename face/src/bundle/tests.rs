@@ -43,13 +43,13 @@ fn bundle_bytes(camera: &PinholeRecord, model: &dipolar_core::Model) -> Vec<u8> 
                 .collect();
             let channels: Vec<(&str, &[f32])> =
                 m.channels.iter().zip(&samples).map(|(c, v)| (*c, v.as_slice())).collect();
-            (format!("maps/{}.exr", m.name), exr::encode(2, 2, &channels).unwrap())
+            (format!("maps/{}.exr", m.name), exr::encode_as(2, 2, &channels, m.bundle).unwrap())
         })
         .collect();
     let maps: Vec<EmbeddedMap> = MAPS
         .iter()
         .zip(&encoded)
-        .map(|(m, (file, bytes))| EmbeddedMap { name: m.name, file, sha256: "0", bytes })
+        .map(|(m, (file, bytes))| EmbeddedMap { name: m.name, file, sha256: "0", bytes, storage: m.bundle })
         .collect();
     let medians = serde_json::json!({ "ld": [1.0, 2.0, 3.0] });
     write(&Parts {
@@ -92,8 +92,8 @@ fn a_camera_with_a_lens_and_old_or_new_versions_are_refused_with_reasons() {
     let e = parse(&bundle_bytes(&lensed, &dipolar_core::Model::Dipole)).unwrap_err();
     assert!(matches!(&e, BundleError::Malformed(m) if m.contains("lens")), "{e}");
     let bytes = bundle_bytes(&camera(), &dipolar_core::Model::Dipole);
-    let at = bytes.windows(11).position(|w| w == b"\"version\":3").unwrap() + 10;
-    for (v, ok) in [(b'1', false), (b'2', true), (b'4', false)] {
+    let at = bytes.windows(11).position(|w| w == b"\"version\":4").unwrap() + 10;
+    for (v, ok) in [(b'1', false), (b'2', true), (b'3', true), (b'5', false)] {
         let mut other = bytes.clone();
         other[at] = v;
         let read = parse(&other);

@@ -41,10 +41,13 @@ pub struct EmbeddedMap<'a> {
     pub name: &'a str,
     /// Its file in the face directory (`maps/NAME.exr`).
     pub file: &'a str,
-    /// SHA-256 of `bytes`, hex.
+    /// SHA-256 of that file, hex.
     pub sha256: &'a str,
-    /// The EXR bytes ([`crate::exr::encode`]).
+    /// The EXR bytes embedded: the map stored as `storage` ([`crate::exr::encode_as`]
+    /// with the map's [`crate::maps::MapSpec::bundle`]), not necessarily the file's.
     pub bytes: &'a [u8],
+    /// How `bytes` store the map.
+    pub storage: crate::exr::Storage,
 }
 
 /// Everything a bundle holds.
@@ -95,7 +98,10 @@ pub fn write(parts: &Parts) -> Result<Vec<u8>, serde_json::Error> {
     let mut maps = serde_json::Map::new();
     for m in parts.maps {
         let view = push(m.bytes, None);
-        maps.insert(m.name.into(), json!({ "file": m.file, "sha256": m.sha256, "bufferView": view }));
+        maps.insert(
+            m.name.into(),
+            json!({ "file": m.file, "sha256": m.sha256, "bufferView": view, "storage": m.storage.name() }),
+        );
     }
     pad(&mut bin, 0);
     let (lo, hi) =

@@ -18,18 +18,19 @@ use serde_json::Value;
 /// Most grid vertices wanted.
 const MAX_VERTICES: usize = 100_000;
 
-/// The GLB bytes of `face`; `embedded` holds each map's (name, file, sha256, EXR bytes)
-/// in the format's order.
-pub fn face_glb(
-    face: &Face,
-    embedded: &[(&str, String, String, Vec<u8>)],
-    medians: &Value,
-) -> Result<Vec<u8>> {
+/// The GLB bytes of `face`; `embedded` holds each map in the format's order.
+pub fn face_glb(face: &Face, embedded: &[super::write::Embedded], medians: &Value) -> Result<Vec<u8>> {
     let mesh = grid_mesh(face);
     let png = base_colour_png(face)?;
     let maps: Vec<EmbeddedMap> = embedded
         .iter()
-        .map(|(name, file, sha256, bytes)| EmbeddedMap { name, file, sha256, bytes })
+        .map(|e| EmbeddedMap {
+            name: e.name,
+            file: &e.file,
+            sha256: &e.sha256,
+            bytes: &e.compact,
+            storage: e.storage,
+        })
         .collect();
     let generator = format!("dipolar {}", env!("CARGO_PKG_VERSION"));
     let parts = Parts {

@@ -36,6 +36,16 @@ pub fn write_face(out: &Path, face: &Face, capture_dir: &Path) -> Result<serde_j
     result
 }
 
+/// A map as the face directory holds it (its file and checksum) and as the bundle embeds it.
+pub struct Embedded {
+    pub name: &'static str,
+    pub file: String,
+    pub sha256: String,
+    /// The EXR bytes `face.glb` embeds, stored as `storage`.
+    pub compact: Vec<u8>,
+    pub storage: dipolar_face::exr::Storage,
+}
+
 fn write_into(dir: &Path, face: &Face, capture_dir: &Path) -> Result<serde_json::Value> {
     let (w, h) = (face.width, face.height);
     let n = (w * h) as usize;
@@ -74,16 +84,18 @@ fn write_into(dir: &Path, face: &Face, capture_dir: &Path) -> Result<serde_json:
             debug_assert!(channels.iter().map(|(c, _)| *c).eq(spec.channels.iter().copied()));
             let refs: Vec<(&str, &[f32])> = channels.iter().map(|(c, v)| (*c, v.as_slice())).collect();
             let bytes = exr_bytes(w, h, &refs)?;
+            // The bundle's copy, as compactly as the map's values allow.
+            let compact = dipolar_face::exr::encode_as(w, h, &refs, spec.bundle)?;
             drop(channels);
             let file = format!("maps/{}.exr", spec.name);
             write_atomic(&dir.join(&file), &bytes)?;
             let sha256 = sha256_hex(&bytes);
-            Ok((spec.name, file, sha256, bytes))
+            Ok(Embedded { name: spec.name, file, sha256, compact, storage: spec.bundle })
         })
         .collect::<Result<Vec<_>>>()?;
     let files: serde_json::Map<String, serde_json::Value> = embedded
         .iter()
-        .map(|(name, file, sha256, _)| (name.to_string(), json!({ "file": file, "sha256": sha256 })))
+        .map(|e| (e.name.to_string(), json!({ "file": e.file, "sha256": e.sha256 })))
         .collect();
     let report = report(face, capture_dir, files.clone());
     let medians: serde_json::Value = ["sigma_a", "sigma_s_prime", "ld", "rd"]

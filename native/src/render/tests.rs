@@ -337,7 +337,11 @@ fn the_bundle_the_viewer_reads_renders_as_the_face_directory_does() {
     let mode = Mode::Constant(preset("skin1").unwrap());
     let viewer = dipolar_web::texels::gpu_face(&bundle, Mode::Varying, table()).unwrap();
     let media_dir = media(&from_dir, Mode::Varying).unwrap();
-    assert_eq!(viewer.weights, super::gpu::weights(&media_dir, table()), "the same parameters per texel");
+    // The bundle stores the parameters as half floats (docs/face-format.md): the same
+    // per texel within their rounding (5e-4), the weights built from them nearly so.
+    let weights_dir = super::gpu::weights(&media_dir, table());
+    let weights_error = relative_rms(&viewer.weights, &weights_dir);
+    assert!(weights_error < 2e-3, "per-texel weights from the bundle: {weights_error:e} relative RMS");
     assert!(dipolar_web::texels::gpu_face(&bundle, mode, table()).is_ok());
     if let Some(d) = device() {
         let loaded = rig_with(&|t| t);
@@ -355,7 +359,11 @@ fn the_bundle_the_viewer_reads_renders_as_the_face_directory_does() {
             view: &from_dir.camera,
         };
         let b = gpu::render(&d, &job, table(), &settings).unwrap();
-        assert_eq!(a.exitance, b.exitance);
+        // Relit from the bundle against the face directory's 32-bit maps: within the 0.5 %
+        // relative RMS a shared face may differ by (measured: printed).
+        let relit_error = relative_rms(a.exitance.as_flattened(), b.exitance.as_flattened());
+        eprintln!("relit from the bundle: {:.4} % relative RMS of the directory's", 100.0 * relit_error);
+        assert!(relit_error < 5e-3, "{relit_error}");
         assert!(a.exitance.iter().any(|e| e[0] > 0.0));
     }
     // Damaged bundles: a reason, never a panic.
@@ -374,7 +382,7 @@ fn the_bundle_the_viewer_reads_renders_as_the_face_directory_does() {
     let find =
         |pattern: &[u8]| bytes.windows(pattern.len()).position(|w| w == pattern).expect("in the JSON chunk");
     let mut v1 = bytes.clone();
-    v1[find(b"\"version\":3") + 10] = b'1';
+    v1[find(b"\"version\":4") + 10] = b'1';
     assert!(matches!(parse(&v1), Err(BundleError::Version(1))));
     // A model this build cannot evaluate is refused, not rendered with the dipole.
     let mut model = bytes.clone();
@@ -385,4 +393,15 @@ fn the_bundle_the_viewer_reads_renders_as_the_face_directory_does() {
     other[find(b"DIPOLAR_subsurface\":{")] = b'X';
     assert!(matches!(parse(&other), Err(BundleError::NotAFace)));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `sqrt(sum (a - b)^2 / sum b^2)`.
+fn relative_rms(a: &[f32], b: &[f32]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let (mut d, mut n) = (0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        d += (f64::from(*x) - f64::from(*y)).powi(2);
+        n += f64::from(*y).powi(2);
+    }
+    if n > 0.0 { (d / n).sqrt() } else { d.sqrt() }
 }
