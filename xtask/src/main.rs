@@ -548,6 +548,11 @@ fn demo() -> Result {
     }
     step("The web viewer (wasm; the first build installs wasm-bindgen, a few minutes)");
     web()?;
+    // dipolar embeds the viewer it finds in www/ when built (native/build.rs): built again
+    // now that www/pkg exists, so that `dipolar view` and `dipolar site` carry it.
+    let mut rebuild = cargo();
+    rebuild.args(["build", "--release", "--quiet", "-p", "dipolar"]);
+    run(rebuild, "cargo build --release -p dipolar (with the viewer built in)")?;
     let view = [exe.display().to_string(), "view".into(), face.clone()];
     use std::io::IsTerminal as _;
     if std::io::stdout().is_terminal() {
