@@ -304,6 +304,7 @@ impl<'a> Loader<'a> {
         let vignetting: Option<Vec<f32>> = m.camera.falloff.as_ref().filter(|_| flat_field).map(|f| {
             let (falloff, cam) = (f.falloff(), m.camera.pinhole.pinhole());
             (0..n)
+                .into_par_iter()
                 .map(|i| {
                     let px = glam::DVec2::new(f64::from(i as u32 % w) + 0.5, f64::from(i as u32 / w) + 0.5);
                     falloff.relative(&cam, px) as f32

@@ -101,8 +101,7 @@ pub fn fit_capture(
     let sequence = manifest.sequence()?;
     let [width, height] = manifest.camera.pinhole.resolution;
     let (w, h) = (width as usize, height as usize);
-    let all = loader.images().to_vec();
-    let bands = loader.bands(loader.band_rows(all.len(), compensation.band_rows));
+    let bands = loader.bands(loader.band_rows(loader.images().len(), compensation.band_rows));
     let mut frames = Frames {
         loader: &loader,
         bands,
@@ -112,34 +111,14 @@ pub fn fit_capture(
         width: w,
         period: sequence.stripes.period_px(),
     };
-    let floor = if frames.bands.len() > 1 {
-        loader.merge(0..h, &[PatternImage::FullyLit])?.of(PatternImage::FullyLit).map(decode::lit_floor)
-    } else {
-        None
-    };
     let undistorted = if lensed.is_ideal() { "" } else { ", lens undistortion" };
     progress.stage(
         &format!("merging exposures{undistorted} and decoding, band by band"),
         frames.bands.len() as u64,
     );
-    let (mut merge_s, mut decode_s) = (clock.elapsed().as_secs_f64(), 0.0);
-    let mut columns = Vec::with_capacity(w * h);
-    for rows in frames.bands.clone() {
-        let start = Instant::now();
-        let merged = loader.merge(rows.clone(), &all)?;
-        merge_s += start.elapsed().as_secs_f64();
-        let start = Instant::now();
-        let floor = floor.or_else(|| merged.of(PatternImage::FullyLit).map(decode::lit_floor)).unwrap_or(0.0);
-        columns.extend(decode::columns_in(&merged, &sequence, floor));
-        let pixels = rows.start * w..rows.end * w;
-        frames.saturated[pixels.clone()].copy_from_slice(&merged.saturated);
-        frames.non_finite[pixels].copy_from_slice(&merged.non_finite);
-        decode_s += start.elapsed().as_secs_f64();
-        if frames.bands.len() == 1 {
-            frames.whole = Some(merged);
-        }
-        progress.advance(1);
-    }
+    let pass = frames.decode(&sequence, progress)?;
+    let (columns, merge_s, decode_s) =
+        (pass.columns, clock.elapsed().as_secs_f64() - pass.decode_s, pass.decode_s);
     let rows = frames.bands.first().map_or(0, |b| b.len());
     let bands = match frames.bands.len() {
         1 => "whole".to_string(),
@@ -235,7 +214,48 @@ struct Frames<'a> {
     period: u32,
 }
 
+/// What the first pass found: every pixel's column, and the seconds spent decoding.
+struct FirstPass {
+    columns: Vec<Option<f64>>,
+    decode_s: f64,
+}
+
 impl Frames<'_> {
+    /// The first pass: every pattern of each band merged and its columns decoded (the
+    /// lit floor from the whole fully lit image), each pattern's saturated and unreadable
+    /// pixels kept for the second pass; with one band, its images too.
+    fn decode(
+        &mut self,
+        sequence: &dipolar_core::sequence::SequenceSpec,
+        progress: &dyn Progress,
+    ) -> Result<FirstPass> {
+        let (loader, w) = (self.loader, self.width);
+        let h = self.saturated.len() / w.max(1);
+        let floor = if self.bands.len() > 1 {
+            loader.merge(0..h, &[PatternImage::FullyLit])?.of(PatternImage::FullyLit).map(decode::lit_floor)
+        } else {
+            None
+        };
+        let all = loader.images().to_vec();
+        let (mut columns, mut decode_s) = (Vec::with_capacity(w * h), 0.0);
+        for rows in self.bands.clone() {
+            let merged = loader.merge(rows.clone(), &all)?;
+            let start = Instant::now();
+            let floor =
+                floor.or_else(|| merged.of(PatternImage::FullyLit).map(decode::lit_floor)).unwrap_or(0.0);
+            columns.extend(decode::columns_in(&merged, sequence, floor));
+            let pixels = rows.start * w..rows.end * w;
+            self.saturated[pixels.clone()].copy_from_slice(&merged.saturated);
+            self.non_finite[pixels].copy_from_slice(&merged.non_finite);
+            decode_s += start.elapsed().as_secs_f64();
+            if self.bands.len() == 1 {
+                self.whole = Some(merged);
+            }
+            progress.advance(1);
+        }
+        Ok(FirstPass { columns, decode_s })
+    }
+
     /// The fully lit and stripe images of the band `rows`, with the first pass's flags.
     fn band(&self, rows: Range<usize>) -> Result<Cow<'_, Merged>> {
         if let Some(whole) = &self.whole {
