@@ -25,7 +25,7 @@ pub enum Trigger {
 /// What to set before capturing. `None` leaves the camera's current value.
 #[derive(Debug, Clone, Default)]
 pub struct Settings {
-    /// GenICam pixel format name; `None` picks the first of [`Format::PREFERENCE`] the
+    /// GenICam pixel format name; `None` picks the first of [`Format::preference`] the
     /// camera offers.
     pub pixel_format: Option<String>,
     /// Region `[x, y, width, height]` on the sensor, pixels.
@@ -200,7 +200,7 @@ impl Camera {
                         asked: Some(name.clone()),
                         available: offered.clone(),
                     })?,
-                None => Format::PREFERENCE
+                None => Format::preference()
                     .into_iter()
                     .find(|f| offered.iter().any(|o| Format::from_name(o) == Some(*f)))
                     .ok_or_else(|| CameraError::UnsupportedPixelFormat {

@@ -8,7 +8,7 @@
 
 use crate::DeviceInfo;
 use crate::fake::{FillFn, FillRequest};
-use crate::pixels::Format;
+use crate::pixels::{Cfa, Format};
 use glib::translate::ToGlibPtr;
 use std::ffi::c_void;
 use std::sync::Mutex;
@@ -70,9 +70,7 @@ unsafe extern "C" fn trampoline(
     if buffer.is_null() || data.is_null() {
         return;
     }
-    let format = [Format::Mono8, Format::Mono10, Format::Mono12, Format::Mono16, Format::Rgb8]
-        .into_iter()
-        .find(|f| format_raw(*f) == pixel_format);
+    let format = Format::preference().into_iter().find(|f| format_raw(*f) == pixel_format);
     // SAFETY: `data` is the `FillFn` installed by `set_fill_pattern`, alive while the
     // camera runs; `buffer` is the buffer aravis is filling. aravis reports no size
     // before the frame is complete, but it calls this only after checking that the
@@ -105,6 +103,20 @@ pub fn format_raw(format: Format) -> u32 {
         Format::Mono12 => P::MONO_12,
         Format::Mono16 => P::MONO_16,
         Format::Rgb8 => P::RGB_8_PACKED,
+        Format::Bayer(cfa, bits) => {
+            let [b8, b10, b12, b16] = match cfa {
+                Cfa::Rg => [P::BAYER_RG_8, P::BAYER_RG_10, P::BAYER_RG_12, P::BAYER_RG_16],
+                Cfa::Gr => [P::BAYER_GR_8, P::BAYER_GR_10, P::BAYER_GR_12, P::BAYER_GR_16],
+                Cfa::Gb => [P::BAYER_GB_8, P::BAYER_GB_10, P::BAYER_GB_12, P::BAYER_GB_16],
+                Cfa::Bg => [P::BAYER_BG_8, P::BAYER_BG_10, P::BAYER_BG_12, P::BAYER_BG_16],
+            };
+            match bits {
+                8 => b8,
+                10 => b10,
+                12 => b12,
+                _ => b16,
+            }
+        }
     }
     .raw()
 }

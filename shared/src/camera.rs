@@ -12,11 +12,13 @@ pub mod defocus;
 pub mod falloff;
 pub mod lens;
 pub mod measure;
+pub mod mosaic;
 pub mod pixel_area;
 
 pub use defocus::Defocus;
 pub use falloff::Falloff;
 pub use lens::Distortion;
+pub use mosaic::{Cfa, Demosaic};
 
 use glam::{DMat3, DVec2, DVec3};
 

@@ -78,7 +78,7 @@ fn a_corpus_of_broken_captures_ends_cleanly_and_keeps_earlier_faces() {
         );
     }
     type Edit<'a> = &'a dyn Fn(&mut serde_json::Value);
-    let edits: [(&str, Edit, &str); 16] = [
+    let edits: [(&str, Edit, &str); 19] = [
         ("exposures of the wrong type", &|m| m["exposures"] = "one".into(), "capture.json"),
         ("unknown field", &|m| m["colour"] = "blue".into(), "capture.json"),
         (
@@ -139,6 +139,28 @@ fn a_corpus_of_broken_captures_ends_cleanly_and_keeps_earlier_faces() {
                 m["projector"]["falloff"] = serde_json::json!({"corner": 0.1, "map": {"columns": 2, "rows": 2, "values": [1, 1, 1, 1]}});
             },
             "dipolar-capture/4",
+        ),
+        (
+            "a colour mosaic in a version 4 manifest",
+            &|m| {
+                m["format"] = "dipolar-capture/4".into();
+                m["mosaic"] = serde_json::json!({"layout": "RG", "demosaic": "malvar-he-cutler-2004"});
+            },
+            "mosaic is a dipolar-capture/5 key",
+        ),
+        (
+            "a colour mosaic of an unknown layout",
+            &|m| {
+                m["mosaic"] = serde_json::json!({"layout": "RGBW", "demosaic": "malvar-he-cutler-2004"});
+            },
+            "mosaic.layout",
+        ),
+        (
+            "a colour mosaic demosaiced by an unknown method",
+            &|m| {
+                m["mosaic"] = serde_json::json!({"layout": "BG", "demosaic": "nearest"});
+            },
+            "mosaic.demosaic",
         ),
         (
             "a brightness map with fewer values than nodes",

@@ -1,4 +1,4 @@
-//! The capture directory (`dipolar-capture/4`, `docs/capture-format.md`): what a
+//! The capture directory (`dipolar-capture/5`, `docs/capture-format.md`): what a
 //! capture, real or simulated, leaves for the fit. A manifest (`capture.json`) with the
 //! rig's calibration, the pattern sequence, exposures, black levels and a checksum per
 //! file, and the frames: linear, one file per pattern and exposure. The simulator adds
@@ -39,7 +39,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The format version this build writes (and reads).
-pub const FORMAT: &str = "dipolar-capture/4";
+pub const FORMAT: &str = "dipolar-capture/5";
+/// The fourth version, still read: no colour mosaic.
+pub const FORMAT_V4: &str = "dipolar-capture/4";
 /// The third version, still read: defocus and a radial falloff, no brightness map.
 pub const FORMAT_V3: &str = "dipolar-capture/3";
 /// The second version, still read: lenses, no defocus.
@@ -67,6 +69,11 @@ pub struct Manifest {
     /// so the fit knows the irradiance it received at every pixel.
     pub reflectance_standard_plane: Plane,
     pub frame_encoding: FrameEncoding,
+    /// The camera's colour mosaic, when its frames were demosaiced (version 5; none: every
+    /// colour of every pixel was recorded, by an RGB camera or a mono one under each
+    /// projector primary).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mosaic: Option<MosaicRecord>,
     /// One per pattern and exposure, patterns in sequence order, exposures in order.
     pub frames: Vec<Frame>,
     /// The reflectance standard under the fully lit pattern, one per exposure.
@@ -77,6 +84,37 @@ pub struct Manifest {
     /// Seconds per stage (simulated captures).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub timings_s: Vec<Timing>,
+}
+
+/// How a Bayer camera's frames became full colour: its filter layout (GenICam's two
+/// letters, `dipolar_core::camera::Cfa`) and the demosaicing method
+/// (`dipolar_core::camera::Demosaic`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MosaicRecord {
+    pub layout: String,
+    pub demosaic: String,
+}
+
+impl MosaicRecord {
+    /// The record of frames from a `cfa` mosaic demosaiced by Dipolar's one method.
+    pub fn of(cfa: dipolar_core::camera::Cfa) -> Self {
+        Self {
+            layout: cfa.name().into(),
+            demosaic: dipolar_core::camera::Demosaic::MalvarHeCutler.name().into(),
+        }
+    }
+
+    /// Whether both names are ones this build knows.
+    fn check(&self) -> Result<()> {
+        if dipolar_core::camera::Cfa::from_name(&self.layout).is_none() {
+            bail!("mosaic.layout \"{}\": one of RG, GR, GB, BG", self.layout);
+        }
+        if dipolar_core::camera::Demosaic::from_name(&self.demosaic).is_none() {
+            bail!("mosaic.demosaic \"{}\": this build knows \"malvar-he-cutler-2004\"", self.demosaic);
+        }
+        Ok(())
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -399,9 +437,9 @@ pub fn validate_with(dir: &Path, contents: Contents) -> Result<Manifest> {
     let version: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
     match version.get("format").and_then(|f| f.as_str()) {
-        Some(FORMAT | FORMAT_V3 | FORMAT_V2 | FORMAT_V1) => {}
+        Some(FORMAT | FORMAT_V4 | FORMAT_V3 | FORMAT_V2 | FORMAT_V1) => {}
         Some(other) => bail!(
-            "{}: format \"{other}\": this build reads \"{FORMAT}\", \"{FORMAT_V3}\", \"{FORMAT_V2}\" and \"{FORMAT_V1}\"",
+            "{}: format \"{other}\": this build reads \"{FORMAT}\", \"{FORMAT_V4}\", \"{FORMAT_V3}\", \"{FORMAT_V2}\" and \"{FORMAT_V1}\"",
             path.display()
         ),
         None => bail!("{}: no \"format\" field", path.display()),
@@ -433,14 +471,21 @@ pub fn validate_with(dir: &Path, contents: Contents) -> Result<Manifest> {
     }
     let mapped =
         [&m.camera.falloff, &m.projector.falloff].iter().any(|f| f.as_ref().is_some_and(|f| f.map.is_some()));
-    if m.format != FORMAT && mapped {
-        bail!("{}", at(&format!("a falloff's map is a {FORMAT} key; this manifest says {}", m.format)));
+    let before_v4 = ![FORMAT, FORMAT_V4].contains(&m.format.as_str());
+    if before_v4 && mapped {
+        bail!("{}", at(&format!("a falloff's map is a {FORMAT_V4} key; this manifest says {}", m.format)));
     }
-    if m.format != FORMAT && m.frame_encoding == FrameEncoding::Pnm16 {
+    if before_v4 && m.frame_encoding == FrameEncoding::Pnm16 {
         bail!(
             "{}",
-            at(&format!("frame_encoding pnm16 is a {FORMAT} encoding; this manifest says {}", m.format))
+            at(&format!("frame_encoding pnm16 is a {FORMAT_V4} encoding; this manifest says {}", m.format))
         );
+    }
+    if let Some(mosaic) = &m.mosaic {
+        if m.format != FORMAT {
+            bail!("{}", at(&format!("mosaic is a {FORMAT} key; this manifest says {}", m.format)));
+        }
+        mosaic.check().with_context(|| at("mosaic"))?;
     }
     // The calibration is a rig file's: one set of checks for both.
     let rig = rig::Rig {

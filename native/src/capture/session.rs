@@ -2,7 +2,8 @@
 //!
 //! Order: the reflectance standard under the fully lit pattern (after a prompt), then
 //! the sequence of `docs/pattern-sequence.md` (after another). Each pattern is shown
-//! once per primary (three times for a camera without colour, once for RGB) and
+//! once per primary (three times for a camera without colour, once for RGB or a
+//! colour mosaic, whose frames are demosaiced before they are written) and
 //! recorded at every exposure; its frames are written under temporary names and
 //! renamed, then the journal (`journal.rs`) records them. The projector's latency is
 //! measured once per session with a black-to-white step, unless given.
@@ -10,10 +11,13 @@
 use super::journal::{JOURNAL, JOURNAL_FORMAT, Journal};
 use super::projector::{Cue, Primary, Projector};
 use super::rig::Rig;
-use super::{FORMAT, Frame, FrameEncoding, MANIFEST, Manifest, Patterns, Source, Timing};
+use super::{FORMAT, Frame, FrameEncoding, MANIFEST, Manifest, MosaicRecord, Patterns, Source, Timing};
 use crate::files::{sha256_hex, write_atomic};
+use crate::fit::hdr::SATURATED;
 use crate::progress::Progress;
 use anyhow::{Context, Result, bail};
+use dipolar_core::camera::Cfa;
+use dipolar_core::camera::mosaic::demosaic;
 use dipolar_core::sequence::PatternImage;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -33,11 +37,22 @@ pub struct RawFrame {
     pub data: Vec<f32>,
 }
 
+/// What a camera's photosites record.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sensor {
+    /// Light without colour: the loop shows each pattern in each projector primary.
+    Mono,
+    /// Every colour at every pixel (frames of 3 channels).
+    Rgb,
+    /// One colour per photosite through a Bayer filter (frames of 1 channel, demosaiced
+    /// by `dipolar_core::camera::mosaic`).
+    Mosaic(Cfa),
+}
+
 /// What the loop asks of a camera.
 pub trait Camera {
-    /// Channels of its frames: 1 (the loop then shows each pattern in each projector
-    /// primary) or 3.
-    fn channels(&self) -> u32;
+    /// What its photosites record.
+    fn sensor(&self) -> Sensor;
     /// One frame at `exposure_us`, triggered now.
     fn grab(&mut self, exposure_us: f64) -> Result<RawFrame>;
 }
@@ -87,6 +102,7 @@ impl Plan {
             reflectance_standard: self.rig.reflectance_standard,
             reflectance_standard_plane: self.rig.reflectance_standard_plane,
             frame_encoding: self.frame_encoding,
+            mosaic: None,
             frames: Vec::new(),
             standard_frames: Vec::new(),
             truth: Default::default(),
@@ -133,6 +149,25 @@ pub fn capture(
             dir.display()
         );
     }
+    let landed = |j: &Journal| j.manifest.frames.len() + j.manifest.standard_frames.len();
+    let mosaic = match camera.sensor() {
+        Sensor::Mosaic(cfa) => Some(MosaicRecord::of(cfa)),
+        Sensor::Mono | Sensor::Rgb => None,
+    };
+    if landed(&journal) > 0 && journal.manifest.mosaic != mosaic {
+        let say = |m: &Option<MosaicRecord>| {
+            m.as_ref()
+                .map(|m| format!("a Bayer {} mosaic", m.layout))
+                .unwrap_or_else(|| "every colour".into())
+        };
+        bail!(
+            "--resume {}: its frames were recorded as {}, this camera delivers {}: resume with the same camera and pixel format",
+            dir.display(),
+            say(&journal.manifest.mosaic),
+            say(&mosaic)
+        );
+    }
+    journal.manifest.mosaic = mosaic;
     journal.save(dir)?;
     let m = journal.manifest.clone();
     let sequence = m.sequence()?;
@@ -141,7 +176,6 @@ pub fn capture(
     let base = journal.base_exposure_us;
     let [w, h] = m.camera.pinhole.resolution;
     let total = (images.len() + 1) * exposures.len();
-    let landed = |j: &Journal| j.manifest.frames.len() + j.manifest.standard_frames.len();
     let mut shooter = Shooter {
         camera,
         projector,
@@ -299,10 +333,10 @@ impl Shooter<'_> {
     fn shoot(&mut self, cue: &Cue<'_>, exposures: &[f64]) -> Result<Vec<Vec<[f32; 3]>>> {
         let n = (self.width * self.height) as usize;
         let mut out = vec![vec![[0f32; 3]; n]; exposures.len()];
-        let primaries: Vec<Option<Primary>> = match self.camera.channels() {
-            1 => Primary::ALL.iter().map(|p| Some(*p)).collect(),
-            3 => vec![None],
-            c => bail!("a camera with {c} channels: Dipolar records mono or RGB"),
+        let sensor = self.camera.sensor();
+        let primaries: Vec<Option<Primary>> = match sensor {
+            Sensor::Mono => Primary::ALL.iter().map(|p| Some(*p)).collect(),
+            Sensor::Rgb | Sensor::Mosaic(_) => vec![None],
         };
         for primary in primaries {
             self.projector.show(&Cue { primary, ..*cue })?;
@@ -310,13 +344,17 @@ impl Shooter<'_> {
             std::thread::sleep(self.latency);
             for (e, &relative) in exposures.iter().enumerate() {
                 let frame = self.grab(self.base * relative)?;
-                match primary {
-                    None if frame.channels == 3 => {
+                match (primary, sensor) {
+                    (None, Sensor::Mosaic(cfa)) if frame.channels == 1 => {
+                        let (w, h) = (self.width as usize, self.height as usize);
+                        out[e] = demosaic(&frame.data, w, h, cfa, Some(SATURATED));
+                    }
+                    (None, Sensor::Rgb) if frame.channels == 3 => {
                         for (o, px) in out[e].iter_mut().zip(frame.data.chunks_exact(3)) {
                             *o = [px[0], px[1], px[2]];
                         }
                     }
-                    Some(p) if frame.channels == 1 => {
+                    (Some(p), Sensor::Mono) if frame.channels == 1 => {
                         for (o, v) in out[e].iter_mut().zip(&frame.data) {
                             o[p.channel()] = *v;
                         }

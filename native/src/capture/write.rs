@@ -4,12 +4,14 @@
 
 use super::{FORMAT, FileRef, Frame, FrameEncoding, MANIFEST, Manifest, Patterns, Source, Timing};
 use crate::files::{sha256_hex, write_atomic};
+use crate::fit::hdr::SATURATED;
 use crate::imageio::{Channels, exr_bytes, rgb_channels};
 use crate::progress::Progress;
 use crate::scene::LoadedScene;
 use crate::sim::camera::{self, expose};
 use crate::sim::run::Simulation;
 use anyhow::{Context, Result};
+use dipolar_core::camera::mosaic::demosaic;
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -76,22 +78,37 @@ pub fn write_simulated_as(
     progress.stage("camera frames", jobs.len() as u64);
     let radiance = &sim.radiance;
     let standard = &sim.standard;
+    let mosaic = s.camera.mosaic(&s.effects);
     let frames: Vec<Frame> = jobs
         .par_iter()
         .enumerate()
         .map(|(index, (pattern, e, image))| -> Result<Frame> {
-            let channels: Vec<Vec<f32>> = (0..3)
-                .map(|c| {
-                    let plane: Vec<f64> = match image {
-                        Some(j) => (0..n).map(|i| f64::from(radiance.get(i, c, *j))).collect(),
-                        None => standard.iter().map(|&v| f64::from(v)).collect(),
-                    };
-                    expose(&plane, exposures[*e], &s.camera, &s.effects, seed(index, c), &counters)
-                })
-                .collect();
+            let value = |i: usize, c: usize| match image {
+                Some(j) => f64::from(radiance.get(i, c, *j)),
+                None => f64::from(standard[i]),
+            };
+            let rgb: Vec<[f32; 3]> = match mosaic {
+                // One colour per photosite, exposed (noise, clipping) as the sensor records
+                // it, then demosaiced as `dipolar capture` does a Bayer camera's frames.
+                Some(cfa) => {
+                    let plane: Vec<f64> =
+                        (0..n).map(|i| value(i, cfa.channel_at(i % w as usize, i / w as usize))).collect();
+                    let readings =
+                        expose(&plane, exposures[*e], &s.camera, &s.effects, seed(index, 0), &counters);
+                    let clip = s.effects.saturation.then_some(SATURATED);
+                    demosaic(&readings, w as usize, h as usize, cfa, clip)
+                }
+                None => {
+                    let channels: Vec<Vec<f32>> = (0..3)
+                        .map(|c| {
+                            let plane: Vec<f64> = (0..n).map(|i| value(i, c)).collect();
+                            expose(&plane, exposures[*e], &s.camera, &s.effects, seed(index, c), &counters)
+                        })
+                        .collect();
+                    (0..n).map(|i| [channels[0][i], channels[1][i], channels[2][i]]).collect()
+                }
+            };
             let file = format!("frames/{pattern}-e{e}.{}", encoding.extension());
-            let rgb: Vec<[f32; 3]> =
-                (0..n).map(|i| [channels[0][i], channels[1][i], channels[2][i]]).collect();
             let bytes = encoding.bytes(w, h, &rgb)?;
             write_atomic(&dir.join(&file), &bytes)?;
             progress.advance(1);
@@ -145,6 +162,7 @@ pub fn write_simulated_as(
         reflectance_standard: rig.reflectance_standard,
         reflectance_standard_plane: rig.reflectance_standard_plane,
         frame_encoding: encoding,
+        mosaic: mosaic.map(super::MosaicRecord::of),
         frames,
         standard_frames,
         truth,

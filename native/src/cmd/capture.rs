@@ -79,7 +79,8 @@ pub struct Args {
     /// Ratio between successive exposures.
     #[arg(long, default_value_t = 4.0)]
     bracket_ratio: f64,
-    /// GenICam pixel format (default: the first of Mono16, Mono12, Mono10, RGB8, Mono8 offered).
+    /// GenICam pixel format (default: the first offered of Mono16, Bayer..16, Mono12, Bayer..12,
+    /// Mono10, Bayer..10, Bayer..8, RGB8, Mono8; a Bayer mosaic is demosaiced by Malvar-He-Cutler).
     #[arg(long)]
     pixel_format: Option<String>,
     /// Sensor region X,Y,WIDTH,HEIGHT, pixels (must match the rig's camera resolution).
@@ -135,7 +136,7 @@ impl Operator for Terminal {
 /// A dipolar-camera camera as the capture loop sees it.
 pub struct AravisCamera {
     camera: dipolar_camera::Camera,
-    channels: u32,
+    sensor: session::Sensor,
 }
 
 impl AravisCamera {
@@ -155,13 +156,18 @@ impl AravisCamera {
             configured.exposure_bounds_us.0,
             configured.exposure_bounds_us.1
         );
-        Ok(Self { camera, channels: configured.format.channels() })
+        let sensor = match (configured.format.mosaic(), configured.format.channels()) {
+            (Some(cfa), _) => session::Sensor::Mosaic(cfa),
+            (None, 3) => session::Sensor::Rgb,
+            (None, _) => session::Sensor::Mono,
+        };
+        Ok(Self { camera, sensor })
     }
 }
 
 impl session::Camera for AravisCamera {
-    fn channels(&self) -> u32 {
-        self.channels
+    fn sensor(&self) -> session::Sensor {
+        self.sensor
     }
     /// A damaged frame (packets lost on a busy network) or a late one is asked for
     /// again, twice at most; a camera that stopped answering is not.

@@ -82,6 +82,11 @@ pub struct Args {
     /// fits did before; to measure what the pixel's area costs.
     #[arg(long)]
     point_pixels: bool,
+    /// A Bayer camera's capture: fit its demosaiced frames as they are, every colour at
+    /// every pixel, instead of each colour at the photosites that recorded it (with the
+    /// other two filled from the neighbours' fits). To measure what that costs.
+    #[arg(long)]
+    demosaiced: bool,
     /// What each pixel's stripe profile is matched on: "profile" (every reading, least
     /// squares: the most accurate), "magnitudes" (the first --harmonics harmonic
     /// magnitudes), "ratio" (the ratio of the two lowest harmonics, no search: ~2.5x
@@ -134,6 +139,7 @@ impl Args {
             optics: None,
             exitance: false,
             point_pixels: false,
+            demosaiced: false,
             match_mode: MatchMode::Profile,
             harmonics: 8,
             band_rows: None,
@@ -157,6 +163,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         optics: !args.no_optics,
         view: !args.exitance,
         pixel_area: !args.point_pixels,
+        photosites: !args.demosaiced,
         band_rows: args.band_rows,
         ..Compensation::default()
     };

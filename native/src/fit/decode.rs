@@ -76,13 +76,22 @@ pub fn columns_in(merged: &Merged, sequence: &SequenceSpec, floor: f64) -> Vec<O
     let (Some(full), true, true) = (full, stripe_images.len() == p, code.len() == bits as usize) else {
         return vec![None; (merged.width * merged.height) as usize];
     };
+    let width = merged.width.max(1) as usize;
     (0..(merged.width * merged.height) as usize)
         .into_par_iter()
         .map(|i| {
-            let lit = brightness(&full[i]);
-            if lit.is_nan() || lit <= floor.max(0.0) {
+            if brightness(&full[i]).is_nan() || brightness(&full[i]) <= floor.max(0.0) {
                 return None;
             }
+            // A Bayer capture's pixel decodes from its photosite's own reading: the
+            // interpolated colours mix neighbours on both sides of a code's edge.
+            let own =
+                merged.mosaic.map(|cfa| cfa.channel_at(i % width, merged.first_row as usize + i / width));
+            let brightness = |v: &[f32; 3]| match own {
+                Some(c) => f64::from(v[c]),
+                None => brightness(v),
+            };
+            let lit = brightness(&full[i]);
             let readings: Vec<(f64, f64)> =
                 code.iter().map(|(a, b)| (brightness(&a[i]), brightness(&b[i]))).collect();
             let g = decode_gray(&readings, MIN_CONTRAST * lit);

@@ -14,6 +14,7 @@
 use super::undistort::Resample;
 use crate::capture::{FrameEncoding, Manifest};
 use anyhow::{Result, bail};
+use dipolar_core::camera::Cfa;
 use dipolar_core::sequence::PatternImage;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -21,7 +22,7 @@ use std::ops::Range;
 use std::path::Path;
 
 /// Readings at or above this fraction of full scale count as saturated (`pnm16`, `png16`).
-const SATURATED: f32 = 0.999;
+pub const SATURATED: f32 = 0.999;
 
 /// The merged, calibrated images of a capture, or of a band of its rows.
 #[derive(Debug, Clone)]
@@ -44,6 +45,10 @@ pub struct Merged {
     pub gain: [f64; 3],
     /// Which of the standard's pixels the gain came from.
     pub standard: StandardReading,
+    /// A Bayer camera's filter, when each pixel's reading of the colour its photosite
+    /// recorded is that photosite's own (the frames demosaiced, not resampled since):
+    /// the other two colours are its neighbours' interpolated.
+    pub mosaic: Option<Cfa>,
 }
 
 /// A pixel of the standard reading under this share of its lit level is in a shadow (of
@@ -271,6 +276,8 @@ pub struct Loader<'a> {
     /// The camera's vignetting per pixel (real camera), when divided out.
     vignetting: Option<Vec<f32>>,
     resample: Option<Resample>,
+    /// The capture's colour mosaic, while its photosites are told apart.
+    mosaic: Option<Cfa>,
 }
 
 impl<'a> Loader<'a> {
@@ -317,7 +324,21 @@ impl<'a> Loader<'a> {
         let projector_falloff = m.projector.falloff.as_ref().filter(|_| flat_field).map(|f| f.falloff());
         let (gain, standard) =
             standard_gain(m, &standard.image, &standard_saturated, projector_falloff.as_ref())?;
-        Ok(Self { dir, manifest: m, hdr, images, gain, standard, vignetting, resample })
+        // Resampled through a lens, a pixel's readings are no photosite's own any more.
+        let mosaic = m.mosaic.as_ref().and_then(|r| Cfa::from_name(&r.layout)).filter(|_| resample.is_none());
+        Ok(Self { dir, manifest: m, hdr, images, gain, standard, vignetting, resample, mosaic })
+    }
+
+    /// Treats a Bayer capture's demosaiced readings as recorded, every colour at every
+    /// pixel (`Compensation::photosites` off).
+    pub fn without_photosites(mut self) -> Self {
+        self.mosaic = None;
+        self
+    }
+
+    /// The capture's colour mosaic, when the merged images tell its photosites apart.
+    pub fn mosaic(&self) -> Option<Cfa> {
+        self.mosaic
     }
 
     /// The sequence's images, in capture order.
@@ -434,6 +455,7 @@ impl<'a> Loader<'a> {
             non_finite,
             gain: self.gain,
             standard: self.standard,
+            mosaic: self.mosaic,
         };
         Ok(match &self.resample {
             Some(r) => r.band(&band, rows),

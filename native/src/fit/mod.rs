@@ -10,6 +10,7 @@ pub mod geometry;
 pub mod glb;
 pub mod hdr;
 pub mod indirect;
+pub mod mosaic;
 pub mod optics;
 pub mod pixels;
 pub mod target;
@@ -94,6 +95,7 @@ pub fn fit_capture(
     let resample = (!lensed.is_ideal()).then(|| undistort::Resample::to_ideal(&lensed));
     let recorded = manifest.clone();
     let loader = hdr::Loader::open(dir, &recorded, compensation.hdr, compensation.optics, resample)?;
+    let loader = if compensation.photosites { loader } else { loader.without_photosites() };
     if !lensed.is_ideal() {
         manifest.camera.pinhole = dipolar_face::PinholeRecord::of(&lensed.ideal());
     }
@@ -156,7 +158,7 @@ pub fn fit_capture(
         && compensation.indirect_pool_mm > 0.0)
         .then(|| indirect::radius_px(&geometry, camera.focal_px, compensation.indirect_pool_mm))
         .flatten();
-    let (fits, mask, stream_input_s) = match pool_px {
+    let (mut fits, mut mask, stream_input_s) = match pool_px {
         None => pixels.fit(compensation, None, "", progress, &mut timings)?,
         Some(radius_px) => {
             // Each pixel's own estimate, unclamped; their median over the pool; every
@@ -180,6 +182,11 @@ pub fn fit_capture(
             )?
         }
     };
+    if let Some(cfa) = loader.mosaic() {
+        let start = Instant::now();
+        mosaic::fill(&mut fits, &mut mask, w, h, cfa);
+        timings.push(("colours from the neighbouring photosites".to_string(), start.elapsed().as_secs_f64()));
+    }
     let truth = truth::compare(&manifest, dir, !lensed.is_ideal(), &fits, &mask)?;
     Ok(Face {
         width,

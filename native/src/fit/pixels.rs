@@ -35,6 +35,12 @@ pub struct Compensation {
     /// across the stripes from the decoded columns, `dipolar_core::camera::pixel_area`);
     /// off: as a point at its centre, as fits did before.
     pub pixel_area: bool,
+    /// A Bayer camera's capture: fit each colour at its own photosites only (the one
+    /// reading of each pixel that was recorded, not interpolated) and fill the other two
+    /// colours from the neighbours' fits (`fit::mosaic`); off: every colour at every
+    /// pixel from the demosaiced frames as they are. Captures without a mosaic are fitted
+    /// the same either way.
+    pub photosites: bool,
     /// Optics to take instead of the capture's record (`--optics RIG`).
     pub optics_from: Option<super::optics::RigOptics>,
     /// With `options.indirect` the free offset (`Indirect::Harmonics`): pool the
@@ -56,6 +62,7 @@ impl Default for Compensation {
             angle_aware_pitch: true,
             hdr: true,
             pixel_area: true,
+            photosites: true,
             optics: true,
             view: true,
             optics_from: None,
@@ -255,7 +262,15 @@ fn fit_one(
     } else {
         PixelFootprint::POINT
     };
-    for c in 0..3 {
+    // A Bayer capture: the pixel's own colour only (`fit::mosaic` fills the others).
+    let channels = match merged.mosaic {
+        Some(cfa) => {
+            let own = cfa.channel_at(i % merged.width as usize, i / merged.width as usize);
+            own..own + 1
+        }
+        None => 0..3,
+    };
+    for c in channels {
         let rd = f64::from(full[j][c]) * per_irradiance;
         for (v, s) in profile.iter_mut().zip(stripes) {
             *v = f64::from(s[j][c]) * per_irradiance;

@@ -443,7 +443,7 @@ fn lens_distortion_is_undone_before_the_fit() {
     let resample = undistort::Resample::to_ideal(&lensed);
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("capture.json")).unwrap()).unwrap();
-    assert_eq!(manifest["format"], "dipolar-capture/4");
+    assert_eq!(manifest["format"], "dipolar-capture/5");
     assert!(manifest["camera"]["distortion"].is_array() && manifest["projector"]["distortion"].is_array());
     // Truth on the ideal camera's grid (skin where every pixel read is skin).
     let t = &sim.truth;
@@ -782,5 +782,82 @@ fn a_focus_plane_behind_the_head_is_modelled_or_flagged_never_nan() {
             a[c],
             off[c]
         );
+    }
+}
+
+/// A Bayer camera (`effects.bayer`, every layout) on the default scene with every effect:
+/// each colour fitted at its own photosites and filled from the neighbours' fits comes
+/// within 1.3 times the median errors of the same scene through an RGB camera (the
+/// same simulation, written both ways). Fitting the demosaiced readings as they are
+/// (`Compensation::photosites` off) is shown to fail that, which is why the fit does not.
+#[test]
+fn a_bayer_camera_fits_as_well_as_an_rgb_one_in_every_layout() {
+    let loaded = example_at_320("default");
+    let mesh = loaded.load_mesh().unwrap();
+    let mut sim = simulate(&loaded, &mesh, &Options::default(), &());
+    let medians = |face: &Face, sim: &crate::sim::run::Simulation| -> [[f64; 3]; 3] {
+        let t = &sim.truth;
+        let pixels: Vec<usize> =
+            (0..face.mask.len()).filter(|&i| face.mask[i] == Reason::Fitted && t.mask[i] == 1.0).collect();
+        assert!(pixels.len() > 20_000, "{} fitted pixels", pixels.len());
+        let median = |fit: &dyn Fn(&PixelFit) -> [f32; 3], truth: &[[f32; 3]], c: usize| {
+            let mut e: Vec<f64> = pixels
+                .iter()
+                .map(|&i| (f64::from(fit(&face.fits[i])[c]) / f64::from(truth[i][c]) - 1.0).abs())
+                .collect();
+            e.sort_by(f64::total_cmp);
+            e[e.len() / 2]
+        };
+        [0, 1, 2].map(|c| {
+            [
+                median(&|f| f.ld_mm, &t.ld_mm, c),
+                median(&|f| f.sigma_a, &t.sigma_a, c),
+                median(&|f| f.sigma_s_prime, &t.sigma_s_prime, c),
+            ]
+        })
+    };
+    let write = |name: &str, scene: &LoadedScene, sim: &mut crate::sim::run::Simulation| {
+        let dir =
+            TempCapture(std::env::temp_dir().join(format!("dipolar-fit-{name}-{}", std::process::id())));
+        let _ = std::fs::remove_dir_all(&*dir);
+        crate::capture::write::write_simulated(&dir, &dir.join("scene.toml"), scene, sim, &()).unwrap();
+        dir
+    };
+    let fit = |dir: &Path, compensation: &Compensation| {
+        fit_capture(dir, 1.3, dipolar_core::Model::Dipole, compensation, &()).unwrap()
+    };
+    let rgb_dir = write("rgb", &loaded, &mut sim);
+    let rgb = medians(&fit(&rgb_dir, &Compensation::default()), &sim);
+    drop(rgb_dir);
+    for cfa in dipolar_core::camera::Cfa::ALL {
+        let mut scene = loaded.clone();
+        scene.scene.effects.bayer = true;
+        scene.scene.camera.bayer = cfa.name().into();
+        let dir = write(&format!("bayer-{}", cfa.name()), &scene, &mut sim);
+        let manifest = crate::capture::validate(&dir).unwrap();
+        assert_eq!(manifest.mosaic.as_ref().map(|m| m.layout.as_str()), Some(cfa.name()));
+        let face = fit(&dir, &Compensation::default());
+        let bayer = medians(&face, &sim);
+        eprintln!("{cfa:?}: [ld, sigma_a, sigma_s'] per channel {bayer:.4?} (RGB camera {rgb:.4?})");
+        for c in 0..3 {
+            for (q, name) in ["ld", "sigma_a", "sigma_s'"].iter().enumerate() {
+                assert!(
+                    bayer[c][q] <= 1.3 * rgb[c][q],
+                    "{cfa:?} channel {c} {name}: {:.4} vs {:.4} through an RGB camera",
+                    bayer[c][q],
+                    rgb[c][q]
+                );
+            }
+        }
+        if cfa == dipolar_core::camera::Cfa::Rg {
+            let as_is =
+                medians(&fit(&dir, &Compensation { photosites: false, ..Compensation::default() }), &sim);
+            eprintln!("{cfa:?}, demosaiced readings fitted as they are: {as_is:.4?}");
+            assert!(
+                as_is[2][0] > 3.0 * rgb[2][0],
+                "blue ld from the demosaiced readings: {:.4}",
+                as_is[2][0]
+            );
+        }
     }
 }

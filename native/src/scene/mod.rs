@@ -10,7 +10,7 @@ pub mod skin_maps;
 
 use anyhow::{Context, Result, bail};
 use dipolar_core::camera::falloff::BrightnessMap;
-use dipolar_core::camera::{Defocus, Distortion, Falloff, Pinhole};
+use dipolar_core::camera::{Cfa, Defocus, Distortion, Falloff, Pinhole};
 use dipolar_core::{Orientation, StripePattern};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -126,6 +126,11 @@ pub struct Camera {
     /// none): the simulator renders through it, the fit undoes it.
     #[serde(default)]
     pub distortion: [f64; 5],
+    /// The colour filter array of a Bayer sensor (`RG`, `GR`, `GB`, `BG`: GenICam's
+    /// names, default `RG`), used when `effects.bayer`: each photosite records one
+    /// colour and the frames are demosaiced (`dipolar_core::camera::mosaic`).
+    #[serde(default = "bayer_layout")]
+    pub bayer: String,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -231,11 +236,15 @@ pub struct Effects {
     /// The camera vignettes: natural `cos^4` and `camera.vignetting_corner`.
     #[serde(default)]
     pub vignetting: bool,
+    /// The camera is a colour-mosaic (Bayer) one: one colour per photosite, noise and
+    /// clipping per photosite, the frames demosaiced (`camera.bayer`).
+    #[serde(default)]
+    pub bayer: bool,
 }
 
 impl Effects {
     /// `(name, on)` of every effect, in a fixed order.
-    pub fn list(&self) -> [(&'static str, bool); 10] {
+    pub fn list(&self) -> [(&'static str, bool); 11] {
         [
             ("subsurface", self.subsurface),
             ("indirect", self.indirect),
@@ -247,6 +256,7 @@ impl Effects {
             ("defocus", self.defocus),
             ("falloff", self.falloff),
             ("vignetting", self.vignetting),
+            ("bayer", self.bayer),
         ]
     }
 }
@@ -259,6 +269,9 @@ fn default_eta() -> f64 {
 }
 pub(crate) fn up() -> [f64; 3] {
     [0.0, 1.0, 0.0]
+}
+fn bayer_layout() -> String {
+    "RG".into()
 }
 fn bit_depth() -> u32 {
     16
@@ -341,6 +354,12 @@ fn grid(rows: &[Vec<f64>]) -> BrightnessMap {
 }
 
 impl Camera {
+    /// The Bayer filter layout when the scene declares `effects.bayer` (its `camera.bayer`,
+    /// checked by [`parse`]).
+    pub fn mosaic(&self, effects: &Effects) -> Option<Cfa> {
+        effects.bayer.then(|| Cfa::from_name(&self.bayer).unwrap_or(Cfa::Rg))
+    }
+
     /// The lens's vignetting, as declared (whether the scene uses it: `effects.vignetting`).
     pub fn vignetting(&self) -> Falloff {
         Falloff {
@@ -559,6 +578,13 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
     let c = &scene.camera;
     if !(8..=16).contains(&c.bit_depth) {
         bail!("{}: {} (8 to 16)", at("camera.bit_depth"), c.bit_depth);
+    }
+    if Cfa::from_name(&c.bayer).is_none() {
+        bail!(
+            "{}: \"{}\": one of RG, GR, GB, BG (the first row's first two colours)",
+            at("camera.bayer"),
+            c.bayer
+        );
     }
     fraction(c.black_level, &at("camera.black_level"))?;
     fraction(c.read_noise, &at("camera.read_noise"))?;
