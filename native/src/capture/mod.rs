@@ -290,6 +290,11 @@ pub enum FrameEncoding {
     Exr,
 }
 
+/// Readings at or above this fraction of full scale count as saturated, in frames that
+/// [clip at full scale](FrameEncoding::clips_at_full_scale): the HDR merge leaves them
+/// out, and a demosaic taints the pixels that read them.
+pub const SATURATED: f32 = 0.999;
+
 impl FrameEncoding {
     /// Whether frames hold integers of full scale, so that a reading at full scale is
     /// saturated (PNG, PPM); EXR holds unbounded floats.

@@ -11,9 +11,10 @@
 use super::journal::{JOURNAL, JOURNAL_FORMAT, Journal};
 use super::projector::{Cue, Primary, Projector};
 use super::rig::Rig;
-use super::{FORMAT, Frame, FrameEncoding, MANIFEST, Manifest, MosaicRecord, Patterns, Source, Timing};
+use super::{
+    FORMAT, Frame, FrameEncoding, MANIFEST, Manifest, MosaicRecord, Patterns, SATURATED, Source, Timing,
+};
 use crate::files::{sha256_hex, write_atomic};
-use crate::fit::hdr::SATURATED;
 use crate::progress::Progress;
 use anyhow::{Context, Result, bail};
 use dipolar_core::camera::Cfa;

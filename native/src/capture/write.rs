@@ -2,9 +2,8 @@
 //! (exposure, black level, and noise and saturation as declared), the frames, the
 //! ground truth, and the manifest last.
 
-use super::{FORMAT, FileRef, Frame, FrameEncoding, MANIFEST, Manifest, Patterns, Source, Timing};
+use super::{FORMAT, FileRef, Frame, FrameEncoding, MANIFEST, Manifest, Patterns, SATURATED, Source, Timing};
 use crate::files::{sha256_hex, write_atomic};
-use crate::fit::hdr::SATURATED;
 use crate::imageio::{Channels, exr_bytes, rgb_channels};
 use crate::progress::Progress;
 use crate::scene::LoadedScene;

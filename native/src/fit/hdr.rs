@@ -12,7 +12,7 @@
 //! unit distance... in the capture's own consistent units, see `geometry`).
 
 use super::undistort::Resample;
-use crate::capture::{FrameEncoding, Manifest};
+use crate::capture::{FrameEncoding, Manifest, SATURATED};
 use anyhow::{Result, bail};
 use dipolar_core::camera::Cfa;
 use dipolar_core::sequence::PatternImage;
@@ -20,9 +20,6 @@ use glam::DVec3;
 use rayon::prelude::*;
 use std::ops::Range;
 use std::path::Path;
-
-/// Readings at or above this fraction of full scale count as saturated (`pnm16`, `png16`).
-pub const SATURATED: f32 = 0.999;
 
 /// The merged, calibrated images of a capture, or of a band of its rows.
 #[derive(Debug, Clone)]
