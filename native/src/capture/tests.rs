@@ -37,6 +37,7 @@ fn through_gige_vision_one_fake_camera_at_a_time() {
         ("a full disk stops the capture and loses nothing", full_disk_stops_the_capture_and_loses_nothing),
         ("calibration views recover the rig", calibration_views_recover_the_rig),
         ("a matte target reads as its simulated capture", matte_target_reads_as_its_simulated_capture),
+        ("a Bayer camera's mosaic is recorded and fits", a_bayer_cameras_mosaic_is_recorded_and_fits),
     ] {
         let start = std::time::Instant::now();
         run();
@@ -69,8 +70,11 @@ fn camera(sim: Arc<Simulation>, scene: Arc<LoadedScene>, shown: Shown) -> FakeGv
         if n != sim.standard.len() {
             return; // not configured to the rig's size yet
         }
+        // A mono camera sees the primary shown; a Bayer one each photosite's colour.
+        let w = r.width as usize;
+        let colour = |i: usize| format.mosaic().map_or(channel, |cfa| cfa.channel_at(i % w, i / w));
         let radiance: Vec<f64> = match image {
-            Some(k) => (0..n).map(|i| f64::from(sim.radiance.get(i, channel, k))).collect(),
+            Some(k) => (0..n).map(|i| f64::from(sim.radiance.get(i, colour(i), k))).collect(),
             None => sim.standard.iter().map(|&v| f64::from(v)).collect(),
         };
         let s = &scene.scene;
@@ -231,6 +235,54 @@ fn unplugged_camera_resumes_and_fits() {
     let through_gige = median_ld_error(&dir, &sim);
     let simulated = median_ld_error(&direct_dir, &sim);
     eprintln!("median ld error: GigE Vision capture {through_gige:.4?}, simulated capture {simulated:.4?}");
+    for c in 0..3 {
+        assert!(
+            through_gige[c] <= 1.25 * simulated[c] + 0.005,
+            "channel {c}: {:.4} through GigE Vision vs {:.4} simulated",
+            through_gige[c],
+            simulated[c]
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&direct_dir);
+}
+
+/// A colour camera sending `BayerGR8` through GigE Vision: one frame per pattern and
+/// exposure, demosaiced as recorded, the mosaic in the manifest; it fits like the
+/// simulator's capture of the same 8-bit Bayer camera (`effects.bayer`).
+fn a_bayer_cameras_mosaic_is_recorded_and_fits() {
+    let mut loaded = scene();
+    loaded.scene.camera.bit_depth = 8;
+    loaded.scene.effects.bayer = true;
+    loaded.scene.camera.bayer = "GR".into();
+    let mesh = loaded.load_mesh().unwrap();
+    let mut direct = simulate(&loaded, &mesh, &Options::default(), &());
+    let direct_dir = temp("bayer-direct");
+    super::write::write_simulated(&direct_dir, &direct_dir.join("scene.toml"), &loaded, &mut direct, &())
+        .unwrap();
+    let sim = Arc::new(direct);
+    let loaded = Arc::new(loaded);
+    let plan = plan_of(&loaded);
+    let (shown, fake) = fake_camera(&sim, &loaded);
+    let dir = temp("bayer-gige");
+    let mut projector =
+        SimProjector { sim: sim.clone(), shown, shows: 0, unplug_at: None, fake: fake.clone() };
+    let settings = Settings { pixel_format: Some("BayerGR8".into()), ..settings() };
+    let mut cam = AravisCamera::open(Some("127.0.0.1"), &settings).unwrap();
+    let summary =
+        session::capture(&dir, plan.journal().unwrap(), &mut cam, &mut projector, &mut Ready, None, &())
+            .unwrap();
+    let patterns = sim.images.len() + 1;
+    assert_eq!(summary.shows, patterns - 1, "one show per pattern of the sequence, not one per primary");
+    let manifest = super::validate(&dir).unwrap();
+    let mosaic = manifest.mosaic.expect("the mosaic is recorded");
+    assert_eq!((mosaic.layout.as_str(), mosaic.demosaic.as_str()), ("GR", "malvar-he-cutler-2004"));
+    assert_eq!(manifest.camera.bit_depth, 8);
+    drop(cam);
+    fake.lock().unwrap().take();
+    let through_gige = median_ld_error(&dir, &sim);
+    let simulated = median_ld_error(&direct_dir, &sim);
+    eprintln!("Bayer GR 8-bit, median ld error: GigE Vision {through_gige:.4?}, simulated {simulated:.4?}");
     for c in 0..3 {
         assert!(
             through_gige[c] <= 1.25 * simulated[c] + 0.005,
