@@ -611,3 +611,45 @@ fn calibration_views_recover_the_rig() {
     assert!((k1 - camera_k.distortion[0]).abs() < 0.02, "k1 {k1}");
     assert!((stored.focal_y_px.unwrap() / stored.focal_px - 702.0 / 700.0).abs() < 0.002, "{stored:?}");
 }
+
+/// A capture resumed with a camera that delivers another colour arrangement (a Bayer
+/// mosaic where the frames so far recorded every colour) is refused before anything is
+/// shown or written: its frames would mix two kinds of reading.
+#[test]
+fn resuming_with_another_mosaic_is_refused() {
+    struct Bayer;
+    impl session::Camera for Bayer {
+        fn sensor(&self) -> session::Sensor {
+            session::Sensor::Mosaic(dipolar_core::camera::Cfa::Rg)
+        }
+        fn grab(&mut self, _: f64) -> Result<session::RawFrame> {
+            anyhow::bail!("no frame may be asked for")
+        }
+    }
+    struct Nothing;
+    impl Projector for Nothing {
+        fn show(&mut self, _: &Cue<'_>) -> Result<()> {
+            anyhow::bail!("nothing may be shown")
+        }
+    }
+    let loaded = scene();
+    let dir = temp("mosaic-resume");
+    let mut journal = plan_of(&loaded).journal().unwrap();
+    journal.add(super::Frame {
+        pattern: "standard".into(),
+        exposure_index: 0,
+        file: "frames/standard-e0.ppm".into(),
+        sha256: String::new(),
+    });
+    std::fs::create_dir_all(&dir).unwrap();
+    let err =
+        session::capture(&dir, journal, &mut Bayer, &mut Nothing, &mut Ready, Some(Duration::ZERO), &())
+            .unwrap_err();
+    let message = format!("{err:#}");
+    assert!(
+        message.contains("recorded as every colour") && message.contains("a Bayer RG mosaic"),
+        "{message}"
+    );
+    assert!(!dir.join(JOURNAL).exists(), "the journal is left as it was (not rewritten)");
+    let _ = std::fs::remove_dir_all(&dir);
+}

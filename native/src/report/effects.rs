@@ -16,7 +16,7 @@ use std::time::Instant;
 /// The effects of the default scene, each switched off in turn (and those it leaves off,
 /// switched on): name, the text replaced, its replacement, and keys added to the camera
 /// and the projector.
-const VARIANTS: [(&str, &str, &str, &str, &str); 10] = [
+const VARIANTS: [(&str, &str, &str, &str, &str); 11] = [
     ("every effect of default.toml", "", "", "", ""),
     ("without indirect light", "indirect = true", "indirect = false", "", ""),
     ("without shadows", "shadows = true", "shadows = false", "", ""),
@@ -38,6 +38,13 @@ const VARIANTS: [(&str, &str, &str, &str, &str); 10] = [
         "defocus = false\nfalloff = true\nvignetting = true",
         "vignetting_corner = 0.2",
         "falloff_corner = 0.3",
+    ),
+    (
+        "with a Bayer camera (RG mosaic, Malvar-He-Cutler demosaic)",
+        "defocus = false",
+        "defocus = false\nbayer = true",
+        "bayer = \"RG\"",
+        "",
     ),
 ];
 
@@ -70,7 +77,9 @@ pub fn leaving_effects_out(r: &mut Report, quick: bool) -> Result<()> {
          with the optics `dipolar measure-optics` finds on captures of the three example \
          matte targets at 450, 600 and 750 mm (`optics-target-*.toml`, one ray per pixel; \
          the time to simulate them and to measure), with those measured optics less the \
-         flat field's brightness maps (the radial models alone), and with none. \
+         flat field's brightness maps (the radial models alone), and with none. A Bayer \
+         camera's capture is fitted at each colour's own photosites (the default), and again \
+         from its demosaiced readings as they are (`--demosaiced`). \
          **Fit**: the whole `dipolar fit`.\n\n\
          | scene | simulation | its stages | fit | median ld | median sigma_a | median sigma_s' | fitted pixels |\n\
          |---|---|---|---|---|---|---|---|",
@@ -127,11 +136,22 @@ pub fn leaving_effects_out(r: &mut Report, quick: bool) -> Result<()> {
         // Captures with optics are also fitted as if the stripes were sharp and the light
         // uniform: what modelling the optics buys.
         let optics = name.contains("defocus") || name.contains("falloff");
-        let fits = [(name.to_string(), true)]
+        let bayer = name.contains("Bayer");
+        let fits = [(name.to_string(), Compensation::default())]
             .into_iter()
-            .chain(optics.then(|| (format!("{name}, not modelled (`--no-optics`)"), false)));
-        for (row, optics) in fits {
-            let compensation = Compensation { optics, ..Compensation::default() };
+            .chain(optics.then(|| {
+                (
+                    format!("{name}, not modelled (`--no-optics`)"),
+                    Compensation { optics: false, ..Compensation::default() },
+                )
+            }))
+            .chain(bayer.then(|| {
+                (
+                    format!("{name}, demosaiced readings fitted as they are (`--demosaiced`)"),
+                    Compensation { photosites: false, ..Compensation::default() },
+                )
+            }));
+        for (row, compensation) in fits {
             fit_row(r, &capture, &sim, &compensation, [&row, &format!("{seconds:.1} s"), &stages])?;
         }
         let _ = std::fs::remove_dir_all(&capture);
