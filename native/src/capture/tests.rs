@@ -164,6 +164,27 @@ fn median_ld_error(dir: &Path, sim: &Simulation) -> [f64; 3] {
     })
 }
 
+/// The capture in `dir` (through GigE Vision) fits within 1.25 times (plus half a
+/// point) the median `ld` error of the simulator's own capture of `sim` in `direct`;
+/// both directories are removed.
+fn fits_like_its_simulated_capture(what: &str, dir: &Path, direct: &Path, sim: &Simulation) {
+    let through_gige = median_ld_error(dir, sim);
+    let simulated = median_ld_error(direct, sim);
+    eprintln!(
+        "{what}median ld error: GigE Vision capture {through_gige:.4?}, simulated capture {simulated:.4?}"
+    );
+    for c in 0..3 {
+        assert!(
+            through_gige[c] <= 1.25 * simulated[c] + 0.005,
+            "channel {c}: {:.4} through GigE Vision vs {:.4} simulated",
+            through_gige[c],
+            simulated[c]
+        );
+    }
+    let _ = std::fs::remove_dir_all(dir);
+    let _ = std::fs::remove_dir_all(direct);
+}
+
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("dipolar-capture-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -232,19 +253,7 @@ fn unplugged_camera_resumes_and_fits() {
     drop(cam);
     fake.lock().unwrap().take();
 
-    let through_gige = median_ld_error(&dir, &sim);
-    let simulated = median_ld_error(&direct_dir, &sim);
-    eprintln!("median ld error: GigE Vision capture {through_gige:.4?}, simulated capture {simulated:.4?}");
-    for c in 0..3 {
-        assert!(
-            through_gige[c] <= 1.25 * simulated[c] + 0.005,
-            "channel {c}: {:.4} through GigE Vision vs {:.4} simulated",
-            through_gige[c],
-            simulated[c]
-        );
-    }
-    let _ = std::fs::remove_dir_all(&dir);
-    let _ = std::fs::remove_dir_all(&direct_dir);
+    fits_like_its_simulated_capture("", &dir, &direct_dir, &sim);
 }
 
 /// A colour camera sending `BayerGR8` through GigE Vision: one frame per pattern and
@@ -280,19 +289,7 @@ fn a_bayer_cameras_mosaic_is_recorded_and_fits() {
     assert_eq!(manifest.camera.bit_depth, 8);
     drop(cam);
     fake.lock().unwrap().take();
-    let through_gige = median_ld_error(&dir, &sim);
-    let simulated = median_ld_error(&direct_dir, &sim);
-    eprintln!("Bayer GR 8-bit, median ld error: GigE Vision {through_gige:.4?}, simulated {simulated:.4?}");
-    for c in 0..3 {
-        assert!(
-            through_gige[c] <= 1.25 * simulated[c] + 0.005,
-            "channel {c}: {:.4} through GigE Vision vs {:.4} simulated",
-            through_gige[c],
-            simulated[c]
-        );
-    }
-    let _ = std::fs::remove_dir_all(&dir);
-    let _ = std::fs::remove_dir_all(&direct_dir);
+    fits_like_its_simulated_capture("Bayer GR 8-bit, ", &dir, &direct_dir, &sim);
 }
 
 /// A matte target (`examples/scenes/optics-target.toml`, the sequence `dipolar

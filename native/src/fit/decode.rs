@@ -80,7 +80,8 @@ pub fn columns_in(merged: &Merged, sequence: &SequenceSpec, floor: f64) -> Vec<O
     (0..(merged.width * merged.height) as usize)
         .into_par_iter()
         .map(|i| {
-            if brightness(&full[i]).is_nan() || brightness(&full[i]) <= floor.max(0.0) {
+            let total = brightness(&full[i]);
+            if total.is_nan() || total <= floor.max(0.0) {
                 return None;
             }
             // A Bayer capture's pixel decodes from its photosite's own reading: the

@@ -20,6 +20,19 @@ fn has_values(reason: Reason) -> bool {
     matches!(reason, Reason::Fitted | Reason::Discontinuity | Reason::TableEdge)
 }
 
+/// Every per-channel map of a fit, in one order.
+fn fields(f: &mut PixelFit) -> [&mut [f32; 3]; 7] {
+    [
+        &mut f.sigma_a,
+        &mut f.sigma_s_prime,
+        &mut f.ld_mm,
+        &mut f.rd,
+        &mut f.residual,
+        &mut f.indirect,
+        &mut f.confidence,
+    ]
+}
+
 /// Fills every fitted pixel's two colours its photosite did not record from the nearest
 /// fitted photosites of each (the 3 x 3 neighbourhood, else the 5 x 5 one); a pixel
 /// with none for some colour loses its fit (`Reason::NoEstimate`). Returns how many
@@ -36,26 +49,17 @@ pub fn fill(fits: &mut [PixelFit], mask: &mut [Reason], width: usize, height: us
             }
             let mine = cfa.channel_at(x, y);
             for c in (0..3).filter(|&c| c != mine) {
-                let Some(mean) = [1isize, 2]
+                let mean = [1, 2]
                     .into_iter()
-                    .find_map(|reach| neighbours_mean(&own, &fitted, width, height, cfa, (x, y), c, reach))
-                else {
+                    .find_map(|reach| neighbours_mean(&own, &fitted, width, height, cfa, (x, y), c, reach));
+                let Some(mean) = mean else {
                     fits[i] = PixelFit::default();
                     mask[i] = Reason::NoEstimate;
                     lost += 1;
                     break;
                 };
-                let f = &mut fits[i];
-                for (field, value) in [
-                    (&mut f.sigma_a, mean.sigma_a),
-                    (&mut f.sigma_s_prime, mean.sigma_s_prime),
-                    (&mut f.ld_mm, mean.ld_mm),
-                    (&mut f.rd, mean.rd),
-                    (&mut f.residual, mean.residual),
-                    (&mut f.indirect, mean.indirect),
-                    (&mut f.confidence, mean.confidence),
-                ] {
-                    field[c] = value[c];
+                for (field, value) in fields(&mut fits[i]).into_iter().zip(mean) {
+                    field[c] = value;
                 }
             }
         }
@@ -63,8 +67,8 @@ pub fn fill(fits: &mut [PixelFit], mask: &mut [Reason], width: usize, height: us
     lost
 }
 
-/// The mean of colour `c`'s fits at the fitted photosites of that colour within `reach`
-/// pixels of `(x, y)`, if any.
+/// The mean of colour `c`'s maps ([`fields`]' order) at the fitted photosites of that
+/// colour within `reach` pixels of `(x, y)`, if any.
 #[allow(clippy::too_many_arguments)]
 fn neighbours_mean(
     own: &[PixelFit],
@@ -74,46 +78,26 @@ fn neighbours_mean(
     cfa: Cfa,
     (x, y): (usize, usize),
     c: usize,
-    reach: isize,
-) -> Option<PixelFit> {
-    let mut sum = PixelFit::default();
+    reach: usize,
+) -> Option<[f32; 7]> {
+    let mut sum = [0f32; 7];
     let mut n = 0u32;
-    for dy in -reach..=reach {
-        for dx in -reach..=reach {
-            let (nx, ny) = (x as isize + dx, y as isize + dy);
-            if nx < 0 || ny < 0 || nx >= width as isize || ny >= height as isize {
-                continue;
-            }
-            let (nx, ny) = (nx as usize, ny as usize);
+    for ny in y.saturating_sub(reach)..(y + reach + 1).min(height) {
+        for nx in x.saturating_sub(reach)..(x + reach + 1).min(width) {
             let j = ny * width + nx;
             if !fitted[j] || cfa.channel_at(nx, ny) != c {
                 continue;
             }
-            let f = &own[j];
-            sum.sigma_a[c] += f.sigma_a[c];
-            sum.sigma_s_prime[c] += f.sigma_s_prime[c];
-            sum.ld_mm[c] += f.ld_mm[c];
-            sum.rd[c] += f.rd[c];
-            sum.residual[c] += f.residual[c];
-            sum.indirect[c] += f.indirect[c];
-            sum.confidence[c] += f.confidence[c];
+            let mut f = own[j];
+            for (s, v) in sum.iter_mut().zip(fields(&mut f)) {
+                *s += v[c];
+            }
             n += 1;
         }
     }
     (n > 0).then(|| {
         let k = 1.0 / n as f32;
-        for field in [
-            &mut sum.sigma_a,
-            &mut sum.sigma_s_prime,
-            &mut sum.ld_mm,
-            &mut sum.rd,
-            &mut sum.residual,
-            &mut sum.indirect,
-            &mut sum.confidence,
-        ] {
-            field[c] *= k;
-        }
-        sum
+        sum.map(|s| s * k)
     })
 }
 

@@ -209,11 +209,25 @@ pub fn demosaic_rows(
     };
     let apply =
         |x: usize, y: usize, kernel: Kernel| kernel.iter().map(|&k| k.2 * at(x, y, k)).sum::<f32>() * 0.125;
+    // Rows holding a clipped photosite, over the rows the kernels read (mirrored ones
+    // included): most rows have none, and their pixels skip the 5 x 5 look.
+    let rows_read = first_row.saturating_sub(REACH)..(first_row + out.len() / width + REACH).min(height);
+    let clipped_rows: Vec<bool> = match clip {
+        Some(clip) => {
+            rows_read.clone().map(|y| mosaic[y * width..(y + 1) * width].iter().any(|&v| v >= clip)).collect()
+        }
+        None => Vec::new(),
+    };
+    let near_clipped = |y: usize| {
+        (-(REACH as isize)..=REACH as isize)
+            .any(|dy| clipped_rows.get(mirror(y, dy, height).wrapping_sub(rows_read.start)) == Some(&true))
+    };
     for (r, row) in out.chunks_exact_mut(width).enumerate() {
         let y = first_row + r;
         if y >= height {
             break;
         }
+        let check = clip.filter(|_| near_clipped(y));
         for (x, px) in row.iter_mut().enumerate() {
             let own = cfa.channel_at(x, y);
             px[own] = mosaic[y * width + x];
@@ -224,7 +238,7 @@ pub fn demosaic_rows(
                 px[1] = apply(x, y, GREEN_AT_RB);
                 px[2 - own] = apply(x, y, DIAGONAL);
             }
-            if let Some(clip) = clip {
+            if let Some(clip) = check {
                 let tainted = (-(REACH as isize)..=REACH as isize)
                     .any(|dy| (-(REACH as isize)..=REACH as isize).any(|dx| at(x, y, (dx, dy, 0.0)) >= clip));
                 if tainted {
