@@ -100,10 +100,11 @@ function fragmentState() {
   try { return decodeURIComponent(match[1]); } catch { return ''; }
 }
 
-// The open face's bytes (kept to rebuild the viewer after a lost GPU device), and when
-// devices were lost.
+// The open face's bytes (kept to rebuild the viewer after a lost GPU device); how many
+// devices were lost in a row, and when the last recovery finished.
 let bundleBytes = null;
-let losses = [];
+let lossesInARow = 0;
+let recoveredAt = null;
 // The view a face opens with (what "reset view" returns to).
 let initialCamera = null;
 let looping = false;
@@ -205,14 +206,16 @@ function loop() {
 }
 
 // A lost GPU device (a driver reset, the browser reclaiming it): a new device, the face
-// uploaded again, the same view. More than 3 losses in a minute: an error, not a loop.
+// uploaded again, the same view. A loss less than a minute after the last recovery
+// finished continues a run; the 4th in a run is an error, not a loop. (Timed from the
+// recovery, not the first loss: a slow machine's recoveries must not reset the run.)
 async function recover(why) {
   const now = Date.now();
-  losses = losses.filter((t) => now - t < 60000);
-  losses.push(now);
-  if (losses.length > 3) {
+  if (recoveredAt === null || now - recoveredAt >= 60000) lossesInARow = 0;
+  lossesInARow += 1;
+  if (lossesInARow > 3) {
     root.dataset.viewerLosses = String(Number(root.dataset.viewerLosses || 0) + 1);
-    setStatus('error', `${why} (${losses.length} times in a minute: restart the browser, or check its GPU settings)`);
+    setStatus('error', `${why} (${lossesInARow} times in a row, each within a minute of the last recovery: restart the browser, or check its GPU settings)`);
     return;
   }
   root.dataset.viewerLosses = String(Number(root.dataset.viewerLosses || 0) + 1);
@@ -221,6 +224,7 @@ async function recover(why) {
   viewer = null;
   setStatus('loading', 'The GPU device was lost; restoring the face…');
   await open(bundleBytes, kept);
+  recoveredAt = Date.now();
   if (viewer) showNotice('The GPU device was lost and has been restored.');
 }
 
