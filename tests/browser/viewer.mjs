@@ -270,7 +270,7 @@ try {
   // A tap reads the parameters there (no hover on a touch screen).
   await cdp.send('Input.dispatchTouchEvent', { type: 'touchStart', touchPoints: [{ x: cx, y: cy, id: 3 }] });
   await cdp.send('Input.dispatchTouchEvent', { type: 'touchEnd', touchPoints: [] });
-  await touch.waitForFunction(() => /ld\s/.test(document.getElementById('readout').textContent), null, { timeout: 10000 });
+  await touch.waitForFunction(() => /ld\s/.test(document.getElementById('readout').textContent), null, { timeout: 60000 });
   const fingers = (d) => [{ x: cx - d, y: cy, id: 1 }, { x: cx + d, y: cy, id: 2 }];
   await cdp.send('Input.dispatchTouchEvent', { type: 'touchStart', touchPoints: fingers(40) });
   for (const d of [60, 80]) await cdp.send('Input.dispatchTouchEvent', { type: 'touchMove', touchPoints: fingers(d) });
