@@ -4,6 +4,7 @@
 
 pub mod head;
 pub mod mesh_file;
+pub mod motion;
 pub mod raster;
 pub mod regions;
 pub mod skin_maps;
@@ -34,6 +35,9 @@ pub struct Scene {
     pub capture: Capture,
     #[serde(default)]
     pub effects: Effects,
+    /// How the head moves during the capture (used when `effects.motion`).
+    #[serde(default)]
+    pub motion: motion::Motion,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -240,11 +244,15 @@ pub struct Effects {
     /// clipping per photosite, the frames demosaiced (`camera.bayer`).
     #[serde(default)]
     pub bayer: bool,
+    /// The head moves during the capture (`[motion]`): each pattern is rendered with
+    /// the head at its pose along the path.
+    #[serde(default)]
+    pub motion: bool,
 }
 
 impl Effects {
     /// `(name, on)` of every effect, in a fixed order.
-    pub fn list(&self) -> [(&'static str, bool); 11] {
+    pub fn list(&self) -> [(&'static str, bool); 12] {
         [
             ("subsurface", self.subsurface),
             ("indirect", self.indirect),
@@ -257,6 +265,7 @@ impl Effects {
             ("falloff", self.falloff),
             ("vignetting", self.vignetting),
             ("bayer", self.bayer),
+            ("motion", self.motion),
         ]
     }
 }
@@ -655,6 +664,7 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
         bail!("{}: must be > 0", at("capture.reflectance_standard"));
     }
     fraction(scene.effects.specular_leak, &at("effects.specular_leak"))?;
+    scene.motion.check(&at)?;
     let model =
         crate::model::resolve(scene.skin.model, scene.skin.eta, &()).with_context(|| at("skin.model"))?;
     Ok(LoadedScene { scene, model, mesh, skin, stripes })

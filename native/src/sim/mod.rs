@@ -8,6 +8,7 @@ pub mod indirect;
 pub mod irradiance;
 pub mod lens_blur;
 pub mod light;
+pub mod motion;
 pub mod pixel_area;
 pub mod run;
 pub mod skin;

@@ -8,6 +8,7 @@
 //! pixel's footprint -> `indirect` ([`indirect`]) -> `specular_leak` ([`specular`]) ->
 //! camera `defocus` -> the reflectance standard's reading. Camera formation (exposure,
 //! black level, noise, saturation) happens per frame when the capture is written.
+//! With `motion`, all of it once per pose the head takes ([`motion`]).
 
 use crate::model::toward::{RENDER_NODES, Views};
 use crate::progress::Progress;
@@ -20,7 +21,7 @@ use crate::sim::lens_blur::{VaryingBlur, blur_image};
 use crate::sim::light::LightSamples;
 use crate::sim::pixel_area;
 use crate::sim::subsurface::{self, Accuracy, Exit, Exitance};
-use crate::sim::{indirect, skin, specular};
+use crate::sim::{indirect, motion, skin, specular};
 use dipolar_core::Medium;
 use dipolar_core::bvh::Bvh;
 use dipolar_core::camera::Pinhole;
@@ -78,9 +79,119 @@ pub struct Simulation {
 
 /// Runs the simulator on `scene` and its `mesh`.
 pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &dyn Progress) -> Simulation {
+    let images = scene.sequence().images();
+    if scene.scene.effects.motion {
+        simulate_moving(scene, mesh, options, images, progress)
+    } else {
+        simulate_images(scene, mesh, options, images, progress)
+    }
+}
+
+/// The `motion` effect: each group of patterns rendered with the rig moved by the
+/// inverse of its pose ([`motion::groups`]), the exitance of every group put back in
+/// the sequence's order. Ground truth is the head at rest (where the scene puts it),
+/// which the path passes through; the indirect truth is the mean over the groups'
+/// stripe images, as recorded. Stage times and work are summed over the poses.
+fn simulate_moving(
+    scene: &LoadedScene,
+    mesh: &Mesh,
+    options: &Options,
+    images: Vec<PatternImage>,
+    progress: &dyn Progress,
+) -> Simulation {
+    let k = images.len();
+    let clock = Instant::now();
+    let groups = motion::groups(&scene.scene, k);
+    progress.stage("rendering the head at its poses", groups.len() as u64);
+    let camera = scene.scene.camera.view().pinhole();
+    let (w, h) = (camera.width, camera.height);
+    let n = (w * h) as usize;
+    let mut radiance = Exitance::zeros(w, h, k);
+    let mut standard = Vec::new();
+    let mut timings: Vec<(String, f64)> = Vec::new();
+    let mut work: Vec<(String, u64)> = Vec::new();
+    let mut indirect = vec![[0.0f32; 3]; n];
+    let mut stripes_seen = 0usize;
+    let is_stripe = |j: &usize| matches!(images[*j], PatternImage::Stripe { .. });
+    for group in &groups {
+        let at_pose = LoadedScene { scene: motion::moved(&scene.scene, group.pose), ..scene.clone() };
+        // A pixel's area is integrated across the stripe profile, which takes every
+        // phase (`pixel_area`): a pose with a stripe image renders them all.
+        let rendered: Vec<usize> = if group.images.iter().any(is_stripe) {
+            let mut all: Vec<usize> = group.images.iter().copied().filter(|j| !is_stripe(j)).collect();
+            all.extend((0..k).filter(|j| is_stripe(j)));
+            all
+        } else {
+            group.images.clone()
+        };
+        let subset: Vec<PatternImage> = rendered.iter().map(|&j| images[j]).collect();
+        let part = simulate_images(&at_pose, mesh, options, subset, &());
+        let kk = rendered.len();
+        let places: Vec<(usize, usize)> = group
+            .images
+            .iter()
+            .map(|j| (*j, rendered.iter().position(|r| r == j).expect("rendered")))
+            .collect();
+        radiance.data.par_chunks_mut(3 * k).zip(part.radiance.data.par_chunks(3 * kk)).for_each(
+            |(all, own)| {
+                for c in 0..3 {
+                    for &(j, jj) in &places {
+                        all[c * k + j] = own[c * kk + jj];
+                    }
+                }
+            },
+        );
+        let stripes = group.images.iter().filter(|j| is_stripe(j)).count();
+        for (sum, own) in indirect.iter_mut().zip(&part.truth.indirect) {
+            for c in 0..3 {
+                sum[c] += own[c] * stripes as f32;
+            }
+        }
+        stripes_seen += stripes;
+        if standard.is_empty() {
+            // The standard moves with the rig (it stands at the projector's look-at
+            // point): every pose reads it alike.
+            standard = part.standard;
+        }
+        add_up(&mut timings, part.timings);
+        add_up(&mut work, part.work);
+        progress.advance(1);
+    }
+    let seen = Raster::render(mesh, &camera);
+    let mut truth = truth_maps(&exit_points(scene, mesh, &seen, &|_, _| true), &seen);
+    if stripes_seen > 0 {
+        indirect.iter_mut().flatten().for_each(|v| *v /= stripes_seen as f32);
+    }
+    truth.indirect = indirect;
+    let worst_um = groups.iter().map(|g| g.max_error_mm).fold(0.0, f64::max) * 1000.0;
+    work.push(("motion: poses rendered".into(), groups.len() as u64));
+    work.push(("motion: largest pose rounding, um".into(), worst_um.round() as u64));
+    let rendered: f64 = timings.iter().map(|(_, t)| t).sum();
+    timings
+        .push(("motion (poses, truth at rest)".into(), (clock.elapsed().as_secs_f64() - rendered).max(0.0)));
+    Simulation { images, radiance, standard, truth, timings, work }
+}
+
+/// Adds `more` to `into` by name, keeping the order names first appear in.
+fn add_up<T: std::ops::AddAssign>(into: &mut Vec<(String, T)>, more: Vec<(String, T)>) {
+    for (name, v) in more {
+        match into.iter_mut().find(|(n, _)| *n == name) {
+            Some((_, sum)) => *sum += v,
+            None => into.push((name, v)),
+        }
+    }
+}
+
+/// The simulator at the scene's pose for `images`.
+fn simulate_images(
+    scene: &LoadedScene,
+    mesh: &Mesh,
+    options: &Options,
+    images: Vec<PatternImage>,
+    progress: &dyn Progress,
+) -> Simulation {
     let s = &scene.scene;
     let effects = s.effects;
-    let images = scene.sequence().images();
     let camera = s.camera.view().pinhole();
     let projector = s.projector.view().pinhole();
     let (w, h) = (camera.width, camera.height);

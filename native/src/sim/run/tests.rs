@@ -196,3 +196,78 @@ fn uniform_maps_match_the_uniform_preset() {
     assert!(e.contains("nope.exr"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `motion`: at rest it is the still scene to the bit; moving, each pattern sees the
+/// head where the path has it (the fully lit image's light shifts by the sway's image
+/// of it), and the poses are rendered once each.
+#[test]
+fn motion_renders_each_pattern_at_its_pose() {
+    let base = run("subsurface = true");
+    let at_rest = run("subsurface = true\nmotion = true\n[motion]\nsway_mm = 0.0");
+    assert_eq!(at_rest.radiance.data, base.radiance.data, "no motion: the still capture");
+    assert_eq!(work(&at_rest, "motion: poses rendered"), 1);
+    assert_eq!(at_rest.truth.depth_mm, base.truth.depth_mm);
+
+    let (s, _) = scene_with("subsurface = true\nmotion = true\n[motion]\nsway_mm = 3.0");
+    let moving = run("subsurface = true\nmotion = true\n[motion]\nsway_mm = 3.0");
+    let poses = work(&moving, "motion: poses rendered");
+    assert!(poses > 10, "{:?}", moving.work);
+    assert!(work(&moving, "motion: largest pose rounding, um") <= 50);
+    assert_eq!(moving.truth.depth_mm, base.truth.depth_mm, "the truth is the head at rest");
+    let k = base.radiance.images;
+    let plane = |sim: &Simulation, j: usize| -> Vec<f32> {
+        (0..base.truth.mask.len()).map(|i| sim.radiance.data[i * 3 * k + j]).collect()
+    };
+    // The centroid of the fully lit image moves as far as the head's image does.
+    let full = image(&base, PatternImage::FullyLit);
+    let m = &s.scene.motion;
+    let sway = m.pose_at(m.pattern_time_s(full, s.scene.capture.exposures.len())).sway_mm;
+    let camera = s.scene.camera.view().pinhole();
+    let w = camera.width as usize;
+    let centroid = |v: &[f32]| {
+        let (sum, sx) = v
+            .iter()
+            .enumerate()
+            .fold((0.0, 0.0), |(s, sx), (i, &x)| (s + f64::from(x), sx + f64::from(x) * (i % w) as f64));
+        sx / sum
+    };
+    let depth = {
+        let mut d: Vec<f32> = base.truth.depth_mm.iter().copied().filter(|&z| z > 0.0).collect();
+        d.sort_by(f32::total_cmp);
+        f64::from(d[d.len() / 2])
+    };
+    let expected_px = sway * camera.focal_px / depth;
+    let moved_px = centroid(&plane(&moving, full)) - centroid(&plane(&base, full));
+    assert!(expected_px.abs() > 0.3, "a visible sway at the fully lit image ({expected_px} px)");
+    assert!((moved_px / expected_px - 1.0).abs() < 0.25, "moved {moved_px} px, expected {expected_px} px");
+}
+
+/// A uniform plane sliding along itself looks the same to a rig that stays put: with
+/// `motion`, every image of the sequence matches the still plane's (away from its rim),
+/// the stripes' pixel areas included (integrated across all phases of each pose).
+#[test]
+fn a_uniform_plane_sliding_along_itself_looks_still() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
+    let text = std::fs::read_to_string(dir.join("flat-slab.toml")).unwrap();
+    let text = text.replace("resolution = [320, 240]", "resolution = [64, 48]");
+    let text = text.replace("resolution = [1024, 768]", "resolution = [256, 192]");
+    let still = scene::parse(&text, &dir.join("x.toml")).unwrap();
+    let moving = text.replace("subsurface = true", "subsurface = true\nmotion = true") + "\n[motion]\nsway_mm = 1.5\n";
+    let moving = scene::parse(&moving, &dir.join("x.toml")).unwrap();
+    let mesh = still.load_mesh().unwrap();
+    let a = simulate(&still, &mesh, &Options::default(), &());
+    let b = simulate(&moving, &mesh, &Options::default(), &());
+    assert!(work(&b, "motion: poses rendered") > 5, "{:?}", b.work);
+    let k = a.radiance.images;
+    let mut worst = 0.0f32;
+    for j in 0..k {
+        let peak = (0..a.truth.mask.len()).map(|i| a.radiance.get(i, 1, j)).fold(0.0, f32::max);
+        for y in 4..44 {
+            for x in 4..60 {
+                let i = y * 64 + x;
+                worst = worst.max((a.radiance.get(i, 1, j) - b.radiance.get(i, 1, j)).abs() / peak.max(1e-6));
+            }
+        }
+    }
+    assert!(worst < 0.01, "largest difference {worst} of an image's peak");
+}
