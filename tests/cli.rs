@@ -386,7 +386,7 @@ fn simulate_writes_a_capture_that_checks_and_tampering_is_caught() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(
         stdout(&o)
-            .contains("valid dipolar-capture/5 capture (simulated), 148 frames + 2 standard, 8 truth maps")
+            .contains("valid dipolar-capture/6 capture (simulated), 148 frames + 2 standard, 8 truth maps")
     );
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("capture.json")).unwrap()).unwrap();

@@ -28,11 +28,14 @@ pub enum Reason {
     NonFinite = 9,
     /// The lenses' blur there leaves the stripes too little contrast to fit.
     BlurredOut = 10,
+    /// The skin moved there during the capture more than the fit corrects (or an edge
+    /// or the silhouette passed over the pixel).
+    Moved = 11,
 }
 
 impl Reason {
     /// Every reason, in code order.
-    pub const ALL: [Reason; 11] = [
+    pub const ALL: [Reason; 12] = [
         Reason::Fitted,
         Reason::Undecodable,
         Reason::GrazingProjector,
@@ -44,6 +47,7 @@ impl Reason {
         Reason::NoEstimate,
         Reason::NonFinite,
         Reason::BlurredOut,
+        Reason::Moved,
     ];
 
     /// The stable code (the value in `mask.exr`).
@@ -77,6 +81,7 @@ impl Reason {
             Self::NoEstimate => "no_estimate",
             Self::NonFinite => "non_finite",
             Self::BlurredOut => "blurred_out",
+            Self::Moved => "moved",
         }
     }
 
@@ -94,6 +99,7 @@ impl Reason {
             Self::NoEstimate => "the fit found no valid medium",
             Self::NonFinite => "a frame read NaN or an infinity here",
             Self::BlurredOut => "the lenses blur the stripes out here (focus them, or use wider stripes)",
+            Self::Moved => "the skin moved here during the capture more than the fit corrects",
         }
     }
 

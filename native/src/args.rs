@@ -38,6 +38,17 @@ impl StripeArgs {
     }
 }
 
+/// The motion references of a capture sequence (`patterns`, `project`, `capture`).
+#[derive(clap::Args, Debug, Clone, Copy)]
+pub struct ReferenceArgs {
+    /// A motion reference (three fringe images) before the first stripe, after every N
+    /// stripes and after the last, so that the fit can follow a person who moves
+    /// (`dipolar fit` compensates; docs/method.md, "A person who moves"). 0: none. 5 adds
+    /// 27 images to the default 82.
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=1000))]
+    pub references_every: u32,
+}
+
 /// A sensor region `X,Y,WIDTH,HEIGHT` in pixels (`--region` of `capture` and `calibrate`).
 #[cfg_attr(
     not(feature = "camera"),

@@ -1,6 +1,7 @@
 //! The projector's capture sequence (docs/method.md section 3): black, fully lit, the
-//! stripe sequence, and binary-reflected Gray codes with their inverses for projector
-//! columns and rows; plus the decoding of those codes.
+//! stripe sequence (with motion references among its images when asked for), and
+//! binary-reflected Gray codes with their inverses for projector columns and rows;
+//! plus the decoding of those codes.
 //!
 //! The order and the names here are the `dipolar-patterns/1` format
 //! (`docs/pattern-sequence.md`): the capture directory lists frames by these names,
@@ -41,6 +42,17 @@ pub enum PatternImage {
         /// The inverse image (lit where the code bit is 0).
         inverted: bool,
     },
+    /// Image `shift` of motion reference `index`: a sinusoidal fringe across the
+    /// stripes of period [`REFERENCE_PERIOD_PX`], shifted by `shift / 3` of it. The three
+    /// of a reference, shown together among the stripe images, give the projector
+    /// coordinate a camera pixel sees modulo the period whatever the skin (their phase),
+    /// so that the fit can follow the skin's motion.
+    Fringe {
+        /// Which reference, in capture order.
+        index: u32,
+        /// `0..REFERENCE_SHIFTS`.
+        shift: u32,
+    },
 }
 
 /// Which images a capture sequence has.
@@ -56,7 +68,24 @@ pub struct SequenceSpec {
     pub gray_columns: bool,
     /// Gray codes of the rows.
     pub gray_rows: bool,
+    /// A motion reference (its [`REFERENCE_SHIFTS`] [`PatternImage::Fringe`] images)
+    /// before the first stripe image, after every `references_every` stripe images and
+    /// after the last; 0: none.
+    pub references_every: u32,
 }
+
+/// Levels of the projector's pattern images: 8-bit (what `dipolar patterns` writes and
+/// a projector shows), so a fringe's levels are steps of 1/255.
+pub const PROJECTOR_LEVELS: f64 = 255.0;
+
+/// Period of the motion references' fringes, projector pixels: long against the
+/// skin's blur (so they keep their contrast), short enough that a camera pixel's
+/// reading of a tenth of a pixel's move is well above its noise.
+pub const REFERENCE_PERIOD_PX: f64 = 64.0;
+
+/// Images per motion reference: the fewest phase shifts whose phase does not depend on
+/// the skin's reflectance or the light's offset.
+pub const REFERENCE_SHIFTS: u32 = 3;
 
 /// Bits needed to code `0..n - 1` (at least 1).
 pub fn gray_bits(n: u32) -> u32 {
@@ -79,11 +108,29 @@ pub fn gray_decode(mut g: u32) -> u32 {
 }
 
 impl SequenceSpec {
-    /// The images in capture order: black, fully lit, stripes `0..P`, then for columns
-    /// and rows each Gray bit, most significant first, pattern then inverse.
+    /// The images in capture order: black, fully lit, stripes `0..P` (with the motion
+    /// references' fringes, shift 0 to 2, before stripe 0, after every
+    /// `references_every` stripes and after the last), then for columns and rows each
+    /// Gray bit, most significant first, pattern then inverse.
     pub fn images(&self) -> Vec<PatternImage> {
         let mut out = alloc::vec![PatternImage::Black, PatternImage::FullyLit];
-        out.extend((0..self.stripes.period_px()).map(|index| PatternImage::Stripe { index }));
+        let p = self.stripes.period_px();
+        let mut references = 0;
+        let mut reference = |out: &mut Vec<PatternImage>| {
+            for shift in 0..REFERENCE_SHIFTS {
+                out.push(PatternImage::Fringe { index: references, shift });
+            }
+            references += 1;
+        };
+        for index in 0..p {
+            if self.references_every > 0 && index % self.references_every == 0 {
+                reference(&mut out);
+            }
+            out.push(PatternImage::Stripe { index });
+        }
+        if self.references_every > 0 {
+            reference(&mut out);
+        }
         for (axis, on, n) in
             [(Axis::Column, self.gray_columns, self.width_px), (Axis::Row, self.gray_rows, self.height_px)]
         {
@@ -98,11 +145,31 @@ impl SequenceSpec {
         out
     }
 
-    /// Whether `image` lights projector pixel (`column`, `row`).
+    /// The level `image` shows at projector pixel (`column`, `row`), 0 (dark) to 1 (lit):
+    /// 0 or 1 but for a fringe, whose level is
+    /// `(1 + cos(2 pi (x + 1/2) / L - 2 pi shift / 3)) / 2` of the coordinate `x` across
+    /// the stripes (`L` = [`REFERENCE_PERIOD_PX`]), rounded to [`PROJECTOR_LEVELS`].
+    pub fn level(&self, image: PatternImage, column: u32, row: u32) -> f64 {
+        match image {
+            PatternImage::Fringe { shift, .. } => {
+                let x = match self.stripes.orientation() {
+                    crate::Orientation::Vertical => column,
+                    crate::Orientation::Horizontal => row,
+                };
+                let level = 0.5 * (1.0 + libm::cos(fringe_angle(f64::from(x) + 0.5, shift)));
+                libm::round(level.clamp(0.0, 1.0) * PROJECTOR_LEVELS) / PROJECTOR_LEVELS
+            }
+            _ => f64::from(u8::from(self.is_lit(image, column, row))),
+        }
+    }
+
+    /// Whether `image` lights projector pixel (`column`, `row`) (a fringe: at half its
+    /// range or more; [`SequenceSpec::level`] is what it shows).
     pub fn is_lit(&self, image: PatternImage, column: u32, row: u32) -> bool {
         match image {
             PatternImage::Black => false,
             PatternImage::FullyLit => true,
+            PatternImage::Fringe { .. } => self.level(image, column, row) >= 0.5,
             PatternImage::Stripe { index } => {
                 self.stripes.is_lit_at(index, i64::from(column), i64::from(row))
             }
@@ -121,7 +188,8 @@ impl SequenceSpec {
 
 impl PatternImage {
     /// Stable name, used as the file stem in pattern and capture directories:
-    /// `black`, `full`, `stripe-07`, `gray-col-03`, `gray-col-03-inv`, `gray-row-00`...
+    /// `black`, `full`, `stripe-07`, `gray-col-03`, `gray-col-03-inv`, `gray-row-00`,
+    /// `fringe-02-0`, `fringe-02-1`, `fringe-02-2`...
     pub fn name(&self) -> String {
         match *self {
             Self::Black => "black".into(),
@@ -134,8 +202,34 @@ impl PatternImage {
                 };
                 format!("gray-{a}-{bit:02}{}", if inverted { "-inv" } else { "" })
             }
+            Self::Fringe { index, shift } => format!("fringe-{index:02}-{shift}"),
         }
     }
+}
+
+/// The angle of a fringe image's cosine at coordinate `x` (projector pixels, pixel
+/// centres at `+1/2`): `2 pi x / L - 2 pi shift / 3`.
+fn fringe_angle(x: f64, shift: u32) -> f64 {
+    let tau = 2.0 * core::f64::consts::PI;
+    tau * x / REFERENCE_PERIOD_PX - tau * f64::from(shift) / f64::from(REFERENCE_SHIFTS)
+}
+
+/// The coordinate across the stripes (modulo [`REFERENCE_PERIOD_PX`], in `[0, L)`,
+/// pixel centres at integers) that a motion reference's three readings
+/// (`I_s = A + B cos(theta - 2 pi s / 3)`) say, and their modulation `B / A`; `None`
+/// where they are not finite or all equal.
+pub fn fringe_coordinate(readings: [f64; 3]) -> Option<(f64, f64)> {
+    let [i0, i1, i2] = readings;
+    // theta = atan2(sqrt(3) (I1 - I2), 2 I0 - I1 - I2); A the mean, B the amplitude.
+    let (y, x) = (libm::sqrt(3.0) * (i1 - i2), 2.0 * i0 - i1 - i2);
+    let a = (i0 + i1 + i2) / 3.0;
+    let b = libm::sqrt(x * x + y * y) / 3.0;
+    if !(a.is_finite() && b.is_finite() && b > 0.0 && a > 0.0) {
+        return None;
+    }
+    let theta = libm::atan2(y, x);
+    let tau = 2.0 * core::f64::consts::PI;
+    Some((wrap(theta / tau * REFERENCE_PERIOD_PX - 0.5, REFERENCE_PERIOD_PX), b / a))
 }
 
 /// A decoded Gray code at one camera pixel.

@@ -21,6 +21,7 @@ const MASK_COLOURS: [[u8; 3]; Reason::ALL.len()] = [
     [204, 121, 167],
     [255, 0, 255],
     [120, 60, 200],
+    [0, 200, 200],
 ];
 
 /// Viridis at nine even stops (sRGB), low to high.

@@ -39,7 +39,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The format version this build writes (and reads).
-pub const FORMAT: &str = "dipolar-capture/5";
+pub const FORMAT: &str = "dipolar-capture/6";
+/// The fifth version, still read: no motion references.
+pub const FORMAT_V5: &str = "dipolar-capture/5";
 /// The fourth version, still read: no colour mosaic.
 pub const FORMAT_V4: &str = "dipolar-capture/4";
 /// The third version, still read: defocus and a radial falloff, no brightness map.
@@ -276,6 +278,14 @@ pub struct Patterns {
     pub orientation: String,
     pub gray_columns: bool,
     pub gray_rows: bool,
+    /// A motion reference every this many stripes (`SequenceSpec::references_every`;
+    /// a dipolar-capture/6 key, absent: 0, none).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub references_every: u32,
+}
+
+fn is_zero(v: &u32) -> bool {
+    *v == 0
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -391,6 +401,7 @@ impl Patterns {
             orientation: p.orientation.clone(),
             gray_columns: p.gray_columns,
             gray_rows: p.gray_rows,
+            references_every: p.references_every,
         }
     }
 }
@@ -412,6 +423,7 @@ impl Manifest {
             stripes,
             gray_columns: p.gray_columns,
             gray_rows: p.gray_rows,
+            references_every: p.references_every,
         })
     }
 }
@@ -442,9 +454,9 @@ pub fn validate_with(dir: &Path, contents: Contents) -> Result<Manifest> {
     let version: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
     match version.get("format").and_then(|f| f.as_str()) {
-        Some(FORMAT | FORMAT_V4 | FORMAT_V3 | FORMAT_V2 | FORMAT_V1) => {}
+        Some(FORMAT | FORMAT_V5 | FORMAT_V4 | FORMAT_V3 | FORMAT_V2 | FORMAT_V1) => {}
         Some(other) => bail!(
-            "{}: format \"{other}\": this build reads \"{FORMAT}\", \"{FORMAT_V4}\", \"{FORMAT_V3}\", \"{FORMAT_V2}\" and \"{FORMAT_V1}\"",
+            "{}: format \"{other}\": this build reads \"{FORMAT}\" and \"{FORMAT_V5}\" to \"{FORMAT_V1}\"",
             path.display()
         ),
         None => bail!("{}: no \"format\" field", path.display()),
@@ -476,7 +488,7 @@ pub fn validate_with(dir: &Path, contents: Contents) -> Result<Manifest> {
     }
     let mapped =
         [&m.camera.falloff, &m.projector.falloff].iter().any(|f| f.as_ref().is_some_and(|f| f.map.is_some()));
-    let before_v4 = ![FORMAT, FORMAT_V4].contains(&m.format.as_str());
+    let before_v4 = ![FORMAT, FORMAT_V5, FORMAT_V4].contains(&m.format.as_str());
     if before_v4 && mapped {
         bail!("{}", at(&format!("a falloff's map is a {FORMAT_V4} key; this manifest says {}", m.format)));
     }
@@ -487,10 +499,22 @@ pub fn validate_with(dir: &Path, contents: Contents) -> Result<Manifest> {
         );
     }
     if let Some(mosaic) = &m.mosaic {
-        if m.format != FORMAT {
-            bail!("{}", at(&format!("mosaic is a {FORMAT} key; this manifest says {}", m.format)));
+        if ![FORMAT, FORMAT_V5].contains(&m.format.as_str()) {
+            bail!("{}", at(&format!("mosaic is a {FORMAT_V5} key; this manifest says {}", m.format)));
         }
         mosaic.check().with_context(|| at("mosaic"))?;
+    }
+    if m.patterns.references_every > 0 && m.format != FORMAT {
+        bail!(
+            "{}",
+            at(&format!("patterns.references_every is a {FORMAT} key; this manifest says {}", m.format))
+        );
+    }
+    if m.patterns.references_every > 1000 {
+        bail!(
+            "{}",
+            at(&format!("patterns.references_every = {}: 0 (none) to 1000", m.patterns.references_every))
+        );
     }
     // The calibration is a rig file's: one set of checks for both.
     let rig = rig::Rig {

@@ -149,6 +149,11 @@ pub fn pattern_directory_sequence(dir: &Path) -> Result<SequenceSpec> {
         stripes,
         gray_columns: json["gray"]["columns"] != false,
         gray_rows: json["gray"]["rows"] == true,
+        // Written since the motion references; older directories have none.
+        references_every: json["references"]["every"]
+            .as_u64()
+            .and_then(|n| u32::try_from(n).ok())
+            .unwrap_or(0),
     })
 }
 

@@ -403,6 +403,7 @@ fn full_disk_stops_the_capture_and_loses_nothing() {
             orientation: "vertical".into(),
             gray_columns: true,
             gray_rows: false,
+            references_every: 0,
         },
         exposures: vec![1.0],
         base_exposure_us: BASE_US,
@@ -488,6 +489,7 @@ fn calibration_views_recover_the_rig() {
         stripes: dipolar_core::StripePattern::new(8, 32, dipolar_core::Orientation::Vertical).unwrap(),
         gray_columns: true,
         gray_rows: true,
+        references_every: 0,
     };
     // What each of a view's 4 samples per pixel sees (albedo, projector pixel if any),
     // traced when the operator has moved the board (outside the camera's frame callback,

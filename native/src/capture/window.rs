@@ -205,7 +205,8 @@ impl Projector for Window {
         let w = self.sequence.width_px as usize;
         for (row, line) in self.lit.chunks_mut(w).enumerate() {
             for (column, p) in line.iter_mut().enumerate() {
-                *p = if self.sequence.is_lit(cue.image, column as u32, row as u32) { 255 } else { 0 };
+                let level = self.sequence.level(cue.image, column as u32, row as u32);
+                *p = (level * dipolar_core::sequence::PROJECTOR_LEVELS).round() as u8;
             }
         }
         let tint = match cue.primary {

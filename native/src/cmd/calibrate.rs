@@ -98,6 +98,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         stripes,
         gray_columns: true,
         gray_rows: true,
+        references_every: 0,
     };
     let (mut projector, sequence): (Box<dyn Projector>, SequenceSpec) = match args.projector.as_str() {
         "headless" => {

@@ -70,6 +70,8 @@ pub struct Args {
     /// Leave out the Gray codes of the rows.
     #[arg(long)]
     no_gray_rows: bool,
+    #[command(flatten)]
+    references: crate::args::ReferenceArgs,
     /// Exposure time of the shortest exposure, µs.
     #[arg(long, default_value_t = 10000.0)]
     exposure_us: f64,
@@ -246,6 +248,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
                     orientation: "vertical".into(),
                     gray_columns: true,
                     gray_rows: !args.no_gray_rows,
+                    references_every: args.references.references_every,
                 },
                 exposures: (0..args.brackets).map(|i| args.bracket_ratio.powi(i as i32)).collect(),
                 base_exposure_us: args.exposure_us,

@@ -87,6 +87,11 @@ pub struct Args {
     /// other two filled from the neighbours' fits). To measure what that costs.
     #[arg(long)]
     demosaiced: bool,
+    /// A capture with motion references: fit its stripes as they were recorded instead
+    /// of bringing them back to the first reference's pose (the motion is still
+    /// estimated and reported). To measure what the compensation buys.
+    #[arg(long)]
+    no_motion_compensation: bool,
     /// What each pixel's stripe profile is matched on: "profile" (every reading, least
     /// squares: the most accurate), "magnitudes" (the first --harmonics harmonic
     /// magnitudes), "ratio" (the ratio of the two lowest harmonics, no search: ~2.5x
@@ -140,6 +145,7 @@ impl Args {
             exitance: false,
             point_pixels: false,
             demosaiced: false,
+            no_motion_compensation: false,
             match_mode: MatchMode::Profile,
             harmonics: 8,
             band_rows: None,
@@ -164,6 +170,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         view: !args.exitance,
         pixel_area: !args.point_pixels,
         photosites: !args.demosaiced,
+        motion: !args.no_motion_compensation,
         band_rows: args.band_rows,
         ..Compensation::default()
     };
@@ -224,6 +231,9 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         left_out += &format!("; {} left out saturated at every exposure", standard.saturated);
     }
     outln!("reflectance standard: camera gain from {} pixels{left_out}", standard.lit);
+    if let Some(m) = &face.motion {
+        outln!("{}", motion_line(m));
+    }
     outln!("median over fitted pixels (R, G, B):");
     for key in ["sigma_a", "sigma_s_prime", "ld", "rd"] {
         let s = &report["statistics"][key];
@@ -236,8 +246,12 @@ pub fn run(args: &Args) -> Result<ExitCode> {
                 "against the capture's ground truth ({} pixels), median relative error (R, G, B):",
                 t.pixels
             );
+            // No pixel fitted: no median (a dash, not NaN).
+            let percent = |v: f64| {
+                if v.is_finite() { format!("{:>8.2} %", 100.0 * v) } else { format!("{:>8} %", "-") }
+            };
             for ((name, _), m) in crate::fit::truth::COMPARED.iter().zip(&t.median) {
-                outln!("  {name:14} {:>8.2} % {:>8.2} % {:>8.2} %", 100.0 * m[0], 100.0 * m[1], 100.0 * m[2]);
+                outln!("  {name:14} {} {} {}", percent(m[0]), percent(m[1]), percent(m[2]));
             }
         }
         Err(NotCompared::Lensed) => {
@@ -262,4 +276,25 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         outln!("peak memory: {} ({peak} bytes)", crate::memory::human(peak));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The summary's line on motion: how far the head moved, what was done about it.
+fn motion_line(m: &crate::fit::MotionSummary) -> String {
+    let Some(e) = &m.estimate else {
+        return "motion: not estimated (fewer than two references, or too few pixels see them)".into();
+    };
+    let fit = e.steps.iter().skip(1).map(|s| s.rms_px).fold(0.0, f64::max);
+    let found = format!(
+        "motion: {} references, the head moved up to {:.2} mm (rigid-motion misfit at most {fit:.3} projector px)",
+        e.steps.len(),
+        e.largest_mm()
+    );
+    if m.compensated {
+        format!(
+            "{found}; stripes resampled by up to {:.2} px, {} pixels masked moved",
+            m.largest_shift_px, m.moved
+        )
+    } else {
+        format!("{found}; not compensated (--no-motion-compensation)")
+    }
 }

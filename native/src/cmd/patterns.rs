@@ -32,6 +32,8 @@ pub struct Args {
     /// Leave out the Gray codes of the rows (columns alone fix the stripe period).
     #[arg(long)]
     no_gray_rows: bool,
+    #[command(flatten)]
+    references: crate::args::ReferenceArgs,
 }
 
 /// Largest projector side accepted.
@@ -55,6 +57,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         stripes: args.stripes.pattern()?,
         gray_columns: true,
         gray_rows: !args.no_gray_rows,
+        references_every: args.references.references_every,
     };
     if args.out.is_file() {
         bail!("--out {}: is a file; give a directory", args.out.display());
@@ -95,6 +98,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             "column_bits": gray_bits(width_px),
             "row_bits": gray_bits(height_px),
         },
+        "references": {"every": spec.references_every},
         "images": entries,
     });
     let text = serde_json::to_string_pretty(&manifest)?;
@@ -113,9 +117,8 @@ fn write_image(
     let mut pixels = vec![0u8; w as usize * h as usize];
     for (row, line) in pixels.chunks_mut(w as usize).enumerate() {
         for (column, p) in line.iter_mut().enumerate() {
-            if spec.is_lit(image, column as u32, row as u32) {
-                *p = 255;
-            }
+            *p = (spec.level(image, column as u32, row as u32) * dipolar_core::sequence::PROJECTOR_LEVELS)
+                .round() as u8;
         }
     }
     let mut png = Vec::new();
@@ -138,6 +141,11 @@ fn write_image(
             entry["axis"] = if axis == Axis::Column { "column" } else { "row" }.into();
             entry["bit"] = bit.into();
             entry["inverted"] = inverted.into();
+        }
+        PatternImage::Fringe { index, shift } => {
+            entry["kind"] = "fringe".into();
+            entry["reference_index"] = index.into();
+            entry["shift"] = shift.into();
         }
     }
     Ok(entry)

@@ -26,6 +26,8 @@ pub struct Args {
     /// Leave out the Gray codes of the rows.
     #[arg(long)]
     no_gray_rows: bool,
+    #[command(flatten)]
+    references: crate::args::ReferenceArgs,
 }
 
 pub fn run(args: &Args) -> Result<ExitCode> {
@@ -37,6 +39,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             stripes,
             gray_columns: true,
             gray_rows: !args.no_gray_rows,
+            references_every: args.references.references_every,
         })
     })?;
     let images = window.sequence().images();

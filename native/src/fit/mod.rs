@@ -11,6 +11,7 @@ pub mod glb;
 pub mod hdr;
 pub mod indirect;
 pub mod mosaic;
+pub mod motion;
 pub mod optics;
 pub mod pixels;
 pub mod target;
@@ -56,6 +57,22 @@ pub struct Face {
     pub stream_input_s: f64,
     /// Errors against the capture's ground truth, or why there are none.
     pub truth: Result<truth::TruthErrors, truth::NotCompared>,
+    /// What motion compensation found (a capture with motion references), or why none.
+    pub motion: Option<MotionSummary>,
+}
+
+/// What motion compensation found and did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MotionSummary {
+    /// The references' motion, or `None` where it could not be estimated (too few
+    /// references or pixels that see them) or compensation is off.
+    pub estimate: Option<motion::Estimate>,
+    /// Whether the frames were compensated.
+    pub compensated: bool,
+    /// Pixels masked `moved`.
+    pub moved: usize,
+    /// The largest shift a fitted pixel's profile was resampled by, projector pixels.
+    pub largest_shift_px: f64,
 }
 
 /// Runs the whole fit on the capture in `dir`.
@@ -103,7 +120,10 @@ pub fn fit_capture(
     let sequence = manifest.sequence()?;
     let [width, height] = manifest.camera.pinhole.resolution;
     let (w, h) = (width as usize, height as usize);
-    let bands = loader.bands(loader.band_rows(loader.images().len(), compensation.band_rows));
+    // Motion compensation resamples across the whole image: one band.
+    let references = sequence.references_every > 0;
+    let band_rows = if references && compensation.motion { Some(0) } else { compensation.band_rows };
+    let bands = loader.bands(loader.band_rows(loader.images().len(), band_rows));
     let mut frames = Frames {
         loader: &loader,
         bands,
@@ -132,13 +152,31 @@ pub fn fit_capture(
     progress.stage("triangulating", 1);
     let camera = manifest.camera.pinhole.pinhole();
     let projector = manifest.projector.pinhole.pinhole();
-    let mut geometry = geometry::triangulate(&camera, &projector, sequence.stripes.orientation(), &columns);
+    let triangulate = |columns: &[Option<f64>]| {
+        let mut geometry =
+            geometry::triangulate(&camera, &projector, sequence.stripes.orientation(), columns);
+        if let (true, Some(falloff)) = (compensation.optics, &manifest.projector.falloff) {
+            // The projector's falloff where it lit each point: part of the irradiance.
+            optics::dim_by_falloff(&mut geometry, &projector, &falloff.falloff());
+        }
+        geometry
+    };
+    let mut geometry = triangulate(&columns);
     drop(columns);
-    if let (true, Some(falloff)) = (compensation.optics, &manifest.projector.falloff) {
-        // The projector's falloff where it lit each point: part of the irradiance.
-        optics::dim_by_falloff(&mut geometry, &projector, &falloff.falloff());
-    }
     lap("geometry", &mut clock, &mut timings);
+    let mut moved = Vec::new();
+    let motion = references.then(|| {
+        let (summary, flagged) =
+            compensate_motion(&mut frames, &geometry, &camera, &projector, &sequence, compensation);
+        if summary.compensated {
+            // The columns again, from the stripes at the first reference's pose.
+            let whole = frames.whole.as_ref().expect("one band");
+            geometry = triangulate(&decode::columns(whole, &sequence));
+            moved = flagged;
+        }
+        lap("motion compensation (estimate, resample, decode again)", &mut clock, &mut timings);
+        summary
+    });
     let blur_px = optics::line_spread(
         &camera,
         &projector,
@@ -182,6 +220,19 @@ pub fn fit_capture(
             )?
         }
     };
+    for (i, &m) in moved.iter().enumerate() {
+        let kept = matches!(
+            mask[i],
+            Reason::Undecodable
+                | Reason::GrazingProjector
+                | Reason::GrazingCamera
+                | Reason::Saturated
+                | Reason::NonFinite
+        );
+        if m && !kept {
+            (mask[i], fits[i]) = (Reason::Moved, PixelFit::default());
+        }
+    }
     if let Some(cfa) = loader.mosaic() {
         let start = Instant::now();
         mosaic::fill(&mut fits, &mut mask, w, h, cfa);
@@ -202,7 +253,48 @@ pub fn fit_capture(
         timings,
         stream_input_s,
         truth,
+        motion,
     })
+}
+
+/// Estimates the motion from the references of the (whole) merged capture and brings
+/// its stripe images back to the first reference's pose (`fit::motion`); returns what
+/// it found and, per pixel, whether it moved more than that corrects.
+fn compensate_motion(
+    frames: &mut Frames<'_>,
+    geometry: &[Option<PixelGeometry>],
+    camera: &dipolar_core::camera::Pinhole,
+    projector: &dipolar_core::camera::Pinhole,
+    sequence: &dipolar_core::sequence::SequenceSpec,
+    compensation: &Compensation,
+) -> (MotionSummary, Vec<bool>) {
+    let none = |estimate| {
+        (MotionSummary { estimate, compensated: false, moved: 0, largest_shift_px: 0.0 }, Vec::new())
+    };
+    let Some(whole) = frames.whole.as_mut() else { return none(None) };
+    let orientation = sequence.stripes.orientation();
+    let points: Vec<glam::DVec3> = geometry.iter().flatten().map(|g| g.position_mm).collect();
+    let centre = points.iter().copied().sum::<glam::DVec3>() / points.len().max(1) as f64;
+    let designs: Vec<Option<motion::Design>> = geometry
+        .iter()
+        .map(|g| g.as_ref().and_then(|g| motion::Design::of(g, camera, projector, orientation, centre)))
+        .collect();
+    let usable = |i: usize| {
+        geometry[i].as_ref().is_some_and(|g| {
+            !g.discontinuity && g.cos_camera >= pixels::MIN_COSINE && g.cos_projector >= pixels::MIN_COSINE
+        }) && !whole.saturated[i]
+            && !whole.non_finite[i]
+    };
+    let places = motion::Places::of(sequence);
+    let coordinates = motion::coordinates(whole, &places);
+    let estimate = motion::estimate(&coordinates, &usable, &designs, &places, centre);
+    let Some(found) = estimate.clone().filter(|_| compensation.motion) else { return none(estimate) };
+    let done = motion::compensate(whole, &sequence.stripes, &found, &designs, &places, &coordinates);
+    let moved = done.moved.iter().filter(|&&m| m).count();
+    (
+        MotionSummary { estimate, compensated: true, moved, largest_shift_px: done.largest_shift_px },
+        done.moved,
+    )
 }
 
 /// The capture's merged images, band by band, for the per-pixel stage.

@@ -47,6 +47,11 @@ pub struct Compensation {
     /// indirect light over this radius of skin, mm (`fit::indirect`); 0: each
     /// pixel's own offset, as fits did before.
     pub indirect_pool_mm: f64,
+    /// A capture with motion references: estimate the motion and bring the stripes back
+    /// to one pose before decoding and fitting (`fit::motion`); off: fit them as they
+    /// are (the motion is still estimated and reported). Captures without references
+    /// are fitted the same either way.
+    pub motion: bool,
     /// The core's fit options (indirect handling among them).
     pub options: FitOptions,
     /// Camera rows merged at a time (`--band-rows`): `None` as many as
@@ -63,6 +68,7 @@ impl Default for Compensation {
             hdr: true,
             pixel_area: true,
             photosites: true,
+            motion: true,
             optics: true,
             view: true,
             optics_from: None,

@@ -188,11 +188,23 @@ pub struct Patterns {
     pub gray_columns: bool,
     #[serde(default = "yes")]
     pub gray_rows: bool,
+    /// A motion reference (three fringes) before the first stripe, after every this
+    /// many stripes and after the last (`dipolar_core::sequence::PatternImage::Fringe`);
+    /// 0 (default): none.
+    #[serde(default)]
+    pub references_every: u32,
 }
 
 impl Default for Patterns {
     fn default() -> Self {
-        Self { stripe_width: 8, stripe_gap: 32, orientation: vertical(), gray_columns: true, gray_rows: true }
+        Self {
+            stripe_width: 8,
+            stripe_gap: 32,
+            orientation: vertical(),
+            gray_columns: true,
+            gray_rows: true,
+            references_every: 0,
+        }
     }
 }
 
@@ -463,6 +475,7 @@ impl LoadedScene {
             stripes: self.stripes,
             gray_columns: s.patterns.gray_columns,
             gray_rows: s.patterns.gray_rows,
+            references_every: s.patterns.references_every,
         }
     }
 
@@ -655,6 +668,13 @@ pub fn parse(text: &str, path: &Path) -> Result<LoadedScene> {
     };
     let stripes = StripePattern::new(scene.patterns.stripe_width, scene.patterns.stripe_gap, orientation)
         .with_context(|| at("patterns"))?;
+    if scene.patterns.references_every > 1000 {
+        bail!(
+            "{}: {}: 0 (none) to 1000 stripes",
+            at("patterns.references_every"),
+            scene.patterns.references_every
+        );
+    }
     let e = &scene.capture.exposures;
     if e.is_empty() || e.len() > 8 || e.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
         bail!("{}: {e:?}: 1 to 8 exposures, each finite and > 0", at("capture.exposures"));

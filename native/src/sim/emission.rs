@@ -68,12 +68,11 @@ impl Emission {
                 let mut line: Vec<f32> = (0..n)
                     .map(|i| {
                         let (c, r) = if axis == Some(Axis::Row) { (0, i) } else { (i, 0) };
-                        if sequence.is_lit(image, c, r) {
-                            1.0
-                        } else {
+                        let level = sequence.level(image, c, r);
+                        if level < 1.0 {
                             black_texels += u64::from(black > 0.0);
-                            black as f32
                         }
+                        (black + (1.0 - black) * level) as f32
                     })
                     .collect();
                 let lines = levels
@@ -205,6 +204,10 @@ fn axis_of(scene: &LoadedScene, image: PatternImage) -> Option<Axis> {
             Orientation::Horizontal => Axis::Row,
         }),
         PatternImage::Gray { axis, .. } => Some(axis),
+        PatternImage::Fringe { .. } => Some(match scene.stripes.orientation() {
+            Orientation::Vertical => Axis::Column,
+            Orientation::Horizontal => Axis::Row,
+        }),
     }
 }
 

@@ -6,6 +6,7 @@
 
 use crate::scene::Scene;
 use crate::scene::motion::Pose;
+use dipolar_core::sequence::PatternImage;
 use glam::DVec3;
 use std::collections::BTreeMap;
 
@@ -43,6 +44,23 @@ pub fn groups(scene: &Scene, images: usize) -> Vec<PoseGroup> {
     let mut groups: Vec<(usize, PoseGroup)> = by_key.into_values().collect();
     groups.sort_by_key(|(first, _)| *first);
     groups.into_iter().map(|(_, g)| g).collect()
+}
+
+/// The pose ground truth is given at: the first motion reference's (the pose the fit
+/// brings a capture back to, `fit::motion`), or at rest for a sequence without them.
+pub fn truth_pose(scene: &Scene, images: &[PatternImage]) -> Pose {
+    let m = &scene.motion;
+    let exposures = scene.capture.exposures.len();
+    let first: Vec<f64> = images
+        .iter()
+        .enumerate()
+        .filter(|(_, i)| matches!(i, PatternImage::Fringe { index: 0, .. }))
+        .map(|(j, _)| m.pattern_time_s(j, exposures))
+        .collect();
+    if first.is_empty() {
+        return Pose::default();
+    }
+    m.pose_at(first.iter().sum::<f64>() / first.len() as f64)
 }
 
 /// The scene with its camera and projector moved by the inverse of `pose`: what they

@@ -89,8 +89,8 @@ pub fn simulate(scene: &LoadedScene, mesh: &Mesh, options: &Options, progress: &
 
 /// The `motion` effect: each group of patterns rendered with the rig moved by the
 /// inverse of its pose ([`motion::groups`]), the exitance of every group put back in
-/// the sequence's order. Ground truth is the head at rest (where the scene puts it),
-/// which the path passes through; the indirect truth is the mean over the groups'
+/// the sequence's order. Ground truth is the head at the capture's pose
+/// ([`motion::truth_pose`]: the first motion reference's, else at rest); the indirect truth is the mean over the groups'
 /// stripe images, as recorded. Stage times and work are summed over the poses.
 fn simulate_moving(
     scene: &LoadedScene,
@@ -157,8 +157,16 @@ fn simulate_moving(
         add_up(&mut work, part.work);
         progress.advance(1);
     }
-    let seen = Raster::render(mesh, &camera);
-    let mut truth = truth_maps(&exit_points(scene, mesh, &seen, &|_, _| true), &seen);
+    // Ground truth at the capture's pose: what the camera sees of the head there, its
+    // normals turned with it.
+    let pose = motion::truth_pose(&scene.scene, &images);
+    let at_pose = LoadedScene { scene: motion::moved(&scene.scene, pose), ..scene.clone() };
+    let seen = Raster::render(mesh, &at_pose.scene.camera.view().pinhole());
+    let mut truth = truth_maps(&exit_points(&at_pose, mesh, &seen, &|_, _| true), &seen);
+    let turn = glam::DMat3::from_rotation_x(pose.nod_rad);
+    truth.normal.iter_mut().filter(|n| **n != [0.0; 3]).for_each(|n| {
+        *n = (turn * glam::DVec3::from(n.map(f64::from))).as_vec3().to_array();
+    });
     if stripes_seen > 0 {
         indirect.iter_mut().flatten().for_each(|v| *v /= stripes_seen as f32);
     }

@@ -10,6 +10,7 @@ fn spec(width: u32, height: u32) -> SequenceSpec {
         stripes: StripePattern::default(),
         gray_columns: true,
         gray_rows: true,
+        references_every: 0,
     }
 }
 
@@ -30,6 +31,48 @@ fn order_names_and_count() {
     names.sort();
     names.dedup();
     assert_eq!(names.len(), images.len(), "names are unique");
+}
+
+#[test]
+fn motion_references_sit_among_the_stripes_and_their_fringes_give_the_coordinate() {
+    let s = SequenceSpec { references_every: 8, ..spec(1024, 768) };
+    let images = s.images();
+    // References before stripes 0, 8, 16, 24, 32 and after 39: 6 of 3 images.
+    assert_eq!(images.len(), 2 + 40 + 18 + 20 + 20);
+    assert_eq!(images[2].name(), "fringe-00-0");
+    assert_eq!(images[4].name(), "fringe-00-2");
+    assert_eq!(images[5].name(), "stripe-00");
+    assert_eq!(images[12].name(), "stripe-07");
+    assert_eq!(images[13].name(), "fringe-01-0");
+    let last_stripe = images.iter().rposition(|i| matches!(i, PatternImage::Stripe { .. })).unwrap();
+    assert_eq!(images[last_stripe + 1].name(), "fringe-05-0");
+    assert_eq!(images[last_stripe + 4].name(), "gray-col-00");
+    let mut names: alloc::vec::Vec<_> = images.iter().map(|i| i.name()).collect();
+    names.sort();
+    names.dedup();
+    assert_eq!(names.len(), images.len(), "names are unique");
+    assert_eq!(SequenceSpec { references_every: 0, ..s }.images(), spec(1024, 768).images());
+    // The three shifts' phase is the coordinate modulo the period, to a small part of
+    // a pixel through the projector's 8-bit steps, whatever the skin's reflectance and
+    // an offset of light; across the stripes only.
+    for column in [0u32, 1, 100, 511, 1023] {
+        for (albedo, offset) in [(1.0, 0.0), (0.07, 0.01)] {
+            let readings = [0, 1, 2].map(|shift| {
+                offset + albedo * s.level(PatternImage::Fringe { index: 0, shift }, column, 7 * shift)
+            });
+            let (x, modulation) = fringe_coordinate(readings).unwrap();
+            let want = f64::from(column) % REFERENCE_PERIOD_PX;
+            let error = crate::stripes::wrap(x - want + 32.0, 64.0) - 32.0;
+            assert!(error.abs() < 0.05, "{column}: {x} vs {want}");
+            assert!(modulation > 0.5, "{modulation}");
+        }
+        let level = s.level(PatternImage::Fringe { index: 0, shift: 1 }, column, 0);
+        assert!((level * 255.0 - libm::round(level * 255.0)).abs() < 1e-9, "8-bit levels");
+    }
+    assert_eq!(fringe_coordinate([0.3, 0.3, 0.3]), None, "no modulation");
+    assert_eq!(fringe_coordinate([f64::NAN, 0.3, 0.3]), None);
+    assert_eq!(s.level(PatternImage::FullyLit, 3, 3), 1.0);
+    assert_eq!(s.level(PatternImage::Black, 3, 3), 0.0);
 }
 
 #[test]

@@ -252,7 +252,8 @@ fn a_uniform_plane_sliding_along_itself_looks_still() {
     let text = text.replace("resolution = [320, 240]", "resolution = [64, 48]");
     let text = text.replace("resolution = [1024, 768]", "resolution = [256, 192]");
     let still = scene::parse(&text, &dir.join("x.toml")).unwrap();
-    let moving = text.replace("subsurface = true", "subsurface = true\nmotion = true") + "\n[motion]\nsway_mm = 1.5\n";
+    let moving =
+        text.replace("subsurface = true", "subsurface = true\nmotion = true") + "\n[motion]\nsway_mm = 1.5\n";
     let moving = scene::parse(&moving, &dir.join("x.toml")).unwrap();
     let mesh = still.load_mesh().unwrap();
     let a = simulate(&still, &mesh, &Options::default(), &());
