@@ -161,7 +161,7 @@ fn patterns_are_complete_checksummed_and_decode() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let manifest: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("patterns.json")).unwrap()).unwrap();
-    assert_eq!(manifest["format"], "dipolar-patterns/1");
+    assert_eq!(manifest["format"], "dipolar-patterns/2");
     let images = manifest["images"].as_array().unwrap();
     // black, full, 40 stripes, 7 column bits and 5 row bits with inverses
     assert_eq!(images.len(), 2 + 40 + 14 + 10);
@@ -223,6 +223,28 @@ fn patterns_are_complete_checksummed_and_decode() {
         let bytes = std::fs::read(out.join(entry["file"].as_str().unwrap())).unwrap();
         let hex: String = sha2::Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect();
         assert_eq!(entry["sha256"], hex.as_str());
+    }
+    // With motion references: three 8-bit fringes of 64 columns before stripes 0 and
+    // 20 and after the last, in the capture order, across the stripes only.
+    let args =
+        ["patterns", "--projector", "100x30", "--references-every", "20", "--out", out.to_str().unwrap()];
+    assert!(dipolar(&args, "").status.success());
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("patterns.json")).unwrap()).unwrap();
+    assert_eq!(manifest["references"]["every"], 20);
+    let names: Vec<&str> =
+        manifest["images"].as_array().unwrap().iter().map(|e| e["name"].as_str().unwrap()).collect();
+    assert_eq!(names.len(), 2 + 40 + 9 + 14 + 10);
+    assert_eq!(&names[2..6], ["fringe-00-0", "fringe-00-1", "fringe-00-2", "stripe-00"]);
+    assert_eq!(names[25], "fringe-01-0");
+    for shift in 0..3 {
+        let img = image::open(out.join(format!("fringe-02-{shift}.png"))).unwrap().into_luma8();
+        for c in 0..100u32 {
+            let angle = 2.0 * std::f64::consts::PI * ((f64::from(c) + 0.5) / 64.0 - f64::from(shift) / 3.0);
+            let want = (255.0 * 0.5 * (1.0 + angle.cos())).round() as u8;
+            assert_eq!(img.get_pixel(c, 3)[0], want, "fringe shift {shift}, column {c}");
+            assert_eq!(img.get_pixel(c, 29)[0], want, "constant along the stripes");
+        }
     }
 }
 

@@ -110,7 +110,8 @@ impl Headless {
     }
 }
 
-/// `dir/patterns.json`, checked to be a `dipolar-patterns/1` manifest.
+/// `dir/patterns.json`, checked to be a `dipolar-patterns/2` (or `/1`: no motion
+/// references) manifest.
 fn read_pattern_manifest(dir: &Path) -> Result<(PathBuf, serde_json::Value)> {
     let path = dir.join("patterns.json");
     let text = std::fs::read_to_string(&path).with_context(|| {
@@ -118,8 +119,8 @@ fn read_pattern_manifest(dir: &Path) -> Result<(PathBuf, serde_json::Value)> {
     })?;
     let json: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
-    if json["format"] != "dipolar-patterns/1" {
-        bail!("{}: not a dipolar-patterns/1 manifest", path.display());
+    if json["format"] != "dipolar-patterns/2" && json["format"] != "dipolar-patterns/1" {
+        bail!("{}: not a dipolar-patterns/2 (or /1) manifest", path.display());
     }
     Ok((path, json))
 }

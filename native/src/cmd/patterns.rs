@@ -81,7 +81,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         images.iter().enumerate().map(write).collect::<Result<_>>()?
     };
     let manifest = serde_json::json!({
-        "format": "dipolar-patterns/1",
+        "format": "dipolar-patterns/2",
         "software": concat!("dipolar ", env!("CARGO_PKG_VERSION")),
         "projector": {"width": width_px, "height": height_px},
         "stripes": {

@@ -861,3 +861,62 @@ fn a_bayer_camera_fits_as_well_as_an_rgb_one_in_every_layout() {
         }
     }
 }
+
+/// A person who moves: the default scene at 160 x 120 with motion references, its head
+/// swaying 1 mm. The fit follows the sway at every reference, compensation takes most
+/// of what the motion costs in `ld`, and the pixels it cannot correct are masked.
+#[test]
+fn a_swaying_head_is_followed_and_compensated() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/scenes");
+    let text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
+    let text = text
+        .replace("resolution = [640, 480]", "resolution = [160, 120]")
+        .replace("gray_rows = true", "gray_rows = true\nreferences_every = 5");
+    let still = scene::parse(&text, &dir.join("x.toml")).unwrap();
+    let moving = text.replace("[effects]\n", "[effects]\nmotion = true\n") + "\n[motion]\nsway_mm = 1.0\n";
+    let moving = scene::parse(&moving, &dir.join("x.toml")).unwrap();
+    let ld = |face: &Face| face.truth.as_ref().unwrap().median[0];
+    let (still_dir, ..) = simulate_capture("motion-still", still);
+    let (dir, moving, _) = simulate_capture("motion-sway", moving);
+    let fit = |dir: &std::path::Path, motion: bool| {
+        let compensation = Compensation { motion, ..Compensation::default() };
+        fit_capture(dir, 1.3, dipolar_core::Model::Dipole, &compensation, &()).unwrap()
+    };
+    let (still, compensated, uncompensated) = (fit(&still_dir, true), fit(&dir, true), fit(&dir, false));
+    eprintln!(
+        "ld errors: still {:?}, compensated {:?}, not {:?}",
+        ld(&still),
+        ld(&compensated),
+        ld(&uncompensated)
+    );
+    let summary = compensated.motion.as_ref().unwrap();
+    let estimate = summary.estimate.as_ref().unwrap();
+    // Each reference's sideways motion against the first, as the path has it.
+    let m = &moving.scene.motion;
+    let exposures = moving.scene.capture.exposures.len();
+    let sway_at = |place: f64| m.pose_at((place * exposures as f64 + 0.5) / m.frame_rate_hz).sway_mm;
+    for step in &estimate.steps {
+        let want = sway_at(step.at) - sway_at(estimate.steps[0].at);
+        assert!(
+            (step.motion[0] - want).abs() < 0.15,
+            "at {}: {} mm, the path {want} mm",
+            step.at,
+            step.motion[0]
+        );
+    }
+    assert!(summary.compensated && summary.moved > 0);
+    let still_summary = still.motion.as_ref().unwrap();
+    assert!(still_summary.estimate.as_ref().unwrap().largest_mm() < 0.05, "{still_summary:?}");
+    let fitted = still.mask.iter().filter(|r| **r == Reason::Fitted).count();
+    assert!(
+        still_summary.moved * 100 < fitted,
+        "{} of {fitted} still pixels masked moved",
+        still_summary.moved
+    );
+    for c in 0..3 {
+        let (s, w, wo) = (ld(&still)[c], ld(&compensated)[c], ld(&uncompensated)[c]);
+        assert!(w < 0.6 * wo, "channel {c}: compensated {w}, not {wo}");
+        assert!(w < 1.5 * s, "channel {c}: compensated {w}, still {s}");
+    }
+    assert_eq!(uncompensated.mask.iter().filter(|r| **r == Reason::Moved).count(), 0);
+}
