@@ -120,9 +120,9 @@ pub fn fit_capture(
     let sequence = manifest.sequence()?;
     let [width, height] = manifest.camera.pinhole.resolution;
     let (w, h) = (width as usize, height as usize);
-    // Motion compensation resamples across the whole image: one band.
+    // The motion is estimated over the whole image (compensated or only reported): one band.
     let references = sequence.references_every > 0;
-    let band_rows = if references && compensation.motion { Some(0) } else { compensation.band_rows };
+    let band_rows = if references { Some(0) } else { compensation.band_rows };
     let bands = loader.bands(loader.band_rows(loader.images().len(), band_rows));
     let mut frames = Frames {
         loader: &loader,

@@ -443,7 +443,7 @@ fn lens_distortion_is_undone_before_the_fit() {
     let resample = undistort::Resample::to_ideal(&lensed);
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("capture.json")).unwrap()).unwrap();
-    assert_eq!(manifest["format"], "dipolar-capture/5");
+    assert_eq!(manifest["format"], crate::capture::FORMAT);
     assert!(manifest["camera"]["distortion"].is_array() && manifest["projector"]["distortion"].is_array());
     // Truth on the ideal camera's grid (skin where every pixel read is skin).
     let t = &sim.truth;
