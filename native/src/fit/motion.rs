@@ -13,7 +13,7 @@
 //! `a (n . t + omega . ((p - c) x n))`, `a = (grad u . d) / (d . n)` ([`Design`]). Each
 //! reference's change against the first, over every fitted pixel, gives its six motion
 //! parameters by robust least squares ([`estimate`]); between references they follow a
-//! cubic through them in capture order ([`Estimate::at`]). Each pixel's stripe readings
+//! spline through them in capture order ([`Curve`]). Each pixel's stripe readings
 //! then sit at `k - shift_k` instead of `k` and are resampled back onto the integer
 //! phases ([`resample`]) by a cubic through their neighbours. A pixel whose references
 //! disagree with the rigid motion by more than [`MAX_RESIDUAL_PX`] saw something else
@@ -31,8 +31,8 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 /// A pixel whose reference coordinates stray this far (projector pixels) from the rigid
-/// motion's is masked `moved` (after the fit of the motion: the ramps' noise and 8-bit
-/// steps leave well under a tenth of a pixel on skin).
+/// motion's is masked `moved` (the fringes read the coordinate to about 0.1 pixel rms on
+/// skin, still).
 pub const MAX_RESIDUAL_PX: f64 = 0.75;
 
 /// The largest change of a pixel's shift between successive stripe phases (the last
@@ -71,10 +71,18 @@ pub struct Estimate {
 }
 
 impl Estimate {
-    /// The motion at place `at` in the sequence: [`through`] the steps, per parameter.
-    pub fn at(&self, at: f64) -> [f64; 6] {
+    /// Each motion parameter's [`Curve`] through the steps.
+    pub fn curves(&self) -> [Curve; 6] {
         let places: Vec<f64> = self.steps.iter().map(|s| s.at).collect();
-        std::array::from_fn(|c| through(&places, &|m| self.steps[m].motion[c], at))
+        std::array::from_fn(|c| {
+            Curve::new(&places, &self.steps.iter().map(|s| s.motion[c]).collect::<Vec<_>>())
+        })
+    }
+
+    /// The motion at place `at` in the sequence.
+    #[cfg(test)]
+    pub fn at(&self, at: f64) -> [f64; 6] {
+        self.curves().map(|c| c.at(at))
     }
 
     /// The largest displacement of the centre over the steps, mm (for the summary).
@@ -86,33 +94,96 @@ impl Estimate {
     }
 }
 
-/// The cubic Hermite curve through `value(m)` at the ascending `places[m]`, with
-/// Catmull-Rom tangents (one-sided at the ends), at `at`; held beyond the ends.
-pub fn through(places: &[f64], value: &dyn Fn(usize) -> f64, at: f64) -> f64 {
-    let n = places.len();
-    match n {
-        0 => return 0.0,
-        1 => return value(0),
-        _ => {}
+/// The cubic spline through `values[m]` at the ascending `places[m]` (twice
+/// continuously differentiable, not-a-knot ends: the first two pieces and the last two
+/// are one cubic each), held beyond the ends. Its slope is what stretches a profile: for a
+/// sinusoid sampled every fifth of its period the spline's slope is within 9 % of the
+/// true one's amplitude away from the ends (the test below; Catmull-Rom tangents, once
+/// differentiable, about 23 %). The default rig's references every 5 stripes sample a 5 s
+/// sway at a third of its period, where any cubic misses much more.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Curve {
+    places: Vec<f64>,
+    values: Vec<f64>,
+    slopes: Vec<f64>,
+}
+
+impl Curve {
+    /// The spline through `values` at `places` (of the same length, ascending).
+    pub fn new(places: &[f64], values: &[f64]) -> Curve {
+        let n = places.len().min(values.len());
+        let (x, y) = (&places[..n], &values[..n]);
+        let slopes = match n {
+            0 | 1 => vec![0.0; n],
+            2 => vec![(y[1] - y[0]) / (x[1] - x[0]); 2],
+            _ => {
+                let h: Vec<f64> = x.windows(2).map(|w| w[1] - w[0]).collect();
+                let d: Vec<f64> = (0..n - 1).map(|i| (y[i + 1] - y[i]) / h[i]).collect();
+                if n == 3 {
+                    // The parabola through the three.
+                    let c = (d[1] - d[0]) / (h[0] + h[1]);
+                    vec![d[0] - c * h[0], d[0] + c * h[0], d[1] + c * h[1]]
+                } else {
+                    not_a_knot_slopes(&h, &d)
+                }
+            }
+        };
+        Curve { places: x.to_vec(), values: y.to_vec(), slopes }
     }
-    if at <= places[0] {
-        return value(0);
+
+    /// The curve at `at`.
+    pub fn at(&self, at: f64) -> f64 {
+        let (x, y, s) = (&self.places, &self.values, &self.slopes);
+        let n = x.len();
+        match n {
+            0 => return 0.0,
+            1 => return y[0],
+            _ => {}
+        }
+        if at <= x[0] {
+            return y[0];
+        }
+        if at >= x[n - 1] {
+            return y[n - 1];
+        }
+        let i = x.windows(2).position(|w| at < w[1]).unwrap_or(n - 2);
+        let h = x[i + 1] - x[i];
+        let u = (at - x[i]) / h;
+        let (u2, u3) = (u * u, u * u * u);
+        (2.0 * u3 - 3.0 * u2 + 1.0) * y[i]
+            + (u3 - 2.0 * u2 + u) * h * s[i]
+            + (-2.0 * u3 + 3.0 * u2) * y[i + 1]
+            + (u3 - u2) * h * s[i + 1]
     }
-    if at >= places[n - 1] {
-        return value(n - 1);
+}
+
+/// The slopes at the knots of the not-a-knot cubic spline with intervals `h` and
+/// divided differences `d` (at least three intervals): the tridiagonal system of de
+/// Boor's "A Practical Guide to Splines" (chapter IV), by the Thomas algorithm.
+fn not_a_knot_slopes(h: &[f64], d: &[f64]) -> Vec<f64> {
+    let n = h.len() + 1;
+    let (mut lower, mut diag, mut upper, mut rhs) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let first = h[0] + h[1];
+    (diag[0], upper[0]) = (h[1], first);
+    rhs[0] = ((first + 2.0 * h[0]) * h[1] * d[0] + h[0] * h[0] * d[1]) / first;
+    for i in 1..n - 1 {
+        (lower[i], diag[i], upper[i]) = (h[i], 2.0 * (h[i - 1] + h[i]), h[i - 1]);
+        rhs[i] = 3.0 * (h[i] * d[i - 1] + h[i - 1] * d[i]);
     }
-    let i = places.windows(2).position(|w| at < w[1]).unwrap_or(n - 2);
-    let h = places[i + 1] - places[i];
-    let tangent = |j: usize| {
-        let (lo, hi) = (j.saturating_sub(1), (j + 1).min(n - 1));
-        (value(hi) - value(lo)) / (places[hi] - places[lo])
-    };
-    let u = (at - places[i]) / h;
-    let (u2, u3) = (u * u, u * u * u);
-    (2.0 * u3 - 3.0 * u2 + 1.0) * value(i)
-        + (u3 - 2.0 * u2 + u) * h * tangent(i)
-        + (-2.0 * u3 + 3.0 * u2) * value(i + 1)
-        + (u3 - u2) * h * tangent(i + 1)
+    let last = h[n - 3] + h[n - 2];
+    (lower[n - 1], diag[n - 1]) = (last, h[n - 3]);
+    rhs[n - 1] = (h[n - 2] * h[n - 2] * d[n - 3] + (2.0 * last + h[n - 2]) * h[n - 3] * d[n - 2]) / last;
+    for i in 1..n {
+        let f = lower[i] / diag[i - 1];
+        diag[i] -= f * upper[i - 1];
+        rhs[i] -= f * rhs[i - 1];
+    }
+    let mut slopes = vec![0.0; n];
+    slopes[n - 1] = rhs[n - 1] / diag[n - 1];
+    for i in (0..n - 1).rev() {
+        slopes[i] = (rhs[i] - upper[i] * slopes[i + 1]) / diag[i];
+    }
+    slopes
 }
 
 /// How the coordinate a pixel sees moves with the head: `shift = a (row . motion)`.
@@ -402,7 +473,9 @@ pub fn compensate(
     coordinates: &Coordinates,
 ) -> Compensated {
     let p = stripes.period_px() as usize;
-    let motions: Vec<[f64; 6]> = places.stripes.iter().map(|&at| estimate.at(at)).collect();
+    let curves = estimate.curves();
+    let motions: Vec<[f64; 6]> =
+        places.stripes.iter().map(|&at| curves.each_ref().map(|c| c.at(at))).collect();
     let slots: Vec<usize> = (0..p as u32)
         .map(|index| {
             merged.images.iter().position(|&i| i == PatternImage::Stripe { index }).expect("validated")
@@ -447,13 +520,10 @@ pub fn compensate(
                     .collect();
                 let gains =
                     means.iter().all(|m| m.is_finite() && *m > 0.0) && fringes.iter().all(|f| !f.is_empty());
-                let gain = |k: usize| {
-                    if gains {
-                        through(&reference_places, &|m| means[m] / means[0], places.stripes[k])
-                    } else {
-                        1.0
-                    }
-                };
+                let curve = gains.then(|| {
+                    Curve::new(&reference_places, &means.iter().map(|m| m / means[0]).collect::<Vec<_>>())
+                });
+                let gain = |k: usize| curve.as_ref().map_or(1.0, |c| c.at(places.stripes[k]));
                 for (k, r) in readings.iter_mut().enumerate() {
                     *r = f64::from(data[slots[k]][i][c]) / gain(k);
                 }
@@ -526,15 +596,32 @@ mod tests {
         assert_eq!(e.at(40.0)[1], 0.2);
         let mid = e.at(14.0)[0];
         assert!(mid > 0.5 && mid < 1.2, "{mid}");
-        // A sinusoid sampled every 8 places is followed to a few % of its amplitude.
-        let wave = |t: f64| (t / 6.0).sin();
-        let e = Estimate {
-            centre_mm: DVec3::ZERO,
-            steps: (0..8).map(|m| step(m as f64 * 5.0, wave(m as f64 * 5.0))).collect(),
-        };
-        let worst =
-            (0..=350).map(|i| i as f64 / 10.0).map(|t| (e.at(t)[0] - wave(t)).abs()).fold(0.0, f64::max);
-        assert!(worst < 0.05, "{worst}");
+        // A sinusoid sampled every fifth of its period: the curve and its slope, away
+        // from the ends.
+        let omega = std::f64::consts::TAU / 25.0;
+        let places: Vec<f64> = (0..14).map(|m| 3.0 + 5.0 * m as f64).collect();
+        let values: Vec<f64> = places.iter().map(|t| (omega * t + 0.3).sin()).collect();
+        let curve = Curve::new(&places, &values);
+        let (mut worst, mut worst_slope) = (0.0f64, 0.0f64);
+        for i in 0..=500 {
+            let t = places[1] + (places[12] - places[1]) * f64::from(i) / 500.0;
+            worst = worst.max((curve.at(t) - (omega * t + 0.3).sin()).abs());
+            let slope = (curve.at(t + 1e-4) - curve.at(t - 1e-4)) / 2e-4;
+            worst_slope = worst_slope.max((slope - omega * (omega * t + 0.3).cos()).abs() / omega);
+        }
+        assert!(worst < 0.025 && worst_slope < 0.1, "{worst}, slope {worst_slope}");
+        // Not-a-knot: any cubic exactly, on uneven places.
+        let cubic = |t: f64| t * t * t - 2.0 * t * t + t;
+        let places = [0.0, 1.0, 2.5, 3.0, 4.5, 6.0];
+        let curve = Curve::new(&places, &places.map(cubic));
+        for t in [0.3, 1.7, 2.9, 5.2] {
+            assert!((curve.at(t) - cubic(t)).abs() < 1e-9, "{t}");
+        }
+        // Two points: a line; three: held beyond, through all three.
+        let line = Curve::new(&[0.0, 2.0], &[1.0, 3.0]);
+        assert!((line.at(1.5) - 2.5).abs() < 1e-12);
+        let three = Curve::new(&[0.0, 1.0, 3.0], &[0.0, 1.0, 9.0]);
+        assert!((three.at(1.0) - 1.0).abs() < 1e-12 && three.at(5.0) == 9.0);
     }
 
     #[test]

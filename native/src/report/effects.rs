@@ -79,7 +79,10 @@ pub fn leaving_effects_out(r: &mut Report, quick: bool) -> Result<()> {
          the time to simulate them and to measure), with those measured optics less the \
          flat field's brightness maps (the radial models alone), and with none. A Bayer \
          camera's capture is fitted at each colour's own photosites (the default), and again \
-         from its demosaiced readings as they are (`--demosaiced`). \
+         from its demosaiced readings as they are (`--demosaiced`). The motion rows add \
+         motion references every 5 stripes (`patterns.references_every`), still and with \
+         the head swaying 1 mm (`effects.motion`), fitted with the motion compensated (the \
+         default) and not (`--no-motion-compensation`). \
          **Fit**: the whole `dipolar fit`.\n\n\
          | scene | simulation | its stages | fit | median ld | median sigma_a | median sigma_s' | fitted pixels |\n\
          |---|---|---|---|---|---|---|---|",
@@ -157,7 +160,47 @@ pub fn leaving_effects_out(r: &mut Report, quick: bool) -> Result<()> {
         let _ = std::fs::remove_dir_all(&capture);
     }
     if !quick {
+        moving_head(r, &text, &dir)?;
         measured_optics(r, size)?;
+    }
+    Ok(())
+}
+
+/// Rows of the default scene with motion references every 5 stripes: still, and with
+/// 1 mm of sway fitted with and without motion compensation.
+fn moving_head(r: &mut Report, text: &str, dir: &Path) -> Result<()> {
+    let anchor = "gray_rows = true";
+    if !text.contains(anchor) || !text.contains("[effects]\n") {
+        anyhow::bail!("default.toml no longer says {anchor:?} and [effects]: update report/effects.rs");
+    }
+    let still = text.replacen(anchor, "gray_rows = true\nreferences_every = 5", 1);
+    let moving =
+        still.replacen("[effects]\n", "[effects]\nmotion = true\n", 1) + "\n[motion]\nsway_mm = 1.0\n";
+    for (name, scene_text) in [
+        ("with motion references every 5 stripes (109 patterns), still", still),
+        ("with motion references, the head swaying 1 mm (5 s period, 10 frames/s)", moving),
+    ] {
+        let s = scene::parse(&scene_text, &dir.join("default.toml"))?;
+        let mesh = s.load_mesh()?;
+        let start = Instant::now();
+        let mut sim = simulate(&s, &mesh, &Options::default(), &());
+        let seconds = start.elapsed().as_secs_f64();
+        let poses = sim.work.iter().find(|(k, _)| k.starts_with("motion: poses")).map_or(1, |w| w.1);
+        let stages = format!("{poses} poses rendered");
+        let capture = std::env::temp_dir().join(format!("dipolar-report-motion-{}", std::process::id()));
+        crate::capture::write::write_simulated(&capture, &dir.join("default.toml"), &s, &mut sim, &())?;
+        let fits = [(name.to_string(), Compensation::default())].into_iter().chain(
+            s.scene.effects.motion.then(|| {
+                (
+                    format!("{name}, not compensated (`--no-motion-compensation`)"),
+                    Compensation { motion: false, ..Compensation::default() },
+                )
+            }),
+        );
+        for (row, compensation) in fits {
+            fit_row(r, &capture, &sim, &compensation, [&row, &format!("{seconds:.1} s"), &stages])?;
+        }
+        let _ = std::fs::remove_dir_all(&capture);
     }
     Ok(())
 }
