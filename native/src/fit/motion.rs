@@ -492,6 +492,48 @@ pub fn compensate(
         })
         .collect();
     let reference_places: Vec<f64> = estimate.steps.iter().map(|s| s.at).collect();
+    // Per reference and pixel, the brightness against the first reference's, averaged
+    // over the 3 x 3 skin pixels around (the fringes' mean is as noisy as one reading:
+    // unaveraged, the correction cost a still capture 7 % of its ld accuracy).
+    let w = merged.width as usize;
+    let h = n / w.max(1);
+    let mean_at = |f: &[&[[f32; 3]]], i: usize| -> [f64; 3] {
+        std::array::from_fn(|c| {
+            f.iter().map(|image| f64::from(image[i][c])).sum::<f64>() / f.len().max(1) as f64
+        })
+    };
+    let ratios: Vec<Vec<[f64; 3]>> = fringes
+        .iter()
+        .map(|f| {
+            (0..n)
+                .into_par_iter()
+                .map(|i| {
+                    if f.is_empty() || fringes[0].is_empty() {
+                        return [f64::NAN; 3];
+                    }
+                    let (x, y) = ((i % w) as i64, (i / w) as i64);
+                    let mut sum = [0.0; 3];
+                    let mut count = 0.0;
+                    for (dx, dy) in (-1..=1).flat_map(|dy| (-1..=1).map(move |dx| (dx, dy))) {
+                        let (u, v) = (x + dx, y + dy);
+                        if u < 0 || v < 0 || u >= w as i64 || v >= h as i64 {
+                            continue;
+                        }
+                        let j = v as usize * w + u as usize;
+                        if designs[j].is_none() {
+                            continue;
+                        }
+                        let (a, b) = (mean_at(f, j), mean_at(&fringes[0], j));
+                        if (0..3).all(|c| a[c].is_finite() && b[c].is_finite() && a[c] > 0.0 && b[c] > 0.0) {
+                            (0..3).for_each(|c| sum[c] += a[c] / b[c]);
+                            count += 1.0;
+                        }
+                    }
+                    if count > 0.0 { sum.map(|v| v / count) } else { [f64::NAN; 3] }
+                })
+                .collect()
+        })
+        .collect();
     let strays = |i: usize, design: &Design| {
         let Some(first) = coordinates.first().and_then(|c| c[i]) else { return false };
         coordinates.iter().zip(&estimate.steps).skip(1).any(|(c, step)| {
@@ -512,17 +554,9 @@ pub fn compensate(
             for c in 0..3 {
                 // The brightness of what the pixel sees, against the first reference's,
                 // through the sequence: each reading over it at its time.
-                let means: Vec<f64> = fringes
-                    .iter()
-                    .map(|f| {
-                        f.iter().map(|image| f64::from(image[i][c])).sum::<f64>() / f.len().max(1) as f64
-                    })
-                    .collect();
-                let gains =
-                    means.iter().all(|m| m.is_finite() && *m > 0.0) && fringes.iter().all(|f| !f.is_empty());
-                let curve = gains.then(|| {
-                    Curve::new(&reference_places, &means.iter().map(|m| m / means[0]).collect::<Vec<_>>())
-                });
+                let gains: Vec<f64> = ratios.iter().map(|r| r[i][c]).collect();
+                let curve =
+                    gains.iter().all(|g| g.is_finite()).then(|| Curve::new(&reference_places, &gains));
                 let gain = |k: usize| curve.as_ref().map_or(1.0, |c| c.at(places.stripes[k]));
                 for (k, r) in readings.iter_mut().enumerate() {
                     *r = f64::from(data[slots[k]][i][c]) / gain(k);
