@@ -502,9 +502,13 @@ pub fn compensate(
             f.iter().map(|image| f64::from(image[i][c])).sum::<f64>() / f.len().max(1) as f64
         })
     };
+    // Each reference's fringe mean per pixel, once (the 3 x 3 average reads each nine times).
+    let means: Vec<Vec<[f64; 3]>> =
+        fringes.iter().map(|f| (0..n).into_par_iter().map(|i| mean_at(f, i)).collect()).collect();
     let ratios: Vec<Vec<[f64; 3]>> = fringes
         .iter()
-        .map(|f| {
+        .zip(&means)
+        .map(|(f, mean)| {
             (0..n)
                 .into_par_iter()
                 .map(|i| {
@@ -523,7 +527,7 @@ pub fn compensate(
                         if designs[j].is_none() {
                             continue;
                         }
-                        let (a, b) = (mean_at(f, j), mean_at(&fringes[0], j));
+                        let (a, b) = (mean[j], means[0][j]);
                         if (0..3).all(|c| a[c].is_finite() && b[c].is_finite() && a[c] > 0.0 && b[c] > 0.0) {
                             (0..3).for_each(|c| sum[c] += a[c] / b[c]);
                             count += 1.0;
